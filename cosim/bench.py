@@ -14,7 +14,8 @@
   (Exudyn plants only; for other scenarios a direct loop over the blocks without the master.)
 * **plant alone**: the plant component stepped alone on the same grid with the inputs the
   co-simulation fed it (captured in a separate, untimed capture run) - the physics floor; and the
-  bare Exudyn ``SolveSteps`` of the same system (no plant Python around it).
+  bare Exudyn step of the same system (``plant.solver.IncrementalSolver.advance``: the per-step
+  restart and ``SolveSteps``, the plant's Newton scheme, no plant Python around it).
 
 Repeats (``repeat``) interleave the variants and the minimum of each is kept; ratios therefore come
 from one process, one after the other. The master's overhead is (co-sim - sum of components stepped
@@ -275,21 +276,48 @@ def _alone(sc, name: str, cap: dict) -> dict:
         wall = _now() - t0
         out = {"wall_s": wall, "steps": len(entries)}
         blk = getattr(c, "block", None)
-        solver = getattr(blk, "solver", None)
-        if solver is not None and hasattr(solver, "solver") and entries:
-            # bare Exudyn SolveSteps of the same system (as plant.bench), the same number of steps
-            s, mbs, sim = solver.solver, blk.model.mbs, solver.sim
-            it = s.it
-            t_end, h = entries[-1][0] + entries[-1][1], entries[-1][1]
-            t0 = _now()
-            for k in range(len(entries)):
-                it.startTime = t_end + k * h
-                it.endTime = it.startTime + h
-                s.SolveSteps(mbs, sim)
-            out["solvesteps_wall_s"] = _now() - t0
+        if hasattr(getattr(blk, "solver", None), "advance") and entries:
+            out["solvesteps_wall_s"] = _exudyn_share(sc, name, cap)
     finally:
         system.terminate()
     return out
+
+
+def _exudyn_share(sc, name: str, cap: dict) -> float:
+    """Wall time (s) spent in the plant's Exudyn step (``IncrementalSolver.advance``: restart and
+    ``SolveSteps``) during a replay of the captured inputs on a fresh system: the physics floor of
+    the same trajectory, without the plant's Python around it."""
+    from .system import build_system
+
+    system = build_system(sc)
+    try:
+        c = system.components[name]
+        ins = cap["in_vars"][name]
+        in_port = c.real_port([c.var(v).vr for v in ins]) if ins else None
+        c.setup(sc.experiment.start_time, sc.experiment.stop_time)
+        c.enter_initialization()
+        if in_port is not None and cap["init"].get(name) is not None:
+            c.write(in_port, cap["init"][name])
+        c.exit_initialization()
+        solver = c.block.solver
+        advance = solver.advance
+        acc = [0.0]
+
+        def timed(t, h, before=None, advance=advance, acc=acc):
+            t0 = _now()
+            try:
+                return advance(t, h, before)
+            finally:
+                acc[0] += _now() - t0
+
+        solver.advance = timed
+        for t, h, vals in cap["log"][name]:
+            if in_port is not None and vals is not None:
+                c.write(in_port, vals)
+            c.do_step(t, h)
+    finally:
+        system.terminate()
+    return acc[0]
 
 
 def _plant_apply_inputs(blk) -> Callable[[], None]:
@@ -393,6 +421,10 @@ def _monolithic(sc, with_controller: bool = True) -> dict:
         sim = _settings(n * sub, n * h)
         sim.timeIntegration.startTime = t0s
         sim.timeIntegration.endTime = t0s + n * h
+        # Exudyn's faster mode here: a Jacobian per step (1.9 Newton iterations per step) beats
+        # reusing one across steps (6.1 iterations; the co-simulated plant's restart gives Newton
+        # the current mass matrix instead, see plant.solver)
+        sim.timeIntegration.newton.modifiedNewtonJacUpdatePerStep = True
         gc.collect()
         t0 = _now()
         exu.SolveDynamic(mbs, sim, updateInitialValues=True)
@@ -528,6 +560,8 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
             keep("monolithic", _monolithic(sc_block) if exu_plant else _direct_loop(sc_block))
             if exu_plant:
                 keep("monolithic_plant", _monolithic(sc_block, with_controller=False))
+                say(f"repeat {rep + 1}: hand-written loop")
+                keep("direct", _direct_loop(sc_block))
         except InputError as exc:
             res["monolithic_error"] = str(exc)
         for n in names:
@@ -543,6 +577,9 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
     if "monolithic" in best:
         res["ratio_cosim_monolithic"] = cs["wall_s"] / best["monolithic"]["wall_s"]
         res["monolithic_us_per_step"] = best["monolithic"]["wall_s"] / best["monolithic"]["steps"] * 1e6
+    if "direct" in best:  # the same blocks (same plant solver) without the master
+        res["ratio_cosim_direct"] = cs["wall_s"] / best["direct"]["wall_s"]
+        res["direct_us_per_step"] = best["direct"]["wall_s"] / best["direct"]["steps"] * 1e6
     pa = best[f"alone:{pn}"]
     res["ratio_cosim_plant_alone"] = cs["wall_s"] / pa["wall_s"] if pa["wall_s"] > 0 else None
     res["plant_alone_us_per_step"] = pa["wall_s"] / max(pa["steps"], 1) * 1e6

@@ -11,7 +11,8 @@ communication step for
 * ``fmu_prealloc``: a second instance of the same FMU driven through the same fmpy functions
   (``fmi2SetReal``/``fmi2DoStep``/``fmi2GetReal``, status checked by fmpy) with preallocated
   ctypes arrays: what the FMU shell itself costs, without fmpy's per-call list<->ctypes copying;
-* ``exudyn``: the bare Exudyn ``SolveSteps`` of the same system (nothing around it),
+* ``exudyn``: the bare Exudyn step of the same system (``IncrementalSolver.advance``: the per-step
+  restart and ``SolveSteps``; nothing of the plant's Python around it),
 
 and the ratios ``(fmu - block) / block`` (goal below 10 %) and ``(fmu_prealloc - block) / block``.
 The block and the two FMU instances (same plant, same inputs) are stepped interleaved, step by
@@ -160,16 +161,13 @@ def bench_plant(steps: int = 2000, fmu_path: str | Path | None = None, rounds: i
             inst.terminate()
             inst.freeInstance()
 
-    # -- bare SolveSteps of the same system (no plant Python around it) -----------------------
-    solver, mbs, sim = b.solver.solver, b.model.mbs, b.solver.sim
-    it = solver.it
+    # -- the bare Exudyn step of the same system (no plant Python around it) -------------------
+    advance = b.solver.advance
     ex = math.inf
     for r in range(rounds):
         t0 = pc()
         for _ in range(per):
-            it.startTime = k * H
-            it.endTime = it.startTime + H
-            solver.SolveSteps(mbs, sim)
+            advance(k * H, H)
             k += 1
         ex = min(ex, (pc() - t0) / per * 1e6)
 
@@ -191,7 +189,7 @@ def main(argv=None) -> int:
     r = bench_plant(steps)
     print(f"plant bench: Panda, tissue.environment={r['environment']}, 1 ms communication step, "
           f"{r['steps']} steps (best of 5 rounds), plant.substeps={r['substeps']}")
-    print(f"  Exudyn SolveSteps alone          {r['exudyn_solvesteps_us']:8.1f} us/step")
+    print(f"  Exudyn step alone                {r['exudyn_solvesteps_us']:8.1f} us/step")
     labels = {"block": "plant block in-process",
               "fmu": "plant FMU, fmpy FMU2Slave",
               "fmu_prealloc": "plant FMU, preallocated arrays"}

@@ -22,6 +22,7 @@ into a failed fmi2ExitInitializationMode / first fmi2DoStep), a NaN or infinite 
 from __future__ import annotations
 
 import math
+import operator
 
 from cosim.block import Block, BlockError, Variable, real_vector
 
@@ -30,6 +31,14 @@ from .sensor import FTSensor
 from .solver import IncrementalSolver
 
 __all__ = ["ProbePlant", "PandaPlant"]
+
+
+def _getter(idx):
+    """``f(values) -> tuple`` of ``values[i]`` for ``i`` in idx (one C-level call)."""
+    if not idx:
+        return lambda v: ()
+    g = operator.itemgetter(*idx)
+    return g if len(idx) > 1 else (lambda v: (g(v),))
 
 
 def _P(name, start, unit, desc, type_="Real"):
@@ -106,6 +115,7 @@ class _PlantBlock(Block):
         self._i_st = self.vrs("sensor.torque[*]")
         self._i_k = vr["tissue.local_stiffness"]
         self._i_in = [i for i, v in enumerate(self.variables) if v.causality == "input"]
+        self._get_in = _getter(self._i_in)
         self._names_in = [self.variables[i].name for i in self._i_in]
 
     # -- parameter checking ------------------------------------------------------------------
@@ -178,6 +188,8 @@ class _PlantBlock(Block):
 
     def _check_inputs(self):
         v = self.values
+        if math.isfinite(sum(self._get_in(v))):  # overflow of finite values falls through, too
+            return
         for i in self._i_in:
             x = v[i]
             if not math.isfinite(x):
@@ -308,6 +320,7 @@ class PandaPlant(_PlantBlock):
         ])
         self._init_indices()
         self._i_tau = self.vrs("robot.tau[*]")
+        self._get_tau = _getter(self._i_tau)
         self._i_q = self.vrs("robot.q[*]")
         self._i_qd = self.vrs("robot.qd[*]")
 
@@ -320,33 +333,41 @@ class PandaPlant(_PlantBlock):
         self._check_inputs()
         self.model = PandaModel(self.tissue, q0, length)
         self.model.substep = 1e-3 / self.substeps
-        self.model.set_inputs([self.values[i] for i in self._i_tau])
-        p, vel = self.model.tip()
-        self.model.refresh_contact(p, vel)
-        self.solver = IncrementalSolver(self.model.mbs, self.substeps)
+        self.model.set_inputs(self._get_tau(self.values))
         self._outputs(0.0)
+        self.model.refresh_contact(*self._mid[1:])  # before the solver's initial accelerations
+        self.solver = IncrementalSolver(self.model.mbs, self.substeps, pre_step=self.model._pre_step)
 
     def _outputs(self, h, st=None):
-        """All outputs from the current system state; ``st``: that state if already read."""
+        """All outputs from the current system state (``st``: that state if already read), and the
+        tip kinematics at the coming step's mid-step prediction (``self._mid``)."""
         m = self.model
-        p, vel = m.tip()
-        self._write_outputs(p, vel, h, m.flange)
         if st is None:
             st = m.mbs.systemData.GetSystemState()
+        q, qd = st[0], st[1]
+        hh = 0.5 * m.substep
+        p, vel, pf, pm, vm, J = m.kin(q, qd, hh)
+        self._mid = (hh, pm, vm, J)
+        self._write_outputs(p, vel, h, pf)
         v = self.values
         iq, iqd = self._i_q, self._i_qd
-        v[iq[0]], v[iq[1]], v[iq[2]], v[iq[3]], v[iq[4]], v[iq[5]], v[iq[6]] = st[0].tolist()
-        v[iqd[0]], v[iqd[1]], v[iqd[2]], v[iqd[3]], v[iqd[4]], v[iqd[5]], v[iqd[6]] = \
-            st[1].tolist()
+        v[iq[0]], v[iq[1]], v[iq[2]], v[iq[3]], v[iq[4]], v[iq[5]], v[iq[6]] = q.tolist()
+        v[iqd[0]], v[iqd[1]], v[iqd[2]], v[iqd[3]], v[iqd[4]], v[iqd[5]], v[iqd[6]] = qd.tolist()
 
     def step(self, t, h):
         self._check_inputs()
         v = self.values
         m = self.model
-        m.set_inputs([v[i] for i in self._i_tau])
+        m.set_inputs(self._get_tau(v))
         m.substep = h / self.substeps
-        ip, iv = self._i_pos, self._i_vel
-        p = (v[ip[0]], v[ip[1]], v[ip[2]])
-        vel = (v[iv[0]], v[iv[1]], v[iv[2]])
-        m.refresh_contact(p, vel)  # the first internal step's tip load, before the restart
+        mid = self._mid
+        if mid is None or mid[0] != 0.5 * m.substep:  # another step size, or restored: recompute
+            q = [v[i] for i in self._i_q]
+            qd = [v[i] for i in self._i_qd]
+            mid = (0.5 * m.substep,) + tuple(m.kin(q, qd, 0.5 * m.substep)[3:])
+        m.refresh_contact(*mid[1:])  # the first internal step's contact load, before the restart
         self._outputs(h, self.solver.advance(t, h))
+
+    def set_internal_state(self, state):
+        super().set_internal_state(state)
+        self._mid = None  # the outputs' kinematics are recomputed from the restored values

@@ -12,12 +12,15 @@ branch is not implemented) and converted with ``Robot.CreateKinematicTree`` into
 * A 6-axis force/torque sensor sits at the flange, between flange and probe. With a massless probe
   it measures the contact wrench moved to the flange: force ``F`` and torque ``(p_tip - p_flange) x F``
   (both in W).
-* Contact: a ``LoadForceVector`` on a ``MarkerKinematicTreeRigid`` at the tip (so the joints feel
-  ``J_tip^T F``), set in a ``PreStepUserFunction`` before every internal step to the tissue force
-  of :mod:`plant.tissue` at the tip state predicted at mid-step (``p + v h/2``, velocity ``v``).
-  This is semi-explicit (the force is held over one internal step of ``h / plant.substeps``); with
-  tissue tangent stiffness ~1 kN/m against the arm's effective tip mass of a few kg,
-  omega h ~ 0.03 at h = 1 ms, far inside the stability limit.
+* Contact: the tissue force ``F`` of :mod:`plant.tissue` at the tip state predicted at mid-step
+  (joints ``q + qd h/2``: tip position and velocity there) acts on the joints as ``J_tip^T F``
+  (N m, ``J_tip`` the tip's translational Jacobian at the same predicted joints), added to the joint
+  torques in ``jointForceVector``; set before every internal step (the first from the plant's
+  step, later ones in a ``PreStepUserFunction``). This is semi-explicit (the force is held over one
+  internal step of ``h / plant.substeps``); with tissue tangent stiffness ~1 kN/m against the arm's
+  effective tip mass of a few kg, omega h ~ 0.03 at h = 1 ms, far inside the stability limit. The
+  tip kinematics are compiled (:mod:`plant.kinematics`, checked against the tree's markers at
+  every start): a force load on a tree marker made every right-hand-side evaluation ~4 us dearer.
 
 Default start pose (``DEFAULT_Q_START``): the tip at W (0.45, 0.05, 0.30) m, probe pointing straight
 down (flange z = -W z), elbow up, 15 cm above the top of the default abdomen (which peaks at
@@ -32,6 +35,7 @@ import exudyn.itemInterface as eii
 from exudyn.robotics.models import ManipulatorPANDA, LinkDict2Robot
 import exudyn.robotics as rob
 
+from .kinematics import PandaKinematics
 from .tissue import TissueParams, contact
 
 __all__ = ["PandaModel", "make_robot", "gravity_torques", "forward_kinematics", "solve_tip_pose",
@@ -117,54 +121,61 @@ class PandaModel:
             localPosition=[0.0, 0.0, FLANGE_OFFSET + float(probe_length)]))
         self.flange_marker = mbs.AddMarker(eii.MarkerKinematicTreeRigid(
             objectNumber=self.tree, linkNumber=last, localPosition=[0.0, 0.0, FLANGE_OFFSET]))
-        self.load = None
-        self._last_f = None  # the tip load's current vector (None: not set yet)
-        self._fresh = False
+        self.kin = PandaKinematics(0.0, float(probe_length))
+        self.contact_on = tissue.environment != "none"
         self.substep = 1e-3
-        if tissue.environment != "none":
-            # Contact force at the tip, updated once per internal step from the tip state
-            # predicted at mid-step (p + v h/2): second-order accurate, one Python call per step.
-            # (A connector user function would be implicit, but Exudyn differentiates it
-            # numerically against all 7 joint coordinates: ~280 us more per 1 ms step.)
-            self.load = mbs.AddLoad(eii.LoadForceVector(markerNumber=self.tip_marker,
-                                                        loadVector=[0.0, 0.0, 0.0]))
-            tp, tm, ld = tissue, self.tip_marker, self.load
-            mo, slp = mbs.GetMarkerOutput, mbs.SetLoadParameter
+        self._tau = (0.0,) * 7    # joint torques from the controller (N m)
+        self._tau_c = [0.0] * 7   # contact load J_tip^T F on the joints (N m)
+        self._dirty = True        # jointForceVector not yet tau + tau_c
+        self._fresh = False       # the coming internal step's contact load is already set
+        tree, sd, sop = self.tree, mbs.systemData, mbs.SetObjectParameter
 
-            def pre_step(mbs_, t):
-                if self._fresh:  # first internal step: refresh_contact set it from this state
-                    self._fresh = False
-                    return True
-                p = mo(tm, _P)
-                v = mo(tm, _V)
-                hh = 0.5 * self.substep
-                f = contact((p[0] + hh * v[0], p[1] + hh * v[1], p[2] + hh * v[2]), v, tp)[0]
-                self._last_f = f
-                slp(ld, "loadVector", list(f))
-                return True
+        def pre_step(mbs_, t):
+            if self._fresh:   # first internal step: the plant's step set it from the outputs' state
+                self._fresh = False
+            elif self.contact_on:
+                _, _, _, pm, vm, J = self.kin(sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(),
+                                              0.5 * self.substep)
+                self._contact_torque(pm, vm, J)
+            if self._dirty:
+                self._dirty = False
+                sop(tree, "jointForceVector", [a + b for a, b in zip(self._tau, self._tau_c)])
+            return True
 
-            self._pre_step = pre_step
-            mbs.SetPreStepUserFunction(pre_step)
+        self._pre_step = pre_step
+        mbs.SetPreStepUserFunction(pre_step)
         mbs.Assemble()
-        self._last_tau = None
+        q0 = [float(x) for x in q_start]
+        self.kin.check(mbs, self.tip_marker, self.flange_marker, q0, [0.0] * 7)
 
-    def refresh_contact(self, p, v) -> None:
-        """Set the tip load for the first internal step from the tip state p, v (m, m/s, W) at
-        the start of a communication step (the plant's outputs, so no Exudyn query is needed)."""
-        if self.load is not None:
-            hh = 0.5 * self.substep
-            f = contact((p[0] + hh * v[0], p[1] + hh * v[1], p[2] + hh * v[2]), v, self.tissue)[0]
-            if f != self._last_f:  # e.g. (0, 0, 0) out of contact: the load already holds it
-                self._last_f = f
-                self.mbs.SetLoadParameter(self.load, "loadVector", list(f))
-            self._fresh = True
+    def _contact_torque(self, p, v, J) -> None:
+        f0, f1, f2 = contact(p, v, self.tissue)[0]
+        tc = self._tau_c
+        if f0 or f1 or f2:
+            self._tau_c = [J[j] * f0 + J[7 + j] * f1 + J[14 + j] * f2 for j in range(7)]
+            self._dirty = True
+        elif tc[0] or tc[1] or tc[2] or tc[3] or tc[4] or tc[5] or tc[6]:
+            self._tau_c = [0.0] * 7
+            self._dirty = True
+
+    def refresh_contact(self, p_mid, v_mid, J_mid) -> None:
+        """Set the joint load for the first internal step of a communication step: the contact at
+        the predicted mid-step tip position ``p_mid`` (m, W) and velocity ``v_mid`` (m/s, W) with the
+        tip Jacobian ``J_mid`` there (``PandaKinematics``), plus the held joint torques."""
+        if self.contact_on:
+            self._contact_torque(p_mid, v_mid, J_mid)
+        if self._dirty:
+            self._dirty = False
+            self.mbs.SetObjectParameter(self.tree, "jointForceVector",
+                                        [a + b for a, b in zip(self._tau, self._tau_c)])
+        self._fresh = True
 
     def set_inputs(self, tau) -> None:
-        """Joint torques (N m), held over the step."""
+        """Joint torques (N m), held over the step (applied with the contact load)."""
         tau = tuple(tau)
-        if tau != self._last_tau:
-            self._last_tau = tau
-            self.mbs.SetObjectParameter(self.tree, "jointForceVector", list(tau))
+        if tau != self._tau:
+            self._tau = tau
+            self._dirty = True
 
     def tip(self):
         """Tip position (m, W) and velocity (m/s, W); lists of 3 floats."""

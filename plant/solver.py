@@ -24,6 +24,17 @@ that that call recomputes the step size from the *settings'* start/end time, so 
 and the iteration's own time fields are set after it (a step size off by one ulp already moves the
 closed-loop liver-scan results by 2e-8).
 
+Newton iteration matrix: the restart factorises the mass matrix M(q_n) (for the start acceleration)
+in the solver's Jacobian storage, and Newton then iterates with it instead of a freshly
+differentiated Jacobian: ``SolveSteps`` requests a Jacobian at every call, and the solver's
+pre-step hook withdraws that request for the first internal step. In the solver's scaled
+acceleration form the full Jacobian is M + gamma h D + beta h^2 K; at h = 1 ms the D and K terms of
+the Panda (gravity; no stiff element, contact is an explicit tip load) are ~1e-3 of M, so Newton
+contracts by ~1e-3 per iteration. Should contraction fall short (> ``modifiedNewtonContractivity``),
+Exudyn computes the full Jacobian itself within the same step. The iteration matrix is thus a
+function of the step's start state only, so rollback stays bitwise, and results agree with
+per-step Jacobians to Newton tolerance.
+
 No solution, sensor or solver-information files are written and nothing is printed.
 """
 from __future__ import annotations
@@ -48,8 +59,10 @@ def _settings(substeps: int, h: float) -> "exu.SimulationSettings":
     ti.generalizedAlpha.newmarkGamma = 0.5
     ti.generalizedAlpha.computeInitialAccelerations = True
     ti.newton.useModifiedNewton = True
-    ti.newton.modifiedNewtonJacUpdatePerStep = True
-    ti.newton.relativeTolerance = 1e-8   # Exudyn's defaults; tighter fails near round-off
+    ti.newton.modifiedNewtonJacUpdatePerStep = False  # see the module docstring
+    # relative to the step's initial residual (~ M times the acceleration change over one step): 1e-6
+    # moves liver-scan tip positions by 2e-11 m against 1e-8 and saves 0.8 Newton iterations per step
+    ti.newton.relativeTolerance = 1e-6
     ti.newton.absoluteTolerance = 1e-10
     ti.adaptiveStep = False
     ti.automaticStepSize = False
@@ -76,9 +89,11 @@ class IncrementalSolver:
     mbs : an assembled Exudyn MainSystem.
     substeps : internal integration steps per communication step.
     h : the expected communication step (s); another h is accepted (re-sets the step count).
+    pre_step : the model's own ``PreStepUserFunction`` ``(mbs, t) -> bool``, if any: the solver owns
+        the hook (it withdraws the Jacobian request of each call's first internal step) and calls it.
     """
 
-    def __init__(self, mbs, substeps: int, h: float = 1e-3):
+    def __init__(self, mbs, substeps: int, h: float = 1e-3, pre_step=None):
         self.mbs = mbs
         self.substeps = int(substeps)
         self.sim = _settings(self.substeps, h)
@@ -92,6 +107,17 @@ class IncrementalSolver:
         self._solve = self.solver.SolveSteps
         self._get_sys = self._sd.GetSystemState
         self._set_sys = self._sd.SetSystemState
+        self._first = False
+        conv = self.solver.conv  # a reference into the solver
+
+        def hook(mbs_, t):
+            if self._first:  # SolveSteps has just requested a Jacobian: iterate with M(q_n) instead
+                self._first = False
+                conv.jacobianUpdateRequested = False
+            return True if pre_step is None else pre_step(mbs_, t)
+
+        self._hook = hook  # keep the Python function alive
+        mbs.SetPreStepUserFunction(hook)
 
     def advance(self, t: float, h: float, before=None):
         """Integrate [t, t + h]; ``before()`` (if given) runs after the restart, before the steps.
@@ -111,6 +137,7 @@ class IncrementalSolver:
         it.startTime = t
         it.endTime = t + h
         it.currentTime = t
+        self._first = True
         if not self._solve(self.mbs, self.sim):
             raise RuntimeError(f"Exudyn step [{t}, {t + h}] did not converge: "
                                f"{self.solver.GetErrorString()}")

@@ -54,7 +54,7 @@ def test_bench_liver_scan_monolithic_exudyn():
     assert p.returncode == 0, p.stderr
     for line in ("bench: liver-scan, 1 ms communication step",
                  "monolithic (one Exudyn SolveDynamic, controller in PreStepUserFunction)",
-                 "plant alone", "Exudyn SolveSteps alone", "controller alone",
+                 "plant alone", "Exudyn step alone", "controller alone",
                  "ratio co-sim / monolithic", "ratio co-sim / plant alone", "realtime factor"):
         assert line in p.stdout, line
 

@@ -50,11 +50,14 @@ def _print_bench(r: dict, echo) -> None:
         mp = r["monolithic_plant"]
         echo(f"  {'plant in one Exudyn solve (held inputs, no ctrl)':<50}  {mp['wall_s']:9.4f} s  "
              f"{mp['wall_s'] / mp['steps'] * 1e6:9.1f} us/step")
+    if "direct" in r:
+        echo(f"  {'hand-written loop (same blocks, no master)':<50}  {r['direct']['wall_s']:9.4f} s  "
+             f"{r['direct_us_per_step']:9.1f} us/step")
     pa = r[f"alone:{r['plant']}"]
     echo(f"  {r['plant'] + ' alone (recorded inputs, no master)':<50}  {pa['wall_s']:9.4f} s  "
          f"{r['plant_alone_us_per_step']:9.1f} us/step")
     if "solvesteps_us_per_step" in r:
-        echo(f"  {'Exudyn SolveSteps alone (physics floor)':<50}  {pa['solvesteps_wall_s']:9.4f} s  "
+        echo(f"  {'Exudyn step alone (restart + SolveSteps, floor)':<50}  {pa['solvesteps_wall_s']:9.4f} s  "
              f"{r['solvesteps_us_per_step']:9.1f} us/step")
     for n in r["components"]:
         if n == r["plant"]:
@@ -68,9 +71,11 @@ def _print_bench(r: dict, echo) -> None:
         echo(f"ratio co-sim / monolithic        {x:7.3f}   goal <= 1.15  {_ok(x <= 1.15)}")
     else:
         echo("ratio co-sim / monolithic        n/a")
+    if "ratio_cosim_direct" in r:
+        echo(f"ratio co-sim / hand-written loop {r['ratio_cosim_direct']:7.3f}   (the master's own cost)")
     echo(f"ratio co-sim / plant alone       {r['ratio_cosim_plant_alone']:7.3f}")
     if "ratio_cosim_solvesteps" in r:
-        echo(f"ratio co-sim / Exudyn SolveSteps {r['ratio_cosim_solvesteps']:7.3f}")
+        echo(f"ratio co-sim / Exudyn step      {r['ratio_cosim_solvesteps']:7.3f}")
     if "cosim_fmu" in r:
         if r.get("ratio_cosim_fmu_monolithic") is not None:
             x = r["ratio_cosim_fmu_monolithic"]
