@@ -284,7 +284,7 @@ class ProbePlant(_PlantBlock):
         self._check_inputs()
         self.model = ProbeModel(self.tissue, mass, ks, ds, p0, v0, g)
         self.model.set_inputs(*self._cmds())  # before the solver computes initial accelerations
-        self.solver = IncrementalSolver(self.model.mbs, self.substeps)
+        self.solver = IncrementalSolver(self.model.mbs, self.substeps, newton="jacobian")
         p, vel = self.model.tip()
         self._write_outputs(p, vel, 0.0)
 

@@ -10,9 +10,8 @@ communication step the current state is copied into Exudyn's *initial* configura
 solve, a few microseconds). Two consequences, both wanted: a step depends on (q, q_t), the inputs
 and the parameters only, so a restored system steps bitwise identically; and the acceleration at
 the step start already sees the new (zero-order-held) inputs, so the trapezoidal rule integrates
-the held input over the whole step instead of averaging it with the previous one. The Newton
-Jacobian is refreshed at the start of every internal step (``modifiedNewtonJacUpdatePerStep``), so no
-Jacobian of an earlier step influences the iterates either.
+the held input over the whole step instead of averaging it with the previous one. No Jacobian of an
+earlier step influences the iterates either (see the Newton iteration matrix below).
 
 The restart is not a mere predictor: the trapezoidal rule uses the start-of-step acceleration in
 its update, so without it a step integrates the mean of the previous and the new held input. Checked
@@ -24,7 +23,7 @@ that that call recomputes the step size from the *settings'* start/end time, so 
 and the iteration's own time fields are set after it (a step size off by one ulp already moves the
 closed-loop liver-scan results by 2e-8).
 
-Newton iteration matrix: the restart factorises the mass matrix M(q_n) (for the start acceleration)
+Newton iteration matrix (``newton="mass"``, the Panda): the restart factorises the mass matrix M(q_n) (for the start acceleration)
 in the solver's Jacobian storage, and Newton then iterates with it instead of a freshly
 differentiated Jacobian: ``SolveSteps`` requests a Jacobian at every call, and the solver's
 pre-step hook withdraws that request for the first internal step. In the solver's scaled
@@ -33,7 +32,10 @@ the Panda (gravity; no stiff element, contact is an explicit tip load) are ~1e-3
 contracts by ~1e-3 per iteration. Should contraction fall short (> ``modifiedNewtonContractivity``),
 Exudyn computes the full Jacobian itself within the same step. The iteration matrix is thus a
 function of the step's start state only, so rollback stays bitwise, and results agree with
-per-step Jacobians to Newton tolerance.
+per-step Jacobians to Newton tolerance (tests/test_plant_kinematics.py). On liver-scan: 2.9 Newton
+iterations and no Jacobian per step, against 2 iterations and 2 numerical Jacobians (7 right-hand
+sides each). ``newton="jacobian"`` (the probe plant, whose 10 kN/m servo makes K matter) keeps
+Exudyn's Jacobian at every internal step.
 
 No solution, sensor or solver-information files are written and nothing is printed.
 """
@@ -46,7 +48,7 @@ __all__ = ["IncrementalSolver"]
 _INITIAL = exu.ConfigurationType.Initial
 
 
-def _settings(substeps: int, h: float) -> "exu.SimulationSettings":
+def _settings(substeps: int, h: float, jacobian_per_step: bool = False) -> "exu.SimulationSettings":
     sim = exu.SimulationSettings()
     ti = sim.timeIntegration
     ti.numberOfSteps = int(substeps)
@@ -59,7 +61,7 @@ def _settings(substeps: int, h: float) -> "exu.SimulationSettings":
     ti.generalizedAlpha.newmarkGamma = 0.5
     ti.generalizedAlpha.computeInitialAccelerations = True
     ti.newton.useModifiedNewton = True
-    ti.newton.modifiedNewtonJacUpdatePerStep = False  # see the module docstring
+    ti.newton.modifiedNewtonJacUpdatePerStep = bool(jacobian_per_step)  # see the module docstring
     # relative to the step's initial residual (~ M times the acceleration change over one step): 1e-6
     # moves liver-scan tip positions by 2e-11 m against 1e-8 and saves 0.8 Newton iterations per step
     ti.newton.relativeTolerance = 1e-6
@@ -91,12 +93,18 @@ class IncrementalSolver:
     h : the expected communication step (s); another h is accepted (re-sets the step count).
     pre_step : the model's own ``PreStepUserFunction`` ``(mbs, t) -> bool``, if any: the solver owns
         the hook (it withdraws the Jacobian request of each call's first internal step) and calls it.
+    newton : ``"mass"`` - iterate with the restart's mass matrix (module docstring); ``"jacobian"``
+        - Exudyn's Jacobian at every internal step (for stiff models: the probe's 10 kN/m servo
+        needs 7 mass-matrix iterations per step against 1 with its Jacobian).
     """
 
-    def __init__(self, mbs, substeps: int, h: float = 1e-3, pre_step=None):
+    def __init__(self, mbs, substeps: int, h: float = 1e-3, pre_step=None, newton: str = "mass"):
+        if newton not in ("mass", "jacobian"):
+            raise ValueError(f"newton must be 'mass' or 'jacobian', got {newton!r}")
         self.mbs = mbs
         self.substeps = int(substeps)
-        self.sim = _settings(self.substeps, h)
+        self.newton = newton
+        self.sim = _settings(self.substeps, h, jacobian_per_step=newton == "jacobian")
         self.solver = exu.MainSolverImplicitSecondOrder()
         self.solver.InitializeSolver(mbs, self.sim)
         self._h = h
@@ -137,7 +145,7 @@ class IncrementalSolver:
         it.startTime = t
         it.endTime = t + h
         it.currentTime = t
-        self._first = True
+        self._first = self.newton == "mass"
         if not self._solve(self.mbs, self.sim):
             raise RuntimeError(f"Exudyn step [{t}, {t + h}] did not converge: "
                                f"{self.solver.GetErrorString()}")

@@ -1,0 +1,96 @@
+"""The Panda plant's compiled tip kinematics and contact load against Exudyn's own computation, and
+the solver's Newton scheme (mass-matrix iteration) against per-step Jacobians."""
+from __future__ import annotations
+
+import exudyn as exu
+import exudyn.itemInterface as eii
+import numpy as np
+import pytest
+
+from plant.block import PandaPlant
+from plant.robot import DEFAULT_Q_START, PandaModel
+from plant.tissue import TissueParams
+
+_P = exu.OutputVariableType.Position
+_V = exu.OutputVariableType.Velocity
+
+
+def _model(q, qd, env="none"):
+    m = PandaModel(TissueParams(environment=env), q)
+    m.mbs.systemData.SetODE2Coordinates_t(list(qd))
+    return m
+
+
+def test_kinematics_match_exudyn_markers_and_mid_step_prediction():
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q = np.array(DEFAULT_Q_START) + rng.uniform(-0.6, 0.6, 7)
+        qd = rng.uniform(-1.0, 1.0, 7)
+        m = _model(q, qd)
+        mo = m.mbs.GetMarkerOutput
+        hh = 0.0005
+        p, v, pf, pm, vm, J = m.kin(q, qd, hh)
+        assert np.allclose(p, mo(m.tip_marker, _P), atol=1e-12)
+        assert np.allclose(v, mo(m.tip_marker, _V), atol=1e-12)
+        assert np.allclose(pf, mo(m.flange_marker, _P), atol=1e-12)
+        # the mid-step values are the same kinematics at q + hh qd
+        m2 = _model(q + hh * qd, qd)
+        assert np.allclose(pm, m2.mbs.GetMarkerOutput(m2.tip_marker, _P), atol=1e-12)
+        assert np.allclose(vm, m2.mbs.GetMarkerOutput(m2.tip_marker, _V), atol=1e-12)
+        # J maps joint rates to the tip velocity
+        assert np.allclose(np.reshape(J, (3, 7)) @ qd, vm, atol=1e-12)
+
+
+def test_contact_joint_load_equals_exudyn_tip_force_load():
+    """J_tip^T F on the joints is what Exudyn applies for a force F on the tip marker."""
+    rng = np.random.default_rng(4)
+    q = np.array(DEFAULT_Q_START) + rng.uniform(-0.4, 0.4, 7)
+    F = np.array([3.0, -2.0, 7.5])
+    m = _model(q, np.zeros(7))
+    J = np.reshape(m.kin(q, np.zeros(7))[5], (3, 7))
+    s = exu.MainSolverImplicitSecondOrder()
+    sim = exu.SimulationSettings()
+    s.InitializeSolver(m.mbs, sim)
+    s.ComputeODE2RHS(m.mbs)
+    r0 = np.array(s.GetSystemResidual())[:7]
+    m.mbs.AddLoad(eii.LoadForceVector(markerNumber=m.tip_marker, loadVector=list(F)))
+    m.mbs.Assemble()
+    s.InitializeSolver(m.mbs, sim)
+    s.ComputeODE2RHS(m.mbs)
+    r1 = np.array(s.GetSystemResidual())[:7]
+    assert np.allclose(r1 - r0, J.T @ F, rtol=1e-10, atol=1e-10)
+
+
+def _liver_scan(stop_time, per_step_jacobian):
+    """The closed-loop liver-scan (in-process blocks) to ``stop_time``; returns the plant block,
+    its Exudyn solver and the recorded data."""
+    from cosim.master import Master
+    from cosim.scenario import load_scenario
+    from cosim.system import build_system
+
+    sc = load_scenario("liver-scan", {"experiment.stop_time": stop_time,
+                                      "components.plant.use": "block",
+                                      "components.controller.use": "block"})
+    system = build_system(sc)
+    try:
+        m = Master.from_scenario(sc, system)
+        m.initialize()
+        plant = system.components["plant"].block
+        s = plant.solver.solver
+        if per_step_jacobian:  # Exudyn re-requests a Jacobian after the pre-step hook: one every step
+            s.newton.modifiedNewtonJacUpdatePerStep = True
+        m.advance(m.n_steps())
+        return plant, (s.it.newtonStepsCount, s.it.newtonJacobiCount), m.recorder.data()
+    finally:
+        system.terminate()
+
+
+def test_mass_matrix_newton_matches_per_step_jacobians():
+    a, (na, ja), da = _liver_scan(0.6, per_step_jacobian=False)
+    assert max(da["plant.contact.force_normal"]) > 2.0   # in contact with the abdomen
+    assert ja == 0                                       # no numerical Jacobian was needed
+    assert na / 600 < 3.5
+    b, (nb, jb), db = _liver_scan(0.6, per_step_jacobian=True)
+    assert jb >= 600                                     # the reference differentiated every step
+    assert np.max(np.abs(da["plant.robot.q[1]"] - db["plant.robot.q[1]"])) < 1e-8
+    assert np.max(np.abs(da["plant.contact.force_normal"] - db["plant.contact.force_normal"])) < 1e-5
