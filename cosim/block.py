@@ -138,14 +138,11 @@ class Block:
         return [v[i] for i in vrs]
 
     def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None:
-        vals = list(map(float, values))
-        t = sum(vals)
-        if t != t:  # a NaN (or inf - inf) among them: name the first NaN, if any
-            for i, x in zip(vrs, vals):
-                if math.isnan(x):
-                    raise BlockError(f"{self.model_name}: NaN given for {self.variables[i].name!r}")
         v = self.values
-        for i, x in zip(vrs, vals):
+        for i, x in zip(vrs, values):
+            x = float(x)
+            if math.isnan(x):
+                raise BlockError(f"{self.model_name}: NaN given for {self.variables[i].name!r}")
             v[i] = x
 
     get_integer = get_boolean = get_string = get_real

@@ -115,7 +115,6 @@ class _PlantBlock(Block):
         self._i_st = self.vrs("sensor.torque[*]")
         self._i_k = vr["tissue.local_stiffness"]
         self._i_in = [i for i, v in enumerate(self.variables) if v.causality == "input"]
-        self._get_in = _getter(self._i_in)
         self._names_in = [self.variables[i].name for i in self._i_in]
 
     # -- parameter checking ------------------------------------------------------------------
@@ -188,8 +187,6 @@ class _PlantBlock(Block):
 
     def _check_inputs(self):
         v = self.values
-        if math.isfinite(sum(self._get_in(v))):  # overflow of finite values falls through, too
-            return
         for i in self._i_in:
             x = v[i]
             if not math.isfinite(x):

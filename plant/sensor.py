@@ -72,14 +72,16 @@ class FTSensor:
                 off[i] += dr * w[k + i]
                 raw[i] = true6[i] + off[i] + ns * w[k + 6 + i]
         else:
-            raw = list(true6)
+            raw = true6
         if not self.started or self._alpha == 1.0:
-            self.out = raw
+            self.out = list(raw)
             self.started = True
         else:
             a = self._alpha
-            o = self.out
-            self.out = [o[i] + a * (raw[i] - o[i]) for i in range(6)]
+            o0, o1, o2, o3, o4, o5 = self.out
+            r0, r1, r2, r3, r4, r5 = raw
+            self.out = [o0 + a * (r0 - o0), o1 + a * (r1 - o1), o2 + a * (r2 - o2),
+                        o3 + a * (r3 - o3), o4 + a * (r4 - o4), o5 + a * (r5 - o5)]
         return self.out
 
     def get_state(self):

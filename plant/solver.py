@@ -32,7 +32,7 @@ the Panda (gravity; no stiff element, contact is an explicit tip load) are ~1e-3
 contracts by ~1e-3 per iteration. Should contraction fall short (> ``modifiedNewtonContractivity``),
 Exudyn computes the full Jacobian itself within the same step. The iteration matrix is thus a
 function of the step's start state only, so rollback stays bitwise, and results agree with
-per-step Jacobians to Newton tolerance (tests/test_plant_kinematics.py). On liver-scan: 2.9 Newton
+per-step Jacobians to Newton tolerance (tests/test_plant_kinematics.py). On liver-scan: 2.2 Newton
 iterations and no Jacobian per step, against 2 iterations and 2 numerical Jacobians (7 right-hand
 sides each). ``newton="jacobian"`` (the probe plant, whose 10 kN/m servo makes K matter) keeps
 Exudyn's Jacobian at every internal step.
@@ -62,9 +62,12 @@ def _settings(substeps: int, h: float, jacobian_per_step: bool = False) -> "exu.
     ti.generalizedAlpha.computeInitialAccelerations = True
     ti.newton.useModifiedNewton = True
     ti.newton.modifiedNewtonJacUpdatePerStep = bool(jacobian_per_step)  # see the module docstring
-    # relative to the step's initial residual (~ M times the acceleration change over one step): 1e-6
-    # moves liver-scan tip positions by 2e-11 m against 1e-8 and saves 0.8 Newton iterations per step
-    ti.newton.relativeTolerance = 1e-6
+    # relative to the step's initial residual (~ M times the acceleration change over one step).
+    # 1e-5 saves 1.4 of 3.9 Newton iterations per step against 1e-8; on 0.6 s of liver-scan it moves
+    # contact forces by 1.4e-4 N and tip positions by 0.14 um from per-step-Jacobian iterates, where
+    # halving the internal step moves them by 0.12 N and 47 um (the discretisation error dominates
+    # by ~800x); the liver-scan metrics change in the 8th digit
+    ti.newton.relativeTolerance = 1e-5
     ti.newton.absoluteTolerance = 1e-10
     ti.adaptiveStep = False
     ti.automaticStepSize = False
