@@ -405,7 +405,9 @@ class FMUComponent(Component):
     def read(self, port):
         if self._getReal(self._c, port.vr, port.n, port.val) > 1:
             raise StepFailed(self.name, "getReal", self._reason())
-        return port.val
+        # a list: assigning the ctypes array itself into a list slice converts element by element
+        # through ctypes (8 us for 35 values, against 2 us for this copy)
+        return port.val[:]
 
     def write(self, port, values):
         port.val[:] = values
