@@ -308,6 +308,7 @@ class ControllerBlock(Block):
         if not nn > 0:
             raise BlockError("force.normal: must be a non-zero vector")
         P["force.normal"] = P["force.normal"] / nn
+        self._normal0 = tuple(float(x) for x in P["force.normal"])
         P["_setpoints"] = parse_setpoints(P["force.setpoints"])
         if P["bfnn.n_mf"] < 2:
             raise BlockError(f"bfnn.n_mf: must be >= 2, got {P['bfnn.n_mf']!r}")
@@ -340,6 +341,9 @@ class ControllerBlock(Block):
         self._vr_plan_out = self.vrs(*_PLAN_OUT)
         self._vr_retract, self._vr_retract_speed = self.vr["safety.retract"], self.vr["safety.retract_speed"]
         self._get_fast_in = itemgetter(*self.vrs(*_FAST_IN))
+        self._get_force = itemgetter(*self.vrs("sensor.force[*]"))
+        self._get_pos = itemgetter(*self.vrs("probe.position[*]"))
+        self._get_vel = itemgetter(*self.vrs("probe.velocity[*]"))
         self._vr_fast_out = self.vrs(*_FAST_OUT)
         self._vr_margin = self.vr["blf.margin"]
         self._iv = {k: self.vrs(f"{k}[*]") for k in (
@@ -461,18 +465,22 @@ class ControllerBlock(Block):
 
     # -- one controller sample --------------------------------------------------------------
     def _planner_sample(self, tk: float) -> None:
+        # 3-vectors as tuples/lists here (NumPy's per-operation cost on 3 elements dominated this
+        # sample); the held state in st stays NumPy, as the inner sample and the NumPy law use it
         P, st, T = self._P, self._st, self._T
-        F_e = self._in("sensor.force")
-        xi = self._in("probe.position")
-        xi_dot = self._in("probe.velocity")
+        v = self.values
+        F_e = self._get_force(v)
+        xi_dot = self._get_vel(v)
         torque = P["controller.mode"] == "torque"
         if st["xi_a"] is None:
+            xi = np.array(self._get_pos(v), dtype=float)
             st["xi_a"] = xi.copy()
             st["xi0"] = xi.copy()
             if torque:
                 st["R_d"] = panda.forward_kinematics(self._in("robot.q"), P["robot.tool_offset"])[1]
         # contact detection and desired force
-        nF = float(np.linalg.norm(F_e))
+        F0, F1, F2 = F_e
+        nF = math.sqrt(F0 * F0 + F1 * F1 + F2 * F2)
         thr = P["force.contact_threshold"]
         if nF > thr:
             if not st["contact"]:
@@ -481,64 +489,75 @@ class ControllerBlock(Block):
                     st["t_contact"] = tk
         elif st["contact"] and not P["force.contact_latch"] and nF < 0.5 * thr:
             st["contact"] = False
-        n = P["force.normal"]
+        n = self._normal0
         if P["force.direction"] == "measured" and nF >= 0.5 * thr:
-            n = F_e / nF
+            n = (F0 / nF, F1 / nF, F2 / nF)
         mag = 0.0
         if st["contact"]:
             origin = st["t_contact"] if P["force.schedule_from_contact"] else self._t0
             sp = P["_setpoints"]
             idx = min(int(math.floor((tk - origin) / P["force.setpoint_period"] + 1e-9)), len(sp) - 1)
-            mag = sp[max(idx, 0)]
+            mag = float(sp[max(idx, 0)])
             ramp = P["force.ramp_time"]
             if ramp > 0.0 and idx <= 0:
                 mag *= min(1.0, max(tk - st["t_contact"], 0.0) / ramp)
-        F_d = mag * n
+        F_d = [mag * n[0], mag * n[1], mag * n[2]]
         # planner
         xi_a = st["xi_a"]
-        F_plan = F_e if st["contact"] else np.zeros(3)  # free space: below-threshold force = offset/noise
+        xl = xi_a.tolist()
+        F_plan = F_e if st["contact"] else (0.0, 0.0, 0.0)  # free space: below-threshold force = offset/noise
         fp = self._fast_plan
         if fp is not None:                  # compiled field + planner_step (one C call)
             x = fp.x
-            x[0:3], x[3:6], x[6:9], x[9:18], x[18] = xi_a, F_plan, F_d, st["corr"].reshape(9), st["tank"]
-            x[19:22], x[22:25] = xi_dot, F_e
+            x[0:9] = (*xl, *F_plan, *F_d)
+            x[9:18] = st["corr"].reshape(9)
+            x[18:25] = (st["tank"], *xi_dot, *F_e)
             y = fp()
-            xa_dot, corr = y[0:3].copy(), y[4:13].reshape(3, 3).copy()
-            lam_norm, P_ref, P_star, P_tot, E_next, a, pp = y[[3, 13, 14, 15, 16, 17, 18]].tolist()
+            yl = y.tolist()
+            xdl = yl[0:3]
+            corr = y[4:13].reshape(3, 3).copy()
+            lam_norm, P_ref, P_star, P_tot, E_next, a, pp = (yl[3], yl[13], yl[14], yl[15], yl[16],
+                                                             yl[17], yl[18])
         else:
             f = np.asarray(P["_field"](xi_a), dtype=float).reshape(3)
             (xa_dot, Lam, corr, L_R, Xi, P_ref, P_star, P_tot, E_next, a) = self._plan(
-                f, F_plan, F_d, st["corr"], st["tank"])
-            xa_dot = np.asarray(xa_dot, dtype=float).reshape(3)
+                f, np.array(F_plan, dtype=float), np.array(F_d), st["corr"], st["tank"])
+            xdl = np.asarray(xa_dot, dtype=float).reshape(3).tolist()
             lam_norm = float(np.linalg.norm(Lam))
             P_ref, P_star, P_tot, a = (float(np.asarray(x).reshape(())) for x in (P_ref, P_star, P_tot, a))
-            pp = float(laws.port_power(xi_dot, F_e))
+            corr = np.asarray(corr, dtype=float).reshape(3, 3)
+            E_next = float(np.asarray(E_next).reshape(()))
+            pp = float(laws.port_power(np.array(xi_dot), np.array(F_e)))
         if nF >= 0.5 * thr:                                 # last measured outward normal
-            st["retract_omega"] = F_e / nF
-        v = self.values
+            st["retract_omega"] = (F0 / nF, F1 / nF, F2 / nF)
         if v[self._vr_retract] > 0.5:   # safety retract: away from the tissue
             omega = st.get("retract_omega")
             if omega is None:
-                omega = np.asarray(P["force.normal"], dtype=float)
-            xa_dot = v[self._vr_retract_speed] * omega
-            mag, F_d = 0.0, np.zeros(3)
-        st["corr"] = corr if fp is not None else np.asarray(corr, dtype=float).reshape(3, 3)
-        st["tank"] = float(E_next) if fp is not None else float(np.asarray(E_next).reshape(()))
+                omega = self._normal0
+            s_r = v[self._vr_retract_speed]
+            xdl = [s_r * omega[0], s_r * omega[1], s_r * omega[2]]
+            mag, F_d = 0.0, [0.0, 0.0, 0.0]
+        st["corr"] = corr
+        st["tank"] = float(E_next)
         st["po_energy"] += T * float(P_tot)
         st["port_energy"] += T * pp
-        st["xa_ddot"] = (xa_dot - st["xa_dot"]) / T if st["kp"] > 0 else np.zeros(3)
-        st["xa_dot"], st["xi_a_k"], st["t_k"] = xa_dot, xi_a.copy(), tk
+        if st["kp"] > 0:
+            xp = st["xa_dot"]
+            st["xa_ddot"] = np.array([(xdl[0] - xp[0]) / T, (xdl[1] - xp[1]) / T, (xdl[2] - xp[2]) / T])
+        else:
+            st["xa_ddot"] = np.zeros(3)
+        st["xa_dot"], st["xi_a_k"], st["t_k"] = np.array(xdl), xi_a.copy(), tk
         # outputs (held until the next sample), one pass over precomputed value references
-        meas = float(F_e @ n)
-        xl, xdl = xi_a.tolist(), xa_dot.tolist()
-        vals = (xl + xdl + xl + xdl + np.asarray(F_d, dtype=float).tolist()
-                + [float(mag), meas, meas - mag if st["contact"] else 0.0, 1.0 if st["contact"] else 0.0,
+        meas = F0 * n[0] + F1 * n[1] + F2 * n[2]
+        c = st["contact"]
+        vals = (xl + xdl + xl + xdl + F_d
+                + [mag, meas, meas - mag if c else 0.0, 1.0 if c else 0.0,
                    lam_norm, float(P_tot), st["po_energy"], float(P_ref), float(P_star), pp,
                    st["port_energy"], st["tank"], float(a)])
         for i, x in zip(self._vr_plan_out, vals):
-            v[i] = float(x)
+            v[i] = x
         # advance the reference
-        st["xi_a"] = xi_a + T * xa_dot
+        st["xi_a"] = np.array([xl[0] + T * xdl[0], xl[1] + T * xdl[1], xl[2] + T * xdl[2]])
         self._fast_sync()
 
     def _control_sample(self, tj: float) -> None:
