@@ -468,28 +468,38 @@ Results: <code>sweep.parquet</code> (one row per run).</p>
 # -- throughput -------------------------------------------------------------------------------
 def throughput(scenario: str, grid: Sequence[str], *, workers: Sequence[int] = (1, 2),
                samples: int | None = None, seed: int = 0, stop_time: float | None = None,
-               sets: Sequence[str] = (), out: Path | str | None = None) -> dict:
-    """Runs/s of the same sweep with each worker count (fresh folders, cluster start excluded)."""
+               sets: Sequence[str] = (), out: Path | str | None = None, repeat: int = 1) -> dict:
+    """Runs/s of the same sweep with each worker count (fresh folders, cluster start excluded).
+
+    ``repeat`` > 1 alternates the worker counts (1, 2, 1, 2, ...) and keeps each count's fastest
+    pass: on a shared machine a single pass per count measures the neighbours as much as the sweep.
+    """
     import tempfile
 
     from dask.distributed import Client, LocalCluster
 
-    res: dict[str, Any] = {"workers": {}}
+    res: dict[str, Any] = {"workers": {}, "repeat": max(1, int(repeat)), "passes": []}
     base = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="cosim_sweep_tp_"))
-    for w in workers:
-        cluster = LocalCluster(processes=True, n_workers=w, threads_per_worker=1,
-                               dashboard_address=":0", silence_logs=40)
-        client = Client(cluster)
-        try:
-            client.wait_for_workers(w)
-            s = run_sweep(scenario, grid, out=base / f"workers-{w}", samples=samples, seed=seed,
-                          stop_time=stop_time, sets=sets, html=False, client=client)
-        finally:
-            client.close()
-            cluster.close()
-        res["workers"][w] = {"runs": s["executed"], "wall_s": s["wall_s"],
-                             "runs_per_s": s["executed"] / s["wall_s"] if s["wall_s"] > 0 else None,
-                             "by_status": s["by_status"]}
+    for r in range(res["repeat"]):
+        for w in workers:
+            cluster = LocalCluster(processes=True, n_workers=w, threads_per_worker=1,
+                                   dashboard_address=":0", silence_logs=40)
+            client = Client(cluster)
+            try:
+                client.wait_for_workers(w)
+                s = run_sweep(scenario, grid, out=base / f"workers-{w}" / f"pass-{r + 1}",
+                              samples=samples, seed=seed, stop_time=stop_time, sets=sets, html=False,
+                              client=client)
+            finally:
+                client.close()
+                cluster.close()
+            rec = {"runs": s["executed"], "wall_s": s["wall_s"],
+                   "runs_per_s": s["executed"] / s["wall_s"] if s["wall_s"] > 0 else None,
+                   "by_status": s["by_status"]}
+            res["passes"].append({"workers": w, **rec})
+            old = res["workers"].get(w)
+            if old is None or (rec["runs_per_s"] or 0.0) > (old["runs_per_s"] or 0.0):
+                res["workers"][w] = rec
     ws = list(res["workers"])
     if len(ws) >= 2 and res["workers"][ws[0]]["runs_per_s"]:
         res["ratio"] = res["workers"][ws[-1]]["runs_per_s"] / res["workers"][ws[0]]["runs_per_s"]

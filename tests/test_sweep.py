@@ -145,3 +145,17 @@ def test_cli_sweep_prints_summary(tmp_path):
     assert p.returncode == 0, p.stderr
     assert "2 runs (2 executed, 0 skipped as complete): 2 ok" in p.stdout
     assert pq.read_table(tmp_path / "cli" / "sweep.parquet").num_rows == 2
+
+
+def test_throughput_alternates_passes_and_keeps_each_counts_best(tmp_path):
+    r = S.throughput("two-mass", [f"{K}=900,1100"], stop_time=0.02, out=tmp_path, repeat=2)
+    assert r["repeat"] == 2 and set(r["workers"]) == {1, 2}
+    for w in (1, 2):
+        v = r["workers"][w]
+        assert v["runs"] == 2 and v["by_status"] == {"ok": 2}
+        assert v["runs_per_s"] == pytest.approx(2 / v["wall_s"])
+        assert (tmp_path / f"workers-{w}" / "pass-1").is_dir()
+        assert (tmp_path / f"workers-{w}" / "pass-2").is_dir()
+        assert v["runs_per_s"] == max(p["runs_per_s"] for p in r["passes"] if p["workers"] == w)
+    assert [p["workers"] for p in r["passes"]] == [1, 2, 1, 2]
+    assert r["ratio"] == pytest.approx(r["workers"][2]["runs_per_s"] / r["workers"][1]["runs_per_s"])

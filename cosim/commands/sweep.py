@@ -28,6 +28,8 @@ def register(app: typer.Typer) -> None:
               timeout: Optional[float] = typer.Option(None, "--timeout", help="per-run timeout (s)"),
               throughput: bool = typer.Option(False, "--throughput",
                                               help="time the sweep with 1 and with 2 workers instead"),
+              repeat: int = typer.Option(2, "--repeat",
+                                         help="throughput: alternating passes per worker count; the best is kept"),
               quiet: bool = typer.Option(False, "--quiet", "-q")):
         """Grid or Monte-Carlo sweep: runs/<id>/, sweep.json, sweep.parquet, sweep.html (resumable)."""
         from .. import sweep as S
@@ -40,11 +42,14 @@ def register(app: typer.Typer) -> None:
         if workers < 1:
             raise InputError(f"--workers: must be >= 1, got {workers}")
         if throughput:
+            if repeat < 1:
+                raise InputError(f"--repeat: must be >= 1, got {repeat}")
             r = S.throughput(scenario, specs, samples=samples, seed=seed, stop_time=stop_time,
-                             sets=list(set_ or []), out=out)
+                             sets=list(set_ or []), out=out, repeat=repeat)
             n = next(iter(r["workers"].values()))["runs"]
             typer.echo(f"sweep throughput: {scenario}, {n} runs per sweep, each run a fresh subprocess, "
-                       f"LocalCluster(processes=True, threads_per_worker=1), cluster start excluded")
+                       f"LocalCluster(processes=True, threads_per_worker=1), cluster start excluded, "
+                       f"best of {r['repeat']} alternating passes")
             for w, v in r["workers"].items():
                 typer.echo(f"  {w} worker{'s' if w > 1 else ' '}  {v['runs_per_s']:7.3f} runs/s  "
                            f"({v['runs']} runs in {v['wall_s']:.2f} s; {v['by_status']})")
