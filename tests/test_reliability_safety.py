@@ -101,3 +101,25 @@ def test_retract_withdraws_the_probe_then_stops(tmp_path):
     m = json.loads((out / "metrics.json").read_text())
     assert m["safety_events"][0]["action"] == "retract"
     assert "SAFETY RETRACT" in (out / "report.html").read_text()
+
+
+def test_retract_in_torque_mode_lifts_the_panda_probe_off_the_abdomen(tmp_path):
+    """liver-scan (Panda, joint torques at 1 kHz), force limit 6 N at first contact: the retract
+    reference along the measured normal is tracked by the BLF torque law, the contact opens and the
+    tip ends outside the abdomen (cylinder axis x = 0.5, z = -0.1 m, R = 0.25 m)."""
+    r = run_scenario("liver-scan", ["safety.max_contact_force_N=6",
+                                    "components.controller.parameters.safety.retract_speed=0.1"],
+                     out_dir=tmp_path / "out", stop_time=1.5, write_report=False)
+    assert r.status == "failed" and "retracted (controller.safety.retract = 1) for 0.5 s" in r.reason
+    [ev] = r.safety_events
+    assert ev["action"] == "retract" and 6.0 < ev["value"] < 7.0
+    assert r.failed_time_s == pytest.approx(ev["time_s"] + 0.5, abs=1.5e-3)
+    d = r.data()
+    after = d["time"] > ev["time_s"] + 0.02
+    assert np.all(d["controller.force.desired_normal"][after] == 0.0)
+    radius = np.hypot(d["plant.probe.position[1]"] - 0.5, d["plant.probe.position[3]"] + 0.1)
+    i0 = np.searchsorted(d["time"], ev["time_s"])
+    assert radius[i0] < 0.25 and radius[i0:].min() > 0.23    # overshoot after the event < 2 cm
+    assert radius[-1] > 0.28                                  # 3 cm clear of the surface at the stop
+    assert np.all(d["plant.contact.force_normal"][-100:] == 0.0)
+    assert d["controller.blf.margin"].min() > 0.0
