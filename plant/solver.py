@@ -23,19 +23,20 @@ that that call recomputes the step size from the *settings'* start/end time, so 
 and the iteration's own time fields are set after it (a step size off by one ulp already moves the
 closed-loop liver-scan results by 2e-8).
 
-Newton iteration matrix (``newton="mass"``, the Panda): the restart factorises the mass matrix M(q_n) (for the start acceleration)
-in the solver's Jacobian storage, and Newton then iterates with it instead of a freshly
-differentiated Jacobian: ``SolveSteps`` requests a Jacobian at every call, and the solver's
-pre-step hook withdraws that request for the first internal step. In the solver's scaled
-acceleration form the full Jacobian is M + gamma h D + beta h^2 K; at h = 1 ms the D and K terms of
-the Panda (gravity; no stiff element, contact is an explicit tip load) are ~1e-3 of M, so Newton
-contracts by ~1e-3 per iteration. Should contraction fall short (> ``modifiedNewtonContractivity``),
-Exudyn computes the full Jacobian itself within the same step. The iteration matrix is thus a
-function of the step's start state only, so rollback stays bitwise, and results agree with
-per-step Jacobians to Newton tolerance (tests/test_plant_kinematics.py). On liver-scan: 2.2 Newton
-iterations and no Jacobian per step, against 2 iterations and 2 numerical Jacobians (7 right-hand
-sides each). ``newton="jacobian"`` (the probe plant, whose 10 kN/m servo makes K matter) keeps
-Exudyn's Jacobian at every internal step.
+Newton iteration matrix (``newton="mass"``, the Panda): the restart factorises the mass matrix
+M(q_n) (for the start acceleration) in the solver's Jacobian storage, and Newton then iterates with
+it instead of a freshly differentiated Jacobian: ``SolveSteps`` requests a Jacobian at every call,
+and the solver's pre-step hook withdraws that request for the first internal step. In the solver's
+scaled acceleration form the full Jacobian is M + gamma h D + beta h^2 K; at h = 1 ms the D and K
+terms of the Panda (gravity; no stiff element, the contact enters as an explicit joint load) are
+~1e-3 of M, so Newton contracts by ~1e-3 per iteration. Should contraction fall short
+(> ``modifiedNewtonContractivity``), Exudyn computes the full Jacobian itself within the same step.
+The iteration matrix is thus a function of the step's start state only, so rollback stays bitwise,
+and results agree with per-step Jacobians to Newton tolerance (tests/test_plant_kinematics.py). On
+liver-scan: 2.2-2.4 Newton iterations and no Jacobian per step, against 2 iterations and 2
+numerical Jacobians (7 right-hand sides each); the Exudyn step fell from ~86 to ~40 us.
+``newton="jacobian"`` (the probe plant, whose 10 kN/m servo makes K matter) keeps Exudyn's Jacobian
+at every internal step.
 
 No solution, sensor or solver-information files are written and nothing is printed.
 """
