@@ -43,3 +43,22 @@ def test_index_matches_time_domain_port_energy(scenario, master):
     mean_power = np.mean(F[1, tail] * y[tail])
     assert mean_power == pytest.approx(0.5 * reG, rel=0.05, abs=1e-6)
     assert (mean_power < 0) == (r["nu"] < 0)
+
+
+@pytest.mark.parametrize("scenario,master", [("case1", "jacobi"), ("liver-scan", "jacobi"),
+                                             ("liver-scan", "gauss-seidel")])
+def test_kyp_lmi_agrees_with_the_frequency_index(scenario, master):
+    """control.ispassive (KYP lemma LMI, cvxopt) and nu >= 0 give the same verdict on every port."""
+    cfg = config.BUILTIN[scenario] if scenario in config.BUILTIN else config.load(scenario)
+    r = analyse_ports(cfg, master)
+    verdicts = {name: (v["passive"], v["ispassive_kyp"]) for name, v in r.items()
+                if isinstance(v, dict) and "ispassive_kyp" in v}
+    assert set(verdicts) == {"planner", "robot", "robot_sampled"}
+    for name, (freq, kyp) in verdicts.items():
+        assert kyp is freq, name
+    assert verdicts["robot_sampled"][0] is (master == "gauss-seidel")   # Jacobi's delay: not passive
+
+
+def test_ill_conditioned_kyp_is_null_not_an_error():
+    r = analyse_ports(config.BUILTIN["case1"], "gauss-seidel")
+    assert r["robot_sampled"]["passive"] and r["robot_sampled"]["ispassive_kyp"] is None

@@ -13,7 +13,10 @@ The index reported is the input-feedforward passivity index
 ``nu = min_omega lambda_min((G(jw) + G(jw)^H)/2)`` (N^-1 m/s): nu >= 0 passive, nu > 0 input-strictly
 passive, nu < 0 not passive (a shortage of passivity |nu|). The tangential channel of the planner has
 zero gain at the equilibrium, so nu of the 2x2 port is 0 at best; ``nu_normal`` is the normal channel.
-If cvxopt is installed, ``control.ispassive`` (KYP LMI) is reported as well.
+As an independent check, ``control.ispassive`` (the KYP lemma LMI, solved with cvxopt) is reported as
+``ispassive_kyp``; it is ``null`` when the LMI is ill conditioned (python-control raises ValueError,
+e.g. case 1 sampled under Gauss-Seidel) or cvxopt is missing. Where both exist they agree on the
+project's scenarios (tests/test_stability_passivity.py).
 """
 from __future__ import annotations
 
@@ -122,7 +125,7 @@ def passivity_index(sys, n_freq: int = 1500, channel: int | None = None) -> dict
     try:
         import cvxopt  # noqa: F401
         res["ispassive_kyp"] = bool(control.ispassive(sys))
-    except ImportError:
+    except (ImportError, ValueError):   # no cvxopt / an ill-conditioned LMI
         res["ispassive_kyp"] = None
     return res
 
