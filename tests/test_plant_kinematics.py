@@ -63,7 +63,7 @@ def test_contact_joint_load_equals_exudyn_tip_force_load():
     assert np.allclose(r1 - r0, J.T @ F, rtol=1e-10, atol=1e-10)
 
 
-def _liver_scan(stop_time, per_step_jacobian):
+def _liver_scan(stop_time, per_step_jacobian, substeps=1):
     """The closed-loop liver-scan (in-process blocks) to ``stop_time``; returns the plant block,
     its Exudyn solver and the recorded data."""
     from cosim.master import Master
@@ -72,7 +72,8 @@ def _liver_scan(stop_time, per_step_jacobian):
 
     sc = load_scenario("liver-scan", {"experiment.stop_time": stop_time,
                                       "components.plant.use": "block",
-                                      "components.controller.use": "block"})
+                                      "components.controller.use": "block",
+                                      "components.plant.parameters.plant.substeps": substeps})
     system = build_system(sc)
     try:
         m = Master.from_scenario(sc, system)
@@ -99,3 +100,22 @@ def test_mass_matrix_newton_matches_per_step_jacobians():
     assert np.max(np.abs(da["plant.robot.q[1]"] - db["plant.robot.q[1]"])) < 2e-6
     assert np.max(np.abs(da["plant.probe.position[3]"] - db["plant.probe.position[3]"])) < 1e-6
     assert np.max(np.abs(da["plant.contact.force_normal"] - db["plant.contact.force_normal"])) < 1e-3
+
+
+def test_internal_substeps_refresh_the_contact_load_in_the_pre_step(monkeypatch):
+    """plant.substeps = 2: the second internal step's contact load comes from the pre-step (state
+    read from Exudyn); the trajectory stays within the discretisation error of one substep."""
+    calls = []
+    orig = PandaModel._contact_torque
+    monkeypatch.setattr(PandaModel, "_contact_torque",
+                        lambda self, p, v, J: (calls.append(1), orig(self, p, v, J))[1])
+    _, (n1, j1), d1 = _liver_scan(0.6, False)
+    assert len(calls) == 600 + 1                  # once per step (and once at initialisation)
+    calls.clear()
+    _, (n2, j2), d2 = _liver_scan(0.6, False, substeps=2)
+    assert len(calls) == 2 * 600 + 1              # and once more per step, in the pre-step
+    assert j2 == 0 and n2 > n1                    # two Newton solves per step, still no Jacobian
+    f1, f2 = d1["plant.contact.force_normal"], d2["plant.contact.force_normal"]
+    assert max(f2) > 2.0
+    assert np.max(np.abs(f1 - f2)) < 0.3          # N; 0.12 N measured
+    assert np.max(np.abs(d1["plant.probe.position[3]"] - d2["plant.probe.position[3]"])) < 2e-4
