@@ -543,9 +543,10 @@ class ControllerBlock(Block):
         st["port_energy"] += T * pp
         if st["kp"] > 0:
             xp = st["xa_dot"]
-            st["xa_ddot"] = np.array([(xdl[0] - xp[0]) / T, (xdl[1] - xp[1]) / T, (xdl[2] - xp[2]) / T])
+            xdd = [(xdl[0] - xp[0]) / T, (xdl[1] - xp[1]) / T, (xdl[2] - xp[2]) / T]
         else:
-            st["xa_ddot"] = np.zeros(3)
+            xdd = [0.0, 0.0, 0.0]
+        st["xa_ddot"] = np.array(xdd)
         st["xa_dot"], st["xi_a_k"], st["t_k"] = np.array(xdl), xi_a.copy(), tk
         # outputs (held until the next sample), one pass over precomputed value references
         meas = F0 * n[0] + F1 * n[1] + F2 * n[2]
@@ -558,7 +559,10 @@ class ControllerBlock(Block):
             v[i] = x
         # advance the reference
         st["xi_a"] = np.array([xl[0] + T * xdl[0], xl[1] + T * xdl[1], xl[2] + T * xdl[2]])
-        self._fast_sync()
+        if self._fast is not None and self._fast_views:
+            self._fast.x[24:33] = (*xl, *xdl, *xdd)   # xi_a_k, xa_dot, xa_ddot; the rest is held
+        else:
+            self._fast_sync()
 
     def _control_sample(self, tj: float) -> None:
         """Tracking error and (torque mode) BLF + torque map at the inner rate (:func:`inner_law`).
