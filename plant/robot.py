@@ -128,7 +128,7 @@ class PandaModel:
         self._tau_c = [0.0] * 7   # contact load J_tip^T F on the joints (N m)
         self._dirty = True        # jointForceVector not yet tau + tau_c
         self._fresh = False       # the coming internal step's contact load is already set
-        tree, sd, sop = self.tree, mbs.systemData, mbs.SetObjectParameter
+        sd = mbs.systemData
 
         def pre_step(mbs_, t):
             if self._fresh:   # first internal step: the plant's step set it from the outputs' state
@@ -138,8 +138,7 @@ class PandaModel:
                                               0.5 * self.substep)
                 self._contact_torque(pm, vm, J)
             if self._dirty:
-                self._dirty = False
-                sop(tree, "jointForceVector", [a + b for a, b in zip(self._tau, self._tau_c)])
+                self._apply()
             return True
 
         self._pre_step = pre_step
@@ -147,6 +146,12 @@ class PandaModel:
         mbs.Assemble()
         q0 = [float(x) for x in q_start]
         self.kin.check(mbs, self.tip_marker, self.flange_marker, q0, [0.0] * 7)
+
+    def _apply(self) -> None:
+        """jointForceVector = joint torques + contact load (N m)."""
+        self._dirty = False
+        self.mbs.SetObjectParameter(self.tree, "jointForceVector",
+                                    [a + b for a, b in zip(self._tau, self._tau_c)])
 
     def _contact_torque(self, p, v, J) -> None:
         f0, f1, f2 = contact(p, v, self.tissue)[0]
@@ -165,9 +170,7 @@ class PandaModel:
         if self.contact_on:
             self._contact_torque(p_mid, v_mid, J_mid)
         if self._dirty:
-            self._dirty = False
-            self.mbs.SetObjectParameter(self.tree, "jointForceVector",
-                                        [a + b for a, b in zip(self._tau, self._tau_c)])
+            self._apply()
         self._fresh = True
 
     def set_inputs(self, tau) -> None:
