@@ -243,8 +243,9 @@ def _capture(sc) -> dict:
             "steps": m.steps, "period": m.period, "t": m.t}
 
 
-def _alone(sc, name: str, cap: dict) -> dict:
-    """Step component ``name`` alone (its own Component, no master) with the captured inputs."""
+def _start_alone(sc, name: str, cap: dict):
+    """A fresh system with component ``name`` initialised from the captured start inputs; returns
+    (system, component, input port or None)."""
     from .system import build_system
 
     system = build_system(sc)
@@ -252,12 +253,22 @@ def _alone(sc, name: str, cap: dict) -> dict:
         c = system.components[name]
         ins = cap["in_vars"][name]
         in_port = c.real_port([c.var(v).vr for v in ins]) if ins else None
-        out_port = c.real_port([v.vr for v in c.outputs() if v.type == "Real"])
         c.setup(sc.experiment.start_time, sc.experiment.stop_time)
         c.enter_initialization()
         if in_port is not None and cap["init"].get(name) is not None:
             c.write(in_port, cap["init"][name])
         c.exit_initialization()
+    except BaseException:
+        system.terminate()
+        raise
+    return system, c, in_port
+
+
+def _alone(sc, name: str, cap: dict) -> dict:
+    """Step component ``name`` alone (its own Component, no master) with the captured inputs."""
+    system, c, in_port = _start_alone(sc, name, cap)
+    try:
+        out_port = c.real_port([v.vr for v in c.outputs() if v.type == "Real"])
         c.read(out_port)
         entries = cap["log"][name]
         write, step, read = c.write, c.do_step, c.read
@@ -287,18 +298,8 @@ def _exudyn_share(sc, name: str, cap: dict) -> float:
     """Wall time (s) spent in the plant's Exudyn step (``IncrementalSolver.advance``: restart and
     ``SolveSteps``) during a replay of the captured inputs on a fresh system: the physics floor of
     the same trajectory, without the plant's Python around it."""
-    from .system import build_system
-
-    system = build_system(sc)
+    system, c, in_port = _start_alone(sc, name, cap)
     try:
-        c = system.components[name]
-        ins = cap["in_vars"][name]
-        in_port = c.real_port([c.var(v).vr for v in ins]) if ins else None
-        c.setup(sc.experiment.start_time, sc.experiment.stop_time)
-        c.enter_initialization()
-        if in_port is not None and cap["init"].get(name) is not None:
-            c.write(in_port, cap["init"][name])
-        c.exit_initialization()
         solver = c.block.solver
         advance = solver.advance
         acc = [0.0]
