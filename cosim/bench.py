@@ -422,9 +422,9 @@ def _monolithic(sc, with_controller: bool = True) -> dict:
         sim = _settings(n * sub, n * h)
         sim.timeIntegration.startTime = t0s
         sim.timeIntegration.endTime = t0s + n * h
-        # Exudyn's faster mode here: a Jacobian per step (1.9 Newton iterations per step) beats
-        # reusing one across steps (6.1 iterations; the co-simulated plant's restart gives Newton
-        # the current mass matrix instead, see plant.solver)
+        # Exudyn's faster mode here: a Jacobian per step (1.1 Newton iterations per step) beats
+        # reusing one across steps (5.9 iterations); the co-simulated plant's restart gives Newton
+        # the current mass matrix instead, see plant.solver
         sim.timeIntegration.newton.modifiedNewtonJacUpdatePerStep = True
         gc.collect()
         t0 = _now()

@@ -33,8 +33,8 @@ terms of the Panda (gravity; no stiff element, the contact enters as an explicit
 (> ``modifiedNewtonContractivity``), Exudyn computes the full Jacobian itself within the same step.
 The iteration matrix is thus a function of the step's start state only, so rollback stays bitwise,
 and results agree with per-step Jacobians to Newton tolerance (tests/test_plant_kinematics.py). On
-liver-scan: 2.2-2.4 Newton iterations and no Jacobian per step, against 2 iterations and 2
-numerical Jacobians (7 right-hand sides each); the Exudyn step fell from ~86 to ~40 us.
+liver-scan: 2.4 Newton iterations and no Jacobian per step, against 1.2 iterations and a numerical
+Jacobian (7 right-hand sides) per step; the Exudyn step fell from ~86 to ~40 us.
 ``newton="jacobian"`` (the probe plant, whose 10 kN/m servo makes K matter) keeps Exudyn's Jacobian
 at every internal step.
 
@@ -64,7 +64,7 @@ def _settings(substeps: int, h: float, jacobian_per_step: bool = False) -> "exu.
     ti.newton.useModifiedNewton = True
     ti.newton.modifiedNewtonJacUpdatePerStep = bool(jacobian_per_step)  # see the module docstring
     # relative to the step's initial residual (~ M times the acceleration change over one step).
-    # 1e-5 saves 1.4 of 3.9 Newton iterations per step against 1e-8; on 0.6 s of liver-scan it moves
+    # 1e-5 saves 1.4 of 3.9 Newton iterations per step against 1e-8 (mass-matrix iterations); on 0.6 s of liver-scan it moves
     # contact forces by 1.4e-4 N and tip positions by 0.14 um from per-step-Jacobian iterates, where
     # halving the internal step moves them by 0.12 N and 47 um (the discretisation error dominates
     # by ~800x); the liver-scan metrics change in the 8th digit
