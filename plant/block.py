@@ -33,14 +33,6 @@ from .solver import IncrementalSolver
 __all__ = ["ProbePlant", "PandaPlant"]
 
 
-def _getter(idx):
-    """``f(values) -> tuple`` of ``values[i]`` for ``i`` in idx (one C-level call)."""
-    if not idx:
-        return lambda v: ()
-    g = operator.itemgetter(*idx)
-    return g if len(idx) > 1 else (lambda v: (g(v),))
-
-
 def _P(name, start, unit, desc, type_="Real"):
     return Variable(name, "parameter", type_, start, unit, desc)
 
@@ -317,7 +309,7 @@ class PandaPlant(_PlantBlock):
         ])
         self._init_indices()
         self._i_tau = self.vrs("robot.tau[*]")
-        self._get_tau = _getter(self._i_tau)
+        self._get_tau = operator.itemgetter(*self._i_tau)  # the 7 torques as a tuple
         self._i_q = self.vrs("robot.q[*]")
         self._i_qd = self.vrs("robot.qd[*]")
 

@@ -57,10 +57,6 @@ class PandaKinematics:
                                  lambda: flat_function("plant_kinematics", law, [(7, 1), (7, 1), (1, 1)]))
         self._x = self._ff.x
 
-    @property
-    def backend(self) -> str:
-        return self._ff.backend
-
     def __call__(self, q, qd, hh: float = 0.0):
         """``(p_tip, v_tip, p_flange, p_mid, v_mid, J_mid)`` as lists (3, 3, 3, 3, 3, 21 floats):
         the first three at (q, qd), the rest at the predicted ``q + hh qd`` (``hh`` in s, half the
