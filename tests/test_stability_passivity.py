@@ -59,6 +59,19 @@ def test_kyp_lmi_agrees_with_the_frequency_index(scenario, master):
     assert verdicts["robot_sampled"][0] is (master == "gauss-seidel")   # Jacobi's delay: not passive
 
 
-def test_ill_conditioned_kyp_is_null_not_an_error():
+def test_ill_conditioned_kyp_is_null_not_an_error(monkeypatch):
+    """Where python-control finds the LMI ill conditioned it raises ValueError; the field is then
+    null and the frequency verdict stands. Whether it does so for case 1 sampled under Gauss-Seidel
+    depends on the machine's BLAS, so that case may give either null or the agreeing verdict."""
+    import control
+
+    r = analyse_ports(config.BUILTIN["case1"], "gauss-seidel")
+    assert r["robot_sampled"]["passive"] and r["robot_sampled"]["ispassive_kyp"] in (None, True)
+
+    def ill_conditioned(sys, *args, **kwargs):
+        raise ValueError("The system is ill-conditioned")
+
+    monkeypatch.setattr(control, "ispassive", ill_conditioned)
     r = analyse_ports(config.BUILTIN["case1"], "gauss-seidel")
     assert r["robot_sampled"]["passive"] and r["robot_sampled"]["ispassive_kyp"] is None
+    assert r["planner"]["passive"] and r["planner"]["ispassive_kyp"] is None
