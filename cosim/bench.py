@@ -3,7 +3,8 @@
 :func:`bench_scenario` times, for one scenario on its communication grid,
 
 * **co-sim**: the master (:class:`cosim.master.Master`) stepping the scenario's components
-  (in-process blocks; with the plant FMU as well when the scenario declares one that is built),
+  (in-process blocks; with the plant FMU, and with every component as its FMU - the main job's
+  configuration - as well when the scenario declares them and they are built),
   recorder included, initialisation excluded;
 * **monolithic**: the same plant and controller in *one* Exudyn solve, no master, no FMU: the
   plant's own Exudyn system (built by the plant block's model builder), one ``SolveDynamic`` over
@@ -112,14 +113,41 @@ def _fmu_file(sc, name) -> Path | None:
     return p if p.is_file() else None
 
 
-def _use_overrides(sc, plant_use: str) -> dict:
-    """--set overrides: every dual-source component runs as a block, the plant as ``plant_use``."""
-    ov = {}
+def _dual(sc) -> list[str]:
+    """Components that declare both a block and an FMU (the ones a variant can switch)."""
+    return [n for n, spec in sc.system.components.items()
+            if spec.fmu is not None and spec.block is not None]
+
+
+def _use_overrides(sc, plant_use: str, others: str = "block") -> dict:
+    """--set overrides: the plant runs as ``plant_use``, every other dual-source component as ``others``."""
     pn = _plant_name(sc)
-    for n, spec in sc.system.components.items():
-        if spec.fmu is not None and spec.block is not None:
-            ov[f"components.{n}.use"] = plant_use if n == pn else "block"
-    return ov
+    return {f"components.{n}.use": plant_use if n == pn else others for n in _dual(sc)}
+
+
+def _bench_fmus(sc, build: bool, say) -> tuple[dict[str, Path], list[str]]:
+    """The built FMU of each dual-source component; with ``build`` the missing ones are built
+    into a temporary folder (as ``plant.bench`` does). Returns (paths, names built here)."""
+    paths: dict[str, Path] = {}
+    built: list[str] = []
+    tmp: Path | None = None
+    for n in _dual(sc):
+        p = _fmu_file(sc, n)
+        if p is None and build:
+            from .catalog import FMUS
+            from .fmu_export import build_fmu
+
+            block = sc.system.components[n].block
+            model = next((k for k, (b, _) in FMUS.items() if b == block), None)
+            if model is None:
+                raise InputError(f"--fmu: {block!r} ({n}) is not in cosim.catalog.FMUS")
+            tmp = tmp or Path(tempfile.mkdtemp(prefix="cosim_bench_fmu_"))
+            say(f"building {model}.fmu into {tmp}")
+            p = build_fmu(model, block, FMUS[model][1], tmp)
+            built.append(n)
+        if p is not None:
+            paths[n] = p
+    return paths, built
 
 
 def _build(sc):
@@ -478,36 +506,33 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
                    progress: Callable[[str], None] | None = None) -> dict:
     """Measure co-sim vs monolithic vs plant alone in this process; returns a dict of seconds.
 
-    ``fmu``: also time the co-simulation with the plant FMU (``None``: if the scenario declares a
-    built one). Raises :class:`InputError` on a bad scenario; a failing scenario is reported in the
-    result (``error``), its timings cover the steps done.
+    ``fmu``: also time the co-simulation with the plant FMU, and with every dual-source component as
+    its FMU (``None``: with the FMUs the scenario declares and that are built; ``True``: the missing
+    ones are built into a temporary folder). Raises :class:`InputError` on a bad scenario; a
+    failing scenario is reported in the result (``error``), its timings cover the steps done.
     """
     say = progress or (lambda s: None)
     sc = _load(scenario, overrides, stop_time, step_size)
     pn = _plant_name(sc)
     sc_block = _load(scenario, overrides, stop_time, step_size, _use_overrides(sc, "block"))
-    fmu_path = _fmu_file(sc, pn)
-    want_fmu = (fmu_path is not None) if fmu is None else bool(fmu)
-    fmu_over: dict[str, Any] = {}
-    fmu_built = False
-    if want_fmu and fmu_path is None:
-        # --fmu and not built: build the plant block's FMU into a temporary folder (as plant.bench)
-        spec = sc.system.components[pn]
-        if spec.block is None:
-            raise InputError(f"--fmu: component {pn!r} has no block to build an FMU from")
-        from .catalog import FMUS
-        from .fmu_export import build_fmu
+    want_fmu = (pn in _dual(sc) and _fmu_file(sc, pn) is not None) if fmu is None else bool(fmu)
+    if want_fmu and pn not in _dual(sc):
+        raise InputError(f"--fmu: component {pn!r} does not declare both a block and an FMU")
+    # --fmu builds what is missing; by default only what `cosim build` made is timed
+    fmu_paths, fmu_built = _bench_fmus(sc, fmu is True, say) if want_fmu else ({}, [])
+    fmu_path = fmu_paths.get(pn)
+    fmu_over = {f"components.{n}.fmu": str(fmu_paths[n]) for n in fmu_built}
+    # every dual-source component as its FMU: the main job's configuration (`--controller fmu`)
+    all_fmu = want_fmu and len(fmu_paths) > 1 and len(fmu_paths) == len(_dual(sc))
 
-        model = next((k for k, (b, _) in FMUS.items() if b == spec.block), None)
-        if model is None:
-            raise InputError(f"--fmu: {spec.block!r} is not in cosim.catalog.FMUS")
-        tmp = Path(tempfile.mkdtemp(prefix="cosim_bench_fmu_"))
-        say(f"building {model}.fmu into {tmp}")
-        fmu_path = build_fmu(model, spec.block, FMUS[model][1], tmp)
-        fmu_over = {f"components.{pn}.fmu": str(fmu_path)}
-        fmu_built = True
-    sc_fmu = (_load(scenario, overrides, stop_time, step_size, {**_use_overrides(sc, "fmu"), **fmu_over})
-              if want_fmu else None)
+    def load_fmu_variants():
+        a = (_load(scenario, overrides, stop_time, step_size, {**_use_overrides(sc, "fmu"), **fmu_over})
+             if want_fmu else None)
+        b = (_load(scenario, overrides, stop_time, step_size,
+                   {**_use_overrides(sc, "fmu", "fmu"), **fmu_over}) if all_fmu else None)
+        return a, b
+
+    sc_fmu, sc_all = load_fmu_variants()
 
     from .system import build_system
     probe = build_system(sc_block)
@@ -532,15 +557,14 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
         stop_time = truncated
         sc = _load(scenario, overrides, stop_time, step_size)
         sc_block = _load(scenario, overrides, stop_time, step_size, _use_overrides(sc, "block"))
-        if sc_fmu is not None:
-            sc_fmu = _load(scenario, overrides, stop_time, step_size,
-                           {**_use_overrides(sc, "fmu"), **fmu_over})
+        sc_fmu, sc_all = load_fmu_variants()
         cap = _capture(sc_block)
     res: dict[str, Any] = {"scenario": sc.name, "plant": pn, "components": names,
                            "step_size_s": sc.experiment.step_size, "master": sc.experiment.master,
                            "stop_time_s": sc.experiment.stop_time - sc.experiment.start_time,
                            "multiples": {}, "fmu_path": str(fmu_path) if want_fmu else None,
-                           "fmu_built_for_bench": fmu_built,
+                           "fmu_built_for_bench": pn in fmu_built,
+                           "fmus_built_for_bench": fmu_built,
                            "monolithic_kind": "exudyn" if exu_plant else "direct-loop",
                            "error": first_error,
                            "truncated_to_s": truncated}
@@ -556,6 +580,9 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
         if sc_fmu is not None:
             say(f"repeat {rep + 1}: co-sim (plant FMU)")
             keep("cosim_fmu", _cosim(sc_fmu))
+        if sc_all is not None:
+            say(f"repeat {rep + 1}: co-sim (all FMUs)")
+            keep("cosim_all_fmu", _cosim(sc_all))
         say(f"repeat {rep + 1}: monolithic")
         try:
             keep("monolithic", _monolithic(sc_block) if exu_plant else _direct_loop(sc_block))
@@ -593,6 +620,11 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
         res["ratio_cosim_fmu_monolithic"] = (cf["wall_s"] / best["monolithic"]["wall_s"]
                                              if "monolithic" in best else None)
         res["ratio_cosim_fmu_plant_alone"] = cf["wall_s"] / pa["wall_s"]
+    if "cosim_all_fmu" in best:
+        ca = best["cosim_all_fmu"]
+        res["realtime_factor_all_fmu"] = ca["sim_s"] / ca["wall_s"]
+        res["ratio_cosim_all_fmu_monolithic"] = (ca["wall_s"] / best["monolithic"]["wall_s"]
+                                                 if "monolithic" in best else None)
     alone_sum = sum(best[f"alone:{n}"]["wall_s"] for n in names)
     comp_steps = sum(cs["component_steps"].values())
     res["components_alone_s"] = {n: best[f"alone:{n}"]["wall_s"] for n in names}

@@ -75,3 +75,23 @@ def test_bench_bad_input_exit_2():
 
 def test_rss_reader():
     assert B.rss_bytes() > 1 << 20
+
+
+@pytest.mark.fmu
+@pytest.mark.skipif(not (SCENARIO_DIR / "liver-scan.yaml").is_file(), reason="liver-scan not present")
+def test_bench_liver_scan_with_every_component_as_its_fmu(tmp_path):
+    """--fmu: the plant FMU row and the all-FMU row (the main job's configuration), with their
+    ratios to the monolithic run (FMUs built into a temporary folder when fmus/ has none)."""
+    js = tmp_path / "b.json"
+    p = _cosim("bench", "liver-scan", "--stop-time", "0.02", "--repeat", "1", "--trivial-steps", "0",
+               "--fmu", "--json", str(js))
+    assert p.returncode == 0, p.stderr
+    for line in ("co-sim (master; plant=fmu, controller=block", "co-sim (master; plant=fmu, controller=fmu",
+                 "ratio co-sim(FMU) / monolithic", "ratio co-sim(all FMUs) / monolithic",
+                 "realtime factor (plant FMU)", "realtime factor (all FMUs)"):
+        assert line in p.stdout, line
+    r = json.loads(js.read_text())
+    assert r["cosim_all_fmu"]["sources"] == {"plant": "fmu", "controller": "fmu"}
+    assert r["cosim_all_fmu"]["steps"] == r["cosim"]["steps"] == 20
+    assert r["cosim_fmu"]["sources"]["controller"] == "block"
+    assert isinstance(r["ratio_cosim_all_fmu_monolithic"], float)

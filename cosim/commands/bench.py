@@ -39,6 +39,12 @@ def _print_bench(r: dict, echo) -> None:
     else:
         echo(f"  co-sim with the plant FMU: skipped (component {r['plant']!r} declares no built FMU; "
              f"`cosim build` makes it, or pass --fmu to build one for the bench)")
+    if "cosim_all_fmu" in r:
+        ca = r["cosim_all_fmu"]
+        src = ", ".join(f"{n}={k}" for n, k in ca["sources"].items())
+        echo(f"  co-sim (master; {src:<32})  {ca['wall_s']:9.4f} s  "
+             f"{ca['wall_s'] / ca['steps'] * 1e6:9.1f} us/step  (every component as its FMU: the main job"
+             f"{'; built for this bench' if r.get('fmus_built_for_bench') else ''})")
     if "monolithic" in r:
         label = ("monolithic (one Exudyn SolveDynamic, controller in PreStepUserFunction)"
                  if r["monolithic_kind"] == "exudyn" else "monolithic (direct loop over the blocks, no master)")
@@ -81,11 +87,17 @@ def _print_bench(r: dict, echo) -> None:
             x = r["ratio_cosim_fmu_monolithic"]
             echo(f"ratio co-sim(FMU) / monolithic   {x:7.3f}   goal <= 1.15  {_ok(x <= 1.15)}")
         echo(f"ratio co-sim(FMU) / plant alone  {r['ratio_cosim_fmu_plant_alone']:7.3f}")
+    if r.get("ratio_cosim_all_fmu_monolithic") is not None:
+        x = r["ratio_cosim_all_fmu_monolithic"]
+        echo(f"ratio co-sim(all FMUs) / monolithic {x:7.3f}   goal <= 1.15  {_ok(x <= 1.15)}")
     rf = r["realtime_factor"]
     echo(f"realtime factor (sim s / wall s) {rf:7.2f}   goal >= 10    {_ok(rf >= 10)}")
     if "realtime_factor_fmu" in r:
         rf = r["realtime_factor_fmu"]
         echo(f"realtime factor (plant FMU)      {rf:7.2f}   goal >= 10    {_ok(rf >= 10)}")
+    if "realtime_factor_all_fmu" in r:
+        rf = r["realtime_factor_all_fmu"]
+        echo(f"realtime factor (all FMUs)       {rf:7.2f}   goal >= 10    {_ok(rf >= 10)}")
     echo(f"master overhead (this scenario)  {r['master_overhead_us_per_step']:7.1f} us per communication "
          f"step, {r['master_overhead_us_per_component_step']:.1f} us per component step "
          f"(co-sim minus components alone)")
