@@ -285,14 +285,18 @@ def exit_process(code: int) -> None:
 
 
 class _PortArrays:
-    __slots__ = ("vr", "val", "n")
+    __slots__ = ("vr", "val", "n", "doubles", "vr_addr", "val_addr")
 
     def __init__(self, vrs):
+        from ctypes import addressof
         from fmpy.fmi2 import fmi2Real, fmi2ValueReference
 
         self.n = len(vrs)
         self.vr = (fmi2ValueReference * self.n)(*vrs)
         self.val = (fmi2Real * self.n)()
+        # a typed view of the same memory: tolist() is C-speed (ctypes' own slice goes per element)
+        self.doubles = memoryview(self.val).cast("B").cast("d")
+        self.vr_addr, self.val_addr = addressof(self.vr), addressof(self.val)
 
 
 class FMUComponent(Component):
@@ -359,6 +363,32 @@ class FMUComponent(Component):
         f = self.slave._functions
         self._c = self.slave.component
         self._getReal, self._setReal, self._doStep = f["fmi2GetReal"], f["fmi2SetReal"], f["fmi2DoStep"]
+        from .fmu_runtime import call_module
+
+        fast = call_module()
+        if fast is not None:    # the hot calls from C: read / write / do_step rebound per instance
+            from ctypes import c_void_p, cast
+
+            c = self._c
+            get_fn, set_fn, step_fn = (cast(fn, c_void_p).value
+                                       for fn in (self._getReal, self._setReal, self._doStep))
+            get_real, set_real, do_step = fast.get_real, fast.set_real, fast.do_step
+
+            def read(port):
+                out = get_real(get_fn, c, port.vr_addr, port.val_addr, port.n)
+                if out.__class__ is int:
+                    raise StepFailed(self.name, "getReal", self._reason())
+                return out
+
+            def write(port, values):
+                if set_real(set_fn, c, port.vr_addr, port.val_addr, port.n, values) > 1:
+                    raise StepFailed(self.name, "setReal", self._reason())
+
+            def step(t, h):
+                if do_step(step_fn, c, t, h) > 1:
+                    raise StepFailed(self.name, f"doStep(t={t:.9g}, h={h:.9g})", self._reason())
+
+            self.read, self.write, self.do_step = read, write, step
         self._alive = True
 
     def _reason(self, exc: BaseException | None = None) -> str:
@@ -406,8 +436,8 @@ class FMUComponent(Component):
         if self._getReal(self._c, port.vr, port.n, port.val) > 1:
             raise StepFailed(self.name, "getReal", self._reason())
         # a list: assigning the ctypes array itself into a list slice converts element by element
-        # through ctypes (8 us for 35 values, against 2 us for this copy)
-        return port.val[:]
+        # through ctypes (8 us for 35 values; 0.5 us as val[:], 0.3 us through the typed view)
+        return port.doubles.tolist()
 
     def write(self, port, values):
         port.val[:] = values

@@ -3,6 +3,11 @@
 The shell forwards every FMI call to the block; it holds no physics. Value references are the
 block's variable indices, so an FMU and the in-process block are addressed identically.
 
+The linux64 binary is the project's runtime (:mod:`cosim.fmu_runtime`) when it compiles, else
+pythonfmu's. Besides the shell's methods, the project's runtime reads and writes Real values
+directly in ``shell.block.values`` (a list indexed by value reference); a NaN or an unknown
+reference goes through the shell's ``set_real``, so errors are recorded exactly as before.
+
 pythonfmu's own modelDescription.xml lacks units, InitialUnknowns and output dependencies (fmpy's
 validation rejects it and masters would see false algebraic loops), so :func:`build_fmu` replaces it
 with one written from the block's declaration.
@@ -25,6 +30,7 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Real, Integer, Boolean, String
 
 from .block import Block
+from .fmu_runtime import runtime_library
 
 _PYFMU_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 PROJECT_PACKAGES = ("cosim", "plant", "controller")
@@ -132,11 +138,13 @@ class BlockSlave(Fmi2Slave):
 
 
 # --------------------------------------------------------------------------------------------
-def model_description(block: Block, model_name: str, guid: str) -> ET.Element:
-    """A complete FMI 2.0 CS modelDescription for ``block``."""
+def model_description(block: Block, model_name: str, guid: str,
+                      runtime: str = "cosim") -> ET.Element:
+    """A complete FMI 2.0 CS modelDescription for ``block``; ``runtime`` names the linux64 binary
+    (``cosim``: :mod:`cosim.fmu_runtime`, ``pythonfmu``: pythonfmu's own)."""
     root = ET.Element("fmiModelDescription", dict(
         fmiVersion="2.0", modelName=model_name, guid=guid, description=block.description,
-        generationTool="cosim (pythonfmu shell)", variableNamingConvention="structured",
+        generationTool=f"cosim (pythonfmu shell, {runtime} runtime)", variableNamingConvention="structured",
         numberOfEventIndicators="0"))
     ET.SubElement(root, "CoSimulation", dict(
         modelIdentifier=model_name, needsExecutionTool="true",
@@ -248,15 +256,19 @@ def build_fmu(model_name: str, block_path: str, block_kwargs: dict[str, Any] | N
             staged.append(dst)
         built = Path(FmuBuilder.build_FMU(script, dest=tmp / "out", project_files=staged,
                                           canGetAndSetFMUstate=True, canSerializeFMUstate=True))
+        runtime = runtime_library()
+        replace = {}
+        if runtime is not None:
+            replace[f"binaries/linux64/{model_name}.so"] = runtime.read_bytes()
         with zipfile.ZipFile(built) as zin:
             guid = ET.fromstring(zin.read("modelDescription.xml")).get("guid") or str(uuid.uuid4())
-            xml = ET.tostring(model_description(block, model_name, guid), encoding="UTF-8",
-                              xml_declaration=True)
+            md = model_description(block, model_name, guid,
+                                   runtime="cosim" if runtime is not None else "pythonfmu")
+            replace["modelDescription.xml"] = ET.tostring(md, encoding="UTF-8", xml_declaration=True)
             target = dest_dir / f"{model_name}.fmu"
             part = target.with_suffix(".fmu.part")
             with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zout:
                 for item in zin.infolist():
-                    data = xml if item.filename == "modelDescription.xml" else zin.read(item)
-                    zout.writestr(item, data)
+                    zout.writestr(item, replace.get(item.filename) or zin.read(item))
         part.replace(target)  # atomic: a half-written FMU never carries the final name
     return target

@@ -11,14 +11,17 @@ communication step for
 * ``fmu_prealloc``: a second instance of the same FMU driven through the same fmpy functions
   (``fmi2SetReal``/``fmi2DoStep``/``fmi2GetReal``, status checked by fmpy) with preallocated
   ctypes arrays: what the FMU shell itself costs, without fmpy's per-call list<->ctypes copying;
+* ``fmu_master``: a third instance driven as the co-simulation master drives it
+  (:class:`cosim.components.FMUComponent` ports: the C calls of :mod:`cosim.fmu_runtime` when
+  compiled, else ctypes);
 * ``exudyn``: the bare Exudyn step of the same system (``IncrementalSolver.advance``: the per-step
   restart and ``SolveSteps``; nothing of the plant's Python around it),
 
-and the ratios ``(fmu - block) / block`` (goal below 10 %) and ``(fmu_prealloc - block) / block``.
-The block and the two FMU instances (same plant, same inputs) are stepped interleaved, step by
-step, in one process, so all see the same machine load; the steps are split into 5 rounds and each
-figure is the best round's mean (robust against other load on a shared machine; absolute times stay
-noisy, the ratios much less so, DESIGN section 6).
+and the ratios ``(fmu - block) / block`` (goal below 10 %), ``(fmu_prealloc - block) / block`` and
+``(fmu_master - block) / block``. The block and the three FMU instances (same plant, same inputs)
+are stepped interleaved, step by step, in one process, so all see the same machine load; the steps
+are split into 5 rounds and each figure is the best round's mean (robust against other load on a
+shared machine; absolute times stay noisy, the ratios much less so, DESIGN section 6).
 """
 from __future__ import annotations
 
@@ -92,6 +95,19 @@ def bench_plant(steps: int = 2000, fmu_path: str | Path | None = None, rounds: i
         comp2 = s2.component
         set2, step2, get2 = s2.fmi2SetReal, s2.fmi2DoStep, s2.fmi2GetReal
 
+        from cosim.components import FMUComponent
+        from cosim.fmu_runtime import call_module
+
+        c3 = FMUComponent("bench_master", path)
+        c3.setup(0.0, None)
+        c3.enter_initialization()
+        c3.set_string([c3.var("tissue.environment").vr], [PARAMS["tissue.environment"]])
+        c3.set_integer([c3.var("sensor.seed").vr], [PARAMS["sensor.seed"]])
+        for n in ("sensor.noise_std", "sensor.drift_rate", "sensor.cutoff"):
+            c3.set_real([c3.var(n).vr], [PARAMS[n]])
+        c3.exit_initialization()
+        p_in, p_out = c3.real_port(fin), c3.real_port(fout)
+
         def block_set(t):
             b.set_real(in_vr, tau)
 
@@ -120,9 +136,19 @@ def bench_plant(steps: int = 2000, fmu_path: str | Path | None = None, rounds: i
             get2(comp2, c_out_vr, n_out, c_out)
             return c_out
 
+        def master_set(t):
+            c3.write(p_in, tau)
+
+        def master_step(t):
+            c3.do_step(t, H)
+
+        def master_get(t):
+            return c3.read(p_out)
+
         runners = {"block": (block_set, block_step, block_get),
                    "fmu": (fmu_set, fmu_step, fmu_get),
-                   "fmu_prealloc": (pre_set, pre_step, pre_get)}
+                   "fmu_prealloc": (pre_set, pre_step, pre_get),
+                   "fmu_master": (master_set, master_step, master_get)}
         best = {k: [math.inf] * 3 for k in runners}
         best_cpu = {k: math.inf for k in runners}
         pc, cpu = time.perf_counter, time.process_time
@@ -150,7 +176,7 @@ def bench_plant(steps: int = 2000, fmu_path: str | Path | None = None, rounds: i
                     a[1] += t2 - t1
                     a[2] += t3 - t2
                     acc_cpu[key] += c1 - c0
-                if not outs[0] == outs[1] == outs[2]:
+                if not all(o == outs[0] for o in outs):
                     raise RuntimeError(f"FMU and in-process plant disagree at t = {t}")
                 k += 1
             if r > 0:
@@ -160,6 +186,7 @@ def bench_plant(steps: int = 2000, fmu_path: str | Path | None = None, rounds: i
         for inst in (s, s2):
             inst.terminate()
             inst.freeInstance()
+        c3.terminate()
 
     # -- the bare Exudyn step of the same system (no plant Python around it) -------------------
     advance = b.solver.advance
@@ -180,6 +207,8 @@ def bench_plant(steps: int = 2000, fmu_path: str | Path | None = None, rounds: i
             "fmu_shell_us": tot["fmu"] - tot["block"],
             "fmu_overhead_ratio": (tot["fmu"] - tot["block"]) / tot["block"],
             "fmu_prealloc_overhead_ratio": (tot["fmu_prealloc"] - tot["block"]) / tot["block"],
+            "fmu_master_overhead_ratio": (tot["fmu_master"] - tot["block"]) / tot["block"],
+            "master_calls": "C (cosim_fmi2_call)" if call_module() is not None else "ctypes",
             "fmu_overhead_ratio_cpu": (best_cpu["fmu"] - best_cpu["block"]) / best_cpu["block"]}
 
 
@@ -192,7 +221,8 @@ def main(argv=None) -> int:
     print(f"  Exudyn step alone                {r['exudyn_solvesteps_us']:8.1f} us/step")
     labels = {"block": "plant block in-process",
               "fmu": "plant FMU, fmpy FMU2Slave",
-              "fmu_prealloc": "plant FMU, preallocated arrays"}
+              "fmu_prealloc": "plant FMU, preallocated arrays",
+              "fmu_master": "plant FMU, the master's calls"}
     for key, label in labels.items():
         st, tot = r["set_step_get_us"][key], r["us_per_step"][key]
         print(f"  {label:32s} {tot:8.1f} us/step  (set {r['n_inputs']} {st[0]:.1f}, "
@@ -201,7 +231,8 @@ def main(argv=None) -> int:
     print(f"  FMU shell cost (fmpy loop)       {r['fmu_shell_us']:8.1f} us/step")
     print(f"  ratio (FMU - block) / block: fmpy FMU2Slave {100 * r['fmu_overhead_ratio']:.1f} % "
           f"(CPU time {100 * r['fmu_overhead_ratio_cpu']:.1f} %), preallocated "
-          f"{100 * r['fmu_prealloc_overhead_ratio']:.1f} %  (goal < 10 %)")
+          f"{100 * r['fmu_prealloc_overhead_ratio']:.1f} %, the master's calls "
+          f"({r['master_calls']}) {100 * r['fmu_master_overhead_ratio']:.1f} %  (goal < 10 %)")
     return 0
 
 

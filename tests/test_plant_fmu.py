@@ -177,3 +177,14 @@ def test_bad_input_fails_the_call_not_the_process(fmus, name):
     assert any(inp in m and "NaN" in m for m in log), log
     assert np.isfinite(s.getReal([vr["probe.position[3]"]])[0])  # the instance still answers
     s.freeInstance()
+
+
+def test_plant_bench_drives_every_path_to_identical_outputs(fmus):
+    """``python -m plant.bench``: the block, fmpy's FMU2Slave, preallocated ctypes arrays and the
+    master's own calls are stepped side by side; it raises if any output differs in any step."""
+    from plant.bench import bench_plant
+
+    r = bench_plant(steps=20, fmu_path=fmus["PlantPanda"], rounds=2)
+    assert set(r["us_per_step"]) == {"block", "fmu", "fmu_prealloc", "fmu_master"}
+    assert (r["n_inputs"], r["n_outputs"], r["steps"]) == (7, 35, 20)
+    assert all(v > 0 for v in r["us_per_step"].values())

@@ -27,5 +27,13 @@ def register(app: typer.Typer) -> None:
     def build(names: Optional[List[str]] = typer.Argument(None, help="FMU names (default: all)"),
               out: Path = typer.Option(DEFAULT_DIR, "--out", help="destination folder")):
         """Build the plant and controller FMUs (FMI 2.0 co-simulation) into fmus/."""
+        from .. import fmu_runtime
+
         for p in build_all(names, out):
             typer.echo(str(p))
+        lib = fmu_runtime.runtime_library()
+        typer.echo(f"FMI runtime (linux64): cosim, {lib}" if lib is not None else
+                   f"FMI runtime (linux64): pythonfmu's binary ({fmu_runtime.last_reason})")
+        calls = fmu_runtime.call_module()   # compiled now rather than by the first run
+        typer.echo(f"master's FMI calls: C, {calls.__file__}" if calls is not None else
+                   f"master's FMI calls: ctypes ({fmu_runtime.last_reason})")

@@ -1,0 +1,131 @@
+/* cosim_fmi2_call: the master's hot FMI 2.0 calls (fmi2SetReal, fmi2DoStep, fmi2GetReal) from C.
+ *
+ * A ctypes call costs ~0.85 us (argument conversion, GIL release and re-acquisition); these cost
+ * ~0.1 us plus the FMU's own work. Function pointers, the component and the value-reference and
+ * value buffers are passed as addresses (the FMU component's preallocated ctypes arrays).
+ *
+ * The GIL is released around fmi2DoStep, as ctypes does, so a long native step does not block other
+ * threads (the step watchdog, Dask's heartbeats); set / get are short and keep it.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include "fmi2Functions.h"
+
+static int addresses(PyObject *const *args, Py_ssize_t n, void **out)
+{
+    for (Py_ssize_t i = 0; i < n; i++) {
+        out[i] = PyLong_AsVoidPtr(args[i]);
+        if (out[i] == NULL && PyErr_Occurred())
+            return 0;
+    }
+    return 1;
+}
+
+/* set_real(fn, component, vr, buffer, n, values) -> status: the n values (a sequence of floats)
+ * are copied into buffer (n doubles), then fn(component, vr, n, buffer). */
+static PyObject *set_real(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    void *a[4];
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "set_real(fn, component, vr, buffer, n, values)");
+        return NULL;
+    }
+    if (!addresses(args, 4, a))
+        return NULL;
+    Py_ssize_t n = PyLong_AsSsize_t(args[4]);
+    if (n < 0 && PyErr_Occurred())
+        return NULL;
+    PyObject *seq = PySequence_Fast(args[5], "values must be a sequence");
+    if (seq == NULL)
+        return NULL;
+    if (PySequence_Fast_GET_SIZE(seq) != n) {
+        PyErr_Format(PyExc_ValueError, "%zd values given for %zd value references",
+                     PySequence_Fast_GET_SIZE(seq), n);
+        Py_DECREF(seq);
+        return NULL;
+    }
+    PyObject **items = PySequence_Fast_ITEMS(seq);
+    fmi2Real *buf = (fmi2Real *)a[3];
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *x = items[i];
+        double d = PyFloat_CheckExact(x) ? PyFloat_AS_DOUBLE(x) : PyFloat_AsDouble(x);
+        if (d == -1.0 && PyErr_Occurred()) {
+            Py_DECREF(seq);
+            return NULL;
+        }
+        buf[i] = d;
+    }
+    Py_DECREF(seq);
+    fmi2Status st = ((fmi2SetRealTYPE *)a[0])((fmi2Component)a[1], (const fmi2ValueReference *)a[2],
+                                               (size_t)n, buf);
+    return PyLong_FromLong((long)st);
+}
+
+/* get_real(fn, component, vr, buffer, n) -> list of n floats, or the status (an int) on failure. */
+static PyObject *get_real(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    void *a[4];
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "get_real(fn, component, vr, buffer, n)");
+        return NULL;
+    }
+    if (!addresses(args, 4, a))
+        return NULL;
+    Py_ssize_t n = PyLong_AsSsize_t(args[4]);
+    if (n < 0 && PyErr_Occurred())
+        return NULL;
+    fmi2Real *buf = (fmi2Real *)a[3];
+    fmi2Status st = ((fmi2GetRealTYPE *)a[0])((fmi2Component)a[1], (const fmi2ValueReference *)a[2],
+                                               (size_t)n, buf);
+    if (st > fmi2Warning)
+        return PyLong_FromLong((long)st);
+    PyObject *out = PyList_New(n);
+    if (out == NULL)
+        return NULL;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *f = PyFloat_FromDouble(buf[i]);
+        if (f == NULL) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyList_SET_ITEM(out, i, f);
+    }
+    return out;
+}
+
+/* do_step(fn, component, t, h) -> status */
+static PyObject *do_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    void *a[2];
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "do_step(fn, component, t, h)");
+        return NULL;
+    }
+    if (!addresses(args, 2, a))
+        return NULL;
+    double t = PyFloat_AsDouble(args[2]), h = PyFloat_AsDouble(args[3]);
+    if (PyErr_Occurred())
+        return NULL;
+    fmi2Status st;
+    Py_BEGIN_ALLOW_THREADS
+    st = ((fmi2DoStepTYPE *)a[0])((fmi2Component)a[1], t, h, fmi2True);
+    Py_END_ALLOW_THREADS
+    return PyLong_FromLong((long)st);
+}
+
+static PyMethodDef methods[] = {
+    {"set_real", (PyCFunction)(void (*)(void))set_real, METH_FASTCALL, "fmi2SetReal from a sequence"},
+    {"get_real", (PyCFunction)(void (*)(void))get_real, METH_FASTCALL, "fmi2GetReal into a list"},
+    {"do_step", (PyCFunction)(void (*)(void))do_step, METH_FASTCALL, "fmi2DoStep, GIL released"},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "cosim_fmi2_call",
+                                    "The master's hot FMI 2.0 calls from C.", -1, methods,
+                                    NULL, NULL, NULL, NULL};
+
+PyMODINIT_FUNC PyInit_cosim_fmi2_call(void) { return PyModule_Create(&module); }

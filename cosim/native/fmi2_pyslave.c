@@ -1,0 +1,698 @@
+/* FMI 2.0 co-simulation runtime for the project's Python FMUs.
+ *
+ * It loads the same Python shell class as pythonfmu's binary (resources/<slavemodule>.py, a
+ * pythonfmu Fmi2Slave subclass forwarding to a cosim Block) and replaces only the C side, which
+ * pythonfmu spends ~1.4 us per call on (method lookup by name, Py_BuildValue per value reference,
+ * a Python call to fetch the log queue after every call).
+ *
+ * Here: bound methods are looked up once; Real values are read from and written to the block's
+ * `values` list (indexed by value reference) without a Python call; a NaN or an out-of-range
+ * reference falls back to the shell's set_real, which records the error for the next doStep,
+ * exactly as before; the log queue is a list checked by its length.
+ *
+ * The host process must provide the Python C API (fmpy in the interpreter that built the FMU),
+ * as for pythonfmu's binary. Every entry point takes the GIL, so any thread may call it.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include <ctype.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+typedef struct {
+    PyObject *slave;        /* the shell instance */
+    PyObject *block;        /* slave.block */
+    PyObject *log_queue;    /* slave.log_queue: pythonfmu appends LogMsg objects, never rebinds it */
+    PyObject *do_step;      /* bound methods */
+    PyObject *set_real;
+    PyObject *ser_state;    /* state last serialised (a reference held, so its address stays unique) */
+    PyObject *ser_bytes;
+    fmi2CallbackFunctions cb;
+    char *name;
+    int logging_on;
+} Instance;
+
+static PyObject *s_values = NULL;   /* interned "values" */
+
+/* -- logging ------------------------------------------------------------------------------ */
+static void emit(Instance *in, fmi2Status status, const char *category, const char *msg)
+{
+    if (in->cb.logger == NULL || (status < fmi2Discard && !in->logging_on))
+        return;
+    /* the message is a printf format for the logger: double every '%' */
+    size_t n = strlen(msg), k = 0;
+    char *esc = (char *)malloc(2 * n + 1);
+    if (esc == NULL)
+        return;
+    for (size_t i = 0; i < n; i++) {
+        esc[k++] = msg[i];
+        if (msg[i] == '%')
+            esc[k++] = '%';
+    }
+    esc[k] = '\0';
+    in->cb.logger(in->cb.componentEnvironment, in->name, status, category, esc);
+    free(esc);
+}
+
+/* Forward and clear the shell's log queue (called with the GIL held). */
+static fmi2Status flush_log(Instance *in)
+{
+    fmi2Status worst = fmi2OK;
+    PyObject *q = in->log_queue;
+    if (q == NULL || !PyList_Check(q) || PyList_GET_SIZE(q) == 0)
+        return worst;
+    Py_ssize_t n = PyList_GET_SIZE(q);
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *m = PyList_GET_ITEM(q, i);
+        PyObject *st = PyObject_GetAttrString(m, "status");
+        PyObject *cat = PyObject_GetAttrString(m, "category");
+        PyObject *msg = PyObject_GetAttrString(m, "msg");
+        long s = st ? PyLong_AsLong(st) : (long)fmi2Error;
+        if (s < 0 || s > (long)fmi2Fatal)
+            s = fmi2Error;
+        PyObject *cs = cat ? PyObject_Str(cat) : NULL;
+        PyObject *ms = msg ? PyObject_Str(msg) : NULL;
+        const char *c = cs ? PyUnicode_AsUTF8(cs) : NULL;
+        const char *t = ms ? PyUnicode_AsUTF8(ms) : NULL;
+        PyErr_Clear();
+        emit(in, (fmi2Status)s, c ? c : "logAll", t ? t : "(unprintable log message)");
+        if ((fmi2Status)s > worst)
+            worst = (fmi2Status)s;
+        Py_XDECREF(st); Py_XDECREF(cat); Py_XDECREF(msg); Py_XDECREF(cs); Py_XDECREF(ms);
+    }
+    PyList_SetSlice(q, 0, n, NULL);
+    PyErr_Clear();
+    return worst;
+}
+
+/* Log the pending Python exception as an error of `call` and clear it. */
+static fmi2Status py_error(Instance *in, const char *call)
+{
+    PyObject *type, *value, *tb;
+    PyErr_Fetch(&type, &value, &tb);
+    PyErr_NormalizeException(&type, &value, &tb);
+    PyObject *s = value ? PyObject_Str(value) : NULL;
+    const char *text = s ? PyUnicode_AsUTF8(s) : NULL;
+    const char *tname = type ? ((PyTypeObject *)type)->tp_name : "error";
+    char buf[2048];
+    snprintf(buf, sizeof buf, "%s: %s: %s", call, tname, text ? text : "");
+    Py_XDECREF(s); Py_XDECREF(type); Py_XDECREF(value); Py_XDECREF(tb);
+    PyErr_Clear();
+    if (in != NULL) {
+        flush_log(in);
+        emit(in, fmi2Error, "logStatusError", buf);
+    }
+    return fmi2Error;
+}
+
+/* Status of a shell method's result: False is an error the shell has already logged. */
+static fmi2Status result_status(Instance *in, PyObject *r, const char *call)
+{
+    if (r == NULL)
+        return py_error(in, call);
+    fmi2Status st = (r == Py_False) ? fmi2Error : fmi2OK;
+    Py_DECREF(r);
+    fmi2Status lg = flush_log(in);
+    return (st == fmi2OK && lg == fmi2Warning) ? fmi2Warning : st;
+}
+
+#define ENTER(c) Instance *in = (Instance *)(c); \
+    if (in == NULL) return fmi2Error; \
+    PyGILState_STATE gil_ = PyGILState_Ensure()
+#define LEAVE(st) do { fmi2Status st_ = (st); PyGILState_Release(gil_); return st_; } while (0)
+
+/* -- instantiation ------------------------------------------------------------------------ */
+static char *uri_to_path(const char *uri)
+{
+    const char *p = uri;
+    if (strncmp(p, "file://", 7) == 0) {
+        p += 7;
+        if (strncmp(p, "localhost/", 10) == 0)
+            p += 9;
+    } else if (strncmp(p, "file:", 5) == 0) {
+        p += 5;
+    }
+    size_t n = strlen(p);
+    char *out = (char *)malloc(n + 1);
+    if (out == NULL)
+        return NULL;
+    size_t k = 0;
+    for (size_t i = 0; i < n; i++) {
+        if (p[i] == '%' && i + 2 < n && isxdigit((unsigned char)p[i + 1]) &&
+            isxdigit((unsigned char)p[i + 2])) {
+            char hex[3] = {p[i + 1], p[i + 2], 0};
+            out[k++] = (char)strtol(hex, NULL, 16);
+            i += 2;
+        } else {
+            out[k++] = p[i];
+        }
+    }
+    while (k > 1 && out[k - 1] == '/')
+        k--;
+    out[k] = '\0';
+    return out;
+}
+
+static int read_module_name(const char *resources, char *name, size_t size)
+{
+    char path[4096];
+    snprintf(path, sizeof path, "%s/slavemodule.txt", resources);
+    FILE *f = fopen(path, "r");
+    if (f == NULL)
+        return 0;
+    size_t n = fread(name, 1, size - 1, f);
+    fclose(f);
+    name[n] = '\0';
+    while (n > 0 && (name[n - 1] == '\n' || name[n - 1] == '\r' || name[n - 1] == ' '))
+        name[--n] = '\0';
+    if (n > 3 && strcmp(name + n - 3, ".py") == 0)
+        name[n - 3] = '\0';
+    return n > 0;
+}
+
+static void free_instance(Instance *in)
+{
+    Py_XDECREF(in->slave); Py_XDECREF(in->block); Py_XDECREF(in->log_queue);
+    Py_XDECREF(in->do_step); Py_XDECREF(in->set_real);
+    Py_XDECREF(in->ser_state); Py_XDECREF(in->ser_bytes);
+    free(in->name);
+    free(in);
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn)
+{
+    (void)fmuGUID;
+    Instance *in = (Instance *)calloc(1, sizeof(Instance));
+    if (in == NULL)
+        return NULL;
+    if (functions != NULL)
+        in->cb = *functions;
+    in->name = strdup(instanceName ? instanceName : "");
+    in->logging_on = loggingOn ? 1 : 0;
+    if (fmuType != fmi2CoSimulation) {
+        emit(in, fmi2Error, "logStatusError", "fmi2Instantiate: only co-simulation is supported");
+        free(in->name); free(in);
+        return NULL;
+    }
+    char *res = fmuResourceLocation ? uri_to_path(fmuResourceLocation) : NULL;
+    char module[512];
+    if (res == NULL || !read_module_name(res, module, sizeof module)) {
+        emit(in, fmi2Error, "logStatusError", "fmi2Instantiate: resources/slavemodule.txt not found");
+        free(res); free(in->name); free(in);
+        return NULL;
+    }
+    if (!Py_IsInitialized()) {     /* a host that loaded, but did not start, Python */
+        Py_InitializeEx(0);
+        PyEval_SaveThread();
+    }
+    PyGILState_STATE gil = PyGILState_Ensure();
+    int ok = 0;
+    PyObject *sys_path = NULL, *rp = NULL, *mod = NULL, *cls = NULL, *args = NULL, *kw = NULL;
+    if (s_values == NULL)
+        s_values = PyUnicode_InternFromString("values");
+    sys_path = PySys_GetObject("path");             /* borrowed */
+    rp = PyUnicode_DecodeFSDefault(res);
+    if (sys_path == NULL || rp == NULL)
+        goto done;
+    int has = PySequence_Contains(sys_path, rp);
+    if (has == 0 && PyList_Insert(sys_path, 0, rp) != 0)
+        goto done;
+    if (has < 0)
+        goto done;
+    mod = PyImport_ImportModule(module);
+    if (mod == NULL)
+        goto done;
+    cls = PyObject_GetAttrString(mod, module);    /* the shell class is named as its module */
+    if (cls == NULL)
+        goto done;
+    args = PyTuple_New(0);
+    kw = Py_BuildValue("{s:s,s:O,s:O}", "instance_name", in->name, "resources", rp,
+                       "visible", visible ? Py_True : Py_False);
+    if (args == NULL || kw == NULL)
+        goto done;
+    in->slave = PyObject_Call(cls, args, kw);
+    if (in->slave == NULL)
+        goto done;
+    in->block = PyObject_GetAttrString(in->slave, "block");
+    in->log_queue = PyObject_GetAttrString(in->slave, "log_queue");
+    in->do_step = PyObject_GetAttrString(in->slave, "do_step");
+    in->set_real = PyObject_GetAttrString(in->slave, "set_real");
+    ok = in->block && in->log_queue && in->do_step && in->set_real;
+done:
+    if (!ok)
+        py_error(in, "fmi2Instantiate");
+    else
+        flush_log(in);
+    Py_XDECREF(rp); Py_XDECREF(mod); Py_XDECREF(cls); Py_XDECREF(args); Py_XDECREF(kw);
+    free(res);
+    if (!ok) {
+        free_instance(in);
+        in = NULL;
+    }
+    PyGILState_Release(gil);
+    return (fmi2Component)in;
+}
+
+void fmi2FreeInstance(fmi2Component c)
+{
+    if (c == NULL)
+        return;
+    PyGILState_STATE gil = PyGILState_Ensure();
+    free_instance((Instance *)c);
+    PyGILState_Release(gil);
+}
+
+/* -- generic ------------------------------------------------------------------------------ */
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n,
+                               const fmi2String categories[])
+{
+    (void)n; (void)categories;
+    Instance *in = (Instance *)c;
+    if (in == NULL)
+        return fmi2Error;
+    in->logging_on = loggingOn ? 1 : 0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    ENTER(c);
+    PyObject *tol = toleranceDefined ? PyFloat_FromDouble(tolerance) : (Py_INCREF(Py_None), Py_None);
+    PyObject *stop = stopTimeDefined ? PyFloat_FromDouble(stopTime) : (Py_INCREF(Py_None), Py_None);
+    PyObject *r = PyObject_CallMethod(in->slave, "setup_experiment", "(dOO)", startTime, stop, tol);
+    Py_XDECREF(tol); Py_XDECREF(stop);
+    LEAVE(result_status(in, r, "fmi2SetupExperiment"));
+}
+
+static fmi2Status call0(fmi2Component c, const char *method, const char *call)
+{
+    ENTER(c);
+    PyObject *r = PyObject_CallMethod(in->slave, method, NULL);
+    LEAVE(result_status(in, r, call));
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    return call0(c, "enter_initialization_mode", "fmi2EnterInitializationMode");
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    return call0(c, "exit_initialization_mode", "fmi2ExitInitializationMode");
+}
+
+fmi2Status fmi2Terminate(fmi2Component c) { return call0(c, "terminate", "fmi2Terminate"); }
+
+static fmi2Status unsupported(fmi2Component c, const char *call)
+{
+    ENTER(c);
+    char buf[256];
+    snprintf(buf, sizeof buf, "%s is not supported by this FMU", call);
+    emit(in, fmi2Error, "logStatusError", buf);
+    LEAVE(fmi2Error);
+}
+
+fmi2Status fmi2Reset(fmi2Component c) { return unsupported(c, "fmi2Reset"); }
+
+/* -- values ------------------------------------------------------------------------------- */
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
+{
+    ENTER(c);
+    fmi2Status st = fmi2OK;
+    PyObject *values = PyObject_GetAttr(in->block, s_values);
+    if (values == NULL || !PyList_Check(values)) {
+        Py_XDECREF(values);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_TypeError, "block.values is not a list");
+        LEAVE(py_error(in, "fmi2GetReal"));
+    }
+    Py_ssize_t n = PyList_GET_SIZE(values);
+    for (size_t i = 0; i < nvr; i++) {
+        if ((Py_ssize_t)vr[i] >= n) {
+            PyErr_Format(PyExc_IndexError, "value reference %u out of range", (unsigned)vr[i]);
+            st = py_error(in, "fmi2GetReal");
+            break;
+        }
+        PyObject *x = PyList_GET_ITEM(values, vr[i]);
+        if (PyFloat_CheckExact(x)) {
+            value[i] = PyFloat_AS_DOUBLE(x);
+        } else {
+            double d = PyFloat_AsDouble(x);
+            if (d == -1.0 && PyErr_Occurred()) {
+                st = py_error(in, "fmi2GetReal");
+                break;
+            }
+            value[i] = d;
+        }
+    }
+    Py_DECREF(values);
+    LEAVE(st);
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[])
+{
+    ENTER(c);
+    PyObject *values = PyObject_GetAttr(in->block, s_values);
+    int slow = (values == NULL || !PyList_Check(values));
+    PyErr_Clear();
+    Py_ssize_t n = slow ? 0 : PyList_GET_SIZE(values);
+    for (size_t i = 0; i < nvr && !slow; i++)
+        slow = ((Py_ssize_t)vr[i] >= n) || isnan(value[i]);
+    if (!slow) {
+        for (size_t i = 0; i < nvr; i++) {
+            PyObject *f = PyFloat_FromDouble(value[i]);
+            if (f == NULL || PyList_SetItem(values, vr[i], f) != 0) {   /* steals f */
+                Py_DECREF(values);
+                LEAVE(py_error(in, "fmi2SetReal"));
+            }
+        }
+        Py_DECREF(values);
+        LEAVE(fmi2OK);
+    }
+    Py_XDECREF(values);
+    /* the shell's own path: it records the error (NaN, bad reference) and fails the next doStep */
+    PyObject *vl = PyList_New((Py_ssize_t)nvr), *xl = PyList_New((Py_ssize_t)nvr);
+    if (vl == NULL || xl == NULL) {
+        Py_XDECREF(vl); Py_XDECREF(xl);
+        LEAVE(py_error(in, "fmi2SetReal"));
+    }
+    for (size_t i = 0; i < nvr; i++) {
+        PyList_SET_ITEM(vl, i, PyLong_FromUnsignedLong(vr[i]));
+        PyList_SET_ITEM(xl, i, PyFloat_FromDouble(value[i]));
+    }
+    PyObject *r = PyObject_CallFunctionObjArgs(in->set_real, vl, xl, NULL);
+    Py_DECREF(vl); Py_DECREF(xl);
+    if (r == NULL)
+        LEAVE(py_error(in, "fmi2SetReal"));
+    Py_DECREF(r);
+    flush_log(in);
+    LEAVE(fmi2OK);
+}
+
+static PyObject *vr_list(const fmi2ValueReference vr[], size_t nvr)
+{
+    PyObject *l = PyList_New((Py_ssize_t)nvr);
+    for (size_t i = 0; l != NULL && i < nvr; i++)
+        PyList_SET_ITEM(l, i, PyLong_FromUnsignedLong(vr[i]));
+    return l;
+}
+
+/* Integer, Boolean, String values go through the shell's typed methods (not in the hot loop). */
+static PyObject *get_list(Instance *in, const char *method, const fmi2ValueReference vr[], size_t nvr)
+{
+    PyObject *l = vr_list(vr, nvr);
+    if (l == NULL)
+        return NULL;
+    PyObject *r = PyObject_CallMethod(in->slave, method, "(O)", l);
+    Py_DECREF(l);
+    if (r != NULL && (!PyList_Check(r) || PyList_GET_SIZE(r) != (Py_ssize_t)nvr)) {
+        Py_DECREF(r);
+        PyErr_Format(PyExc_TypeError, "%s did not return a list of %zu values", method, nvr);
+        return NULL;
+    }
+    return r;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[])
+{
+    ENTER(c);
+    PyObject *r = get_list(in, "get_integer", vr, nvr);
+    if (r == NULL)
+        LEAVE(py_error(in, "fmi2GetInteger"));
+    for (size_t i = 0; i < nvr; i++)
+        value[i] = (fmi2Integer)PyLong_AsLong(PyList_GET_ITEM(r, i));
+    Py_DECREF(r);
+    if (PyErr_Occurred())
+        LEAVE(py_error(in, "fmi2GetInteger"));
+    LEAVE(flush_log(in) >= fmi2Error ? fmi2Error : fmi2OK);
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Boolean value[])
+{
+    ENTER(c);
+    PyObject *r = get_list(in, "get_boolean", vr, nvr);
+    if (r == NULL)
+        LEAVE(py_error(in, "fmi2GetBoolean"));
+    for (size_t i = 0; i < nvr; i++) {
+        int t = PyObject_IsTrue(PyList_GET_ITEM(r, i));
+        value[i] = t > 0 ? fmi2True : fmi2False;
+    }
+    Py_DECREF(r);
+    if (PyErr_Occurred())
+        LEAVE(py_error(in, "fmi2GetBoolean"));
+    LEAVE(flush_log(in) >= fmi2Error ? fmi2Error : fmi2OK);
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         fmi2String value[])
+{
+    ENTER(c);
+    PyObject *r = get_list(in, "get_string", vr, nvr);
+    if (r == NULL)
+        LEAVE(py_error(in, "fmi2GetString"));
+    /* the strings stay valid while the list is referenced: keep it until the next call */
+    static PyObject *keep = NULL;
+    PyObject *strs = PyList_New((Py_ssize_t)nvr);
+    for (size_t i = 0; strs != NULL && i < nvr; i++) {
+        PyObject *s = PyObject_Str(PyList_GET_ITEM(r, i));
+        const char *u = s ? PyUnicode_AsUTF8(s) : NULL;
+        value[i] = u ? u : "";
+        PyList_SET_ITEM(strs, i, s ? s : (Py_INCREF(Py_None), Py_None));
+    }
+    Py_DECREF(r);
+    Py_XSETREF(keep, strs);
+    if (PyErr_Occurred())
+        LEAVE(py_error(in, "fmi2GetString"));
+    LEAVE(flush_log(in) >= fmi2Error ? fmi2Error : fmi2OK);
+}
+
+static fmi2Status set_list(fmi2Component c, const char *method, const char *call,
+                           const fmi2ValueReference vr[], size_t nvr, PyObject *(*make)(size_t, const void *),
+                           const void *value)
+{
+    ENTER(c);
+    PyObject *l = vr_list(vr, nvr), *xl = PyList_New((Py_ssize_t)nvr);
+    if (l == NULL || xl == NULL) {
+        Py_XDECREF(l); Py_XDECREF(xl);
+        LEAVE(py_error(in, call));
+    }
+    for (size_t i = 0; i < nvr; i++)
+        PyList_SET_ITEM(xl, i, make(i, value));
+    PyObject *r = PyObject_CallMethod(in->slave, method, "(OO)", l, xl);
+    Py_DECREF(l); Py_DECREF(xl);
+    if (r == NULL)
+        LEAVE(py_error(in, call));
+    Py_DECREF(r);
+    LEAVE(flush_log(in) >= fmi2Error ? fmi2Error : fmi2OK);
+}
+
+static PyObject *make_int(size_t i, const void *v) { return PyLong_FromLong(((const fmi2Integer *)v)[i]); }
+static PyObject *make_bool(size_t i, const void *v) { return PyBool_FromLong(((const fmi2Boolean *)v)[i]); }
+static PyObject *make_str(size_t i, const void *v)
+{
+    const char *s = ((const fmi2String *)v)[i];
+    return PyUnicode_FromString(s ? s : "");
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[])
+{
+    return set_list(c, "set_integer", "fmi2SetInteger", vr, nvr, make_int, value);
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Boolean value[])
+{
+    return set_list(c, "set_boolean", "fmi2SetBoolean", vr, nvr, make_bool, value);
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[])
+{
+    return set_list(c, "set_string", "fmi2SetString", vr, nvr, make_str, value);
+}
+
+/* -- stepping ----------------------------------------------------------------------------- */
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    (void)noSetFMUStatePriorToCurrentPoint;
+    ENTER(c);
+    PyObject *t = PyFloat_FromDouble(currentCommunicationPoint);
+    PyObject *h = PyFloat_FromDouble(communicationStepSize);
+    PyObject *r = (t && h) ? PyObject_CallFunctionObjArgs(in->do_step, t, h, NULL) : NULL;
+    Py_XDECREF(t); Py_XDECREF(h);
+    LEAVE(result_status(in, r, "fmi2DoStep"));
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep"); }
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{
+    (void)vr; (void)nvr; (void)order; (void)value;
+    return unsupported(c, "fmi2SetRealInputDerivatives");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[])
+{
+    (void)vr; (void)nvr; (void)order; (void)value;
+    return unsupported(c, "fmi2GetRealOutputDerivatives");
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown[],
+                                        size_t nUnknown, const fmi2ValueReference vKnown[],
+                                        size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[])
+{
+    (void)vUnknown; (void)nUnknown; (void)vKnown; (void)nKnown; (void)dvKnown; (void)dvUnknown;
+    return unsupported(c, "fmi2GetDirectionalDerivative");
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
+{
+    (void)s; (void)value;
+    return unsupported(c, "fmi2GetStatus");
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
+{
+    (void)s; (void)value;
+    return unsupported(c, "fmi2GetRealStatus");
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
+{
+    (void)s; (void)value;
+    return unsupported(c, "fmi2GetIntegerStatus");
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    (void)s; (void)value;
+    return unsupported(c, "fmi2GetBooleanStatus");
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
+{
+    (void)s; (void)value;
+    return unsupported(c, "fmi2GetStringStatus");
+}
+
+/* -- FMU state: the shell's own snapshot object (Exudyn coordinates, learned weights) ------- */
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    ENTER(c);
+    PyObject *s = PyObject_CallMethod(in->slave, "_get_fmu_state", NULL);
+    if (s == NULL)
+        LEAVE(py_error(in, "fmi2GetFMUstate"));
+    Py_XDECREF((PyObject *)*FMUstate);      /* an existing state is overwritten (FMI 2.0, 2.1.8) */
+    *FMUstate = (fmi2FMUstate)s;
+    LEAVE(flush_log(in) >= fmi2Error ? fmi2Error : fmi2OK);
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
+{
+    ENTER(c);
+    if (FMUstate == NULL) {
+        emit(in, fmi2Error, "logStatusError", "fmi2SetFMUstate: no state given");
+        LEAVE(fmi2Error);
+    }
+    PyObject *r = PyObject_CallMethod(in->slave, "_set_fmu_state", "(O)", (PyObject *)FMUstate);
+    if (r == NULL)
+        LEAVE(py_error(in, "fmi2SetFMUstate"));
+    Py_DECREF(r);
+    LEAVE(flush_log(in) >= fmi2Error ? fmi2Error : fmi2OK);
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    ENTER(c);
+    if (FMUstate != NULL && *FMUstate != NULL) {
+        if ((PyObject *)*FMUstate == in->ser_state) {
+            Py_CLEAR(in->ser_state);
+            Py_CLEAR(in->ser_bytes);
+        }
+        Py_DECREF((PyObject *)*FMUstate);
+        *FMUstate = NULL;
+    }
+    LEAVE(fmi2OK);
+}
+
+/* Bytes of `state`, cached for the Size / Serialize pair the importer calls one after the other. */
+static PyObject *state_bytes(Instance *in, PyObject *state)
+{
+    if (state != in->ser_state || in->ser_bytes == NULL) {
+        PyObject *b = PyObject_CallMethod(in->slave, "_fmu_state_to_bytes", "(O)", state);
+        if (b == NULL)
+            return NULL;
+        if (!PyBytes_Check(b)) {
+            Py_DECREF(b);
+            PyErr_SetString(PyExc_TypeError, "_fmu_state_to_bytes did not return bytes");
+            return NULL;
+        }
+        Py_INCREF(state);
+        Py_XSETREF(in->ser_state, state);
+        Py_XSETREF(in->ser_bytes, b);
+    }
+    return in->ser_bytes;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
+{
+    ENTER(c);
+    PyObject *b = FMUstate ? state_bytes(in, (PyObject *)FMUstate) : NULL;
+    if (b == NULL) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "no state given");
+        LEAVE(py_error(in, "fmi2SerializedFMUstateSize"));
+    }
+    *size = (size_t)PyBytes_GET_SIZE(b);
+    LEAVE(fmi2OK);
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
+                                 size_t size)
+{
+    ENTER(c);
+    PyObject *b = FMUstate ? state_bytes(in, (PyObject *)FMUstate) : NULL;
+    if (b == NULL) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "no state given");
+        LEAVE(py_error(in, "fmi2SerializeFMUstate"));
+    }
+    if ((size_t)PyBytes_GET_SIZE(b) > size) {
+        emit(in, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: buffer too small");
+        LEAVE(fmi2Error);
+    }
+    memcpy(serializedState, PyBytes_AS_STRING(b), (size_t)PyBytes_GET_SIZE(b));
+    LEAVE(fmi2OK);
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
+                                   fmi2FMUstate *FMUstate)
+{
+    ENTER(c);
+    PyObject *b = PyBytes_FromStringAndSize((const char *)serializedState, (Py_ssize_t)size);
+    PyObject *s = b ? PyObject_CallMethod(in->slave, "_fmu_state_from_bytes", "(O)", b) : NULL;
+    Py_XDECREF(b);
+    if (s == NULL)
+        LEAVE(py_error(in, "fmi2DeSerializeFMUstate"));
+    Py_XDECREF((PyObject *)*FMUstate);
+    *FMUstate = (fmi2FMUstate)s;
+    LEAVE(fmi2OK);
+}
