@@ -772,16 +772,24 @@ def profile_cosim(scenario: str, *, stop_time=None, step_size=None, overrides=No
 
 # -- memory -----------------------------------------------------------------------------------
 def memory_check(scenario: str, *, stop_time: float = 600.0, step_size=None, overrides=None,
-                 record_every: int = 1000, samples: int = 20,
+                 record_every: int = 1000, samples: int = 20, fmu: bool = False,
                  progress: Callable[[float, int], None] | None = None) -> dict:
     """Run the co-simulation to ``stop_time`` in chunks, sampling RSS; recorder thinned.
 
     The recorder keeps every ``record_every``-th row (its growth, ``rows x columns x 8`` bytes, is
-    reported separately as the expected growth); everything else should stay flat.
+    reported separately as the expected growth); everything else should stay flat. ``fmu``: every
+    dual-source component as its FMU (the main job's configuration; missing FMUs are built into a
+    temporary folder), else in-process blocks.
     """
     sc0 = _load(scenario, overrides, stop_time, step_size)
+    use = _use_overrides(sc0, "block")
+    if fmu:
+        if not _dual(sc0):
+            raise InputError(f"--fmu: {scenario} declares no component with both a block and an FMU")
+        paths, built = _bench_fmus(sc0, True, lambda s: None)
+        use = {**_use_overrides(sc0, "fmu", "fmu"), **{f"components.{n}.fmu": str(paths[n]) for n in built}}
     sc = _load(scenario, overrides, stop_time, step_size,
-               {**_use_overrides(sc0, "block"), "experiment.record_every": int(record_every)})
+               {**use, "experiment.record_every": int(record_every)})
     from .components import StepFailed
 
     system, m = _build(sc)
@@ -813,7 +821,7 @@ def memory_check(scenario: str, *, stop_time: float = 600.0, step_size=None, ove
     cr = m.recorder.chunk_rows
     rec_alloc = (rows[-1][3] // cr - first_after[3] // cr) * cr * ncols * 8
     return {"scenario": sc.name, "stop_time_s": m.t - m.t0, "steps": m.steps, "wall_s": wall,
-            "failed": failed,
+            "failed": failed, "sources": {k: c.kind for k, c in system.components.items()},
             "record_every": int(record_every), "recorder_columns": ncols,
             "samples": [{"t_s": t, "steps": k, "rss_MB": r / 2**20, "recorder_rows": rr, "wall_s": w}
                         for t, k, r, rr, w in rows],

@@ -95,3 +95,17 @@ def test_bench_liver_scan_with_every_component_as_its_fmu(tmp_path):
     assert r["cosim_all_fmu"]["steps"] == r["cosim"]["steps"] == 20
     assert r["cosim_fmu"]["sources"]["controller"] == "block"
     assert isinstance(r["ratio_cosim_all_fmu_monolithic"], float)
+
+
+@pytest.mark.fmu
+@pytest.mark.skipif(not (SCENARIO_DIR / "liver-scan.yaml").is_file(), reason="liver-scan not present")
+def test_bench_memory_with_every_component_as_its_fmu(tmp_path):
+    js = tmp_path / "m.json"
+    p = _cosim("bench", "liver-scan", "--memory", "--fmu", "--stop-time", "0.2", "--record-every", "10",
+               "--json", str(js))
+    assert p.returncode == 0, p.stderr
+    assert "every component as its FMU" in p.stdout and "non-recorder RSS growth" in p.stdout
+    r = json.loads(js.read_text())
+    assert r["sources"] == {"plant": "fmu", "controller": "fmu"} and r["steps"] == 200
+    p = _cosim("bench", "two-mass", "--memory", "--fmu", "--stop-time", "0.2")
+    assert p.returncode == 2 and "--fmu" in p.stderr and "two-mass" in p.stderr

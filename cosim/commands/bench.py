@@ -138,7 +138,8 @@ def register(app: typer.Typer) -> None:
               set_: Optional[List[str]] = typer.Option(None, "--set", help="override key=value (dotted)"),
               repeat: int = typer.Option(3, "--repeat", help="interleaved repeats; the best is kept"),
               fmu: Optional[bool] = typer.Option(None, "--fmu/--no-fmu",
-                                                 help="also time the plant FMU (default: if built)"),
+                                                 help="also time the FMUs (default: if built; "
+                                                      "with --memory: run every component as its FMU)"),
               trivial_steps: int = typer.Option(5000, "--trivial-steps",
                                                 help="steps of the trivial-component overhead run (0 = skip)"),
               profile: bool = typer.Option(False, "--profile", help="cProfile the co-sim loop instead"),
@@ -162,13 +163,14 @@ def register(app: typer.Typer) -> None:
                 raise InputError(f"--record-every: must be >= 1, got {record_every}")
             T = 600.0 if stop_time is None else stop_time
             echo(f"memory: {name}, {T:g} s simulated, recorder keeps every {record_every}-th row; "
-                 f"RSS from /proc/self/statm")
+                 f"RSS from /proc/self/statm{'; every component as its FMU' if fmu else ''}")
 
             def prog(t, rss):
                 print(f"  t={t:9.2f} s  RSS {rss / 2**20:8.1f} MB", file=sys.stderr, flush=True)
 
             r = B.memory_check(name, stop_time=T, step_size=step_size, overrides=ov,
-                               record_every=record_every, progress=prog if sys.stderr.isatty() else None)
+                               record_every=record_every, fmu=bool(fmu),
+                               progress=prog if sys.stderr.isatty() else None)
             if r.get("failed"):
                 echo(f"  note: the run failed at t = {r['stop_time_s']:g} s ({r['failed']}); RSS up to there")
             echo(f"  {'sim t (s)':>10} {'steps':>9} {'wall (s)':>9} {'RSS (MB)':>9} {'rec rows':>9}")
