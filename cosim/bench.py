@@ -708,13 +708,16 @@ def master_overhead(steps: int = 5000, kinds: Sequence[str] = ("block", "fmu")) 
                 if not fmu.is_file():
                     from .fmu_export import build_fmu
                     fmu = build_fmu("Integrator", "cosim.mocks:Integrator", {}, tmp)
-                floor = bm.bench_fmpy_loop(fmu, 2, steps, h, True)
-                loop = bm.bench_fmpy_loop(fmu, 2, steps, h, False)
+                mode = bm.floor_mode()       # the master's own call path: C calls or ctypes
+                floor = bm.bench_fmpy_loop(fmu, 2, steps, h, mode)
+                loop = bm.bench_fmpy_loop(fmu, 2, steps, h, "fmpy")
                 master = bm.bench_master(fmu, 2, steps, h, "gauss-seidel", tmp)
+                label = "C-call" if mode == "c" else "ctypes"
                 out["fmu"] = {"master_us_per_step": master * 2e6, "direct_us_per_step": floor * 2e6,
                               "fmpy_loop_us_per_step_per_fmu": loop * 1e6,
                               "overhead_us_per_step_per_component": (master - floor) * 1e6,
-                              "source": "cosim.bench_master (master vs ctypes floor)"}
+                              "floor": label,
+                              "source": f"cosim.bench_master (master vs {label} floor)"}
     return out
 
 

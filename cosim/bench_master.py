@@ -7,11 +7,15 @@ shell of :class:`cosim.mocks.Integrator`) into a temporary folder, connects K in
 1. ``fmpy loop``: the bare fmpy loop of DESIGN section 6 (``getReal``, ``setReal``, ``doStep`` per
    FMU per step through fmpy's public ``FMU2Slave`` methods);
 2. ``ctypes floor``: the same three FMI calls on preallocated arrays straight to the C functions
-   (what the FMU itself costs; nothing cheaper is possible from Python);
-3. ``master``: :class:`cosim.master.Master` (Gauss-Seidel and Jacobi, constant extrapolation,
+   through ctypes;
+3. ``C-call floor``: the same three calls through ``cosim_fmi2_call`` (:mod:`cosim.fmu_runtime`),
+   the master's own call path when it compiles (what the FMU itself costs; nothing cheaper is
+   possible from Python);
+4. ``master``: :class:`cosim.master.Master` (Gauss-Seidel and Jacobi, constant extrapolation,
    recording every connected output each step).
 
-Overhead of the master = (master - ctypes floor) per step per FMU.
+Overhead of the master = (master - floor) per step per FMU, the floor being the master's own call
+path (C calls, else ctypes).
 
 ``python -m cosim.bench_master --study`` prints instead the numerical study of the master on the
 two-mass oscillator (``cosim/scenarios/two-mass.yaml`` split at a force-velocity bond): global error
@@ -34,8 +38,16 @@ def _scenario_text(fmu: Path, k: int, scheme: str, stop: float, h: float) -> str
             f"experiment: {{stop_time: {stop!r}, step_size: {h!r}, master: {scheme}}}\n")
 
 
-def bench_fmpy_loop(fmu: Path, k: int, steps: int, h: float, raw: bool) -> float:
-    """Seconds per step per FMU of a hand-written loop."""
+def floor_mode() -> str:
+    """The hand-written loop that uses the master's own call path: ``c`` or ``ctypes``."""
+    from .fmu_runtime import call_module
+
+    return "c" if call_module() is not None else "ctypes"
+
+
+def bench_fmpy_loop(fmu: Path, k: int, steps: int, h: float, mode: str = "fmpy") -> float:
+    """Seconds per step per FMU of a hand-written loop: ``fmpy`` (FMU2Slave's methods), ``ctypes``
+    (the C functions on preallocated arrays) or ``c`` (the same through ``cosim_fmi2_call``)."""
     from fmpy.fmi2 import FMU2Slave, fmi2Real, fmi2ValueReference
 
     from .components import extracted_fmu
@@ -54,7 +66,7 @@ def bench_fmpy_loop(fmu: Path, k: int, steps: int, h: float, raw: bool) -> float
         slaves.append(s)
     vy, vu = vr["y"], vr["u"]
     try:
-        if not raw:
+        if mode == "fmpy":
             ys = [s.getReal([vy])[0] for s in slaves]
             t0 = time.perf_counter()
             for n in range(steps):
@@ -70,6 +82,8 @@ def bench_fmpy_loop(fmu: Path, k: int, steps: int, h: float, raw: bool) -> float
         bufs = [(fmi2Real * 1)() for _ in slaves]
         for (g, _, _, c), b in zip(fns, bufs):
             g(c, vry, 1, b)
+        if mode == "c":
+            return _c_loop(fns, steps, h, vry, vru, bufs)
         t0 = time.perf_counter()
         for n in range(steps):
             t = n * h
@@ -83,6 +97,28 @@ def bench_fmpy_loop(fmu: Path, k: int, steps: int, h: float, raw: bool) -> float
         for s in slaves:
             s.terminate()
             s.fmi2FreeInstance(s.component)
+
+
+def _c_loop(fns, steps, h, vry, vru, bufs) -> float:
+    from ctypes import addressof, c_void_p, cast
+
+    from .fmu_runtime import call_module
+
+    fast = call_module()
+    get_real, set_real, do_step = fast.get_real, fast.set_real, fast.do_step
+    adr = [tuple(cast(f, c_void_p).value for f in fs[:3]) + (fs[3], addressof(b))
+           for fs, b in zip(fns, bufs)]
+    ay, au = addressof(vry), addressof(vru)
+    ys = [b[0] for b in bufs]
+    k = len(fns)
+    t0 = time.perf_counter()
+    for n in range(steps):
+        t = n * h
+        for j, (g, st, d, c, b) in enumerate(adr):
+            if set_real(st, c, au, b, 1, (ys[j - 1],)) > 1 or do_step(d, c, t, h) > 1:
+                raise RuntimeError("trivial FMU failed")
+            ys[j] = get_real(g, c, ay, b, 1)[0]
+    return (time.perf_counter() - t0) / steps / k
 
 
 def bench_master(fmu: Path, k: int, steps: int, h: float, scheme: str, tmp: Path) -> float:
@@ -169,22 +205,28 @@ def main(argv: list[str] | None = None) -> int:
         fmu = build_fmu("Integrator", "cosim.mocks:Integrator", {}, tmp)
         best = {}
         for _ in range(args.repeat):
-            for name, fn in (("fmpy loop", lambda: bench_fmpy_loop(fmu, args.fmus, args.steps, h, False)),
-                             ("ctypes floor", lambda: bench_fmpy_loop(fmu, args.fmus, args.steps, h, True)),
+            loops = [("fmpy loop", "fmpy"), ("ctypes floor", "ctypes")]
+            if floor_mode() == "c":
+                loops.append(("C-call floor", "c"))
+            for name, fn in ([(n, lambda m=m: bench_fmpy_loop(fmu, args.fmus, args.steps, h, m))
+                              for n, m in loops] + [
+                             ("master gauss-seidel", lambda: bench_master(fmu, args.fmus, args.steps, h,
+                                                                          "gauss-seidel", tmp)),
                              ("master gauss-seidel", lambda: bench_master(fmu, args.fmus, args.steps, h,
                                                                           "gauss-seidel", tmp)),
                              ("master jacobi", lambda: bench_master(fmu, args.fmus, args.steps, h,
-                                                                    "jacobi", tmp))):
+                                                                    "jacobi", tmp))]):
                 v = fn()
                 best[name] = min(best.get(name, v), v)
-    floor = best["ctypes floor"]
+    fname = "C-call floor" if "C-call floor" in best else "ctypes floor"
+    floor = best[fname]
     print(f"{args.fmus} trivial Integrator FMUs in a ring, {args.steps} steps of {h} s, best of {args.repeat}")
     print(f"{'loop':<22}{'us/step/FMU':>12}{'vs fmpy loop':>14}")
     for name, v in best.items():
         print(f"{name:<22}{v * 1e6:>12.2f}{v / best['fmpy loop']:>14.2f}")
     for name in ("master gauss-seidel", "master jacobi"):
         print(f"master overhead ({name.split()[1]}): {(best[name] - floor) * 1e6:.2f} us per step per FMU "
-              f"above the ctypes floor; {(best[name] - best['fmpy loop']) * 1e6:+.2f} us vs the fmpy loop")
+              f"above the {fname}; {(best[name] - best['fmpy loop']) * 1e6:+.2f} us vs the fmpy loop")
     return 0
 
 
