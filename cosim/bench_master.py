@@ -115,7 +115,7 @@ def _c_loop(fns, steps, h, vry, vru, bufs) -> float:
     for n in range(steps):
         t = n * h
         for j, (g, st, d, c, b) in enumerate(adr):
-            if set_real(st, c, au, b, 1, (ys[j - 1],)) > 1 or do_step(d, c, t, h) > 1:
+            if set_real(st, c, au, b, 1, (ys[j - 1],)) > 1 or do_step(d, c, t, h, True) > 1:
                 raise RuntimeError("trivial FMU failed")
             ys[j] = get_real(g, c, ay, b, 1)[0]
     return (time.perf_counter() - t0) / steps / k

@@ -45,6 +45,9 @@ class Component:
     """Common interface. Subclasses: :class:`BlockComponent`, :class:`FMUComponent`."""
 
     kind = "?"
+    #: FMI doStep's noSetFMUStatePriorToCurrentPoint (blocks ignore it); cleared by the adaptive
+    #: master, which rolls rejected steps back with setFMUstate
+    no_set_prior = True
 
     def __init__(self, name: str, variables: dict[str, VarInfo], source: str):
         self.name = name
@@ -385,7 +388,7 @@ class FMUComponent(Component):
                     raise StepFailed(self.name, "setReal", self._reason())
 
             def step(t, h):
-                if do_step(step_fn, c, t, h) > 1:
+                if do_step(step_fn, c, t, h, self.no_set_prior) > 1:
                     raise StepFailed(self.name, f"doStep(t={t:.9g}, h={h:.9g})", self._reason())
 
             self.read, self.write, self.do_step = read, write, step
@@ -454,7 +457,7 @@ class FMUComponent(Component):
         self._fmi("exitInitializationMode", self.slave.exitInitializationMode)
 
     def do_step(self, t, h):
-        if self._doStep(self._c, t, h, 1) > 1:
+        if self._doStep(self._c, t, h, self.no_set_prior) > 1:
             raise StepFailed(self.name, f"doStep(t={t:.9g}, h={h:.9g})", self._reason())
 
     def get_state(self):

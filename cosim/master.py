@@ -174,6 +174,8 @@ class Master:
                                  f"supported in adaptive mode (step_multiple must be 1)")
         comps = system.components
         names = list(comps)
+        for c in comps.values():        # adaptive: rejected steps are rolled back with setFMUstate
+            c.no_set_prior = self.adaptive is None
         self.record_pairs = list(record) if record is not None else select_columns(system, [])
         if step_timeout is not None and not (step_timeout > 0 and math.isfinite(step_timeout)):
             raise InputError(f"experiment.step_timeout_s: must be positive, got {step_timeout!r}")

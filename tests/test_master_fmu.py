@@ -100,6 +100,21 @@ def test_adaptive_with_fmus_uses_state_rollback(tmp_path, fmus):
     assert np.array_equal(a.data()["mass1.x"], b.data()["mass1.x"])
 
 
+@pytest.mark.parametrize("adaptive", [False, True])
+def test_do_step_promises_no_rollback_only_when_none_can_come(tmp_path, fmus, adaptive):
+    """doStep's noSetFMUStatePriorToCurrentPoint is true for a fixed-step run and false for the
+    adaptive one, which rolls rejected steps back with setFMUstate."""
+    extra = ", adaptive: {enabled: true, tolerance: 1.0e-3, h_max: 0.1}" if adaptive else ""
+    sc = load_scenario(two_mass_fmu(tmp_path, fmus, extra))
+    system = build_system(sc, prefer="fmu")
+    try:
+        Master.from_scenario(sc, system)
+        assert [c.kind for c in system.components.values()] == ["fmu", "fmu"]
+        assert all(c.no_set_prior is (not adaptive) for c in system.components.values())
+    finally:
+        system.terminate()
+
+
 def test_many_instances_of_one_fmu(tmp_path, fmus):
     comps = "\n".join(f"    i{j}: {{fmu: {fmus['Integrator']}, parameters: {{x0: {j}.0}}}}"
                       for j in range(4))

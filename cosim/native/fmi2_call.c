@@ -96,23 +96,24 @@ static PyObject *get_real(PyObject *self, PyObject *const *args, Py_ssize_t narg
     return out;
 }
 
-/* do_step(fn, component, t, h) -> status */
+/* do_step(fn, component, t, h, no_set_prior) -> status */
 static PyObject *do_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
     void *a[2];
-    if (nargs != 4) {
-        PyErr_SetString(PyExc_TypeError, "do_step(fn, component, t, h)");
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "do_step(fn, component, t, h, no_set_prior)");
         return NULL;
     }
     if (!addresses(args, 2, a))
         return NULL;
     double t = PyFloat_AsDouble(args[2]), h = PyFloat_AsDouble(args[3]);
+    int no_prior = PyObject_IsTrue(args[4]);
     if (PyErr_Occurred())
         return NULL;
     fmi2Status st;
     Py_BEGIN_ALLOW_THREADS
-    st = ((fmi2DoStepTYPE *)a[0])((fmi2Component)a[1], t, h, fmi2True);
+    st = ((fmi2DoStepTYPE *)a[0])((fmi2Component)a[1], t, h, no_prior ? fmi2True : fmi2False);
     Py_END_ALLOW_THREADS
     return PyLong_FromLong((long)st);
 }
