@@ -22,11 +22,38 @@ def build_all(names: list[str] | None = None, out: Path = DEFAULT_DIR) -> list[P
     return [build_fmu(n, *FMUS[n], Path(out)) for n in names]
 
 
+def warm_caches() -> tuple[list[str], list[str]]:
+    """Initialise every named scenario's components once as blocks, so the C code their laws and
+    kinematics generate is compiled into the cache now; otherwise the first ``cosim run`` of each
+    compiles it (~2 s) inside its timed wall. Returns (warmed, failures as 'name: reason')."""
+    from ..master import Master
+    from ..scenario import SCENARIO_DIR, load_scenario
+    from ..system import build_system
+
+    warmed, failed = [], []
+    for path in sorted(SCENARIO_DIR.glob("*.yaml")):
+        try:
+            sc = load_scenario(path)
+            system = build_system(sc, prefer="block")
+            try:
+                Master.from_scenario(sc, system).initialize()
+            finally:
+                system.terminate()
+            warmed.append(path.stem)
+        except Exception as exc:  # noqa: BLE001 - a cold cache is slower, not wrong
+            failed.append(f"{path.stem}: {type(exc).__name__}: {exc}")
+    return warmed, failed
+
+
 def register(app: typer.Typer) -> None:
     @app.command("build")
     def build(names: Optional[List[str]] = typer.Argument(None, help="FMU names (default: all)"),
-              out: Path = typer.Option(DEFAULT_DIR, "--out", help="destination folder")):
+              out: Path = typer.Option(DEFAULT_DIR, "--out", help="destination folder"),
+              warm: bool = typer.Option(True, "--warm/--no-warm",
+                                        help="compile the named scenarios' generated C code now")):
         """Build the plant and controller FMUs (FMI 2.0 co-simulation) into fmus/."""
+        import time
+
         from .. import fmu_runtime
 
         for p in build_all(names, out):
@@ -37,3 +64,10 @@ def register(app: typer.Typer) -> None:
         calls = fmu_runtime.call_module()   # compiled now rather than by the first run
         typer.echo(f"master's FMI calls: C, {calls.__file__}" if calls is not None else
                    f"master's FMI calls: ctypes ({fmu_runtime.last_reason})")
+        if warm:
+            t0 = time.perf_counter()
+            warmed, failed = warm_caches()
+            typer.echo(f"compiled code cached for scenarios {', '.join(warmed) or '(none)'} "
+                       f"({time.perf_counter() - t0:.1f} s)")
+            for f in failed:
+                typer.echo(f"warning: not warmed: {f}", err=True)
