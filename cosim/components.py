@@ -9,6 +9,7 @@ for an FMU a pair of preallocated ctypes arrays, so a step allocates nothing on 
 from __future__ import annotations
 
 import importlib
+import itertools
 import os
 from dataclasses import dataclass
 from operator import itemgetter
@@ -287,6 +288,24 @@ def exit_process(code: int) -> None:
     sys.exit(code)
 
 
+_LOG_ENV = itertools.count(1)
+_LOG_TARGETS: dict[int, list[str]] = {}     # componentEnvironment -> that instance's messages
+_LOG_ADDRESS: list[int] = []
+
+
+def _log_dispatch(env: int, status: int, category: str, message: str) -> None:
+    if status >= 2:    # discard, error, fatal
+        target = _LOG_TARGETS.get(env)
+        if target is not None:
+            target.append(message)
+
+
+def _log_dispatch_address(fast) -> int:
+    if not _LOG_ADDRESS:
+        _LOG_ADDRESS.append(fast.set_log_dispatch(_log_dispatch))
+    return _LOG_ADDRESS[0]
+
+
 class _PortArrays:
     __slots__ = ("vr", "val", "n", "doubles", "vr_addr", "val_addr")
 
@@ -339,24 +358,28 @@ class FMUComponent(Component):
                                         v.description or "", start, d)
         super().__init__(name, variables, str(path))
         del index
-        self.messages: list[str] = []
+        self.messages: list[str] = []   # discard / error / fatal messages of this instance
+        from .fmu_runtime import call_module
 
-        def _logger(env, instance, status, category, message):
-            if status >= 2:  # discard, error, fatal
-                self.messages.append(message.decode("utf-8", "replace") if message else "")
-
+        fast = call_module()
         cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(_logger)
+        # Not fmpy's logger proxy: it keeps one global target, so with several FMUs every message
+        # went to the last instance's logger (and to a freed callback once that one was gone).
+        if fast is not None:        # formatted in C, routed by componentEnvironment
+            self._env = next(_LOG_ENV)
+            _LOG_TARGETS[self._env] = self.messages
+            cb.logger = fmi2CallbackLoggerTYPE(_log_dispatch_address(fast))
+            cb.componentEnvironment = self._env
+        else:                       # per instance; printf arguments of a message stay unformatted
+            def _logger(env, instance, status, category, message):
+                if status >= 2:
+                    self.messages.append(message.decode("utf-8", "replace") if message else "")
+
+            self._logger = _logger
+            cb.logger = fmi2CallbackLoggerTYPE(_logger)
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-            from ctypes import byref
-            addLoggerProxy(byref(cb))
-        except Exception:  # noqa: BLE001 - older fmpy: no proxy, messages unformatted
-            pass
         self._callbacks = cb        # keep alive
-        self._logger = _logger
         self.slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
                                modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         try:
@@ -366,9 +389,6 @@ class FMUComponent(Component):
         f = self.slave._functions
         self._c = self.slave.component
         self._getReal, self._setReal, self._doStep = f["fmi2GetReal"], f["fmi2SetReal"], f["fmi2DoStep"]
-        from .fmu_runtime import call_module
-
-        fast = call_module()
         if fast is not None:    # the hot calls from C: read / write / do_step rebound per instance
             from ctypes import c_void_p, cast
 
@@ -484,6 +504,7 @@ class FMUComponent(Component):
             self.slave.fmi2FreeInstance(self.slave.component)
         except Exception:  # noqa: BLE001
             pass
+        _LOG_TARGETS.pop(getattr(self, "_env", None), None)
 
 
 def open_component(name: str, spec, scenario_dir: Path | None, prefer: str | None = None,

@@ -107,10 +107,11 @@ class BlockSlave(Fmi2Slave):
         unusable (the importer may crash on the next call), so nothing is re-raised: a bad
         set_* is remembered and fails the next doStep / exitInitializationMode.
         """
+        if self.pending_error is not None and fn in (self.block.do_step,
+                                                     self.block.exit_initialization_mode):
+            self.log(self.pending_error, Fmi2Status.error)   # the deferred reason, as it was
+            return False
         try:
-            if self.pending_error is not None and fn in (self.block.do_step,
-                                                         self.block.exit_initialization_mode):
-                raise RuntimeError(self.pending_error)
             fn(*args)
             return True
         except Exception as exc:  # noqa: BLE001 - everything must become an FMI status

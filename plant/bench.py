@@ -38,6 +38,14 @@ PARAMS = {"tissue.environment": "abdomen", "sensor.noise_std": 0.1, "sensor.drif
           "sensor.cutoff": 50.0, "sensor.seed": 1}
 
 
+def _set_params(set_string, set_integer, set_real, vr: dict) -> None:
+    """PARAMS through an FMU interface's typed setters (``vr``: name -> value reference)."""
+    set_string([vr["tissue.environment"]], [PARAMS["tissue.environment"]])
+    set_integer([vr["sensor.seed"]], [PARAMS["sensor.seed"]])
+    for n in ("sensor.noise_std", "sensor.drift_rate", "sensor.cutoff"):
+        set_real([vr[n]], [PARAMS[n]])
+
+
 def _open_fmu(path: Path, unzipdir: str, name: str):
     from fmpy import read_model_description
     from fmpy.fmi2 import FMU2Slave
@@ -49,10 +57,7 @@ def _open_fmu(path: Path, unzipdir: str, name: str):
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    s.setString([vr["tissue.environment"]], [PARAMS["tissue.environment"]])
-    s.setInteger([vr["sensor.seed"]], [PARAMS["sensor.seed"]])
-    for n in ("sensor.noise_std", "sensor.drift_rate", "sensor.cutoff"):
-        s.setReal([vr[n]], [PARAMS[n]])
+    _set_params(s.setString, s.setInteger, s.setReal, vr)
     s.exitInitializationMode()
     fin = [vr[f"robot.tau[{i}]"] for i in range(1, 8)]
     fout = [v.valueReference for v in md.modelVariables if v.causality == "output"]
@@ -101,10 +106,8 @@ def bench_plant(steps: int = 2000, fmu_path: str | Path | None = None, rounds: i
         c3 = FMUComponent("bench_master", path)
         c3.setup(0.0, None)
         c3.enter_initialization()
-        c3.set_string([c3.var("tissue.environment").vr], [PARAMS["tissue.environment"]])
-        c3.set_integer([c3.var("sensor.seed").vr], [PARAMS["sensor.seed"]])
-        for n in ("sensor.noise_std", "sensor.drift_rate", "sensor.cutoff"):
-            c3.set_real([c3.var(n).vr], [PARAMS[n]])
+        _set_params(c3.set_string, c3.set_integer, c3.set_real,
+                    {n: v.vr for n, v in c3.variables.items()})
         c3.exit_initialization()
         p_in, p_out = c3.real_port(fin), c3.real_port(fout)
 

@@ -257,3 +257,57 @@ def test_main_job_is_identical_with_pythonfmu_binary_and_ctypes(tmp_path):
     a, b = tables["cosim"], tables["pythonfmu"]
     assert len(a["time"]) == 401 and a == b
     assert max(a["plant.contact.force_normal"]) > 1.0      # through first contact
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_each_fmu_instance_gets_its_own_log_messages(probe_fmus, monkeypatch, fast):
+    """Two instances: the first one's error reaches the first one's reason, none the second's
+    (fmpy's logger proxy sent every message to the last instance created)."""
+    import gc
+
+    from cosim.components import StepFailed
+
+    a = _component(probe_fmus["cosim"], fast, monkeypatch)
+    b = _component(probe_fmus["cosim"], fast, monkeypatch)
+    for c in (a, b):
+        c.setup(0.0, 1.0)
+        c.enter_initialization()
+        c.exit_initialization()
+    cmd = a.real_port([a.var("probe.position_cmd[3]").vr])
+    a.write(cmd, [math.nan])
+    with pytest.raises(StepFailed, match="NaN given for 'probe.position_cmd.3.'"):
+        a.do_step(0.0, H)
+    b.do_step(0.0, H)
+    assert a.messages == ["BlockError: PlantProbe: NaN given for 'probe.position_cmd[3]'"] * 2
+    assert b.messages == []
+    for c in (a, b):
+        c.terminate()
+    del a, b
+    gc.collect()
+    # an instance created later still logs safely (no callback of the freed ones is left behind)
+    log = []
+    md, s, vr = _open(probe_fmus["cosim"], log)
+    _start(s)
+    s.setReal([vr["probe.position_cmd[3]"]], [math.nan])
+    with pytest.raises(Exception, match="fmi2DoStep"):
+        s.doStep(0.0, H)
+    assert any("NaN" in m for _, _, m in log)
+    s.freeInstance()
+
+
+def test_a_bad_parameter_of_the_first_fmu_is_named_in_the_main_job(fmu_dir, tmp_path):
+    """The plant FMU (instantiated before the controller FMU) rejects a parameter: exit 2 and a
+    message that names it (its message was routed to the controller's logger before)."""
+    import subprocess
+    import sys
+
+    fmus = {n: build_fmu(n, b, {}, fmu_dir / "main") for n, b in
+            (("PlantPanda", "plant.block:PandaPlant"), ("Controller", "controller.block:ControllerBlock"))}
+    p = subprocess.run([sys.executable, "-m", "cosim.cli", "run", "liver-scan", "--controller", "fmu",
+                        "--stop-time", "0.01", "-q", "--out", str(tmp_path / "run"),
+                        "--set", f"components.plant.fmu={fmus['PlantPanda']}",
+                        "--set", f"components.controller.fmu={fmus['Controller']}",
+                        "--set", "components.plant.parameters.tissue.stiffness=-5"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 2, (p.stdout, p.stderr)
+    assert "tissue.stiffness" in p.stderr and "-5" in p.stderr

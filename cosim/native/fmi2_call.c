@@ -1,4 +1,5 @@
-/* cosim_fmi2_call: the master's hot FMI 2.0 calls (fmi2SetReal, fmi2DoStep, fmi2GetReal) from C.
+/* cosim_fmi2_call: the master's hot FMI 2.0 calls (fmi2SetReal, fmi2DoStep, fmi2GetReal) from C,
+ * and a per-instance logger.
  *
  * A ctypes call costs ~0.85 us (argument conversion, GIL release and re-acquisition); these cost
  * ~0.1 us plus the FMU's own work. Function pointers, the component and the value-reference and
@@ -10,7 +11,52 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
 #include "fmi2Functions.h"
+
+/* -- logger: formats the FMU's printf-style message and hands it, with the instance's
+ * componentEnvironment, to one Python dispatcher. fmpy's logger proxy keeps a single global
+ * target, so with several FMUs every message went to the last instance's logger (and to a freed
+ * callback once that instance was gone). */
+static PyObject *dispatch = NULL;   /* callable(env: int, status: int, category: str, message: str) */
+
+static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
+                   fmi2String category, fmi2String message, ...)
+{
+    (void)instance;
+    char buf[4096];
+    va_list ap;
+    va_start(ap, message);
+    vsnprintf(buf, sizeof buf, message ? message : "", ap);
+    va_end(ap);
+    PyGILState_STATE gil = PyGILState_Ensure();
+    if (dispatch != NULL) {
+        PyObject *e = PyLong_FromVoidPtr(env);
+        PyObject *c = PyUnicode_DecodeUTF8(category ? category : "", (Py_ssize_t)strlen(category ? category : ""), "replace");
+        PyObject *m = PyUnicode_DecodeUTF8(buf, (Py_ssize_t)strlen(buf), "replace");
+        PyObject *r = (e && c && m) ? PyObject_CallFunction(dispatch, "OiOO", e, (int)status, c, m) : NULL;
+        Py_XDECREF(e); Py_XDECREF(c); Py_XDECREF(m); Py_XDECREF(r);
+        if (r == NULL)
+            PyErr_Clear();   /* a logger must not raise into the FMU */
+    }
+    PyGILState_Release(gil);
+}
+
+/* set_log_dispatch(callable) -> the address of the C logger to put in fmi2CallbackFunctions */
+static PyObject *set_log_dispatch(PyObject *self, PyObject *callable)
+{
+    (void)self;
+    if (!PyCallable_Check(callable)) {
+        PyErr_SetString(PyExc_TypeError, "set_log_dispatch: a callable is required");
+        return NULL;
+    }
+    Py_INCREF(callable);
+    Py_XSETREF(dispatch, callable);
+    return PyLong_FromVoidPtr((void *)logger);
+}
 
 static int addresses(PyObject *const *args, Py_ssize_t n, void **out)
 {
@@ -22,20 +68,28 @@ static int addresses(PyObject *const *args, Py_ssize_t n, void **out)
     return 1;
 }
 
+/* The leading (fn, component, vr, buffer, n) of set_real / get_real. */
+static int port_args(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t want, const char *usage,
+                     void **a, Py_ssize_t *n)
+{
+    if (nargs != want) {
+        PyErr_SetString(PyExc_TypeError, usage);
+        return 0;
+    }
+    if (!addresses(args, 4, a))
+        return 0;
+    *n = PyLong_AsSsize_t(args[4]);
+    return !(*n < 0 && PyErr_Occurred());
+}
+
 /* set_real(fn, component, vr, buffer, n, values) -> status: the n values (a sequence of floats)
  * are copied into buffer (n doubles), then fn(component, vr, n, buffer). */
 static PyObject *set_real(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
     void *a[4];
-    if (nargs != 6) {
-        PyErr_SetString(PyExc_TypeError, "set_real(fn, component, vr, buffer, n, values)");
-        return NULL;
-    }
-    if (!addresses(args, 4, a))
-        return NULL;
-    Py_ssize_t n = PyLong_AsSsize_t(args[4]);
-    if (n < 0 && PyErr_Occurred())
+    Py_ssize_t n;
+    if (!port_args(args, nargs, 6, "set_real(fn, component, vr, buffer, n, values)", a, &n))
         return NULL;
     PyObject *seq = PySequence_Fast(args[5], "values must be a sequence");
     if (seq == NULL)
@@ -68,14 +122,8 @@ static PyObject *get_real(PyObject *self, PyObject *const *args, Py_ssize_t narg
 {
     (void)self;
     void *a[4];
-    if (nargs != 5) {
-        PyErr_SetString(PyExc_TypeError, "get_real(fn, component, vr, buffer, n)");
-        return NULL;
-    }
-    if (!addresses(args, 4, a))
-        return NULL;
-    Py_ssize_t n = PyLong_AsSsize_t(args[4]);
-    if (n < 0 && PyErr_Occurred())
+    Py_ssize_t n;
+    if (!port_args(args, nargs, 5, "get_real(fn, component, vr, buffer, n)", a, &n))
         return NULL;
     fmi2Real *buf = (fmi2Real *)a[3];
     fmi2Status st = ((fmi2GetRealTYPE *)a[0])((fmi2Component)a[1], (const fmi2ValueReference *)a[2],
@@ -122,6 +170,7 @@ static PyMethodDef methods[] = {
     {"set_real", (PyCFunction)(void (*)(void))set_real, METH_FASTCALL, "fmi2SetReal from a sequence"},
     {"get_real", (PyCFunction)(void (*)(void))get_real, METH_FASTCALL, "fmi2GetReal into a list"},
     {"do_step", (PyCFunction)(void (*)(void))do_step, METH_FASTCALL, "fmi2DoStep, GIL released"},
+    {"set_log_dispatch", set_log_dispatch, METH_O, "route FMU log messages; returns the logger's address"},
     {NULL, NULL, 0, NULL},
 };
 

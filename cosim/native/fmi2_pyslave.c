@@ -563,35 +563,18 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     return unsupported(c, "fmi2GetDirectionalDerivative");
 }
 
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
-{
-    (void)s; (void)value;
-    return unsupported(c, "fmi2GetStatus");
-}
-
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
-{
-    (void)s; (void)value;
-    return unsupported(c, "fmi2GetRealStatus");
-}
-
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
-{
-    (void)s; (void)value;
-    return unsupported(c, "fmi2GetIntegerStatus");
-}
-
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
-{
-    (void)s; (void)value;
-    return unsupported(c, "fmi2GetBooleanStatus");
-}
-
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
-{
-    (void)s; (void)value;
-    return unsupported(c, "fmi2GetStringStatus");
-}
+/* fmi2Get*Status: no asynchronous doStep here, so nothing to report */
+#define UNSUPPORTED_STATUS(fn, T)                                           \
+    fmi2Status fn(fmi2Component c, const fmi2StatusKind s, T *value)       \
+    {                                                                       \
+        (void)s; (void)value;                                               \
+        return unsupported(c, #fn);                                         \
+    }
+UNSUPPORTED_STATUS(fmi2GetStatus, fmi2Status)
+UNSUPPORTED_STATUS(fmi2GetRealStatus, fmi2Real)
+UNSUPPORTED_STATUS(fmi2GetIntegerStatus, fmi2Integer)
+UNSUPPORTED_STATUS(fmi2GetBooleanStatus, fmi2Boolean)
+UNSUPPORTED_STATUS(fmi2GetStringStatus, fmi2String)
 
 /* -- FMU state: the shell's own snapshot object (Exudyn coordinates, learned weights) ------- */
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
