@@ -294,7 +294,7 @@ class ControllerBlock(Block):
                     i = int(np.argmax(bad))
                     nm = name if n is None else f"{name}[{i + 1}]"
                     rel = "> 0" if chk == "pos" else ">= 0"
-                    raise BlockError(f"{nm}: must be {rel}, got {arr[i]!r}")
+                    raise BlockError(f"{nm}: must be {rel}, got {float(arr[i])!r}")
             P[name] = v
         if P["controller.mode"] not in ("ideal", "torque"):
             raise BlockError(f"controller.mode: unknown mode {P['controller.mode']!r} (ideal, torque)")

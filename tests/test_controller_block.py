@@ -46,7 +46,7 @@ def test_wrong_shape_and_negative_gains_name_the_parameter():
         ControllerBlock(**{"adapt.K_r": [0.1, 0.2]})
     with pytest.raises(BlockError, match=r"no_such\.gain"):
         ControllerBlock(**{"no_such.gain": 1.0})
-    for name, val, pat in [("blf.delta_r", [50, -1, 75], r"blf\.delta_r\[2\]"),
+    for name, val, pat in [("blf.delta_r", [50, -1, 75], r"blf\.delta_r\[2\]: must be >= 0, got -1\.0$"),
                            ("adapt.K_r", -0.1, r"adapt\.K_r"), ("adapt.K_u", -1.0, r"adapt\.K_u"),
                            ("blf.gamma", [0.05, 0.0, 0.05], r"blf\.gamma\[2\]"),
                            ("bfnn.beta_G", -5.0, r"bfnn\.beta_G"), ("controller.rate", 0.0, r"controller\.rate"),
