@@ -30,7 +30,7 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Real, Integer, Boolean, String
 
 from .block import Block
-from .fmu_runtime import runtime_library
+from . import fmu_runtime
 
 _PYFMU_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 PROJECT_PACKAGES = ("cosim", "plant", "controller")
@@ -257,7 +257,7 @@ def build_fmu(model_name: str, block_path: str, block_kwargs: dict[str, Any] | N
             staged.append(dst)
         built = Path(FmuBuilder.build_FMU(script, dest=tmp / "out", project_files=staged,
                                           canGetAndSetFMUstate=True, canSerializeFMUstate=True))
-        runtime = runtime_library()
+        runtime = fmu_runtime.runtime_library()
         replace = {}
         if runtime is not None:
             replace[f"binaries/linux64/{model_name}.so"] = runtime.read_bytes()
@@ -268,8 +268,16 @@ def build_fmu(model_name: str, block_path: str, block_kwargs: dict[str, Any] | N
             replace["modelDescription.xml"] = ET.tostring(md, encoding="UTF-8", xml_declaration=True)
             target = dest_dir / f"{model_name}.fmu"
             part = target.with_suffix(".fmu.part")
+            binary = f"binaries/linux64/{model_name}.so"
+            if binary not in zin.namelist() and binary not in replace:
+                import pythonfmu
+                raise RuntimeError(f"{model_name}: pythonfmu ({pythonfmu.__file__}) packed no "
+                                   f"{binary} and the project's runtime did not compile "
+                                   f"({fmu_runtime.last_reason})")
             with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zout:
                 for item in zin.infolist():
-                    zout.writestr(item, replace.get(item.filename) or zin.read(item))
+                    zout.writestr(item, replace.pop(item.filename, None) or zin.read(item))
+                for name, data in replace.items():     # a binary pythonfmu did not pack
+                    zout.writestr(name, data)
         part.replace(target)  # atomic: a half-written FMU never carries the final name
     return target

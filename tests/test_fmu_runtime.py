@@ -311,3 +311,27 @@ def test_a_bad_parameter_of_the_first_fmu_is_named_in_the_main_job(fmu_dir, tmp_
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 2, (p.stdout, p.stderr)
     assert "tissue.stiffness" in p.stderr and "-5" in p.stderr
+
+
+def test_an_fmu_built_after_one_was_loaded_still_has_its_binary(probe_fmus, tmp_path):
+    """In a process that loads an FMU before pythonfmu is imported, the FMU's resources (with a
+    copy of pythonfmu lacking its binaries) must not shadow the installed packages: a later build
+    packed an FMU without binaries/linux64 (the runtime had put resources first on sys.path)."""
+    import subprocess
+    import sys
+
+    script = f"""
+import sys, zipfile
+from cosim.components import FMUComponent
+c = FMUComponent("p", {str(probe_fmus["cosim"])!r})
+c.setup(0.0, 1.0); c.enter_initialization(); c.exit_initialization()
+import pythonfmu
+assert "site-packages" in pythonfmu.__file__, pythonfmu.__file__
+from cosim.fmu_export import build_fmu
+p = build_fmu("Integrator", "cosim.mocks:Integrator", {{}}, {str(tmp_path)!r})
+assert "binaries/linux64/Integrator.so" in zipfile.ZipFile(p).namelist()
+c.terminate()
+print("ok")
+"""
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0 and p.stdout.strip().endswith("ok"), p.stderr[-2000:]

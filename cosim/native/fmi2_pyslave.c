@@ -221,8 +221,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     rp = PyUnicode_DecodeFSDefault(res);
     if (sys_path == NULL || rp == NULL)
         goto done;
+    /* appended, as pythonfmu's binary does: the host's installed packages win over the copies in
+     * resources (whose pythonfmu, say, lacks the binaries its builder needs) */
     int has = PySequence_Contains(sys_path, rp);
-    if (has == 0 && PyList_Insert(sys_path, 0, rp) != 0)
+    if (has == 0 && PyList_Append(sys_path, rp) != 0)
         goto done;
     if (has < 0)
         goto done;
