@@ -322,7 +322,8 @@ class _PortArrays:
 
 
 class FMUComponent(Component):
-    """An FMI 2.0 co-simulation FMU through fmpy's ``FMU2Slave`` (raw ctypes calls in the hot loop)."""
+    """An FMI 2.0 co-simulation FMU through fmpy's ``FMU2Slave``; in the hot loop the per-step
+    calls go through ``cosim_fmi2_call`` (:mod:`cosim.fmu_runtime`), else raw ctypes."""
 
     kind = "fmu"
 
