@@ -184,11 +184,18 @@ def _error_line(stderr: str) -> str | None:
 
 
 # -- the sweep --------------------------------------------------------------------------------
+SCHEDULER_TIMEOUT_S = 10.0     # s, to connect to an existing scheduler
+
+
 def _client(scheduler: str | None, workers: int):
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
-        return Client(scheduler), None
+        try:
+            return Client(scheduler, timeout=SCHEDULER_TIMEOUT_S), None
+        except (OSError, ValueError, TypeError) as exc:   # unreachable, or not an address
+            raise InputError(f"--scheduler {scheduler!r}: cannot connect "
+                             f"({type(exc).__name__}: {exc})") from None
     if workers < 1:
         raise InputError(f"--workers: must be >= 1, got {workers}")
     cluster = LocalCluster(processes=True, n_workers=workers, threads_per_worker=1,
@@ -228,6 +235,7 @@ def run_sweep(scenario: str, grid: Sequence[str], *, out: Path | str, samples: i
     index = {"scenario": scen, "scenario_name": sc.name, "mode": "grid" if samples is None else "monte-carlo",
              "grid": list(grid), "samples": samples, "seed": seed if samples is not None else None,
              "sets": list(sets), "stop_time": stop_time, "params": [p.key for p in params],
+             "scheduler": scheduler,           # None: a LocalCluster (or the caller's client)
              "runs": [{"id": r["id"], "set": r["set"]} for r in runs]}
     from .recorder import write_json_atomic
     write_json_atomic(out / "sweep.json", index)

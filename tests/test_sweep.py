@@ -147,6 +147,42 @@ def test_cli_sweep_prints_summary(tmp_path):
     assert pq.read_table(tmp_path / "cli" / "sweep.parquet").num_rows == 2
 
 
+def test_cli_sweep_on_an_existing_scheduler(tmp_path):
+    """--scheduler ADDRESS: the runs go to a cluster started outside (dask scheduler + worker)."""
+    import time
+
+    dask = str(Path(sys.executable).with_name("dask"))
+    sf = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([dask, "scheduler", "--scheduler-file", str(sf), "--port", "0",
+                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        for _ in range(300):
+            if sf.is_file() and sf.stat().st_size:
+                break
+            time.sleep(0.1)
+        address = json.loads(sf.read_text())["address"]
+        procs.append(subprocess.Popen([dask, "worker", address, "--nworkers", "1", "--nthreads", "1",
+                                       "--no-dashboard"], stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL))
+        p = _cosim("sweep", "two-mass", "--grid", f"{K}=5,10", "--stop-time", "0.02",
+                   "--scheduler", address, "--out", str(tmp_path / "ext"))
+        assert p.returncode == 0, p.stderr
+        assert "2 runs (2 executed, 0 skipped as complete): 2 ok" in p.stdout
+        assert json.loads((tmp_path / "ext" / "sweep.json").read_text())["scheduler"] == address
+        assert pq.read_table(tmp_path / "ext" / "sweep.parquet").column("status").to_pylist() == ["ok", "ok"]
+    finally:
+        for pr in reversed(procs):
+            pr.terminate()
+            pr.wait(timeout=30)
+
+
+@pytest.mark.parametrize("address", ["nonsense", "tcp://127.0.0.1:1"])
+def test_unreachable_scheduler_is_an_input_error(tmp_path, monkeypatch, address):
+    monkeypatch.setattr(S, "SCHEDULER_TIMEOUT_S", 1.0)
+    with pytest.raises(InputError, match=r"--scheduler .*cannot connect"):
+        S.run_sweep("two-mass", [f"{K}=5"], out=tmp_path / "x", scheduler=address, html=False)
+
+
 def test_throughput_alternates_passes_and_keeps_each_counts_best(tmp_path):
     r = S.throughput("two-mass", [f"{K}=900,1100"], stop_time=0.02, out=tmp_path, repeat=2)
     assert r["repeat"] == 2 and set(r["workers"]) == {1, 2}
