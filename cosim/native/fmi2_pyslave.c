@@ -32,6 +32,7 @@ typedef struct {
     PyObject *set_real;
     PyObject *ser_state;    /* state last serialised (a reference held, so its address stays unique) */
     PyObject *ser_bytes;
+    PyObject *strings;      /* the last fmi2GetString's values: valid until the next call */
     fmi2CallbackFunctions cb;
     char *name;
     int logging_on;
@@ -179,7 +180,7 @@ static void free_instance(Instance *in)
 {
     Py_XDECREF(in->slave); Py_XDECREF(in->block); Py_XDECREF(in->log_queue);
     Py_XDECREF(in->do_step); Py_XDECREF(in->set_real);
-    Py_XDECREF(in->ser_state); Py_XDECREF(in->ser_bytes);
+    Py_XDECREF(in->ser_state); Py_XDECREF(in->ser_bytes); Py_XDECREF(in->strings);
     free(in->name);
     free(in);
 }
@@ -466,8 +467,6 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     PyObject *r = get_list(in, "get_string", vr, nvr);
     if (r == NULL)
         LEAVE(py_error(in, "fmi2GetString"));
-    /* the strings stay valid while the list is referenced: keep it until the next call */
-    static PyObject *keep = NULL;
     PyObject *strs = PyList_New((Py_ssize_t)nvr);
     for (size_t i = 0; strs != NULL && i < nvr; i++) {
         PyObject *s = PyObject_Str(PyList_GET_ITEM(r, i));
@@ -476,7 +475,7 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
         PyList_SET_ITEM(strs, i, s ? s : (Py_INCREF(Py_None), Py_None));
     }
     Py_DECREF(r);
-    Py_XSETREF(keep, strs);
+    Py_XSETREF(in->strings, strs);     /* the UTF-8 buffers live as long as the list */
     if (PyErr_Occurred())
         LEAVE(py_error(in, "fmi2GetString"));
     LEAVE(flush_log(in) >= fmi2Error ? fmi2Error : fmi2OK);
