@@ -183,17 +183,17 @@ def _build_shared(f: ca.Function) -> str | None:
     ``COSIM_CASADI_CC=0`` disables compiling (in-memory Function); ``COSIM_CASADI_CC=<cc>`` picks
     the compiler (default ``cc``/``gcc``). ``COSIM_CASADI_CACHE`` sets the cache directory.
     """
-    import hashlib
     import os
-    import shutil
-    import subprocess
     import tempfile
+    from pathlib import Path
+
+    from cosim.ccache import CompileError, compile_cached, find_compiler
 
     cc = os.environ.get("COSIM_CASADI_CC", "")
     if cc == "0":
         return None
-    cc = cc or shutil.which("cc") or shutil.which("gcc")
-    if not cc or not shutil.which(cc):
+    cc = find_compiler(cc)
+    if cc is None:
         return None
     try:
         with tempfile.TemporaryDirectory() as tmp:
@@ -201,24 +201,9 @@ def _build_shared(f: ca.Function) -> str | None:
                                                     "casadi_int": "long long int"})
             cg.add(f)
             src_path = cg.generate(tmp + os.sep)
-            with open(src_path, "rb") as fh:
-                src = fh.read()
-            key = hashlib.sha1(src + " ".join([cc] + _CFLAGS).encode() + ca.__version__.encode()).hexdigest()[:16]
-            d = _cache_dir()
-            os.makedirs(d, exist_ok=True)
-            so = os.path.join(d, f"{f.name()}_{key}.so")
-            if os.path.exists(so):
-                return so
-            tmp_so = os.path.join(d, f".{f.name()}_{key}.{os.getpid()}.so")
-            r = subprocess.run([cc, *_CFLAGS, src_path, "-o", tmp_so, "-lm"],
-                               capture_output=True, timeout=300)
-            if r.returncode != 0:
-                if os.path.exists(tmp_so):
-                    os.unlink(tmp_so)
-                return None
-            os.replace(tmp_so, so)   # atomic: concurrent builders race harmlessly
-            return so
-    except (OSError, subprocess.SubprocessError, RuntimeError):
+            return str(compile_cached(Path(src_path), Path(_cache_dir()), f.name(), cc=cc,
+                                      flags=_CFLAGS, key_extra=ca.__version__))
+    except (CompileError, RuntimeError):
         return None
 
 

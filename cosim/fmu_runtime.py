@@ -14,15 +14,14 @@ binary and ctypes. ``COSIM_FMU_RUNTIME=pythonfmu`` forces both fallbacks.
 """
 from __future__ import annotations
 
-import hashlib
 import importlib.machinery
 import importlib.util
 import os
-import shutil
-import subprocess
 import sys
 import sysconfig
 from pathlib import Path
+
+from .ccache import CompileError, compile_cached, find_compiler
 
 NATIVE = Path(__file__).resolve().parent / "native"
 _CFLAGS = ["-O2", "-fPIC", "-shared", "-Wall"]
@@ -51,7 +50,7 @@ def _compile(source: str, stem: str, suffix: str = ".so") -> Path | None:
     if not sys.platform.startswith("linux"):
         last_reason = f"no native build for platform {sys.platform!r}"
         return None
-    cc = shutil.which("cc") or shutil.which("gcc")
+    cc = find_compiler()
     inc = Path(sysconfig.get_paths()["include"])
     if cc is None:
         last_reason = "no C compiler (cc / gcc) on PATH"
@@ -59,27 +58,13 @@ def _compile(source: str, stem: str, suffix: str = ".so") -> Path | None:
     if not (inc / "Python.h").is_file():
         last_reason = f"no Python.h in {inc}"
         return None
-    src = NATIVE / source
-    flags = [*_CFLAGS, f"-I{inc}", f"-I{_fmi2_headers()}"]
-    key = hashlib.sha1(src.read_bytes() + " ".join([cc, *flags, sys.version]).encode()).hexdigest()[:16]
-    d = _cache_dir() / key
-    out = d / f"{stem}{suffix}"
-    if out.is_file():
-        return out
-    tmp = d / f".{stem}.{os.getpid()}{suffix}"
     try:
-        d.mkdir(parents=True, exist_ok=True)
-        r = subprocess.run([cc, *flags, str(src), "-o", str(tmp), "-lm"], capture_output=True,
-                           text=True, timeout=300)
-        if r.returncode != 0:
-            tmp.unlink(missing_ok=True)
-            last_reason = f"{cc} failed on {source}: {(r.stderr.strip().splitlines() or ['?'])[-1]}"
-            return None
-        os.replace(tmp, out)   # atomic: concurrent builders race harmlessly
-    except (OSError, subprocess.SubprocessError) as exc:
-        last_reason = f"cannot build {source} in {d}: {exc}"
+        return compile_cached(NATIVE / source, _cache_dir(), stem, cc=cc, suffix=suffix,
+                              flags=[*_CFLAGS, f"-I{inc}", f"-I{_fmi2_headers()}"],
+                              key_extra=sys.version)
+    except CompileError as exc:
+        last_reason = str(exc)
         return None
-    return out
 
 
 def runtime_library() -> Path | None:
