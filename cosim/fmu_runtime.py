@@ -1,10 +1,11 @@
 """Compiled FMI 2.0 pieces (``cosim/native/``), built once with the system C compiler and cached.
 
 * :func:`runtime_library`: the linux64 binary of the project's Python FMUs (``fmi2_pyslave.c``).
-  pythonfmu's binary spends ~1.4 us of C++ per FMI call (method lookup by name, ``Py_BuildValue``
-  per value reference, a Python call to fetch the log queue); three calls per FMU and step made the
-  all-FMU liver scan 1.4x the monolithic run. This runtime drives the same shell class with cached
-  bound methods and reads / writes Real values straight in the block's value list.
+  pythonfmu's binary adds ~0.7 us per FMI call and ~33 ns per value to ctypes' own ~0.85 us
+  (method lookup by name, ``Py_BuildValue`` per value reference, a Python call to fetch the log
+  queue); with three calls per FMU and step the all-FMU liver scan ran at 1.41x the monolithic
+  run. This runtime drives the same shell class with cached bound methods and reads / writes Real
+  values straight in the block's value list.
 * :func:`call_module`: ``cosim_fmi2_call`` (``fmi2_call.c``), the master's per-step fmi2SetReal /
   fmi2DoStep / fmi2GetReal from C instead of ctypes (~0.1 against ~0.85 us per call), for any FMU.
 
