@@ -7,7 +7,8 @@
   run. This runtime drives the same shell class with cached bound methods and reads / writes Real
   values straight in the block's value list.
 * :func:`call_module`: ``cosim_fmi2_call`` (``fmi2_call.c``), the master's per-step fmi2SetReal /
-  fmi2DoStep / fmi2GetReal from C instead of ctypes (~0.1 against ~0.85 us per call), for any FMU.
+  fmi2DoStep / fmi2GetReal from C instead of ctypes, for any FMU (``python -m plant.bench``: set 7
+  values 0.7 against 1.5 us, get 35 values 0.9 against 4.3 us).
 
 Both are compiled against this interpreter's headers (cached by a hash of source, flags and
 interpreter). Without a C compiler or ``Python.h`` they are None and the callers keep pythonfmu's
