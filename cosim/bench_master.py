@@ -208,14 +208,10 @@ def main(argv: list[str] | None = None) -> int:
             loops = [("fmpy loop", "fmpy"), ("ctypes floor", "ctypes")]
             if floor_mode() == "c":
                 loops.append(("C-call floor", "c"))
-            for name, fn in ([(n, lambda m=m: bench_fmpy_loop(fmu, args.fmus, args.steps, h, m))
-                              for n, m in loops] + [
-                             ("master gauss-seidel", lambda: bench_master(fmu, args.fmus, args.steps, h,
-                                                                          "gauss-seidel", tmp)),
-                             ("master gauss-seidel", lambda: bench_master(fmu, args.fmus, args.steps, h,
-                                                                          "gauss-seidel", tmp)),
-                             ("master jacobi", lambda: bench_master(fmu, args.fmus, args.steps, h,
-                                                                    "jacobi", tmp))]):
+            runs = [(n, lambda m=m: bench_fmpy_loop(fmu, args.fmus, args.steps, h, m)) for n, m in loops]
+            runs += [(f"master {sch}", lambda sch=sch: bench_master(fmu, args.fmus, args.steps, h, sch, tmp))
+                     for sch in ("gauss-seidel", "jacobi")]
+            for name, fn in runs:
                 v = fn()
                 best[name] = min(best.get(name, v), v)
     fname = "C-call floor" if "C-call floor" in best else "ctypes floor"
