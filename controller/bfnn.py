@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .backend import ops
+from cosim.ops import ops
 
 __all__ = ["BFNNSpec", "make_spec", "features", "estimates", "weight_rates"]
 

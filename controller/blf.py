@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 
-from .backend import ops
+from cosim.ops import ops
 
 __all__ = ["sinc", "barrier_Y", "barrier_Y_prime", "barrier_gain", "barrier_V",
            "virtual_control", "virtual_control_rate", "robust_sign", "blf_force", "margin"]

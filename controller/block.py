@@ -51,6 +51,8 @@ One sample k (inputs: F_e = sensor.force, xi = probe.position, xi_dot = probe.ve
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import math
 from typing import Any
 
@@ -60,8 +62,12 @@ from cosim.block import Block, BlockError, Variable, real_vector
 
 from operator import itemgetter
 
-from . import bfnn, blf, ds, laws, panda
-from .backend import fast_function, flat_function, ops
+from controller import bfnn, blf, ds, laws, panda
+from cosim.codegen import fast_function, flat_function
+from cosim.ops import ops
+
+#: what the compiled laws are written in (their on-disk cache is keyed by these sources)
+_SOURCES = (Path(__file__).resolve().parent, Path(__file__).resolve().parents[1] / "robots")
 
 __all__ = ["ControllerBlock", "PARAMETERS"]
 
@@ -399,7 +405,7 @@ class ControllerBlock(Block):
         if P["controller.mode"] == "torque":
             shapes = [(3, 1)] * 3 + [(7, 1)] * 2 + [(1, 1)] + [(3, 1)] * 4 + [(3, 3)] + [(nf, 3)] * 3
             self._fast = fast_function(("inner",) + key, lambda: flat_function("cosim_inner", inner, shapes),
-                                       compile_c)
+                                       compile_c, sources=_SOURCES)
         # the planner (field + planner_step) compiled: only worth it as C code (the in-memory
         # Function's call costs more than NumPy); user plug-in fields that are not CasADi-clean stay NumPy
         field = P["_field"]
@@ -414,7 +420,7 @@ class ControllerBlock(Block):
             try:
                 fp = fast_function(("plan", P["ds.kind"]) + key, lambda: flat_function(
                     "cosim_plan", plan_flat, [(3, 1)] * 3 + [(3, 3), (1, 1), (3, 1), (3, 1)]), compile_c,
-                    persist=P["ds.kind"] in _BUILTIN_FIELDS)
+                    persist=P["ds.kind"] in _BUILTIN_FIELDS, sources=_SOURCES)
             except Exception:   # noqa: BLE001 - a plug-in field that cannot take CasADi symbols
                 fp = None
             if fp is not None and fp.backend == "c":

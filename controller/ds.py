@@ -16,14 +16,14 @@ Built-ins (see :data:`REGISTRY`):
 
 Plug-ins: :func:`resolve` accepts a registry name or ``"package.module:function"``; a plug-in is
 called as ``function(xi, params)`` with ``params`` the dict of ``ds.*`` parameters (see
-:func:`make_field`) and must use :func:`controller.backend.ops` to stay CasADi compatible.
+:func:`make_field`) and must use :func:`cosim.ops.ops` to stay CasADi compatible.
 """
 from __future__ import annotations
 
 import importlib
 from typing import Any, Callable, Sequence
 
-from .backend import ops
+from cosim.ops import ops
 
 __all__ = ["ds1", "ds2", "limit_cycle", "straight_line", "REGISTRY", "register", "resolve",
            "make_field"]

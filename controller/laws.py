@@ -32,7 +32,7 @@ Resolutions implemented
 """
 from __future__ import annotations
 
-from .backend import ops
+from cosim.ops import ops
 
 __all__ = [
     "robust_term", "mask_potential", "adaptive_ds", "passivity_observer", "port_power",

@@ -1,4 +1,4 @@
 """``python -m cosim`` = the ``cosim`` command."""
-from .cli import entry
+from cosim.cli import entry
 
 entry()

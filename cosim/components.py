@@ -16,7 +16,7 @@ from operator import itemgetter
 from pathlib import Path
 from typing import Any, Sequence
 
-from .errors import InputError
+from cosim.errors import InputError
 
 __all__ = ["VarInfo", "Component", "BlockComponent", "FMUComponent", "StepFailed",
            "extracted_fmu", "open_component"]
@@ -323,7 +323,7 @@ class _PortArrays:
 
 class FMUComponent(Component):
     """An FMI 2.0 co-simulation FMU through fmpy's ``FMU2Slave``; in the hot loop the per-step
-    calls go through ``cosim_fmi2_call`` (:mod:`cosim.fmu_runtime`), else raw ctypes."""
+    calls go through ``cosim_fmi2_call`` (:mod:`cosim.fmi.runtime`), else raw ctypes."""
 
     kind = "fmu"
 
@@ -360,7 +360,7 @@ class FMUComponent(Component):
         super().__init__(name, variables, str(path))
         del index
         self.messages: list[str] = []   # discard / error / fatal messages of this instance
-        from .fmu_runtime import call_module
+        from cosim.fmi.runtime import call_module
 
         fast = call_module()
         cb = fmi2CallbackFunctions()
@@ -510,7 +510,7 @@ class FMUComponent(Component):
 
 def open_component(name: str, spec, scenario_dir: Path | None, prefer: str | None = None,
                    key: str = "") -> Component:
-    """Instantiate the component of a :class:`cosim.scenario.ComponentSpec`.
+    """Instantiate the component of a :class:`cosim.scenario.schema.ComponentSpec`.
 
     ``prefer`` (``fmu`` | ``block``) picks the source when both are declared (CLI ``--controller``);
     otherwise ``spec.use``, otherwise the block.
@@ -528,7 +528,7 @@ def open_component(name: str, spec, scenario_dir: Path | None, prefer: str | Non
 
 
 def resolve_fmu_path(p: str, scenario_dir: Path | None) -> Path:
-    from .scenario import ROOT
+    from cosim.scenario.schema import ROOT
 
     q = Path(os.path.expandvars(os.path.expanduser(p)))
     if q.is_absolute():

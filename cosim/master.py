@@ -40,11 +40,11 @@ from operator import itemgetter
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from .components import StepFailed
-from .errors import InputError
-from .recorder import Column, Recorder
-from .safety import SafetyStop, resolved_limits
-from .system import System
+from cosim.components import StepFailed
+from cosim.errors import InputError
+from cosim.results.recorder import Column, Recorder
+from cosim.safety import SafetyStop, resolved_limits
+from cosim.system import System
 
 __all__ = ["Master", "RunResult", "run_scenario", "select_columns", "note_interrupt"]
 
@@ -136,7 +136,7 @@ class Master:
     scheme : ``jacobi`` | ``gauss-seidel``.
     extrapolation : ``constant`` | ``linear``.
     record : list of (component, variable) to record (default: all outputs).
-    adaptive : a :class:`cosim.scenario.AdaptiveSpec` with ``enabled`` True, or None.
+    adaptive : a :class:`cosim.scenario.schema.AdaptiveSpec` with ``enabled`` True, or None.
     trace : a list to append ``(event, component, t, h)`` events to (step-order tests).
     progress : called as ``progress(t)`` about every 1 % of the run.
     step_timeout : seconds one component call (doStep) may take; see :mod:`cosim.watchdog`.
@@ -550,7 +550,7 @@ class Master:
         wd = None
         _INTERRUPTS.clear()
         if self.step_timeout is not None:
-            from .watchdog import Watchdog
+            from cosim.watchdog import Watchdog
             wd = self._watchdog = Watchdog(self, self.step_timeout)
             self._step = self._step_watched
         try:
@@ -589,7 +589,7 @@ class Master:
                 self._record(self.t)
             status, reason, t_failed = "failed", str(exc) or "interrupted (Ctrl-C)", self.t
         except Exception as exc:  # noqa: BLE001 - StepTimeout delivered in master code, others
-            from .watchdog import StepTimeout
+            from cosim.watchdog import StepTimeout
             if isinstance(exc, StepTimeout) and wd is not None and wd.fired is not None:
                 status, reason, comp_failed, t_failed = "failed", self._timeout_reason(), wd.fired[0], self.t
             else:
@@ -744,10 +744,10 @@ def run_scenario(path_or_name, overrides: dict | list | None = None, out_dir: Pa
     ``metrics.json`` and (if :mod:`cosim.report` exists) ``report.html``.
     Raises :class:`InputError` on bad input; a failed run returns ``status == 'failed'``.
     """
-    from .scenario import load_scenario
-    from .system import build_system
+    from cosim.scenario.schema import load_scenario
+    from cosim.system import build_system
 
-    from .config import parse_scalar
+    from cosim.scenario.typed import parse_scalar
 
     ov: dict[str, Any] = {}
     if isinstance(overrides, (list, tuple)):   # CLI form: "dotted.key=value" strings
@@ -845,7 +845,7 @@ def _checkpointing(progress, out: Path, scenario):
         if now >= state["next"] and m is not None:
             out.mkdir(parents=True, exist_ok=True)
             m.recorder.write_parquet(out / "results.partial.parquet",
-                                     {"cosim.incomplete": True, "cosim.scenario": scenario.name,
+                                     {"cosim.incomplete": True, "cosim.scenario.schema": scenario.name,
                                       "cosim.sim_time_s": m.t - m.t0})
             state["next"] = _time.perf_counter() + every
 
@@ -855,34 +855,34 @@ def _checkpointing(progress, out: Path, scenario):
 
 def write_run(result: RunResult, scenario, out: Path, write_report: bool = True,
               fmus: dict[str, str] | None = None) -> None:
-    """results.parquet, resolved.yaml, stats.json, metrics.json (cosim.metrics), provenance.json
+    """results.parquet, resolved.yaml, stats.json, metrics.json (cosim.results.metrics), provenance.json
     (package versions, commit, the GUIDs of the FMUs ``fmus``: component -> path) and report.html."""
     import yaml
 
-    from .report.provenance import write_provenance
+    from cosim.results.provenance import write_provenance
 
-    from .recorder import write_json_atomic
+    from cosim.results.recorder import write_json_atomic
 
     out.mkdir(parents=True, exist_ok=True)
     result.out_dir = out
     stats = result.stats()
     if result.recorder is not None:
         result.recorder.write_parquet(out / "results.parquet", {"cosim.stats": stats,
-                                                                "cosim.scenario": scenario.name})
+                                                                "cosim.scenario.schema": scenario.name})
     part = out / "resolved.yaml.part"
     part.write_text(yaml.safe_dump(scenario.to_dict(), sort_keys=False))
     part.replace(out / "resolved.yaml")
     write_json_atomic(out / "stats.json", stats)
     metrics: dict[str, Any] = {k: stats[k] for k in ("status", "master", "step_size_s", "sim_time_s",
                                                      "wall_time_s", "realtime_factor", "steps")}
-    from .metrics import METRIC_KEYS
+    from cosim.results.metrics import METRIC_KEYS
 
     metrics.update({k: None for k in METRIC_KEYS if k not in metrics})
     if result.status != "ok":
         metrics.update(failed_time_s=result.failed_time_s, failed_component=result.failed_component,
                        reason=result.reason)
     metrics["safety_events"] = list(result.safety_events)
-    from . import metrics as metrics_mod
+    from cosim.results import metrics as metrics_mod
 
     extra: dict[str, Any] = {}
     try:
@@ -890,7 +890,7 @@ def write_run(result: RunResult, scenario, out: Path, write_report: bool = True,
     except InputError:
         raise
     except Exception as exc:  # noqa: BLE001 - derived output must not lose the run's results
-        print(f"warning: cosim.metrics.compute failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        print(f"warning: cosim.results.metrics.compute failed: {type(exc).__name__}: {exc}", file=sys.stderr)
         metrics["metrics_error"] = f"{type(exc).__name__}: {exc}"
     for k, v in extra.items():   # the master's own keys stay as measured
         if k not in ("status", "master", "step_size_s", "sim_time_s", "wall_time_s",
@@ -903,7 +903,7 @@ def write_run(result: RunResult, scenario, out: Path, write_report: bool = True,
     except FileNotFoundError:
         pass
     if write_report:
-        from .report import write_report as _write_report
+        from cosim.report import write_report as _write_report
 
         try:
             _write_report(out)

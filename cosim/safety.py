@@ -1,6 +1,6 @@
 """The scenario's ``safety:`` section and the master's generic limit monitor (no physics here).
 
-Schema (strict keys, :func:`cosim.config.load_typed`)::
+Schema (strict keys, :func:`cosim.scenario.typed.load_typed`)::
 
     safety:
       enabled: true                       # false = section kept but nothing watched
@@ -33,7 +33,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
-from .errors import InputError
+from cosim.errors import InputError
 
 __all__ = ["LimitSpec", "SafetySpec", "SafetyStop", "resolved_limits"]
 

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from .errors import InputError
+from cosim.errors import InputError
 
 __all__ = ["Param", "parse_grid", "make_runs", "run_sweep", "gather", "write_report",
            "throughput", "STATUS_BY_EXIT"]
@@ -60,7 +60,7 @@ class Param:
 
 
 def _parse_value(text: str) -> Any:
-    from .config import parse_scalar
+    from cosim.scenario.typed import parse_scalar
 
     return parse_scalar(text)
 
@@ -140,7 +140,7 @@ def make_runs(params: Sequence[Param], samples: int | None = None, seed: int = 0
 # -- one run (child process) -------------------------------------------------------------------
 def _child_main(argv: Sequence[str]) -> int:
     """``python -m cosim.sweep --child SCENARIO OUT [key=value ...]``: one run without report."""
-    from .master import run_scenario
+    from cosim.master import run_scenario
 
     scenario, out, *sets = argv
     try:
@@ -204,7 +204,7 @@ def _client(scheduler: str | None, workers: int):
 
 
 def _resolve_scenario(scenario: str) -> str:
-    from .scenario import resolve_scenario_path
+    from cosim.scenario.schema import resolve_scenario_path
 
     p = resolve_scenario_path(scenario)
     return str(Path(p).resolve())
@@ -220,7 +220,7 @@ def run_sweep(scenario: str, grid: Sequence[str], *, out: Path | str, samples: i
     ``sets`` are fixed ``key=value`` overrides for every run; ``stop_time`` overrides the experiment.
     ``client``: an existing ``dask.distributed.Client`` (else one is made from ``scheduler``/``workers``).
     """
-    from .scenario import load_scenario
+    from cosim.scenario.schema import load_scenario
 
     params = parse_grid(grid, ranges=samples is not None)
     runs = make_runs(params, samples, seed)
@@ -237,7 +237,7 @@ def run_sweep(scenario: str, grid: Sequence[str], *, out: Path | str, samples: i
              "sets": list(sets), "stop_time": stop_time, "params": [p.key for p in params],
              "scheduler": scheduler,           # None: a LocalCluster (or the caller's client)
              "runs": [{"id": r["id"], "set": r["set"]} for r in runs]}
-    from .recorder import write_json_atomic
+    from cosim.results.recorder import write_json_atomic
     write_json_atomic(out / "sweep.json", index)
 
     todo = [r for r in runs if _complete_metrics(out / "runs" / r["id"]) is None]
@@ -517,7 +517,7 @@ def throughput(scenario: str, grid: Sequence[str], *, workers: Sequence[int] = (
 
 if __name__ == "__main__":
     if len(sys.argv) >= 4 and sys.argv[1] == "--child":
-        from .components import exit_process
+        from cosim.components import exit_process
 
         exit_process(_child_main(sys.argv[2:]))
     print("usage: python -m cosim.sweep --child SCENARIO OUT [key=value ...]", file=sys.stderr)

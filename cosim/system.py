@@ -1,6 +1,6 @@
 """The system: components, resolved connections, feedthrough graph, step rates, bonds.
 
-Built from a :class:`cosim.scenario.Scenario` (or directly, in tests). Everything that can be
+Built from a :class:`cosim.scenario.schema.Scenario` (or directly, in tests). Everything that can be
 checked without stepping is checked here and raises :class:`InputError` naming the culprit:
 unknown component/port, wrong causality, an input fed twice, a step that is no integer multiple
 of the base step, an algebraic loop (a cycle through direct-feedthrough ports).
@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
-from .components import Component, StepFailed, open_component
-from .errors import InputError
+from cosim.components import Component, StepFailed, open_component
+from cosim.errors import InputError
 
 __all__ = ["Connection", "Bond", "System", "build_system", "find_algebraic_loop", "step_multiple"]
 

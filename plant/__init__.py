@@ -26,7 +26,7 @@ Modules
     Static-contact, energy and gravity-hold checks (``python -m plant.checks`` prints them).
 ``bench``
     Wall time per 1 ms communication step in-process vs. through the FMU
-    (``python -m plant.bench``).
+    (``python -m benchmarks.plant``).
 
 Placement (Panda variant, frame W = robot base, z up)
 ------------------------------------------------------

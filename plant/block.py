@@ -26,9 +26,9 @@ import operator
 
 from cosim.block import Block, BlockError, Variable, real_vector
 
-from .tissue import ENVIRONMENTS, TissueParams, contact, load_geometry
-from .sensor import FTSensor
-from .solver import IncrementalSolver
+from plant.tissue import ENVIRONMENTS, TissueParams, contact, load_geometry
+from plant.sensor import FTSensor
+from plant.solver import IncrementalSolver
 
 __all__ = ["ProbePlant", "PandaPlant"]
 
@@ -261,7 +261,7 @@ class ProbePlant(_PlantBlock):
         return ([v[i] for i in self._i_pc], [v[i] for i in self._i_vc], [v[i] for i in self._i_fc])
 
     def initialize(self, t0):
-        from .probe import ProbeModel
+        from plant.probe import ProbeModel
 
         self._common_setup()
         mass = self._real("probe.mass", 0.0, strict=True)
@@ -294,7 +294,7 @@ class PandaPlant(_PlantBlock):
                    "sensor, Hunt-Crossley tissue on a curved abdomen")
 
     def __init__(self):
-        from .robot import DEFAULT_PROBE_LENGTH, DEFAULT_Q_START
+        from plant.robot import DEFAULT_PROBE_LENGTH, DEFAULT_Q_START
 
         super().__init__([
             *_tissue_parameters("abdomen", 0.15, 1),
@@ -314,7 +314,7 @@ class PandaPlant(_PlantBlock):
         self._i_qd = self.vrs("robot.qd[*]")
 
     def initialize(self, t0):
-        from .robot import PandaModel
+        from plant.robot import PandaModel
 
         self._common_setup()
         q0 = self._vec("robot.q_start", 7)

@@ -14,9 +14,9 @@ import sys
 
 import numpy as np
 
-from .block import PandaPlant, ProbePlant
-from .robot import DEFAULT_Q_START, gravity_torques, make_robot
-from .tissue import contact_potential
+from plant.block import PandaPlant, ProbePlant
+from plant.robot import DEFAULT_Q_START, gravity_torques, make_robot
+from plant.tissue import contact_potential
 
 __all__ = ["make", "static_contact_error", "drop_energy_error", "panda_hold_drift"]
 

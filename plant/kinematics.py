@@ -9,7 +9,7 @@ for the contact load ``J_tip^T F`` (N m) on the joints: Exudyn's ``GetMarkerOutp
 per query, and a force load on a kinematic-tree marker adds ~4 us to every right-hand-side
 evaluation (~4.5 per step), against ~3 us for this call.
 
-The kinematics are those of the Panda as defined once in :mod:`controller.panda` (stdDH of Exudyn's
+The kinematics are those of the Panda as defined once in :mod:`robots.panda` (stdDH of Exudyn's
 ``ManipulatorPANDA``, the same model the plant's kinematic tree is built from);
 :meth:`PandaKinematics.check` compares them with the Exudyn system's own markers, and the plant
 runs it at every initialisation, so the plant's physics stays Exudyn's.
@@ -24,11 +24,13 @@ import numpy as np
 __all__ = ["PandaKinematics"]
 
 _SOURCE_KEY = hashlib.sha1(Path(__file__).read_bytes()).hexdigest()[:12]
+#: what the compiled kinematics are written in (their on-disk cache is keyed by these sources)
+_SOURCES = (Path(__file__).resolve(), Path(__file__).resolve().parents[1] / "robots")
 
 
 def _law(flange_offset: float, tip_offset: float):
-    from controller import panda
-    from controller.backend import ops
+    from cosim.ops import ops
+    from robots import panda
 
     def at(q, qd):
         o = ops(q)
@@ -50,11 +52,12 @@ class PandaKinematics:
     axis and the flange ``flange_offset`` (m) past it."""
 
     def __init__(self, flange_offset: float, tip_offset: float):
-        from controller.backend import fast_function, flat_function
+        from cosim.codegen import fast_function, flat_function
 
         law = _law(float(flange_offset), float(tip_offset))
         self._ff = fast_function(("plant_kinematics", _SOURCE_KEY, float(flange_offset), float(tip_offset)),
-                                 lambda: flat_function("plant_kinematics", law, [(7, 1), (7, 1), (1, 1)]))
+                                 lambda: flat_function("plant_kinematics", law, [(7, 1), (7, 1), (1, 1)]),
+                                 sources=_SOURCES)
         self._x = self._ff.x
 
     def __call__(self, q, qd, hh: float = 0.0):

@@ -17,7 +17,7 @@ from __future__ import annotations
 import exudyn as exu
 import exudyn.itemInterface as eii
 
-from .tissue import TissueParams, contact
+from plant.tissue import TissueParams, contact
 
 __all__ = ["ProbeModel"]
 

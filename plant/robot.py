@@ -35,8 +35,10 @@ import exudyn.itemInterface as eii
 from exudyn.robotics.models import ManipulatorPANDA, LinkDict2Robot
 import exudyn.robotics as rob
 
-from .kinematics import PandaKinematics
-from .tissue import TissueParams, contact
+from robots.panda import Q_START
+
+from plant.kinematics import PandaKinematics
+from plant.tissue import TissueParams, contact
 
 __all__ = ["PandaModel", "make_robot", "gravity_torques", "forward_kinematics", "solve_tip_pose",
            "DEFAULT_Q_START", "FLANGE_OFFSET", "DEFAULT_PROBE_LENGTH", "DEFAULT_TIP_START"]
@@ -49,7 +51,7 @@ DEFAULT_PROBE_LENGTH = 0.20
 DEFAULT_TIP_START = (0.45, 0.05, 0.30)
 #: joint angles (rad) of the default start pose: solve_tip_pose(DEFAULT_TIP_START, q0=(0, -0.3, 0,
 #: -2.2, 0, 1.9, 0.78)) rounded to 1e-4 rad (tip within 0.05 mm, probe axis within 0.01 deg)
-DEFAULT_Q_START = (0.0577, 0.3501, 0.0472, -2.2808, 0.0173, 1.9309, 0.78)
+DEFAULT_Q_START = Q_START
 
 _P = exu.OutputVariableType.Position
 _V = exu.OutputVariableType.Velocity

@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from cosim import bench as B
-from cosim.scenario import SCENARIO_DIR
+from benchmarks import scenario as B
+from cosim.scenario.schema import SCENARIO_DIR
+from support import TWO_MASS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -21,7 +22,7 @@ def _cosim(*args, timeout=180):
 
 def test_bench_two_mass_prints_ratios(tmp_path):
     js = tmp_path / "b.json"
-    p = _cosim("bench", "two-mass", "--stop-time", "0.05", "--repeat", "1", "--trivial-steps", "200",
+    p = _cosim("bench", TWO_MASS, "--stop-time", "0.05", "--repeat", "1", "--trivial-steps", "200",
                "--json", str(js))
     assert p.returncode == 0, p.stderr
     out = p.stdout
@@ -40,7 +41,7 @@ def test_bench_two_mass_prints_ratios(tmp_path):
 
 def test_bench_replays_the_captured_inputs():
     """The plant-alone replay steps the component with exactly the inputs the master gave it."""
-    sc = B._load("two-mass", None, 0.02, None)
+    sc = B._load(TWO_MASS, None, 0.02, None)
     cap = B._capture(sc)
     assert cap["ok"] and len(cap["log"]["mass1"]) == 20
     assert all(vals is not None and len(vals) == 1 for _, _, vals in cap["log"]["mass1"])
@@ -60,14 +61,14 @@ def test_bench_liver_scan_monolithic_exudyn():
 
 
 def test_bench_memory_prints_rss_samples():
-    p = _cosim("bench", "two-mass", "--memory", "--stop-time", "0.2", "--record-every", "10")
+    p = _cosim("bench", TWO_MASS, "--memory", "--stop-time", "0.2", "--record-every", "10")
     assert p.returncode == 0, p.stderr
     assert "RSS from /proc/self/statm" in p.stdout
     assert "RSS growth after the first chunk" in p.stdout and "non-recorder RSS growth" in p.stdout
 
 
 def test_bench_bad_input_exit_2():
-    p = _cosim("bench", "two-mass", "--stop-time", "-1")
+    p = _cosim("bench", TWO_MASS, "--stop-time", "-1")
     assert p.returncode == 2 and "--stop-time" in p.stderr
     p = _cosim("bench", "no-such-scenario")
     assert p.returncode == 2 and "no-such-scenario" in p.stderr
@@ -107,5 +108,5 @@ def test_bench_memory_with_every_component_as_its_fmu(tmp_path):
     assert "every component as its FMU" in p.stdout and "non-recorder RSS growth" in p.stdout
     r = json.loads(js.read_text())
     assert r["sources"] == {"plant": "fmu", "controller": "fmu"} and r["steps"] == 200
-    p = _cosim("bench", "two-mass", "--memory", "--fmu", "--stop-time", "0.2")
-    assert p.returncode == 2 and "--fmu" in p.stderr and "two-mass" in p.stderr
+    p = _cosim("bench", TWO_MASS, "--memory", "--fmu", "--stop-time", "0.2")
+    assert p.returncode == 2 and "--fmu" in p.stderr and TWO_MASS in p.stderr

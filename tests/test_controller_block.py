@@ -147,7 +147,7 @@ def test_tank_option_bounds_observed_energy():
 
 def test_torque_mode_outputs_gravity_compensation_at_rest():
     b = start(make(**{"controller.mode": "torque"}), pos=(0.45, 0.05, 0.30))
-    from controller import panda
+    from robots import panda
     q = np.array(b.get_by_name("robot.q[*]"))
     assert np.allclose(b.get_by_name("robot.tau[*]"), panda.gravity_torque(q))
     b.do_step(0.0, 1e-3)

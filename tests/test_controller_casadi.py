@@ -2,8 +2,11 @@
 import numpy as np
 import pytest
 
-from controller import bfnn, blf, ds, laws, panda
-from controller.backend import casadi_function, to_numpy
+from controller import bfnn, blf, ds, laws
+from robots import panda
+from controller.panda import task_torque
+from cosim.codegen import casadi_function
+from cosim.ops import to_numpy
 
 rng = np.random.default_rng(42)
 V3, M3 = (3, 1), (3, 3)
@@ -115,5 +118,5 @@ def test_panda_agrees(k):
     _cmp("fk", panda.forward_kinematics, [(7, 1)], [q])
     _cmp("J", panda.jacobian, [(7, 1)], [q])
     _cmp("g", panda.gravity_torque, [(7, 1)], [q])
-    _cmp("tau", lambda a, b, F: panda.task_torque(a, b, F, Rd, panda.Q_START), [(7, 1), (7, 1), V3],
+    _cmp("tau", lambda a, b, F: task_torque(a, b, F, Rd, panda.Q_START), [(7, 1), (7, 1), V3],
          [q, qd, r3(10)])

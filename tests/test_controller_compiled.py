@@ -7,8 +7,8 @@ import pytest
 
 import casadi as ca
 
-from controller import backend
-from controller.bench import replay_block
+from cosim import codegen as backend
+from benchmarks.controller import replay_block
 
 
 def _close(a, b, rtol=1e-9):

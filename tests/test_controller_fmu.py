@@ -8,7 +8,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from controller.block import ControllerBlock
-from cosim.fmu_export import build_fmu
+from cosim.fmi.export import build_fmu
 
 pytestmark = pytest.mark.fmu
 

@@ -6,7 +6,8 @@ import exudyn as exu
 import exudyn.robotics as rob
 from exudyn.robotics.models import ManipulatorPANDA, LinkDict2Robot
 
-from controller import panda
+from robots import panda
+from controller.panda import orientation_error, task_torque
 
 
 def _robot(tool):
@@ -61,18 +62,18 @@ def test_start_pose_points_down_and_torque_map_properties():
     assert np.allclose(p, [0.45, 0.05, 0.30], atol=1e-4)
     assert R[:, 2] @ [0, 0, -1] > 0.9999
     # at rest, on target, no task force: only gravity compensation
-    tau = panda.task_torque(q, np.zeros(7), np.zeros(3), R, q, tool_offset=(0, 0, 0.2))
+    tau = task_torque(q, np.zeros(7), np.zeros(3), R, q, tool_offset=(0, 0, 0.2))
     assert np.allclose(tau, panda.gravity_torque(q), atol=1e-9)
     # the null-space posture term produces (almost) no task-space wrench
     J = panda.jacobian(q, (0, 0, 0.2))
-    tau_n = panda.task_torque(q, np.zeros(7), np.zeros(3), R, q + 0.1, K_o=0.0, D_o=0.0,
+    tau_n = task_torque(q, np.zeros(7), np.zeros(3), R, q + 0.1, K_o=0.0, D_o=0.0,
                               tool_offset=(0, 0, 0.2), gravity_comp=False)
     wrench = np.linalg.lstsq(J.T, tau_n, rcond=None)[0]
     assert np.linalg.norm(wrench) < 1e-2 * np.linalg.norm(tau_n)  # damped pseudo-inverse (mu = 1e-3)
     # the task force maps through J_v^T
-    tau_f = panda.task_torque(q, np.zeros(7), [1.0, 2.0, 3.0], R, q, tool_offset=(0, 0, 0.2), gravity_comp=False)
+    tau_f = task_torque(q, np.zeros(7), [1.0, 2.0, 3.0], R, q, tool_offset=(0, 0, 0.2), gravity_comp=False)
     assert np.allclose(tau_f, J[:3].T @ [1.0, 2.0, 3.0], atol=1e-9)
     # orientation error: a small rotation about x is recovered
     a = 1e-3
     Rx = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
-    assert np.allclose(panda.orientation_error(np.eye(3), Rx), [a, 0, 0], atol=1e-9)
+    assert np.allclose(orientation_error(np.eye(3), Rx), [a, 0, 0], atol=1e-9)

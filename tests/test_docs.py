@@ -39,6 +39,7 @@ def workdir(tmp_path_factory):
     """A scratch working directory that sees the repository's docs/ (run folders land here)."""
     d = tmp_path_factory.mktemp("docs-run")
     (d / "docs").symlink_to(DOCS)
+    (d / "examples").symlink_to(ROOT / "examples")
     return d
 
 
@@ -85,8 +86,8 @@ def test_python_excerpts_are_verbatim_from_the_examples():
 
 
 def test_scenario_page_describes_every_schema_key():
-    from cosim import scenario
-    from cosim.metrics import MetricsConfig
+    from cosim.scenario import schema as scenario
+    from cosim.results.metrics import MetricsConfig
 
     text = (DOCS / "scenarios.md").read_text()
     specs = [scenario.Scenario, scenario.SystemSpec, scenario.ComponentSpec, scenario.ExperimentSpec,

@@ -6,14 +6,14 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from cosim.fmu_export import build_fmu
+from cosim.fmi.export import build_fmu
 
 pytestmark = pytest.mark.fmu
 
 
 @pytest.fixture(scope="module")
 def integrator_fmu(fmu_dir):
-    return build_fmu("Integrator", "cosim.mocks:Integrator", {}, fmu_dir)
+    return build_fmu("Integrator", "benchmarks.trivial:Integrator", {}, fmu_dir)
 
 
 def _open(path):

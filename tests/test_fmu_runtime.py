@@ -1,4 +1,4 @@
-"""The project's FMI runtime (cosim/native/fmi2_pyslave.c) against pythonfmu's own binary."""
+"""The project's FMI runtime (cosim/fmi/native/fmi2_pyslave.c) against pythonfmu's own binary."""
 import math
 import zipfile
 
@@ -6,8 +6,8 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
-from cosim import fmu_runtime
-from cosim.fmu_export import build_fmu
+from cosim.fmi import runtime as fmu_runtime
+from cosim.fmi.export import build_fmu
 
 pytestmark = [pytest.mark.fmu,
               pytest.mark.skipif(fmu_runtime.runtime_library() is None,
@@ -327,8 +327,8 @@ c = FMUComponent("p", {str(probe_fmus["cosim"])!r})
 c.setup(0.0, 1.0); c.enter_initialization(); c.exit_initialization()
 import pythonfmu
 assert "site-packages" in pythonfmu.__file__, pythonfmu.__file__
-from cosim.fmu_export import build_fmu
-p = build_fmu("Integrator", "cosim.mocks:Integrator", {{}}, {str(tmp_path)!r})
+from cosim.fmi.export import build_fmu
+p = build_fmu("Integrator", "benchmarks.trivial:Integrator", {{}}, {str(tmp_path)!r})
 assert "binaries/linux64/Integrator.so" in zipfile.ZipFile(p).namelist()
 c.terminate()
 print("ok")

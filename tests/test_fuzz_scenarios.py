@@ -26,11 +26,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cosim.cli import main
-from cosim.scenario import SCENARIO_DIR
+from cosim.scenario.schema import resolve_scenario_path
+from support import MULTIRATE, TWO_MASS
 
 ROOT = Path(__file__).resolve().parents[1]
 N = int(os.environ.get("FUZZ_EXAMPLES", "100"))
-BASES = ("two-mass", "multirate-demo", "case2", "case1")
+BASES = (TWO_MASS, MULTIRATE, "case2", "case1")
 BAD = [None, "", "abc", "nan", float("nan"), float("inf"), -float("inf"), -1, 0, -1e-3, 1e308,
        -1e308, True, False, [], {}, [1, 2], {"a": 1}, "1e-3", 10 ** 30, "plant.nowhere", "x.y[*]",
        0.5, 3, "gauss-seidel", "fmu", "block", "none", "module:Nothing"]
@@ -39,7 +40,7 @@ FINDINGS: list[str] = []
 
 
 def base(name):
-    d = yaml.safe_load((SCENARIO_DIR / f"{name}.yaml").read_text())
+    d = yaml.safe_load(resolve_scenario_path(name).read_text())
     d["experiment"]["stop_time"] = 0.005
     return d
 
@@ -85,7 +86,7 @@ def run_cli(argv, capsys):
 
 def long_run_guard(path, sets):
     """Options that keep a valid-but-long input short (the fuzz is about input handling)."""
-    from cosim.scenario import load_scenario
+    from cosim.scenario.schema import load_scenario
     try:
         sc = load_scenario(path, sets)
         ex = sc.experiment
@@ -172,7 +173,7 @@ def test_mutated_scenario_files(tmp_path_factory, capsys, name, data):
         cut = data.draw(st.integers(0, len(text)))
         text = text[:cut] + data.draw(st.sampled_from(["\n  : :\n", "\t", "{", "[", "'", "- - -", ""])) \
             + text[cut:]
-    f = tmp_path_factory.mktemp("fz") / f"{name}.yaml"
+    f = tmp_path_factory.mktemp("fz") / f"{Path(name).stem}.yaml"
     f.write_text(text)
     check(["run", str(f), "--out", str(f.parent / "out"), "-q"], capsys, text)
 
@@ -203,14 +204,14 @@ def test_set_overrides(tmp_path_factory, capsys, name, data):
         sets += ["--set", f"{k}={_set_value(v)}"]
     if data.draw(st.integers(0, 9)) == 0:
         sets += ["--set", data.draw(st.sampled_from(["noequals", "=3", "a..b=1", ".=.", "k=["]))]
-    f = tmp_path_factory.mktemp("fz") / f"{name}.yaml"
+    f = tmp_path_factory.mktemp("fz") / f"{Path(name).stem}.yaml"
     f.write_text(yaml.safe_dump(d, sort_keys=False))
     check(["run", str(f), "--out", str(f.parent / "out"), "-q", *sets], capsys, " ".join(sets))
 
 
 @pytest.mark.parametrize("argv", [
-    ["run", "two-mass", "--set", "experiment.step_size=-1"],
-    ["run", "two-mass", "--set", "components.mass1.parameters.m=abc"],
+    ["run", TWO_MASS, "--set", "experiment.step_size=-1"],
+    ["run", TWO_MASS, "--set", "components.mass1.parameters.m=abc"],
     ["run", "nonexistent-scenario"],
 ])
 def test_subprocess_sample_exits_2_without_traceback(tmp_path, argv):

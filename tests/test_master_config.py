@@ -11,7 +11,8 @@ import pytest
 import yaml
 
 from cosim.errors import InputError
-from cosim.scenario import load_scenario, register_section, SECTIONS
+from cosim.scenario.schema import load_scenario, register_section, SECTIONS
+from support import TWO_MASS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -24,8 +25,8 @@ def cosim(*args, cwd=None):
 PAIR = """
 system:
   components:
-    a: {block: "cosim.mocks:Integrator", parameters: {x0: 1.0}}
-    b: {block: "cosim.mocks:Integrator"}
+    a: {block: "benchmarks.trivial:Integrator", parameters: {x0: 1.0}}
+    b: {block: "benchmarks.trivial:Integrator"}
   connections:
     - {from: a.y, to: b.u}
 experiment: {stop_time: 0.1, step_size: 0.01}
@@ -75,20 +76,20 @@ def test_registered_sections_are_accepted_and_others_fail(tmp_path):
 
 
 def test_overrides_reach_dotted_parameter_names_and_are_type_checked(tmp_path):
-    sc = load_scenario("two-mass", {"components.spring.parameters.kc": 30,
+    sc = load_scenario(TWO_MASS, {"components.spring.parameters.kc": 30,
                                     "experiment.master": "jacobi"})
     assert sc.system.components["spring"].parameters["kc"] == 30
     assert sc.experiment.master == "jacobi"
-    sc = load_scenario("two-mass", ["components.mass1.parameters.tissue.stiffness=900"])
+    sc = load_scenario(TWO_MASS, ["components.mass1.parameters.tissue.stiffness=900"])
     assert sc.system.components["mass1"].parameters["tissue.stiffness"] == 900
     with pytest.raises(InputError, match="no component 'plant'"):
-        load_scenario("two-mass", ["components.plant.parameters.tissue.stiffness=900"])
+        load_scenario(TWO_MASS, ["components.plant.parameters.tissue.stiffness=900"])
     with pytest.raises(InputError, match="experiment.master"):
-        load_scenario("two-mass", ["experiment.master=sideways"])
+        load_scenario(TWO_MASS, ["experiment.master=sideways"])
 
 
 def test_resolved_scenario_round_trips(tmp_path):
-    sc = load_scenario("two-mass")
+    sc = load_scenario(TWO_MASS)
     p = write(tmp_path, yaml.safe_dump(sc.to_dict()), "resolved.yaml")
     assert load_scenario(p).to_dict() == sc.to_dict()
 
@@ -106,8 +107,8 @@ def test_algebraic_loop_is_exit_2_naming_the_ports(tmp_path):
     code, err = _err_case(tmp_path, """
 system:
   components:
-    g1: {block: "cosim.mocks:Gain"}
-    g2: {block: "cosim.mocks:Gain"}
+    g1: {block: "support.blocks:Gain"}
+    g2: {block: "support.blocks:Gain"}
   connections:
     - {from: g1.y, to: g2.u}
     - {from: g2.y, to: g1.u}
@@ -123,17 +124,17 @@ def test_unknown_port_is_exit_2(tmp_path):
 
 
 def test_step_not_a_multiple_of_the_base_is_exit_2(tmp_path):
-    code, err = _err_case(tmp_path, PAIR.replace('"cosim.mocks:Integrator"}', '"cosim.mocks:Integrator", step_size: 0.015}', 1))
+    code, err = _err_case(tmp_path, PAIR.replace('"benchmarks.trivial:Integrator"}', '"benchmarks.trivial:Integrator", step_size: 0.015}', 1))
     assert code == 2 and len(err) == 1 and "no integer multiple" in err[0] and "components.b.step_size" in err[0]
 
 
 def test_missing_fmu_is_exit_2(tmp_path):
-    code, err = _err_case(tmp_path, PAIR.replace('block: "cosim.mocks:Integrator"}', 'fmu: nowhere/Missing.fmu}', 1))
+    code, err = _err_case(tmp_path, PAIR.replace('block: "benchmarks.trivial:Integrator"}', 'fmu: nowhere/Missing.fmu}', 1))
     assert code == 2 and len(err) == 1 and "Missing.fmu" in err[0] and "not found" in err[0]
 
 
 def test_negative_step_is_exit_2():
-    r = cosim("run", "two-mass", "--step-size", "-0.01", "-q")
+    r = cosim("run", TWO_MASS, "--step-size", "-0.01", "-q")
     assert r.returncode == 2 and "step" in r.stderr and "-0.01" in r.stderr
     assert "Traceback" not in r.stderr
 
@@ -141,13 +142,13 @@ def test_negative_step_is_exit_2():
 def test_unknown_scenario_and_bad_set_are_exit_2():
     r = cosim("run", "no-such-scenario", "-q")
     assert r.returncode == 2 and "no-such-scenario" in r.stderr
-    r = cosim("run", "two-mass", "--set", "components.mass1.parameters.m=heavy", "-q")
+    r = cosim("run", TWO_MASS, "--set", "components.mass1.parameters.m=heavy", "-q")
     assert r.returncode == 2 and "components.mass1.parameters.m" in r.stderr
 
 
 def test_run_writes_the_run_folder(tmp_path):
     out = tmp_path / "run"
-    r = cosim("run", "two-mass", "--step-size", "0.01", "--stop-time", "0.5", "--master", "jacobi",
+    r = cosim("run", TWO_MASS, "--step-size", "0.01", "--stop-time", "0.5", "--master", "jacobi",
               "--set", "components.mass1.parameters.substeps=2", "--out", out, "-q")
     assert r.returncode == 0, r.stderr
     m = json.loads((out / "metrics.json").read_text())
@@ -168,8 +169,8 @@ def test_failing_block_is_exit_1_and_keeps_results(tmp_path):
     p = write(tmp_path, """
 system:
   components:
-    src: {block: "cosim.mocks:Integrator", parameters: {x0: 1.0}}
-    f: {block: "cosim.mocks:Failing", parameters: {fail_at: 0.05}}
+    src: {block: "benchmarks.trivial:Integrator", parameters: {x0: 1.0}}
+    f: {block: "support.blocks:Failing", parameters: {fail_at: 0.05}}
   connections:
     - {from: src.y, to: f.u}
 experiment: {stop_time: 0.1, step_size: 0.01}
@@ -186,7 +187,7 @@ experiment: {stop_time: 0.1, step_size: 0.01}
 def test_exponent_floats_without_a_dot_are_numbers(tmp_path):
     sc = load_scenario(write(tmp_path, PAIR.replace("step_size: 0.01", "step_size: 1e-2")))
     assert sc.experiment.step_size == 0.01
-    assert load_scenario("two-mass", ["experiment.step_size=5e-4"]).experiment.step_size == 5e-4
+    assert load_scenario(TWO_MASS, ["experiment.step_size=5e-4"]).experiment.step_size == 5e-4
 
 
 def test_ctrl_c_stops_cleanly_and_keeps_results(tmp_path):
@@ -194,10 +195,10 @@ def test_ctrl_c_stops_cleanly_and_keeps_results(tmp_path):
     import time
 
     out = tmp_path / "out"
-    p = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", "two-mass", "--stop-time", "1e4",
+    p = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", TWO_MASS, "--stop-time", "1e4",
                           "--out", str(out)], cwd=ROOT, stderr=subprocess.PIPE, text=True)
     first = p.stderr.readline()          # printed once built, just before stepping
-    assert first.startswith("running two-mass"), first
+    assert first.startswith(f"running {TWO_MASS}"), first
     time.sleep(0.5)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
@@ -214,8 +215,8 @@ def test_vector_connections_expand_element_by_element(tmp_path):
     p = write(tmp_path, """
 system:
   components:
-    a: {block: "cosim.mocks:VectorIntegrator", parameters: {"y0[1]": 1.0, "y0[2]": 2.0, "y0[3]": 3.0}}
-    b: {block: "cosim.mocks:VectorIntegrator"}
+    a: {block: "support.blocks:VectorIntegrator", parameters: {"y0[1]": 1.0, "y0[2]": 2.0, "y0[3]": 3.0}}
+    b: {block: "support.blocks:VectorIntegrator"}
   connections:
     - {from: "a.y[*]", to: "b.u[*]"}
 experiment: {stop_time: 1.0, step_size: 0.5}
@@ -229,7 +230,7 @@ experiment: {stop_time: 1.0, step_size: 0.5}
 
 
 def test_documented_example_scenario_loads(tmp_path):
-    import cosim.scenario as S
+    import cosim.scenario.schema as S
 
     ex = S.__doc__.split("Example (plant FMU at 1 ms, controller block at 100 Hz)::\n")[1]
     p = write(tmp_path, "\n".join(l[4:] for l in ex.splitlines()), "example.yaml")

@@ -10,10 +10,11 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from cosim.fmu_export import build_fmu
+from cosim.fmi.export import build_fmu
 from cosim.master import Master, run_scenario
-from cosim.scenario import load_scenario
+from cosim.scenario.schema import load_scenario
 from cosim.system import build_system
+from support import TWO_MASS
 
 pytestmark = pytest.mark.fmu
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,8 +22,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="module")
 def fmus(fmu_dir):
-    return {n: build_fmu(n, f"cosim.mocks:{n}", {}, fmu_dir)
-            for n in ("Integrator", "Mass", "SpringMass", "Failing", "Gain")}
+    blocks = {"Integrator": "benchmarks.trivial", "Mass": "demoblocks", "SpringMass": "demoblocks",
+              "Failing": "support.blocks", "Gain": "support.blocks"}
+    return {n: build_fmu(n, f"{mod}:{n}", {}, fmu_dir) for n, mod in blocks.items()}
 
 
 def two_mass_fmu(tmp_path, fmus, extra=""):
@@ -33,7 +35,7 @@ system:
   components:
     mass1:
       fmu: {fmus['Mass']}
-      block: cosim.mocks:Mass
+      block: demoblocks:Mass
       parameters: {{m: 1.0, k: 10.0, c: 0.1, x0: 0.1, substeps: 4}}
     spring:
       fmu: {fmus['SpringMass']}
@@ -52,7 +54,7 @@ experiment: {{stop_time: 0.5, step_size: 0.01, master: jacobi{extra}}}
 def test_fmu_run_equals_block_run_bitwise(tmp_path, fmus):
     p = two_mass_fmu(tmp_path, fmus)
     a = run_scenario(p, controller="fmu")
-    b = run_scenario("two-mass", {"experiment.stop_time": 0.5, "experiment.master": "jacobi",
+    b = run_scenario(TWO_MASS, {"experiment.stop_time": 0.5, "experiment.master": "jacobi",
                                   "components.mass1.parameters.substeps": 4,
                                   "components.spring.parameters.substeps": 4}, step_size=0.01)
     assert a.status == b.status == "ok"
@@ -158,7 +160,7 @@ system:
   components:
     g: {{fmu: {fmus['Gain']}}}
     i: {{fmu: {fmus['Integrator']}}}
-    h: {{block: cosim.mocks:Gain}}
+    h: {{block: support.blocks:Gain}}
   connections:
     - {{from: g.y, to: h.u}}
     - {{from: h.y, to: g.u}}

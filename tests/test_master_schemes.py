@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from cosim.master import Master, run_scenario
-from cosim.mocks import two_mass_exact
-from cosim.scenario import load_scenario
+from demoblocks import two_mass_exact
+from cosim.scenario.schema import load_scenario
 from cosim.system import build_system
 
 # -- helpers ----------------------------------------------------------------------------------
@@ -24,7 +24,7 @@ FAST = {"components.mass1.parameters.substeps": 4, "components.spring.parameters
 
 def run(H, scheme="gauss-seidel", ext="constant", stop=2.0, **extra):
     ov = dict(FAST, **{"experiment.extrapolation": ext, "experiment.stop_time": stop}, **extra)
-    return run_scenario("two-mass", ov, None, step_size=H, master=scheme)
+    return run_scenario(TWO_MASS, ov, None, step_size=H, master=scheme)
 
 
 # -- step-order traces -------------------------------------------------------------------------
@@ -33,8 +33,8 @@ def _pair(tmp_path, scheme, multiples=(1, 1), order=None):
     text = f"""
 system:
   components:
-    a: {{block: "cosim.mocks:Integrator", step_multiple: {multiples[0]}}}
-    b: {{block: "cosim.mocks:Integrator", step_multiple: {multiples[1]}}}
+    a: {{block: "benchmarks.trivial:Integrator", step_multiple: {multiples[0]}}}
+    b: {{block: "benchmarks.trivial:Integrator", step_multiple: {multiples[1]}}}
   connections:
     - {{from: a.y, to: b.u}}
     - {{from: b.y, to: a.u}}
@@ -77,9 +77,9 @@ def test_gauss_seidel_passes_new_outputs_jacobi_delays(tmp_path):
         p.write_text(f"""
 system:
   components:
-    a: {{block: "cosim.mocks:Integrator", parameters: {{x0: 0.0, k: 0.0}}}}
-    src: {{block: "cosim.mocks:Integrator", parameters: {{x0: 1.0}}}}
-    b: {{block: "cosim.mocks:Integrator"}}
+    a: {{block: "benchmarks.trivial:Integrator", parameters: {{x0: 0.0, k: 0.0}}}}
+    src: {{block: "benchmarks.trivial:Integrator", parameters: {{x0: 1.0}}}}
+    b: {{block: "benchmarks.trivial:Integrator"}}
   connections:
     - {{from: src.y, to: a.u}}
     - {{from: a.y, to: b.u}}
@@ -166,7 +166,7 @@ def test_adaptive_energy_tolerance_rejects_and_shrinks_steps():
 # -- rollback ------------------------------------------------------------------------------------
 
 def test_rollback_restores_bitwise_in_process():
-    sc = load_scenario("two-mass", dict(FAST, **{"experiment.stop_time": 1.0}))
+    sc = load_scenario(TWO_MASS, dict(FAST, **{"experiment.stop_time": 1.0}))
     m = Master.from_scenario(sc, build_system(sc))
     m.initialize()
     m.advance(100)
@@ -182,7 +182,7 @@ def test_rollback_restores_bitwise_in_process():
 # -- multi-rate demo and the counted time grid ---------------------------------------------------
 
 def test_multirate_controller_holds_its_output_over_ten_plant_steps():
-    res = run_scenario("multirate-demo", {"experiment.stop_time": 0.1})
+    res = run_scenario(MULTIRATE, {"experiment.stop_time": 0.1})
     assert res.component_steps == {"controller": 10, "plant": 100}
     F = res.data()["controller.F"]
     for j in range(10):   # rows 1+10j .. 10+10j: one controller sample each
@@ -192,6 +192,7 @@ def test_multirate_controller_holds_its_output_over_ten_plant_steps():
 
 
 from hypothesis import given, settings, strategies as st  # noqa: E402
+from support import MULTIRATE, TWO_MASS
 
 
 @settings(max_examples=25, deadline=None)
@@ -201,7 +202,7 @@ def test_time_grid_is_counted_not_summed(tmp_path_factory, t0, h, n):
     p.write_text(f"""
 system:
   components:
-    a: {{block: "cosim.mocks:Integrator"}}
+    a: {{block: "benchmarks.trivial:Integrator"}}
 experiment: {{start_time: {t0!r}, stop_time: {t0 + n * h!r}, step_size: {h!r}}}
 """)
     sc = load_scenario(p)

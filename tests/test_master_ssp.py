@@ -2,12 +2,13 @@
 import yaml
 
 from cosim.master import run_scenario
-from cosim.scenario import load_scenario
-from cosim.ssp import export_ssd, import_ssd
+from cosim.scenario.schema import load_scenario
+from cosim.scenario.ssp import export_ssd, import_ssd
+from support import MULTIRATE
 
 
 def test_ssd_round_trip_runs_identically(tmp_path):
-    sc = load_scenario("multirate-demo", {"experiment.stop_time": 0.05})
+    sc = load_scenario(MULTIRATE, {"experiment.stop_time": 0.05})
     ssd = export_ssd(sc, tmp_path / "demo.ssd")
     try:  # valid against the SSP 1.0 schema shipped with fmpy (needs lxml)
         from lxml import etree

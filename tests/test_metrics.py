@@ -1,4 +1,4 @@
-"""cosim.metrics on synthetic signals with hand-computable answers."""
+"""cosim.results.metrics on synthetic signals with hand-computable answers."""
 import json
 import math
 
@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cosim import metrics as M
+from cosim.results import metrics as M
 from cosim.errors import InputError
 
 FM, FD = "plant.contact.force_normal", "controller.force.desired_normal"

@@ -8,7 +8,7 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.validation import validate_fmu
 
-from cosim.fmu_export import build_fmu
+from cosim.fmi.export import build_fmu
 from plant.block import PandaPlant, ProbePlant
 from plant.robot import DEFAULT_Q_START, gravity_torques, make_robot
 
@@ -180,9 +180,9 @@ def test_bad_input_fails_the_call_not_the_process(fmus, name):
 
 
 def test_plant_bench_drives_every_path_to_identical_outputs(fmus):
-    """``python -m plant.bench``: the block, fmpy's FMU2Slave, preallocated ctypes arrays and the
+    """``python -m benchmarks.plant``: the block, fmpy's FMU2Slave, preallocated ctypes arrays and the
     master's own calls are stepped side by side; it raises if any output differs in any step."""
-    from plant.bench import bench_plant
+    from benchmarks.plant import bench_plant
 
     r = bench_plant(steps=20, fmu_path=fmus["PlantPanda"], rounds=2)
     assert set(r["us_per_step"]) == {"block", "fmu", "fmu_prealloc", "fmu_master"}

@@ -67,7 +67,7 @@ def _liver_scan(stop_time, per_step_jacobian, substeps=1):
     """The closed-loop liver-scan (in-process blocks) to ``stop_time``; returns the plant block,
     its Exudyn solver and the recorded data."""
     from cosim.master import Master
-    from cosim.scenario import load_scenario
+    from cosim.scenario.schema import load_scenario
     from cosim.system import build_system
 
     sc = load_scenario("liver-scan", {"experiment.stop_time": stop_time,

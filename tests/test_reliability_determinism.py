@@ -12,6 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from cosim.master import run_scenario
+from support import TWO_MASS
 
 ROOT = Path(__file__).resolve().parents[1]
 TIMING = ("wall_time_s", "realtime_factor")
@@ -30,7 +31,7 @@ def metrics(out):
 
 
 @pytest.mark.parametrize("name,stop,ov", [
-    ("two-mass", 1.0, []),
+    (TWO_MASS, 1.0, []),
     ("case2", 1.0, []),
     ("case2", 0.5, ["components.plant.parameters.sensor.noise_std=0.2",
                     "components.plant.parameters.sensor.drift_rate=0.05",
@@ -38,7 +39,7 @@ def metrics(out):
     ("liver-scan", 0.2, []),
 ])
 def test_in_process_repeat_is_bitwise_identical(tmp_path, name, stop, ov):
-    from cosim.scenario import SCENARIO_DIR
+    from cosim.scenario.schema import SCENARIO_DIR
     if not (SCENARIO_DIR / f"{name}.yaml").is_file():
         pytest.skip(f"scenario {name} not in this checkout")
     r1 = run_scenario(name, ov, tmp_path / "a", stop_time=stop, write_report=False)
@@ -63,7 +64,7 @@ def test_across_processes_is_bitwise_identical(tmp_path):
 
 
 def test_controller_fmu_and_block_agree_bitwise(tmp_path):
-    from cosim.commands.build import build_all
+    from cosim.cli.build import build_all
 
     [fmu] = build_all(["Controller"], tmp_path / "fmus")
     ov = [f"components.controller.fmu={fmu}"]

@@ -15,23 +15,24 @@ import yaml
 from cosim.cli import main
 from cosim.master import Master, run_scenario
 from cosim.system import Connection, System
+from support import TWO_MASS
 
 FAULTS = ("raise", "nan", "inf", "hang", "spin")
 
 
 @pytest.fixture(scope="module")
 def faulty_fmu(tmp_path_factory):
-    from cosim.fmu_export import build_fmu
+    from cosim.fmi.export import build_fmu
 
-    return build_fmu("Faulty", "cosim.mocks:Faulty", {}, tmp_path_factory.mktemp("faulty"))
+    return build_fmu("Faulty", "support.blocks:Faulty", {}, tmp_path_factory.mktemp("faulty"))
 
 
 def scenario(tmp_path, fault, src, master, fmu_path=None, **ex):
-    a = {"block": "cosim.mocks:Faulty"} if src == "block" else {"fmu": str(fmu_path)}
+    a = {"block": "support.blocks:Faulty"} if src == "block" else {"fmu": str(fmu_path)}
     a["parameters"] = {"fault": fault, "fail_at": 0.05}
     exp = {"stop_time": 0.2, "step_size": 0.01, "master": master, "step_timeout_s": 0.3}
     exp.update(ex)
-    d = {"system": {"components": {"a": a, "b": {"block": "cosim.mocks:Integrator"}},
+    d = {"system": {"components": {"a": a, "b": {"block": "benchmarks.trivial:Integrator"}},
                     "connections": [{"from": "a.y", "to": "b.u"}, {"from": "b.y", "to": "a.u"}],
                     "order": ["a", "b"]},
          "experiment": exp, "record": ["a.y", "b.y"]}
@@ -85,9 +86,9 @@ def test_nan_reaching_a_consumer_blames_its_producer():
     from cosim.block import BlockError
     from cosim.components import BlockComponent
 
-    a = BlockComponent("a", "cosim.mocks:Faulty")
+    a = BlockComponent("a", "support.blocks:Faulty")
     a.set_parameters({"fault": "nan", "fail_at": 0.02})
-    b = BlockComponent("b", "cosim.mocks:Integrator")
+    b = BlockComponent("b", "benchmarks.trivial:Integrator")
     with pytest.raises(BlockError):
         b.block.set_real([2], [float("nan")])
     sysm = System({"a": a, "b": b}, [Connection("a", "y", "b", "u")], {"a": 1, "b": 1}, ["a", "b"])
@@ -101,9 +102,9 @@ def test_set_real_exception_is_a_failed_run_of_the_consumer(monkeypatch):
     from cosim.block import BlockError
     from cosim.components import BlockComponent
 
-    a = BlockComponent("a", "cosim.mocks:Integrator")
+    a = BlockComponent("a", "benchmarks.trivial:Integrator")
     a.set_parameters({"x0": 1.0})
-    b = BlockComponent("b", "cosim.mocks:Integrator")
+    b = BlockComponent("b", "benchmarks.trivial:Integrator")
 
     def bad(vrs, values):
         if b.block.time >= 0.03 - 1e-12:
@@ -118,7 +119,7 @@ def test_set_real_exception_is_a_failed_run_of_the_consumer(monkeypatch):
 def test_nan_at_initialisation_fails_at_t0():
     from cosim.components import BlockComponent
 
-    a = BlockComponent("a", "cosim.mocks:Integrator")
+    a = BlockComponent("a", "benchmarks.trivial:Integrator")
     a.set_parameters({"x0": float("inf")})
     r = Master(System({"a": a}, [], {"a": 1}, ["a"]), stop_time=0.1, step_size=0.01).run()
     assert (r.status, r.failed_component, r.failed_time_s) == ("failed", "a", 0.0)
@@ -126,11 +127,11 @@ def test_nan_at_initialisation_fails_at_t0():
 
 def test_rerun_into_the_same_folder_leaves_no_stale_complete_table(tmp_path):
     out = tmp_path / "out"
-    run_scenario("two-mass", out_dir=out, stop_time=0.05, write_report=False)
+    run_scenario(TWO_MASS, out_dir=out, stop_time=0.05, write_report=False)
     assert pq.read_table(out / "results.parquet").num_rows == 51
     (out / "results.parquet.part").write_text("half")      # debris of a crash
     with pytest.raises(Exception):
-        run_scenario("two-mass", ["components.mass1.parameters.m=oops"], out_dir=out)
+        run_scenario(TWO_MASS, ["components.mass1.parameters.m=oops"], out_dir=out)
     # bad input: nothing run, nothing removed
     assert (out / "results.parquet").is_file()
     r = run_scenario(scenario(tmp_path, "raise", "block", "gauss-seidel"), out_dir=out,
@@ -150,7 +151,7 @@ def test_checkpoint_writes_a_readable_partial_table(tmp_path, monkeypatch):
             t_ = pq.read_table(part)
             seen.append((t_.num_rows, json.loads(t_.schema.metadata[b"cosim.incomplete"])))
 
-    r = run_scenario("two-mass", ["experiment.checkpoint_s=1e-9"], out_dir=out, stop_time=0.5,
+    r = run_scenario(TWO_MASS, ["experiment.checkpoint_s=1e-9"], out_dir=out, stop_time=0.5,
                      progress=progress, write_report=False)
     assert r.status == "ok" and seen and all(inc is True for _, inc in seen)
     assert seen[-1][0] > seen[0][0]

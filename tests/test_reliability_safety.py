@@ -11,7 +11,8 @@ from cosim.cli import main
 from cosim.errors import InputError
 from cosim.master import run_scenario
 from cosim.safety import SafetySpec, resolved_limits
-from cosim.scenario import load_scenario
+from cosim.scenario.schema import load_scenario
+from support import TWO_MASS
 
 
 def test_named_scenarios_carry_a_typed_safety_section():
@@ -36,7 +37,7 @@ def test_named_scenarios_carry_a_typed_safety_section():
 ])
 def test_bad_safety_sections_are_input_errors(override, word):
     with pytest.raises(InputError, match=word.replace("[", r"\[").replace("]", r"\]")):
-        load_scenario("two-mass", [override])
+        load_scenario(TWO_MASS, [override])
 
 
 @pytest.mark.parametrize("override,word", [
@@ -46,7 +47,7 @@ def test_bad_safety_sections_are_input_errors(override, word):
     ("safety.limits=[{signal: mass1.x, max: 1}]\nsafety.action=retract", "retract_input"),
 ])
 def test_unknown_signals_exit_2_with_one_line(tmp_path, capsys, override, word):
-    argv = ["run", "two-mass", "--stop-time", "0.01", "--out", str(tmp_path / "o"), "-q"]
+    argv = ["run", TWO_MASS, "--stop-time", "0.01", "--out", str(tmp_path / "o"), "-q"]
     for o in override.split("\n"):
         argv += ["--set", o]
     assert main(argv) == 2
@@ -56,7 +57,7 @@ def test_unknown_signals_exit_2_with_one_line(tmp_path, capsys, override, word):
 
 def test_stop_on_breach(tmp_path, capsys):
     out = tmp_path / "out"
-    rc = main(["run", "two-mass", "--stop-time", "2", "--out", str(out), "-q",
+    rc = main(["run", TWO_MASS, "--stop-time", "2", "--out", str(out), "-q",
                "--set", "safety.limits=[{signal: mass1.x, min: -0.05}]"])
     assert rc == 1
     assert "safety: mass1.x" in capsys.readouterr().err
@@ -74,7 +75,7 @@ def test_stop_on_breach(tmp_path, capsys):
 
 
 def test_disabled_section_watches_nothing():
-    r = run_scenario("two-mass", ["safety.limits=[{signal: mass1.x, min: -0.05}]",
+    r = run_scenario(TWO_MASS, ["safety.limits=[{signal: mass1.x, min: -0.05}]",
                                   "safety.enabled=false"], stop_time=0.5)
     assert r.status == "ok" and r.safety_events == []
 

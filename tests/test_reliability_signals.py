@@ -12,15 +12,16 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
+from support import TWO_MASS
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def start(out, *extra):
-    p = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", "two-mass", "--stop-time", "1e4",
+    p = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", TWO_MASS, "--stop-time", "1e4",
                           "--out", str(out), *extra], cwd=ROOT, stderr=subprocess.PIPE, text=True)
     first = p.stderr.readline()          # printed once built, just before stepping
-    assert first.startswith("running two-mass"), first
+    assert first.startswith(f"running {TWO_MASS}"), first
     return p
 
 
@@ -63,11 +64,11 @@ def test_sigterm_inside_an_fmu_is_reported_as_the_interrupt(tmp_path):
     as the interrupt, not as a component failure."""
     import yaml
 
-    from cosim.fmu_export import build_fmu
+    from cosim.fmi.export import build_fmu
 
-    fmu = build_fmu("Faulty", "cosim.mocks:Faulty", {}, tmp_path / "fmus")
+    fmu = build_fmu("Faulty", "support.blocks:Faulty", {}, tmp_path / "fmus")
     d = {"system": {"components": {"a": {"fmu": str(fmu), "parameters": {"fault": "none"}},
-                                   "b": {"block": "cosim.mocks:Integrator"}},
+                                   "b": {"block": "benchmarks.trivial:Integrator"}},
                     "connections": [{"from": "a.y", "to": "b.u"}, {"from": "b.y", "to": "a.u"}]},
          "experiment": {"stop_time": 1e4, "step_size": 0.001}}
     sc = tmp_path / "s.yaml"

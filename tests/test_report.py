@@ -15,7 +15,7 @@ from cosim.errors import InputError
 from cosim.report import load_run, write_comparison, write_report
 from cosim.report.html import count_plot_divs
 from cosim.report.plots import SINGLE_PLOTS, decimate
-from cosim.report.synthetic import make_run
+from support.synthetic import make_run
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -198,7 +198,7 @@ def test_decimation_long_series_in_report(tmp_path):
 
 def test_provenance_record(tmp_path):
     import zipfile
-    from cosim.report.provenance import collect, fmu_info, write_provenance
+    from cosim.results.provenance import collect, fmu_info, write_provenance
     fmu = tmp_path / "m.fmu"
     with zipfile.ZipFile(fmu, "w") as z:
         z.writestr("modelDescription.xml", '<fmiModelDescription fmiVersion="2.0" modelName="m" '

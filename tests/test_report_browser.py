@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 
 from cosim.report import write_comparison, write_report
-from cosim.report.browser_check import check, find_chromium
+from support.browser_check import check, find_chromium
 from cosim.report.html import count_plot_divs
-from cosim.report.synthetic import make_run
+from support.synthetic import make_run
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = find_chromium()

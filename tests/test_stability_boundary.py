@@ -1,9 +1,11 @@
 """Plus/minus-epsilon tests: the linear boundary vs nonlinear simulation of the same loop."""
 import pytest
 
-from cosim.stability import config, nonlinear
-from cosim.stability.maps import critical_value
-from stability_helpers import EPS, assert_kr_boundary
+from analysis import config
+
+from analysis import nonlinear
+from analysis.maps import critical_value
+from support.stability import EPS, assert_kr_boundary
 
 # the unfiltered reduced loop (cutoff = 0); the scenario's F/T low-pass: tests/test_stability_filter.py
 SERVO = config.load("liver-scan").with_(exponent=1.5, damping=0.0, cutoff=0.0)

@@ -4,9 +4,13 @@ import control
 import numpy as np
 import pytest
 
-from cosim.stability import config, model, nonlinear
-from cosim.stability.maps import critical_value, radius
-from stability_helpers import EPS, assert_kr_boundary, controller_ss
+from analysis import config
+
+from analysis import model
+
+from analysis import nonlinear
+from analysis.maps import critical_value, radius
+from support.stability import EPS, assert_kr_boundary, controller_ss
 
 LIVER = config.load("liver-scan")          # servo plant, 100 Hz planner, 4 Hz filter per 1 ms plant step
 MASTERS = ("gauss-seidel", "jacobi")
@@ -116,8 +120,8 @@ def test_kinematic_filter_boundary_matches_nonlinear(sensor_step):
 def test_grid_axis_cutoff():
     """``--grid cutoff=START:STOP:N`` (0 = filter off) -> a K_r-vs-cutoff map with its boundary."""
     from cosim.errors import InputError
-    from cosim.stability.maps import boundary, grid_map
-    from cosim.stability.report import parse_grid
+    from analysis.maps import boundary, grid_map
+    from analysis.report import parse_grid
     g = parse_grid("cutoff=0:20:3")
     assert g.name == "cutoff" and list(g.values()) == [0.0, 10.0, 20.0]
     with pytest.raises(InputError):

@@ -1,12 +1,16 @@
-"""Stability analysis (cosim/stability): linear model vs python-control, laws vs controller/, Exudyn."""
+"""Stability analysis (analysis): linear model vs python-control, laws vs controller/, Exudyn."""
 import casadi as ca
 import control
 import numpy as np
 import pytest
 
-from cosim.stability import config, laws, model
-from cosim.stability.maps import critical_value, radius
-from stability_helpers import controller_ss
+from analysis import config
+
+from analysis import laws
+
+from analysis import model
+from analysis.maps import critical_value, radius
+from support.stability import controller_ss
 
 # the unfiltered reduced loop (cutoff = 0); the scenario's F/T low-pass: tests/test_stability_filter.py
 SERVO = config.load("liver-scan").with_(exponent=1.5, stiffness=2.0e4, damping=2.0, step_size=0.005, cutoff=0.0)
@@ -102,7 +106,7 @@ def test_case1_gain_sets_are_stable(master):
 @pytest.mark.parametrize("exponent,stiffness,damping", [(1.0, 1200.0, 4.0),
                                                          (1.5, 2.0e4, 0.0), (1.5, 6000.0, 5.0)])
 def test_exudyn_linearisation_agrees(exponent, stiffness, damping):
-    from cosim.stability.exudyn_check import exudyn_linearisation
+    from analysis.exudyn_check import exudyn_linearisation
     cfg = config.load("liver-scan").with_(exponent=exponent, stiffness=stiffness, damping=damping)
     r = exudyn_linearisation(cfg)
     np.testing.assert_allclose(r["A_exudyn"], r["A_reduced"], rtol=1e-5, atol=1e-6 * np.abs(r["A_reduced"]).max())
@@ -113,7 +117,7 @@ def test_exudyn_linearisation_agrees(exponent, stiffness, damping):
 @pytest.mark.parametrize("exponent,stiffness,damping", [(1.0, 1200.0, 4.0), (1.5, 6000.0, 5.0)])
 def test_plant_probe_model_linearisation_agrees(exponent, stiffness, damping):
     """The colleague's plant (plant/probe.py ProbeModel, flat tissue) linearised by Exudyn."""
-    from cosim.stability.exudyn_check import plant_linearisation
+    from analysis.exudyn_check import plant_linearisation
     cfg = config.load("liver-scan").with_(exponent=exponent, stiffness=stiffness, damping=damping)
     r = plant_linearisation(cfg)
     np.testing.assert_allclose(r["A_exudyn"], r["A_reduced"], rtol=1e-5, atol=1e-6 * np.abs(r["A_reduced"]).max())

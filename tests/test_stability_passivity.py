@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from cosim.stability import config
-from cosim.stability.passivity import analyse_ports, passivity_index, port_systems
+from analysis import config
+from analysis.passivity import analyse_ports, passivity_index, port_systems
 
 
 def test_planner_port_index_is_the_loop_gain():

@@ -11,6 +11,7 @@ import pytest
 
 from cosim import sweep as S
 from cosim.errors import InputError
+from support import TWO_MASS
 
 ROOT = Path(__file__).resolve().parents[1]
 K = "components.mass1.parameters.k"
@@ -20,10 +21,10 @@ FAILING = """name: fail-demo
 system:
   components:
     src:
-      block: cosim.mocks:Integrator
+      block: benchmarks.trivial:Integrator
       parameters: {x0: 1.0}
     sink:
-      block: cosim.mocks:Failing
+      block: support.blocks:Failing
       parameters: {fail_at: 10.0}
   connections:
     - {from: src.y, to: sink.u}
@@ -46,7 +47,7 @@ def client():
 def test_grid_2x2_parquet_report_and_resume(tmp_path, client):
     out = tmp_path / "sw"
     grid = [f"{K}=5,10", f"{SUB}=2,4"]
-    r = S.run_sweep("two-mass", grid, out=out, stop_time=0.05, client=client)
+    r = S.run_sweep(TWO_MASS, grid, out=out, stop_time=0.05, client=client)
     assert r["runs"] == 4 and r["executed"] == 4 and r["skipped"] == 0
     assert r["by_status"] == {"ok": 4}
     t = pq.read_table(out / "sweep.parquet")
@@ -64,12 +65,12 @@ def test_grid_2x2_parquet_report_and_resume(tmp_path, client):
     html = (out / "sweep.html").read_text()
     assert "Plotly" in html and "<script src=" not in html      # plotly.js inline, nothing external
     # resume: everything complete, nothing executed
-    r2 = S.run_sweep("two-mass", grid, out=out, stop_time=0.05, client=client)
+    r2 = S.run_sweep(TWO_MASS, grid, out=out, stop_time=0.05, client=client)
     assert r2["executed"] == 0 and r2["skipped"] == 4
     # one run's metrics lost: exactly that one is executed again
     victim = out / "runs" / index["runs"][2]["id"] / "metrics.json"
     victim.unlink()
-    r3 = S.run_sweep("two-mass", grid, out=out, stop_time=0.05, client=client)
+    r3 = S.run_sweep(TWO_MASS, grid, out=out, stop_time=0.05, client=client)
     assert r3["executed"] == 1 and r3["skipped"] == 3 and victim.is_file()
     assert pq.read_table(out / "sweep.parquet").num_rows == 4
 
@@ -129,18 +130,18 @@ def _cosim(*args, timeout=120):
 
 
 def test_cli_bad_grid_exit_2_names_the_spec(tmp_path):
-    p = _cosim("sweep", "two-mass", "--grid", "components.mass1.parameters.k", "--out", str(tmp_path / "x"))
+    p = _cosim("sweep", TWO_MASS, "--grid", "components.mass1.parameters.k", "--out", str(tmp_path / "x"))
     assert p.returncode == 2
     assert "components.mass1.parameters.k" in p.stderr and "Traceback" not in p.stderr
-    p = _cosim("sweep", "two-mass", "--grid", "experiment.step_size=1:2", "--out", str(tmp_path / "x"))
+    p = _cosim("sweep", TWO_MASS, "--grid", "experiment.step_size=1:2", "--out", str(tmp_path / "x"))
     assert p.returncode == 2 and "experiment.step_size=1:2" in p.stderr
-    p = _cosim("sweep", "two-mass", "--samples", "3", "--grid", "experiment.step_size=0.1,0.2",
+    p = _cosim("sweep", TWO_MASS, "--samples", "3", "--grid", "experiment.step_size=0.1,0.2",
                "--out", str(tmp_path / "x"))
     assert p.returncode == 2 and "low:high" in p.stderr
 
 
 def test_cli_sweep_prints_summary(tmp_path):
-    p = _cosim("sweep", "two-mass", "--grid", f"{K}=5,10", "--stop-time", "0.02", "--workers", "1",
+    p = _cosim("sweep", TWO_MASS, "--grid", f"{K}=5,10", "--stop-time", "0.02", "--workers", "1",
                "--out", str(tmp_path / "cli"))
     assert p.returncode == 0, p.stderr
     assert "2 runs (2 executed, 0 skipped as complete): 2 ok" in p.stdout
@@ -164,7 +165,7 @@ def test_cli_sweep_on_an_existing_scheduler(tmp_path):
         procs.append(subprocess.Popen([dask, "worker", address, "--nworkers", "1", "--nthreads", "1",
                                        "--no-dashboard"], stdout=subprocess.DEVNULL,
                                       stderr=subprocess.DEVNULL))
-        p = _cosim("sweep", "two-mass", "--grid", f"{K}=5,10", "--stop-time", "0.02",
+        p = _cosim("sweep", TWO_MASS, "--grid", f"{K}=5,10", "--stop-time", "0.02",
                    "--scheduler", address, "--out", str(tmp_path / "ext"))
         assert p.returncode == 0, p.stderr
         assert "2 runs (2 executed, 0 skipped as complete): 2 ok" in p.stdout
@@ -180,11 +181,11 @@ def test_cli_sweep_on_an_existing_scheduler(tmp_path):
 def test_unreachable_scheduler_is_an_input_error(tmp_path, monkeypatch, address):
     monkeypatch.setattr(S, "SCHEDULER_TIMEOUT_S", 1.0)
     with pytest.raises(InputError, match=r"--scheduler .*cannot connect"):
-        S.run_sweep("two-mass", [f"{K}=5"], out=tmp_path / "x", scheduler=address, html=False)
+        S.run_sweep(TWO_MASS, [f"{K}=5"], out=tmp_path / "x", scheduler=address, html=False)
 
 
 def test_throughput_alternates_passes_and_keeps_each_counts_best(tmp_path):
-    r = S.throughput("two-mass", [f"{K}=900,1100"], stop_time=0.02, out=tmp_path, repeat=2)
+    r = S.throughput(TWO_MASS, [f"{K}=900,1100"], stop_time=0.02, out=tmp_path, repeat=2)
     assert r["repeat"] == 2 and set(r["workers"]) == {1, 2}
     for w in (1, 2):
         v = r["workers"][w]

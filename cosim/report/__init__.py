@@ -3,7 +3,7 @@
 :func:`write_report` writes ``report.html`` of one run folder, :func:`write_comparison` a
 side-by-side report of several. The run-folder layout is described in :mod:`cosim.report.data`.
 """
-from .data import RunData, load_run
-from .html import write_comparison, write_report
+from cosim.report.data import RunData, load_run
+from cosim.report.html import write_comparison, write_report
 
 __all__ = ["RunData", "load_run", "write_comparison", "write_report"]

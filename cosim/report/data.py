@@ -5,7 +5,7 @@ Run-folder layout (written by ``cosim run``; only ``results.parquet`` is require
 ``results.parquet``
     ``time`` (s) and ``<component>.<variable>`` columns, field metadata ``unit``/``description``.
 ``metrics.json``
-    :func:`cosim.metrics.compute` output (DESIGN.md section 5). If absent the report computes it
+    :func:`cosim.results.metrics.compute` output (DESIGN.md section 5). If absent the report computes it
     from the results and says so.
 ``resolved.yaml``
     the resolved scenario (every parameter). ``resolved.json`` is accepted too.
@@ -33,8 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
-from ..metrics import as_columns
+from cosim.errors import InputError
+from cosim.results.metrics import as_columns
 
 RESULTS = "results.parquet"
 METRICS = "metrics.json"
@@ -154,7 +154,7 @@ def load_run(run_dir: Path | str) -> RunData:
     metrics = _read_json(run_dir / METRICS) if (run_dir / METRICS).is_file() else None
     computed = False
     if metrics is None:
-        from ..metrics import compute
+        from cosim.results.metrics import compute
         try:
             metrics = compute(columns, scenario or {}, stats or {})
             computed = True
@@ -162,7 +162,7 @@ def load_run(run_dir: Path | str) -> RunData:
             notes.append(f"metrics could not be computed: {exc}")
 
     raw_surface = _read_json(run_dir / SURFACE) if (run_dir / SURFACE).is_file() else None
-    from .surface import find_surface
+    from cosim.report.surface import find_surface
     surface, surface_source = find_surface(raw_surface, scenario)
     if raw_surface is not None and surface_source != "surface.json":
         notes.append(f"{run_dir / SURFACE}: needs two of x/y/z lists; not used")

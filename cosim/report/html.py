@@ -13,9 +13,9 @@ import jinja2
 import plotly.io as pio
 from plotly.offline import get_plotlyjs
 
-from ..metrics import METRIC_KEYS, flatten
-from . import plots
-from .data import RunData, load_run
+from cosim.results.metrics import METRIC_KEYS, flatten
+from cosim.report import plots
+from cosim.report.data import RunData, load_run
 
 TEMPLATE_DIR = Path(__file__).resolve().parents[1] / "templates"
 
@@ -170,7 +170,7 @@ def _safety_lines(run: RunData) -> list[str]:
 
 def _window_info(run: RunData) -> str | None:
     """Where the evaluation window of the force metrics starts, in words."""
-    from ..metrics import first_contact_time, load_config
+    from cosim.results.metrics import first_contact_time, load_config
     try:
         cfg = load_config((run.scenario or {}).get("metrics"))
     except Exception:
@@ -253,7 +253,7 @@ def write_report(run_dir: Path | str, out: Path | str | None = None) -> Path:
 def _labels(run_dirs: Sequence[Path], labels: Sequence[str] | None) -> list[str]:
     if labels is not None:
         if len(labels) != len(run_dirs):
-            from ..errors import InputError
+            from cosim.errors import InputError
             raise InputError(f"{len(labels)} labels given for {len(run_dirs)} runs")
         return [str(x) for x in labels]
     names = [Path(d).resolve().name for d in run_dirs]

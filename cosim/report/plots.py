@@ -14,8 +14,8 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from ..metrics import DEFAULT_GAMMA_M, MetricsConfig, find_gamma, vector_columns
-from .data import RunData
+from cosim.results.metrics import DEFAULT_GAMMA_M, MetricsConfig, find_gamma, vector_columns
+from cosim.report.data import RunData
 
 MAX_POINTS = 5000
 AXES = ("x", "y", "z")
@@ -62,7 +62,7 @@ def _missing(*names: str) -> str:
 
 
 def _cfg(run: RunData) -> MetricsConfig:
-    from ..metrics import load_config
+    from cosim.results.metrics import load_config
     try:
         return load_config((run.scenario or {}).get("metrics"))
     except Exception:
@@ -161,7 +161,7 @@ def probe_path(run: RunData):
     idx = _path_index(len(c["time"]))
     fig.add_trace(go.Scatter(x=c[pos[a]][idx], y=c[pos[b]][idx], mode="lines", name="probe tip",
                              line=dict(color=COLORS[0], width=2)))
-    from ..metrics import contact_force_magnitude
+    from cosim.results.metrics import contact_force_magnitude
     mag = contact_force_magnitude(c, cfg)
     if mag is not None:
         inc = np.flatnonzero(mag > cfg.contact_threshold_N)
@@ -252,7 +252,7 @@ def barrier_margin(run: RunData):
 
 
 def _has_gamma(scenario) -> bool:
-    from ..metrics import flatten
+    from cosim.results.metrics import flatten
     return any("blf.gamma" in k for k in flatten(scenario or {}))
 
 

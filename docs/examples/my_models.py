@@ -5,13 +5,13 @@ scenario file is on the import path while it runs.
 """
 import math
 
-from controller.backend import ops
+from cosim.ops import ops
 
 
 def sweep_along_x(xi, params):
     """Nominal DS: glide along +x at 4 cm/s while converging to the goal's y and z (m/s, W).
 
-    Written with :func:`controller.backend.ops` so it runs on NumPy and on CasADi symbols.
+    Written with :func:`cosim.ops.ops` so it runs on NumPy and on CasADi symbols.
     ``params`` holds the controller's ``ds.*`` parameters (``goal``, ``Q``, ...).
     """
     o = ops(xi)

@@ -1,0 +1,45 @@
+"""``cosim stability SCENARIO``: linearised stability/passivity maps (CasADi) -> stability.json/.html."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from cosim.errors import InputError
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("stability")
+    def stability(scenario: str = typer.Argument(..., help="scenario name (case1, case2, liver-scan) or YAML path"),
+                  step_size: Optional[float] = typer.Option(None, "--step-size", help="communication step H (s)"),
+                  master: Optional[str] = typer.Option(None, "--master", help="jacobi | gauss-seidel"),
+                  grid: Optional[List[str]] = typer.Option(None, "--grid",
+                                                           help="NAME=START:STOP:N (K_r, K_u, stiffness, H, damping, F_d, cutoff [Hz, F/T low-pass; 0 = off])"),
+                  plant: Optional[str] = typer.Option(None, "--plant",
+                                                      help="servo (probe servo, ideal mode) | kinematic (ideal tracking) | torque (tan-BLF on the probe)"),
+                  out: Path = typer.Option(Path("out/stability"), "--out", help="output folder")):
+        """Stability maps over (K_r, K_u), tissue stiffness and H; passivity of the contact port."""
+        from analysis import config
+        from analysis import report
+
+        grids = [report.parse_grid(g) for g in grid or []]
+        cfg = config.load(scenario)
+        if step_size is not None:
+            if not step_size > 0:
+                raise InputError(f"--step-size {step_size}: must be positive")
+            cfg = cfg.with_(step_size=step_size)
+        if plant is not None:
+            if plant not in ("servo", "kinematic", "torque"):
+                raise InputError(f"--plant {plant!r}: expected servo, kinematic or torque")
+            cfg = cfg.with_(plant=plant)
+        if master is not None and master not in ("jacobi", "gauss-seidel"):
+            raise InputError(f"--master {master!r}: expected jacobi or gauss-seidel")
+        res = report.run_study(cfg, grids, master)
+        pj, ph = report.write(res, out)
+        typer.echo(f"{pj}\n{ph}")
+        typer.echo(f"F/T low-pass: {res['model']['sensor_filter']}")
+        for m in ("gauss-seidel", "jacobi"):
+            typer.echo(f"{m}: spectral radius {res['spectral_radius'][m]:.4f} "
+                       f"({'stable' if res['stable'][m] else 'UNSTABLE'}) at K_r = {res['config']['K_r']}, "
+                       f"critical K_r {res['critical']['K_r'][m]}, critical H {res['critical']['step_size_s'][m]}")

@@ -1,0 +1,507 @@
+"""Symbolic closed loop (CasADi), contact equilibrium, linearisation and sampled-data composition.
+
+Model (2-D task space: x tangential, z along the outward normal of a flat tissue patch, surface at
+z = 0, DS attractor xi_g = (0, -target_depth)):
+
+* plant ``servo`` -- probe point mass m with a PD servo on the commanded position/velocity:
+  ``m p_ddot = K_s (p_cmd - p) + D_s (v_cmd - p_dot) + F_e(p, p_dot)``; states ``(p, p_dot)`` (4),
+  inputs ``u = (p_cmd, v_cmd)`` (4), outputs ``y = (F_e, p, p_dot)`` (6, no feedthrough).
+* plant ``kinematic`` -- ideal tracking: over a step the probe moves with the commanded velocity from
+  the commanded position, ``p_{k+1} = p_cmd + H v_cmd``, ``v_{k+1} = v_cmd`` (exact ZOH map).
+* plant ``torque`` -- BLF torque mode in task space: the probe mass driven by the tan-BLF force,
+  ``m p_ddot = F_c + F_e`` (servo off); controller state ``(xi_a, xi_a_dot_prev)``, see
+  :func:`controller_step` (the Panda's joint-space map is not modelled: m is the task inertia).
+* tissue -- Hunt-Crossley ``F_n = k d^n (1 + c d_dot)`` (plant/tissue.py, c in s/m) for
+  penetration ``d = -z > 0``, else 0; ``F_e = (0, F_n)``; linearised at ``d*`` with
+  ``k d*^n = F_d``: ``k_eff = n k d*^(n-1)``, ``c_eff = k c d*^n = c F_d``.
+* controller -- the adaptive DS (eq. 8-9, 29, 31-33, rebase mode) from :mod:`.laws`, state ``xi_a``:
+  ``xi_a_dot = phi(xi_a, y)``; sampled at H: ``xi_a <- xi_a + H phi``, outputs held
+  ``p_cmd = xi_a_k``, ``v_cmd = phi_k`` (as controller/block.py: outputs written, then
+  ``xi_a += T xi_a_dot``). The DS is evaluated on the reference, f(xi_a), as the block does
+  (``ds_input = "reference"``; ``"measured"`` evaluates f at the probe position instead). The passivity observer P_tot does not feed back in rebase
+  mode, so its integral is not a state of the loop.
+
+* F/T sensor low-pass (``cfg.cutoff`` = f_c > 0, plant/sensor.py ``sensor.cutoff``) -- part of the
+  plant: ``F_f_dot = a (F_e - F_f)``, ``a = 2 pi f_c`` (tau = 1/a), states ``F_f`` (2) appended to the
+  plant state, and the controller samples ``y = (F_f, p, p_dot)`` instead of ``F_e``. It is
+  discretised exactly with the plant under ZOH (servo/torque: ``expm`` of the augmented plant;
+  kinematic: ``expm`` of ``(p, v, F_f)`` along the step's straight-line motion). With
+  ``cfg.sensor_step = h_s > 0`` (scenario files: the plant's communication step) the filter is the
+  plant's own discrete one instead (plant/sensor.py: ``F_f += alpha (F_e(t_j) - F_f)``,
+  ``alpha = 1 - exp(-a h)``, once per plant step with the end-of-step force): the step map is then
+  the exact composition of N = round(H / h_s) plant steps of h = H / N (mechanics by ZOH). f_c = 0:
+  no filter states, y = (F_e, p, p_dot) as before.
+
+Coupling at communication step H: Gauss-Seidel (controller first) ``u_k = g(xi_k, y_k)``; Jacobi
+``u_k = g(xi_{k-1}, y_{k-1})`` (state augmented by the held input).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+import scipy.linalg as sla
+
+from analysis import laws
+from analysis.config import StabilityConfig
+
+from plant.tissue import hunt_crossley
+
+NX_SERVO, NU, NY, NXI = 4, 4, 6, 2
+PARAM_NAMES = ("K_r", "K_u", "stiffness", "exponent", "damping", "F_d", "Q", "target_depth",
+               "mass", "servo_stiffness", "servo_damping")
+
+
+def param_vector(cfg: StabilityConfig) -> np.ndarray:
+    return np.array([float(getattr(cfg, n)) for n in PARAM_NAMES])
+
+
+# ------------------------------------------------------------------------------------------
+# shared physics/law functions (NumPy and CasADi)
+# ------------------------------------------------------------------------------------------
+def contact_force(p, v, k, n, c):
+    """Hunt-Crossley force of the tissue on the probe (N, outward normal z), flat surface at z = 0.
+
+    ``F_n = k d^n (1 + c d_dot)`` clamped at 0 (plant/tissue.py; c in s/m), d = -z, d_dot = -v_z.
+    NumPy path: the plant's own :func:`plant.tissue.hunt_crossley`; CasADi path: the same formula
+    (the plant's function is float-only by design), equality tested in tests/test_stability_model.py.
+    """
+    if isinstance(p, (ca.SX, ca.MX)):
+        d = -p[1]
+        dpos = ca.fmax(d, 0.0)
+        Fn = ca.if_else(d > 0, ca.fmax(k * dpos ** n * (1.0 + c * (-v[1])), 0.0), 0.0)
+        return ca.vertcat(0.0, Fn)
+    return np.array([0.0, hunt_crossley(-float(p[1]), -float(v[1]), float(k), float(n), float(c))])
+
+
+def controller_rate(xi_a, y, P, ds_input="measured", path="exact"):
+    """phi = xi_a_dot (eq. 8, via :mod:`.laws`) from the sampled outputs y = (F_e, p, p_dot), 2-D.
+
+    P per PARAM_NAMES. F_d lies along the outward normal z; the DS attractor is (0, -target_depth).
+    """
+    K_r, K_u, F_d, Qg, depth = P[0], P[1], P[5], P[6], P[7]
+    F_e = y[0:2]
+    p = y[2:4]
+    xi = p if ds_input == "measured" else xi_a
+    if isinstance(xi_a, (ca.SX, ca.MX)):
+        xi_g, F_dv = ca.vertcat(0.0, -depth), ca.vertcat(0.0, 0.0, F_d)
+    else:
+        xi_g, F_dv = np.array([0.0, -depth]), np.array([0.0, 0.0, F_d])
+    f3 = laws.nominal_ds(xi, xi_g, Qg)
+    v3, _ = laws.planner(f3, laws.to3(F_e), F_dv, K_r, K_u, path)
+    return laws.to2(v3)
+
+
+def po_power(xi_a, y, P, ds_input="measured"):
+    """P_tot (eq. 28, W) of the same sample (diagnostic; no feedback in rebase mode)."""
+    K_r, K_u, F_d, Qg, depth = P[0], P[1], P[5], P[6], P[7]
+    xi = y[2:4] if ds_input == "measured" else xi_a
+    f3 = laws.nominal_ds(xi, np.array([0.0, -depth]), Qg)
+    return float(laws.planner(f3, laws.to3(y[0:2]), np.array([0.0, 0.0, F_d]), K_r, K_u)[1])
+
+
+#: Table I gains of the tan-BLF controller (x, y, z); BFNN estimates at their equilibrium value 0
+BLF = {"gamma": (0.05, 0.05, 0.05), "delta1": (23.0, 23.0, 25.0), "delta_p": (3.0, 3.0, 3.0),
+       "delta_r": (50.0, 50.0, 75.0), "eps": 0.1, "mode": "tanh"}
+
+
+def controller_step(c, y, P, H, mode="ideal", ds_input="reference", path="exact"):
+    """One controller sample: ``(c_next, u)`` from the held state c and the sampled outputs y.
+
+    ``ideal``: c = xi_a, u = (p_cmd, v_cmd) = (xi_a, phi), c_next = xi_a + H phi.
+    ``torque``: c = (xi_a, phi_prev), u = F_c of eq. 3 (:func:`controller.blf.blf_force`, Table I
+    gains, boundary layer tanh) with e_1 = p - xi_a, alpha_1 = phi - Delta_1 Y(e_1),
+    alpha_1_dot = (phi - phi_prev)/H - Delta_1 Y'(e_1)(p_dot - phi) as controller/block.py, and the
+    BFNN estimates D_hat = C_hat = G_hat = 0: their weights have the equilibrium 0 (alpha_1 = e_2 = 0)
+    and enter F_c only through products with alpha_1, alpha_1_dot, so the linearisation is exact;
+    the nonlinear simulation runs with the BFNN off.
+    """
+    sym = isinstance(c, (ca.SX, ca.MX)) or isinstance(y, (ca.SX, ca.MX))
+    cat = (lambda *a: ca.vertcat(*a)) if sym else (lambda *a: np.concatenate(a))
+    xi_a = c[0:2]
+    phi = controller_rate(xi_a, y, P, ds_input, path)
+    if mode == "ideal":
+        return xi_a + H * phi, cat(xi_a, phi)
+    if mode != "torque":
+        raise ValueError(f"controller mode {mode!r}: expected 'ideal' or 'torque'")
+    from controller import blf
+    phi_prev = c[2:4]
+    F_e, p, v = y[0:2], y[2:4], y[4:6]
+    t3 = laws.to3
+    e1 = t3(p - xi_a)
+    g, d1 = BLF["gamma"], BLF["delta1"]
+    alpha1 = blf.virtual_control(t3(phi), e1, g, d1)
+    e2 = t3(v) - alpha1
+    a1dot = blf.virtual_control_rate(t3((phi - phi_prev) / H), e1, t3(v - phi), g, d1)
+    z3 = ca.DM.zeros(3, 1) if sym else np.zeros(3)
+    Fc = blf.blf_force(e1, e2, alpha1, a1dot, z3, z3, z3, t3(F_e), g, BLF["delta_p"], BLF["delta_r"],
+                       BLF["eps"], BLF["mode"])
+    return cat(xi_a + H * phi, phi), laws.to2(Fc)
+
+
+def torque_rhs(x, u, P):
+    """Probe driven by the task-space force u = F_c: ``m p_ddot = F_c + F_e`` (servo off)."""
+    k, n, c, m = P[2], P[3], P[4], P[8]
+    p, v = x[0:2], x[2:4]
+    acc = (u[0:2] + contact_force(p, v, k, n, c)) / m
+    if isinstance(x, (ca.SX, ca.MX)):
+        return ca.vertcat(v, acc)
+    return np.concatenate([v, acc])
+
+
+def servo_rhs(x, u, P):
+    """Continuous plant: x = (p, p_dot), u = (p_cmd, v_cmd); returns x_dot."""
+    k, n, c, m, Ks, Ds = P[2], P[3], P[4], P[8], P[9], P[10]
+    p, v = x[0:2], x[2:4]
+    F = contact_force(p, v, k, n, c)
+    acc = (Ks * (u[0:2] - p) + Ds * (u[2:4] - v) + F) / m
+    if isinstance(x, (ca.SX, ca.MX)):
+        return ca.vertcat(v, acc)
+    return np.concatenate([v, acc])
+
+
+def plant_output(x, P):
+    k, n, c = P[2], P[3], P[4]
+    F = contact_force(x[0:2], x[2:4], k, n, c)
+    if isinstance(x, (ca.SX, ca.MX)):
+        return ca.vertcat(F, x[0:4])
+    return np.concatenate([F, x[0:4]])
+
+
+# ------------------------------------------------------------------------------------------
+# CasADi functions (built once per ds_input)
+# ------------------------------------------------------------------------------------------
+@lru_cache(maxsize=None)
+def _functions(ds_input: str, path: str = "exact"):
+    x = ca.SX.sym("x", NX_SERVO)
+    u = ca.SX.sym("u", NU)
+    xi = ca.SX.sym("xi_a", NXI)
+    y = ca.SX.sym("y", NY)
+    P = ca.SX.sym("P", len(PARAM_NAMES))
+    fx = servo_rhs(x, u, P)
+    hy = plant_output(x, P)
+    phi = controller_rate(xi, y, P, ds_input, path)
+    F = {
+        "plant": ca.Function("plant", [x, u, P], [fx, ca.jacobian(fx, x), ca.jacobian(fx, u)]),
+        "output": ca.Function("output", [x, P], [hy, ca.jacobian(hy, x)]),
+        "ctrl": ca.Function("ctrl", [xi, y, P], [phi, ca.jacobian(phi, xi), ca.jacobian(phi, y)]),
+    }
+    Fc_sym = ca.SX.sym("Fc", 2)
+    ft = torque_rhs(x, Fc_sym, P)
+    F["plant_torque"] = ca.Function("plant_torque", [x, Fc_sym, P], [ft, ca.jacobian(ft, x), ca.jacobian(ft, Fc_sym)])
+    Hs = ca.SX.sym("H")
+    for mode, nc in (("ideal", 2), ("torque", 4)):
+        cs = ca.SX.sym("c", nc)
+        cn, uu = controller_step(cs, y, P, Hs, mode, ds_input, path)
+        F[f"cstep_{mode}"] = ca.Function(f"cstep_{mode}", [cs, y, P, Hs],
+                                         [ca.jacobian(cn, cs), ca.jacobian(cn, y), ca.jacobian(uu, cs), ca.jacobian(uu, y), uu])
+    # continuous closed loop (servo): z = (x, xi_a), u = (xi_a, phi)
+    z = ca.vertcat(x, xi)
+    ph = controller_rate(xi, hy, P, ds_input, path)
+    rhs = ca.vertcat(servo_rhs(x, ca.vertcat(xi, ph), P), ph)
+    F["cl_servo"] = ca.Function("cl_servo", [z, P], [rhs, ca.jacobian(rhs, z)])
+    F["root_servo"] = ca.rootfinder("root_servo", "newton", ca.Function("g", [z, P], [rhs]),
+                                    {"abstol": 1e-12, "max_iter": 100, "error_on_fail": False})
+    # kinematic: p = xi_a, p_dot = phi (implicit through the contact damping)
+    vv = ca.SX.sym("v", 2)
+    yk = plant_output(ca.vertcat(xi, vv), P)
+    gk = controller_rate(xi, yk, P, ds_input, path) - vv
+    F["kin_implicit"] = ca.Function("kin_implicit", [xi, vv, P],
+                                    [gk, ca.jacobian(gk, xi), ca.jacobian(gk, vv)])
+    F["root_kin"] = ca.rootfinder("root_kin", "newton",
+                                  ca.Function("g", [ca.vertcat(xi, vv), P],
+                                              [ca.vertcat(controller_rate(xi, yk, P, ds_input, path), vv)]),
+                                  {"abstol": 1e-12, "max_iter": 100, "error_on_fail": False})
+    return F
+
+
+# ------------------------------------------------------------------------------------------
+# equilibrium and linearisation
+# ------------------------------------------------------------------------------------------
+@dataclass
+class Linearisation:
+    """Linear model at the contact equilibrium.
+
+    ``A, B, C`` -- continuous plant (servo) or its exact-ZOH map (kinematic, flagged by
+    ``discrete_plant``); ``Phi_xi, Phi_y`` -- controller jacobians; ``A_cl`` -- continuous closed
+    loop; ``x_eq, xi_eq, y_eq`` -- equilibrium; ``d_eq`` penetration (m); ``k_eff, c_eff``.
+    With the F/T low-pass (``n_filter = 2``) ``A, B, C`` and ``A_cl`` include the filter states
+    ``F_f`` after the plant's ``(p, p_dot)`` (``A_cl``: ``(p, p_dot, F_f, xi_a)``; kinematic:
+    ``(xi_a, F_f)``) as the continuous filter; ``A_mech, B_mech`` are the plant without it (for the
+    plant's discrete filter, ``cfg.sensor_step > 0``, see :func:`plant_map`); ``x_eq`` stays the
+    mechanical state, ``F_f* = F_e* = y_eq[0:2]``.
+    """
+    cfg: StabilityConfig
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    Phi_xi: np.ndarray
+    Phi_y: np.ndarray
+    A_cl: np.ndarray
+    x_eq: np.ndarray
+    xi_eq: np.ndarray
+    y_eq: np.ndarray
+    d_eq: float
+    k_eff: float
+    c_eff: float
+    law_path: str = "exact"     # which composition of controller.laws gave finite jacobians
+    n_filter: int = 0           # F/T low-pass states F_f (2) appended to the plant state, 0 = none
+    C_force: np.ndarray | None = None   # d F_e / d(p, p_dot) at the equilibrium (unfiltered output rows)
+    A_mech: np.ndarray | None = None    # plant without the filter (continuous; kinematic: step map)
+    B_mech: np.ndarray | None = None
+
+    @property
+    def mode(self) -> str:
+        return "torque" if self.cfg.plant == "torque" else "ideal"
+
+    @property
+    def c_eq(self) -> np.ndarray:
+        return self.xi_eq if self.mode == "ideal" else np.concatenate([self.xi_eq, np.zeros(2)])
+
+    def controller_matrices(self, H: float):
+        """Linearised controller sample ``c+ = Ac c + Bc y``, ``u = Cc c + Dc y`` at step H."""
+        f = _functions(self.cfg.ds_input, self.law_path)[f"cstep_{self.mode}"]
+        out = [np.array(M) for M in f(self.c_eq, self.y_eq, param_vector(self.cfg), H)]
+        return out[:4]
+
+
+def filter_rate(cfg: StabilityConfig) -> float:
+    """a = 2 pi f_c (1/s) of the F/T low-pass, 0 when off (cutoff <= 0)."""
+    return 2.0 * np.pi * float(cfg.cutoff) if cfg.cutoff and cfg.cutoff > 0 else 0.0
+
+
+def _add_filter(A, B, C, a):
+    """Continuous plant (A, B, C; y = (F_e, p, p_dot)) + first-order low-pass of the force rows:
+    states (x, F_f), ``F_f_dot = a (C_F x - F_f)``, outputs (F_f, p, p_dot)."""
+    nx, nu = B.shape
+    CF = C[0:2, :]
+    Aa = np.block([[A, np.zeros((nx, 2))], [a * CF, -a * np.eye(2)]])
+    Ba = np.vstack([B, np.zeros((2, nu))])
+    Ca = np.zeros((C.shape[0], nx + 2))
+    Ca[0:2, nx:] = np.eye(2)
+    Ca[2:, :nx] = C[2:, :]
+    return Aa, Ba, Ca
+
+
+def kinematic_map(C_force, a, H):
+    """Exact step map of the kinematic plant ``x+ = Ad x + Bd u`` (u = (p_cmd, v_cmd)): without the
+    filter ``Ad = 0``, ``p+ = p_cmd + H v_cmd``, ``v+ = v_cmd``; with it the filter state integrates
+    the linearised force ``C_force (p_cmd + t v_cmd, v_cmd)`` over the step (``expm`` of (p, v, F_f))."""
+    B0 = np.block([[np.eye(2), H * np.eye(2)], [np.zeros((2, 2)), np.eye(2)]])
+    if not a:
+        return np.zeros((4, 4)), B0
+    M = np.zeros((6, 6))
+    M[0:2, 2:4] = np.eye(2)
+    M[4:6, 0:4] = a * C_force
+    M[4:6, 4:6] = -a * np.eye(2)
+    E = sla.expm(M * H)
+    Ad = np.zeros((6, 6))
+    Ad[:, 4:6] = E[:, 4:6]
+    return Ad, E[:, 0:4]
+
+
+def _discrete_filter_map(step, C_force, a, H, h_s):
+    """Exact composition of N = round(H/h_s) plant steps of h = H/N with the plant's discrete filter
+    ``F_f <- (1 - alpha) F_f + alpha F_e(end of step)``, alpha = 1 - exp(-a h) (plant/sensor.py).
+    ``step(h) -> (Ad, Bd)`` is the mechanical map over h (same held u)."""
+    N = max(1, int(round(H / h_s)))
+    h = H / N
+    Ad, Bd = step(h)
+    nx, nu = Bd.shape
+    al = 1.0 - np.exp(-a * h)
+    A1 = np.block([[Ad, np.zeros((nx, 2))], [al * C_force @ Ad, (1.0 - al) * np.eye(2)]])
+    B1 = np.vstack([Bd, al * C_force @ Bd])
+    n = nx + 2                # [[A1, B1], [0, I]]^N = [[A1^N, sum_i A1^i B1], [0, I]]
+    M = np.block([[A1, B1], [np.zeros((nu, n)), np.eye(nu)]])
+    MN = np.linalg.matrix_power(M, N)
+    return MN[:n, :n], MN[:n, n:]
+
+
+def plant_map(lin: "Linearisation", H: float):
+    """Plant step map ``x+ = Ad x + Bd u`` over one communication step H (ZOH on u), including the
+    F/T low-pass states when ``lin.n_filter``: continuous filter (``cfg.sensor_step = 0``) or the
+    plant's discrete one per plant step (``cfg.sensor_step > 0``)."""
+    cfg = lin.cfg
+    a = filter_rate(cfg) if lin.n_filter else 0.0
+    if cfg.plant == "kinematic":
+        if a and cfg.sensor_step > 0:
+            # over the step p(t_j) = p_cmd + j h v_cmd, v = v_cmd: F_f sampled at j = 1..N
+            N = max(1, int(round(H / cfg.sensor_step)))
+            h = H / N
+            al = 1.0 - np.exp(-a * h)
+            Ad = np.zeros((6, 6))
+            Bd = np.zeros((6, 4))
+            Bd[0:4] = kinematic_map(None, 0.0, H)[1]
+            Af, Bf = np.eye(2), np.zeros((2, 4))
+            for j in range(1, N + 1):
+                S = np.block([[np.eye(2), j * h * np.eye(2)], [np.zeros((2, 2)), np.eye(2)]])
+                Af, Bf = (1.0 - al) * Af, (1.0 - al) * Bf + al * lin.C_force @ S
+            Ad[4:6, 4:6] = Af
+            Bd[4:6] = Bf
+            return Ad, Bd
+        return kinematic_map(lin.C_force, a, H)
+    if a and cfg.sensor_step > 0:
+        return _discrete_filter_map(lambda h: zoh(lin.A_mech, lin.B_mech, h), lin.C_force, a, H, cfg.sensor_step)
+    return zoh(lin.A, lin.B, H)       # includes the continuous F/T low-pass states when n_filter > 0
+
+
+def contact_equilibrium(cfg: StabilityConfig):
+    """Penetration d* with k d*^n = F_d (Newton on the contact law), m."""
+    k, n, F_d = cfg.stiffness, cfg.exponent, cfg.F_d
+    d = (F_d / k) ** (1.0 / n)          # closed form, refined by Newton on the same function
+    for _ in range(20):
+        r = contact_force(np.array([0.0, -d]), np.zeros(2), k, n, 0.0)[1] - F_d
+        dr = n * k * d ** (n - 1)
+        d -= r / dr
+    return d
+
+
+def _finite(*Ms) -> bool:
+    return all(np.all(np.isfinite(np.array(M, dtype=float))) for M in Ms)
+
+
+def linearise(cfg: StabilityConfig) -> Linearisation:
+    """Equilibrium (CasADi Newton rootfinder on the closed loop) and jacobians of the laws there."""
+    Fx = _functions(cfg.ds_input, "exact")
+    Fc = _functions(cfg.ds_input, "composed")
+    P = param_vector(cfg)
+    d0 = contact_equilibrium(cfg)
+    path = "exact"
+    if cfg.plant == "servo":
+        guess = np.array([0.0, -d0, 0, 0, 0.0, -d0 - cfg.F_d / cfg.servo_stiffness])
+        z = np.array(Fc["root_servo"](guess, P)).ravel()
+        res = np.array(Fx["cl_servo"](z, P)[0]).ravel()          # residual of the exact laws
+        x_eq, xi_eq = z[:4], z[4:]
+        u_eq = np.concatenate([xi_eq, np.zeros(2)])
+        _, A, B = Fx["plant"](x_eq, u_eq, P)
+        y_eq, C = Fx["output"](x_eq, P)
+        A, B, C = np.array(A), np.array(B), np.array(C)
+        A_cl = np.array(Fx["cl_servo"](z, P)[1])
+        if not _finite(A_cl):
+            path, A_cl = "composed", np.array(Fc["cl_servo"](z, P)[1])
+    elif cfg.plant in ("kinematic", "torque"):
+        zk = np.array(Fc["root_kin"](np.array([0.0, -d0, 0.0, 0.0]), P)).ravel()
+        res = np.array(Fx["kin_implicit"](zk[:2], zk[2:], P)[0]).ravel()
+        xi_eq = zk[:2]
+        x_eq = np.concatenate([xi_eq, np.zeros(2)])
+        y_eq, C = Fx["output"](x_eq, P)
+        C = np.array(C)
+        H = cfg.step_size
+        A = np.zeros((4, 4))
+        B = np.block([[np.eye(2), H * np.eye(2)], [np.zeros((2, 2)), np.eye(2)]])
+        _, Gx, Gv = Fx["kin_implicit"](xi_eq, np.zeros(2), P)
+        if not _finite(Gx, Gv):
+            path = "composed"
+            _, Gx, Gv = Fc["kin_implicit"](xi_eq, np.zeros(2), P)
+        A_cl = -np.linalg.solve(np.array(Gv), np.array(Gx))   # xi_dot = A_cl xi (implicit in v)
+        if cfg.plant == "torque":
+            _, A, B = Fx["plant_torque"](x_eq, np.array([0.0, -cfg.F_d]), P)
+            A, B = np.array(A), np.array(B)
+            A_cl = None          # the torque controller is inherently sampled (finite differences)
+    else:
+        raise ValueError(f"plant {cfg.plant!r}: expected 'servo', 'kinematic' or 'torque'")
+    if not np.all(np.isfinite(res)) or np.max(np.abs(res)) > 1e-8:
+        raise RuntimeError(f"equilibrium not found (residual {np.max(np.abs(res)):.3g})")
+    y_eq = np.array(y_eq).ravel()
+    _, Pxi, Py = Fx["ctrl"](xi_eq, y_eq, P)
+    if not _finite(Pxi, Py):
+        path = "composed"
+        _, Pxi, Py = Fc["ctrl"](xi_eq, y_eq, P)
+    Pxi, Py = np.array(Pxi), np.array(Py)
+    a = filter_rate(cfg)
+    C_force, nf = C[0:2, :].copy(), 0
+    A_mech, B_mech = A, B
+    if a:
+        nf = 2
+        if cfg.plant == "kinematic":
+            # closed loop (xi_a, F_f): p = xi_a, v = phi = M^-1 (N xi_a + Py_F F_f)
+            Mv = np.eye(2) - Py[:, 4:6]
+            N = Pxi + Py[:, 2:4]
+            G1, G2 = np.linalg.solve(Mv, N), np.linalg.solve(Mv, Py[:, 0:2])
+            Cp, Cv = C_force[:, 0:2], C_force[:, 2:4]
+            A_cl = np.block([[G1, G2], [a * (Cp + Cv @ G1), a * (Cv @ G2 - np.eye(2))]])
+            A, B = kinematic_map(C_force, a, cfg.step_size)
+            Ca = np.zeros((C.shape[0], 6))
+            Ca[0:2, 4:6] = np.eye(2)
+            Ca[2:, :4] = C[2:, :]
+            C = Ca
+        else:
+            A, B, C = _add_filter(A, B, C, a)
+            if A_cl is not None:      # servo: z = (x, F_f, xi_a), u = (xi_a, phi), phi = Pxi xi + Py y
+                B1, B2 = B[:, 0:2], B[:, 2:4]
+                A_cl = np.block([[A + B2 @ Py @ C, B1 + B2 @ Pxi], [Py @ C, Pxi]])
+    d_eq = -x_eq[1]
+    return Linearisation(cfg, A, B, C, Pxi, Py, A_cl, x_eq, xi_eq, y_eq, d_eq,
+                         cfg.exponent * cfg.stiffness * d_eq ** (cfg.exponent - 1),
+                         cfg.stiffness * cfg.damping * d_eq ** cfg.exponent, path, nf, C_force,
+                         A_mech, B_mech)
+
+
+_ZOH_CACHE: dict = {}
+
+
+def zoh(A, B, H):
+    """Exact zero-order-hold discretisation via the block matrix exponential (memoised: the plant
+    does not change along a gain sweep)."""
+    A, B = np.ascontiguousarray(A, float), np.ascontiguousarray(B, float)
+    key = (A.shape, B.shape, A.tobytes(), B.tobytes(), float(H))
+    hit = _ZOH_CACHE.get(key)
+    if hit is not None:
+        return hit
+    if len(_ZOH_CACHE) > 4096:
+        _ZOH_CACHE.clear()
+    _ZOH_CACHE[key] = _zoh(A, B, H)
+    return _ZOH_CACHE[key]
+
+
+def _zoh(A, B, H):
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A, B
+    E = sla.expm(M * H)
+    return E[:n, :n], E[:n, n:]
+
+
+def discrete_loop(lin: Linearisation, H: float | None = None, master: str | None = None) -> np.ndarray:
+    """Closed-loop transition matrix of the sampled-data loop at step H for the coupling scheme.
+
+    Plant ZOH map ``x+ = Ad x + Bd u``, ``y = C x``; controller ``c+ = Ac c + Bc y``,
+    ``u = Cc c + Dc y``. Gauss-Seidel: the plant uses u(t_k) computed from y(t_k). Jacobi: the plant
+    uses the held u computed at t_{k-1} (state augmented by it). With the F/T low-pass, x includes
+    its states and y carries the filtered force.
+    """
+    cfg = lin.cfg
+    H = cfg.step_size if H is None else H
+    master = cfg.master if master is None else master
+    Ad, Bd = plant_map(lin, H)
+    C = lin.C
+    Ac, Bc, Cc, Dc = lin.controller_matrices(H)
+    nx, nc, nu = Ad.shape[0], Ac.shape[0], Bd.shape[1]
+    if master in ("gauss-seidel", "gs"):
+        return np.block([[Ad + Bd @ Dc @ C, Bd @ Cc], [Bc @ C, Ac]])
+    if master == "jacobi":
+        return np.block([[Ad, np.zeros((nx, nc)), Bd],
+                         [Bc @ C, Ac, np.zeros((nc, nu))],
+                         [Dc @ C, Cc, np.zeros((nu, nu))]])
+    raise ValueError(f"master {master!r}: expected 'jacobi' or 'gauss-seidel'")
+
+
+def spectral_radius(M: np.ndarray) -> float:
+    return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+
+def analyse(cfg: StabilityConfig) -> dict:
+    """Eigenvalues (continuous), spectral radius (discrete, both masters) at cfg."""
+    lin = linearise(cfg)
+    ev = np.linalg.eigvals(lin.A_cl) if lin.A_cl is not None else np.array([])
+    out = {"law_path": lin.law_path, "equilibrium": {"penetration_m": lin.d_eq, "k_eff_N_per_m": lin.k_eff,
+                           "c_eff_Ns_per_m": lin.c_eff, "x": lin.x_eq.tolist(),
+                           "xi_a": lin.xi_eq.tolist(), "y": lin.y_eq.tolist()},
+           "continuous_eigenvalues": [[float(e.real), float(e.imag)] for e in ev],
+           "continuous_stable": bool(np.max(ev.real) < 0) if ev.size else None}
+    for master in ("gauss-seidel", "jacobi"):
+        r = spectral_radius(discrete_loop(lin, master=master))
+        out[f"spectral_radius_{master}"] = r
+    return out

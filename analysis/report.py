@@ -1,0 +1,234 @@
+"""Run the stability/passivity study of one scenario and write ``stability.json`` + ``stability.html``."""
+from __future__ import annotations
+
+import html
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cosim.errors import InputError
+from analysis import laws
+from analysis.config import StabilityConfig
+from analysis.maps import AXES, boundary, critical_value, grid_map, radius
+from analysis.model import analyse
+from analysis.passivity import analyse_ports
+
+MASTERS = ("gauss-seidel", "jacobi")
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    name: str
+    start: float
+    stop: float
+    n: int
+
+    def values(self) -> np.ndarray:
+        return np.linspace(self.start, self.stop, self.n)
+
+
+def parse_grid(spec: str) -> GridSpec:
+    """``NAME=START:STOP:N`` -> GridSpec; InputError naming the spec otherwise."""
+    try:
+        name, rng = spec.split("=", 1)
+        a, b, n = rng.split(":")
+        g = GridSpec(name.strip(), float(a), float(b), int(n))
+    except ValueError:
+        raise InputError(f"--grid {spec!r}: expected NAME=START:STOP:N (e.g. K_r=0:2:21)")
+    if g.name not in AXES:
+        raise InputError(f"--grid {spec!r}: unknown name {g.name!r}; known: {', '.join(AXES)}")
+    if g.n < 2 or not (g.stop > g.start) or (g.start < 0):
+        raise InputError(f"--grid {spec!r}: need 0 <= START < STOP and N >= 2")
+    if g.name in ("stiffness", "H", "F_d") and g.start <= 0:       # cutoff = 0: filter off
+        raise InputError(f"--grid {spec!r}: {g.name} must be positive")
+    return g
+
+
+def _clean(x):
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _clean(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        return None if not math.isfinite(float(x)) else float(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def _default_axes(cfg: StabilityConfig, crit_kr: float | None, crit_h: float | None) -> dict:
+    kr_hi = max(2.0 * (crit_kr or 1.0), 1.5 * max(g[0] for g in cfg.gain_sets))
+    h_hi = max(3.0 * (crit_h or cfg.step_size), 3.0 * cfg.step_size)
+    return {
+        "K_r": np.geomspace(0.01, kr_hi, 21),
+        "K_u": np.geomspace(0.01, max(2.0, 1.5 * max(g[1] for g in cfg.gain_sets)), 15),
+        "H": np.geomspace(h_hi / 300.0, h_hi, 21),
+        "stiffness": np.geomspace(cfg.stiffness / 10.0, cfg.stiffness * 10.0, 15),
+    }
+
+
+def run_study(cfg: StabilityConfig, grids: list[GridSpec] | None = None, master: str | None = None) -> dict:
+    master = master or cfg.master
+    if master not in MASTERS:
+        raise InputError(f"--master {master!r}: expected jacobi or gauss-seidel")
+    cfg = cfg.with_(master=master)
+    base = analyse(cfg)
+    crit = {"K_r": {}, "step_size_s": {}}
+    for m in MASTERS:
+        crit["K_r"][m] = critical_value(cfg, "K_r", m, hi=1e3)
+        crit["step_size_s"][m] = critical_value(cfg, "H", m, hi=10.0)
+    gains = []
+    for K_r, K_u in cfg.gain_sets:
+        g = {"K_r": K_r, "K_u": K_u}
+        for m in MASTERS:
+            r = radius(cfg.with_(K_r=K_r, K_u=K_u), m)
+            g[f"spectral_radius_{m}"] = r
+            g[f"stable_{m}"] = bool(r < 1.0)
+            kc = critical_value(cfg.with_(K_u=K_u), "K_r", m, hi=1e3)
+            g[f"critical_K_r_{m}"] = kc
+            g[f"gain_margin_{m}"] = None if kc is None else kc / K_r   # critical K_r / K_r at this K_u
+        gains.append(g)
+    axes = _default_axes(cfg, crit["K_r"][master], crit["step_size_s"][master])
+    log_axes = {k: True for k in axes}
+    for g in grids or []:
+        axes[g.name] = g.values()
+        log_axes[g.name] = False
+    pairs = [("K_r", "K_u"), ("H", "stiffness")]
+    extra = [g.name for g in grids or [] if g.name not in ("K_r", "K_u", "H", "stiffness")]
+    for name in extra:      # e.g. damping or the F/T cutoff: a map against K_r
+        pairs.append(("K_r", name))
+    maps = []
+    for xn, yn in pairs:
+        xs, ys = axes[xn], axes.get(yn, np.geomspace(max(getattr(cfg, AXES[yn]), 1e-3) / 10,
+                                                       max(getattr(cfg, AXES[yn]), 1e-3) * 10, 11))
+        R = grid_map(cfg, xn, xs, yn, ys, master)
+        bnd = {m: boundary(cfg, xn, xs, yn, ys, m) for m in MASTERS}
+        maps.append({"name": f"{xn}_vs_{yn}", "x": {"name": xn, "values": xs, "log": log_axes.get(xn, False)},
+                     "y": {"name": yn, "values": ys, "log": log_axes.get(yn, False)},
+                     "master": master, "spectral_radius": R, "boundary": bnd})
+    ports = {m: analyse_ports(cfg, m) for m in MASTERS}
+    filt = bool(cfg.cutoff and cfg.cutoff > 0)
+    if not filt:
+        filt_text = "off (sensor.cutoff = 0): the controller samples the contact force itself"
+    elif cfg.sensor_step > 0:
+        filt_text = (f"first-order low-pass f_c = {cfg.cutoff:g} Hz (tau = {1 / (2 * math.pi * cfg.cutoff):.4g} s), "
+                     f"the plant's discrete update (plant/sensor.py) every {cfg.sensor_step:g} s plant step, "
+                     f"composed exactly over H")
+    else:
+        filt_text = (f"first-order low-pass f_c = {cfg.cutoff:g} Hz (tau = {1 / (2 * math.pi * cfg.cutoff):.4g} s), "
+                     f"continuous, discretised with the plant under ZOH")
+    out = {
+        "scenario": cfg.name, "master": master, "step_size_s": cfg.step_size,
+        "config": cfg.to_dict(), "laws": laws.SOURCE, "law_path": base["law_path"],
+        "model": {"plant": cfg.plant,
+                  "states": ["p_x", "p_z", "v_x", "v_z"] + (["F_f_x", "F_f_z"] if filt else [])
+                  + (["xi_a_x", "xi_a_z"] if cfg.plant != "torque" else ["xi_a_x", "xi_a_z", "phi_prev_x", "phi_prev_z"])
+                  + (["u_hold"] if master == "jacobi" else []),
+                  "inputs": ["p_cmd_x", "p_cmd_z", "v_cmd_x", "v_cmd_z"] if cfg.plant != "torque" else ["F_c_x", "F_c_z"],
+                  "outputs": (["F_f_x", "F_f_z"] if filt else ["F_e_x", "F_e_z"]) + ["p_x", "p_z", "v_x", "v_z"],
+                  "sensor_filter": filt_text},
+        "equilibrium": base["equilibrium"],
+        "continuous_eigenvalues": base["continuous_eigenvalues"],
+        "continuous_stable": base["continuous_stable"],
+        "spectral_radius": {m: base[f"spectral_radius_{m}"] for m in MASTERS},
+        "stable": {m: bool(base[f"spectral_radius_{m}"] < 1.0) for m in MASTERS},
+        "critical": crit,
+        "gain_sets": gains,
+        "passivity": ports,
+        "maps": maps,
+        "notes": {
+            "critical": "smallest value at which the sampled loop loses stability (spectral radius >= 1), "
+                        "scanning upward from ~0; 0.0 = unstable already at ~0, null = stable up to the scan limit",
+            "spectral_radius": "of the sampled closed loop at the scenario's step; includes the tangential DS mode "
+                               "1 - 2 Q H (ideal) which bounds it below 1 even far from the boundary",
+            "passivity": "nu = min over omega of lambda_min((G + G^H)/2), input F_e (N), output the conjugate velocity (m/s); "
+                         "the ports are of the unfiltered force (the F/T low-pass is not in the port models)",
+            "sensor_filter": "the F/T low-pass (sensor.cutoff) is part of the plant: the controller samples the filtered "
+                             "force; the stability numbers include it (grid axis cutoff, Hz, 0 = off)",
+        },
+    }
+    return _clean(out)
+
+
+def _figure(mp: dict, gains: list[dict], cfg: dict):
+    import plotly.graph_objects as go
+    xs, ys = mp["x"]["values"], mp["y"]["values"]
+    R = np.array([[np.nan if v is None else v for v in row] for row in mp["spectral_radius"]], float)
+    Rc = np.clip(R, 0, 2)
+    fig = go.Figure(go.Heatmap(x=xs, y=ys, z=Rc, zmin=0, zmax=2, colorscale="RdBu_r", zmid=1.0,
+                               colorbar={"title": "spectral radius"}, name="rho"))
+    for m, dash, col in (("gauss-seidel", "solid", "black"), ("jacobi", "dash", "magenta")):
+        b = mp["boundary"][m]
+        pts = [(c, y) for c, y in zip(b, ys) if c is not None]
+        if pts:
+            fig.add_trace(go.Scatter(x=[p[0] for p in pts], y=[p[1] for p in pts], mode="lines+markers",
+                                     line={"dash": dash, "color": col}, name=f"boundary ({m})"))
+    xn, yn = mp["x"]["name"], mp["y"]["name"]
+    if (xn, yn) == ("K_r", "K_u"):
+        fig.add_trace(go.Scatter(
+            x=[g["K_r"] for g in gains], y=[g["K_u"] for g in gains], mode="markers+text",
+            marker={"size": 12, "symbol": "star", "color": ["lime" if g[f"stable_{mp['master']}"] else "red"
+                                                            for g in gains], "line": {"width": 1}},
+            text=[f"({g['K_r']}, {g['K_u']})" for g in gains], textposition="top center",
+            name="paper case-1 gain sets"))
+    else:
+        xv = {"H": cfg["step_size"], "K_r": cfg["K_r"]}.get(xn)
+        yv = {"stiffness": cfg["stiffness"], "damping": cfg["damping"], "F_d": cfg["F_d"], "K_u": cfg["K_u"],
+              "cutoff": cfg.get("cutoff")}.get(yn)
+        if xv is not None and yv is not None:
+            fig.add_trace(go.Scatter(x=[xv], y=[yv], mode="markers", marker={"size": 12, "symbol": "x"},
+                                     name="scenario"))
+    fig.update_layout(title=f"{mp['name']} (heatmap: {mp['master']})", xaxis_title=xn, yaxis_title=yn,
+                      height=560, legend={"orientation": "h", "y": -0.22})
+    if mp["x"]["log"]:
+        fig.update_xaxes(type="log")
+    if mp["y"]["log"]:
+        fig.update_yaxes(type="log")
+    return fig
+
+
+def write(result: dict, out: Path) -> tuple[Path, Path]:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    pj = out / "stability.json"
+    pj.write_text(json.dumps(result, indent=1))
+    from plotly.offline import get_plotlyjs
+    figs = "\n".join(_figure(mp, result["gain_sets"], result["config"]).to_html(full_html=False, include_plotlyjs=False)
+                     for mp in result["maps"])
+    crit = result["critical"]
+    rows = "".join(f"<tr><td>{m}</td><td>{result['spectral_radius'][m]:.4f}</td><td>{crit['K_r'][m]}</td>"
+                   f"<td>{crit['step_size_s'][m]}</td></tr>" for m in MASTERS)
+    grows = "".join(f"<tr><td>{g['K_r']}</td><td>{g['K_u']}</td>" +
+                    "".join(f"<td>{g[f'spectral_radius_{m}']:.4f} ({'stable' if g[f'stable_{m}'] else 'UNSTABLE'}; "
+                            f"critical K_r {g[f'critical_K_r_{m}']})</td>"
+                            for m in MASTERS) + "</tr>" for g in result["gain_sets"])
+    prow = "".join(f"<tr><td>{m}</td><td>{p}</td><td>{v['nu']:.4g}</td><td>{v['nu_normal']:.4g}</td>"
+                   f"<td>{v['passive']}</td></tr>"
+                   for m in MASTERS for p, v in result["passivity"][m].items())
+    doc = f"""<!DOCTYPE html><html><head><meta charset="utf-8"><title>Stability: {html.escape(result['scenario'])}</title>
+<script type="text/javascript">{get_plotlyjs()}</script>
+<style>body{{font-family:sans-serif;margin:2em}} td,th{{border:1px solid #ccc;padding:3px 8px}} table{{border-collapse:collapse}}</style>
+</head><body>
+<h1>Linearised stability and passivity: {html.escape(result['scenario'])}</h1>
+<p>Plant: {result['config']['plant']}; step H = {result['step_size_s']} s; heatmaps for the {result['master']} master.
+Laws: {html.escape(result['laws'])} (jacobian path: {result['law_path']}).
+Equilibrium penetration d* = {result['equilibrium']['penetration_m']:.6g} m,
+k_eff = {result['equilibrium']['k_eff_N_per_m']:.6g} N/m, c_eff = {result['equilibrium']['c_eff_Ns_per_m']:.6g} N s/m.
+Continuous-time loop stable: {result['continuous_stable']}.</p>
+<p>F/T sensor low-pass (modelled, part of the plant; the controller samples the filtered force):
+{html.escape(str(result['model'].get('sensor_filter')))}. Port passivity below is of the unfiltered force.</p>
+<h2>Sampled loop</h2><table><tr><th>master</th><th>spectral radius</th><th>critical K_r (m/(N s))</th><th>critical H (s)</th></tr>{rows}</table>
+<h2>Paper case-1 gain sets</h2><table><tr><th>K_r</th><th>K_u</th><th>gauss-seidel</th><th>jacobi</th></tr>{grows}</table>
+<h2>Port passivity (input-feedforward index nu)</h2><table><tr><th>master</th><th>port</th><th>nu</th><th>nu (normal)</th><th>passive</th></tr>{prow}</table>
+<h2>Maps</h2>{figs}
+</body></html>"""
+    ph = out / "stability.html"
+    ph.write_text(doc)
+    return pj, ph

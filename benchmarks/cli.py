@@ -1,0 +1,215 @@
+"""``cosim bench [SCENARIO]``: co-sim vs monolithic vs plant alone, realtime factor, master
+overhead, optional profile and long-run memory check (DESIGN section 6: ratios from one process)."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from cosim.errors import InputError
+
+
+def _ok(flag: bool) -> str:
+    return "OK" if flag else "MISS"
+
+
+def cf_note(r: dict) -> str:
+    return ("built for this bench in a temporary folder" if r.get("fmu_built_for_bench")
+            else r.get("fmu_path") or "")
+
+
+def _print_bench(r: dict, echo) -> None:
+    h = r["step_size_s"]
+    cs = r["cosim"]
+    echo(f"bench: {r['scenario']}, {h * 1e3:g} ms communication step, {cs['sim_s']:g} s simulated "
+         f"({cs['steps']} steps), {r['master']}, best of {r['repeat']} (variants interleaved, one process)")
+    if r.get("error"):
+        echo(f"  note: the scenario fails part-way ({r['error']}); every variant is timed up to "
+             f"t = {r['truncated_to_s']:g} s")
+    src = ", ".join(f"{n}={k}" for n, k in cs["sources"].items())
+    echo(f"  co-sim (master; {src:<32})  {cs['wall_s']:9.4f} s  {r['cosim_us_per_step']:9.1f} us/step")
+    if "cosim_fmu" in r:
+        cf = r["cosim_fmu"]
+        src = ", ".join(f"{n}={k}" for n, k in cf["sources"].items())
+        echo(f"  co-sim (master; {src:<32})  {cf['wall_s']:9.4f} s  "
+             f"{cf['wall_s'] / cf['steps'] * 1e6:9.1f} us/step  (plant FMU {cf_note(r)})")
+    else:
+        echo(f"  co-sim with the plant FMU: skipped (component {r['plant']!r} declares no built FMU; "
+             f"`cosim build` makes it, or pass --fmu to build one for the bench)")
+    if "cosim_all_fmu" in r:
+        ca = r["cosim_all_fmu"]
+        src = ", ".join(f"{n}={k}" for n, k in ca["sources"].items())
+        echo(f"  co-sim (master; {src:<32})  {ca['wall_s']:9.4f} s  "
+             f"{ca['wall_s'] / ca['steps'] * 1e6:9.1f} us/step  (every component as its FMU: the main job"
+             f"{'; built for this bench' if r.get('fmus_built_for_bench') else ''})")
+    if "monolithic" in r:
+        label = ("monolithic (one Exudyn SolveDynamic, controller in PreStepUserFunction)"
+                 if r["monolithic_kind"] == "exudyn" else "monolithic (direct loop over the blocks, no master)")
+        mo = r["monolithic"]
+        echo(f"  {label:<50}  {mo['wall_s']:9.4f} s  {r['monolithic_us_per_step']:9.1f} us/step")
+    else:
+        echo(f"  monolithic: not available ({r.get('monolithic_error')})")
+    if "monolithic_plant" in r:
+        mp = r["monolithic_plant"]
+        echo(f"  {'plant in one Exudyn solve (held inputs, no ctrl)':<50}  {mp['wall_s']:9.4f} s  "
+             f"{mp['wall_s'] / mp['steps'] * 1e6:9.1f} us/step")
+    if "direct" in r:
+        echo(f"  {'hand-written loop (same blocks, no master)':<50}  {r['direct']['wall_s']:9.4f} s  "
+             f"{r['direct_us_per_step']:9.1f} us/step")
+    pa = r[f"alone:{r['plant']}"]
+    echo(f"  {r['plant'] + ' alone (recorded inputs, no master)':<50}  {pa['wall_s']:9.4f} s  "
+         f"{r['plant_alone_us_per_step']:9.1f} us/step")
+    if "solvesteps_us_per_step" in r:
+        echo(f"  {'Exudyn step alone (restart + SolveSteps, floor)':<50}  {pa['solvesteps_wall_s']:9.4f} s  "
+             f"{r['solvesteps_us_per_step']:9.1f} us/step")
+    for n in r["components"]:
+        if n == r["plant"]:
+            continue
+        a = r[f"alone:{n}"]
+        echo(f"  {n + ' alone (recorded inputs, no master)':<50}  {a['wall_s']:9.4f} s  "
+             f"{a['wall_s'] / max(cs['steps'], 1) * 1e6:9.1f} us/step "
+             f"({r['component_us_per_own_step'][n]:.1f} us per own step, {a['steps']} steps)")
+    if "ratio_cosim_monolithic" in r:
+        x = r["ratio_cosim_monolithic"]
+        echo(f"ratio co-sim / monolithic        {x:7.3f}   goal <= 1.15  {_ok(x <= 1.15)}")
+    else:
+        echo("ratio co-sim / monolithic        n/a")
+    if "ratio_cosim_direct" in r:
+        echo(f"ratio co-sim / hand-written loop {r['ratio_cosim_direct']:7.3f}   (the master's own cost)")
+    echo(f"ratio co-sim / plant alone       {r['ratio_cosim_plant_alone']:7.3f}")
+    if "ratio_cosim_solvesteps" in r:
+        echo(f"ratio co-sim / Exudyn step      {r['ratio_cosim_solvesteps']:7.3f}")
+    if "cosim_fmu" in r:
+        if r.get("ratio_cosim_fmu_monolithic") is not None:
+            x = r["ratio_cosim_fmu_monolithic"]
+            echo(f"ratio co-sim(FMU) / monolithic   {x:7.3f}   goal <= 1.15  {_ok(x <= 1.15)}")
+        echo(f"ratio co-sim(FMU) / plant alone  {r['ratio_cosim_fmu_plant_alone']:7.3f}")
+    if r.get("ratio_cosim_all_fmu_monolithic") is not None:
+        x = r["ratio_cosim_all_fmu_monolithic"]
+        echo(f"ratio co-sim(all FMUs) / monolithic {x:7.3f}   goal <= 1.15  {_ok(x <= 1.15)}")
+    rf = r["realtime_factor"]
+    echo(f"realtime factor (sim s / wall s) {rf:7.2f}   goal >= 10    {_ok(rf >= 10)}")
+    if "realtime_factor_fmu" in r:
+        rf = r["realtime_factor_fmu"]
+        echo(f"realtime factor (plant FMU)      {rf:7.2f}   goal >= 10    {_ok(rf >= 10)}")
+    if "realtime_factor_all_fmu" in r:
+        rf = r["realtime_factor_all_fmu"]
+        echo(f"realtime factor (all FMUs)       {rf:7.2f}   goal >= 10    {_ok(rf >= 10)}")
+    echo(f"master overhead (this scenario)  {r['master_overhead_us_per_step']:7.1f} us per communication "
+         f"step, {r['master_overhead_us_per_component_step']:.1f} us per component step "
+         f"(co-sim minus components alone)")
+    sp = r.get("split")
+    if sp:
+        parts = ", ".join(f"{n} {v:.1f} ({sp['do_step_us_per_call'][n]:.1f} per call)"
+                          for n, v in sp["do_step_us_per_step"].items())
+        ports = sum(sp["ports_us_per_step"].values())
+        ncomp = len(sp["do_step_us_per_step"])
+        echo(f"co-sim split (instrumented run, us/step): do_step {parts}; port read/write {ports:.1f}; "
+             f"master's own {sp['master_own_us_per_step']:.1f}")
+        echo(f"master overhead per step per component {sp['master_incl_ports_us_per_step'] / ncomp:7.1f} us "
+             f"(co-sim minus time inside do_step, incl. port read/write, / {ncomp} components)")
+    mo = r.get("trivial")
+    if mo:
+        v = mo.get("block")
+        if v is not None:
+            echo(f"master overhead (trivial blocks) {v['overhead_us_per_step_per_component']:7.1f} us per step "
+                 f"per component (master {v['master_us_per_step']:.1f} vs direct loop "
+                 f"{v['direct_us_per_step']:.1f} us/step, 2 benchmarks.trivial:Integrator blocks)")
+        v = mo.get("fmu")
+        if v is None and "fmu" in mo:
+            echo("master overhead (trivial FMUs)   n/a (benchmarks.master missing)")
+        elif v is not None:
+            echo(f"master overhead (trivial FMUs)   {v['overhead_us_per_step_per_component']:7.1f} us per step "
+                 f"per FMU above the {v.get('floor', 'ctypes')} floor (master {v['master_us_per_step']:.1f} vs floor "
+                 f"{v['direct_us_per_step']:.1f} us/step for 2 FMUs; bare fmpy loop "
+                 f"{v['fmpy_loop_us_per_step_per_fmu']:.1f} us/step/FMU; {v['source']})")
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("bench")
+    def bench(scenario: str = typer.Argument("liver-scan", help="scenario name or YAML path"),
+              stop_time: Optional[float] = typer.Option(None, "--stop-time",
+                                                        help="simulated time (s; default 2, memory 600)"),
+              step_size: Optional[float] = typer.Option(None, "--step-size",
+                                                        help="communication step (s; default the scenario's)"),
+              set_: Optional[List[str]] = typer.Option(None, "--set", help="override key=value (dotted)"),
+              repeat: int = typer.Option(3, "--repeat", help="interleaved repeats; the best is kept"),
+              fmu: Optional[bool] = typer.Option(None, "--fmu/--no-fmu",
+                                                 help="also time the FMUs (default: if built; "
+                                                      "with --memory: run every component as its FMU)"),
+              trivial_steps: int = typer.Option(5000, "--trivial-steps",
+                                                help="steps of the trivial-component overhead run (0 = skip)"),
+              profile: bool = typer.Option(False, "--profile", help="cProfile the co-sim loop instead"),
+              top: int = typer.Option(15, "--top", help="profile: rows to print"),
+              memory: bool = typer.Option(False, "--memory", help="long-run RSS check instead"),
+              record_every: int = typer.Option(1000, "--record-every",
+                                               help="memory: recorder keeps every n-th row"),
+              json_out: Optional[Path] = typer.Option(None, "--json", help="also write the numbers here")):
+        """Benchmark a scenario: co-sim vs monolithic vs plant alone, realtime factor, overhead."""
+        from benchmarks import scenario as B
+
+        echo = typer.echo
+        name, note = B.default_scenario(scenario)
+        if note:
+            echo(f"note: {note}")
+        if repeat < 1:
+            raise InputError(f"--repeat: must be >= 1, got {repeat}")
+        ov = list(set_ or [])
+        if memory:
+            if record_every < 1:
+                raise InputError(f"--record-every: must be >= 1, got {record_every}")
+            T = 600.0 if stop_time is None else stop_time
+            echo(f"memory: {name}, {T:g} s simulated, recorder keeps every {record_every}-th row; "
+                 f"RSS from /proc/self/statm{'; every component as its FMU' if fmu else ''}")
+
+            def prog(t, rss):
+                print(f"  t={t:9.2f} s  RSS {rss / 2**20:8.1f} MB", file=sys.stderr, flush=True)
+
+            r = B.memory_check(name, stop_time=T, step_size=step_size, overrides=ov,
+                               record_every=record_every, fmu=bool(fmu),
+                               progress=prog if sys.stderr.isatty() else None)
+            if r.get("failed"):
+                echo(f"  note: the run failed at t = {r['stop_time_s']:g} s ({r['failed']}); RSS up to there")
+            echo(f"  {'sim t (s)':>10} {'steps':>9} {'wall (s)':>9} {'RSS (MB)':>9} {'rec rows':>9}")
+            for s in r["samples"]:
+                echo(f"  {s['t_s']:10.2f} {s['steps']:9d} {s['wall_s']:9.1f} {s['rss_MB']:9.1f} "
+                     f"{s['recorder_rows']:9d}")
+            echo(f"RSS growth after the first chunk: {r['rss_growth_MB']:+.1f} MB over "
+                 f"{r['stop_time_s']:g} s simulated ({r['steps']} steps, {r['wall_s']:.1f} s wall); "
+                 f"recorder rows x columns x 8 B {r['recorder_growth_expected_MB']:+.2f} MB "
+                 f"({r['recorder_columns']} columns; preallocated in chunks of {r['chunk_rows']} rows: "
+                 f"{r['recorder_chunks_allocated_MB']:+.2f} MB allocated); from t0: "
+                 f"{r['rss_growth_total_MB']:+.1f} MB")
+            rec = r["recorder_chunks_allocated_MB"]   # what the recorder actually allocated
+            ok = r["rss_growth_MB"] - rec <= max(5.0, 0.02 * r["samples"][0]["rss_MB"])
+            echo(f"non-recorder RSS growth {r['rss_growth_MB'] - rec:+.1f} MB: "
+                 f"{'flat' if ok else 'GROWS'} (recorder memory grows linearly with kept rows: "
+                 f"{r['recorder_columns'] * 8} B per row)")
+        elif profile:
+            T = 2.0 if stop_time is None else stop_time
+            r = B.profile_cosim(name, stop_time=T, step_size=step_size, overrides=ov, top=top)
+            echo(f"profile: {name}, co-sim loop, {r['steps']} steps, own time {r['total_s']:.3f} s "
+                 f"under cProfile ({r['total_s'] / r['steps'] * 1e6:.1f} us/step, profiler inflated)")
+            if r.get("failed"):
+                echo(f"  note: the run failed after {r['steps']} steps ({r['failed']}); profiled up to there")
+            echo("own time per code area (us/step):")
+            for k, v in r["areas_us_per_step"].items():
+                echo(f"  {k:<20} {v:9.1f}")
+            echo(f"top {top} by own time:")
+            for row in r["top"]:
+                echo(f"  {row['us_per_step']:9.1f} us/step {row['calls']:9d} calls  {row['where']}")
+        else:
+            T = 2.0 if stop_time is None else stop_time
+            r = B.bench_scenario(name, stop_time=T, step_size=step_size, overrides=ov, repeat=repeat,
+                                 fmu=fmu, progress=(lambda s: print(f"  .. {s}", file=sys.stderr, flush=True))
+                                 if sys.stderr.isatty() else None)
+            r["repeat"] = repeat
+            if trivial_steps > 0:
+                r["trivial"] = B.master_overhead(trivial_steps)
+            _print_bench(r, echo)
+        if json_out is not None:
+            json_out.parent.mkdir(parents=True, exist_ok=True)
+            json_out.write_text(json.dumps(r, indent=1, default=str) + "\n")

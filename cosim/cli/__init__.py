@@ -1,0 +1,68 @@
+"""``cosim`` command line: one subcommand per concern, each in ``cosim/cli/<name>.py``.
+
+Each command module exposes ``register(app)``; packages above the framework add theirs as entry
+points of the group ``cosim.commands`` (``stability`` from :mod:`analysis.cli`, ``bench`` from
+:mod:`benchmarks.cli`), so the framework imports neither. Library code never reads ``sys.argv``; errors become
+exit codes here: :class:`InputError` -> 2 (one line, no traceback), :class:`SimulationFailed` -> 1.
+"""
+from __future__ import annotations
+
+import importlib
+import sys
+from importlib.metadata import entry_points
+
+import typer
+
+from cosim.errors import InputError, SimulationFailed
+
+COMMAND_MODULES = ("build", "run", "scenarios", "report", "sweep")
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Co-simulation workbench for compliant robot-tissue contact.")
+
+
+@app.callback()
+def _root() -> None:
+    """Co-simulation workbench for compliant robot-tissue contact."""
+
+
+for _name in COMMAND_MODULES:
+    importlib.import_module(f"cosim.cli.{_name}").register(app)
+for _ep in entry_points(group="cosim.commands"):
+    _ep.load()(app)
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        app(args=argv, standalone_mode=False)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except SimulationFailed as exc:
+        print(f"failed: {exc}", file=sys.stderr)
+        return 1
+    except typer.Exit as exc:
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 1
+    except Exception as exc:  # click usage errors carry their own exit code
+        code = getattr(exc, "exit_code", None)
+        if code is not None:
+            show = getattr(exc, "show", None)
+            if show:
+                show()
+            return 2 if code == 2 else code
+        raise
+    return 0
+
+
+def entry() -> None:
+    """Console-script entry (``cosim``, ``python -m cosim``): :func:`main`, then a safe exit."""
+    from cosim.components import exit_process
+
+    exit_process(main())
+
+
+if __name__ == "__main__":
+    entry()

@@ -1,0 +1,4 @@
+"""``python -m cosim.cli`` = the ``cosim`` command."""
+from cosim.cli import entry
+
+entry()

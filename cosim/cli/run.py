@@ -1,0 +1,146 @@
+"""``cosim run SCENARIO``: run one scenario and write its run folder."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from cosim.errors import InputError, SimulationFailed
+
+
+def _progress_bar(total: float, t0: float, quiet: bool):
+    if quiet or not sys.stderr.isatty():
+        return None, None
+    from tqdm import tqdm
+
+    bar = tqdm(total=round(total, 9), unit="s", file=sys.stderr, leave=False,
+               bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
+
+    def update(t):
+        bar.n = round(t - t0, 9)
+        bar.refresh()
+
+    return bar, update
+
+
+_FMU_CODES: set = set()
+_PENDING: list[str] = []
+
+
+def _inside_fmu(frame) -> bool:
+    """True if ``frame`` is Python code an FMU runs in this interpreter (pythonfmu), called from an
+    :class:`FMUComponent` method: an exception raised there would cross the FMU's C boundary."""
+    if not _FMU_CODES:
+        from cosim.components import FMUComponent
+        _FMU_CODES.update(v.__code__ for v in vars(FMUComponent).values() if hasattr(v, "__code__"))
+    depth = 0
+    while frame is not None:
+        if frame.f_code in _FMU_CODES:
+            return depth > 0
+        frame, depth = frame.f_back, depth + 1
+    return False
+
+
+def _on_signal(signum, frame):
+    """Raise KeyboardInterrupt in the master, never inside an FMU's Python code: there it is
+    deferred (re-checked every 2 ms with SIGALRM) until the FMU call has returned."""
+    import signal
+
+    from cosim.master import note_interrupt
+
+    if signum != signal.SIGALRM:
+        msg = f"interrupted ({signal.Signals(signum).name})"
+        if not _PENDING:
+            note_interrupt(msg)
+        _PENDING.append(msg)
+    if not _PENDING:
+        return
+    if _inside_fmu(frame):
+        signal.signal(signal.SIGALRM, _on_signal)
+        signal.setitimer(signal.ITIMER_REAL, 0.002)
+        return
+    msg = _PENDING[0]
+    _PENDING.clear()
+    raise KeyboardInterrupt(msg)
+
+
+def _install_signal_handlers() -> dict:
+    """SIGINT, SIGTERM and SIGHUP end the run alike: status failed, results so far written, exit 1."""
+    import signal
+    import threading
+
+    old = {}
+    _PENDING.clear()
+    if threading.current_thread() is not threading.main_thread():
+        return old
+    old[signal.SIGALRM] = signal.getsignal(signal.SIGALRM)
+    for name in ("SIGINT", "SIGTERM", "SIGHUP"):
+        sig = getattr(signal, name, None)
+        if sig is not None:
+            old[sig] = signal.signal(sig, _on_signal)
+    return old
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("run")
+    def run(scenario: str = typer.Argument(..., help="scenario YAML path or name in cosim/scenarios/"),
+            step_size: Optional[float] = typer.Option(None, "--step-size", help="base communication step (s)"),
+            stop_time: Optional[float] = typer.Option(None, "--stop-time", help="stop time (s)"),
+            master: Optional[str] = typer.Option(None, "--master", help="jacobi | gauss-seidel"),
+            adaptive: bool = typer.Option(False, "--adaptive", help="adaptive communication step"),
+            set_: Optional[List[str]] = typer.Option(None, "--set", help="override key=value (dotted)"),
+            controller: Optional[str] = typer.Option(None, "--controller", help="fmu | python"),
+            out: Optional[Path] = typer.Option(None, "--out", help="output folder (default runs/<name>)"),
+            quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar")):
+        """Run a scenario: results.parquet, resolved.yaml, stats.json, metrics.json, report.html."""
+        from cosim.master import run_scenario
+        from cosim.scenario.schema import load_scenario
+
+        if master is not None and master not in ("jacobi", "gauss-seidel"):
+            raise InputError(f"--master: expected jacobi or gauss-seidel, got {master!r}")
+        if controller is not None and controller not in ("fmu", "python"):
+            raise InputError(f"--controller: expected fmu or python, got {controller!r}")
+        if step_size is not None and not step_size > 0:
+            raise InputError(f"--step-size: must be positive, got {step_size!r}")
+        if out is None:
+            name = load_scenario(scenario, list(set_ or [])).name or "run"
+            out = Path("runs") / name
+        ov = list(set_ or [])
+        prog_state = {}
+
+        def progress(t):
+            if "bar" not in prog_state:
+                from cosim.scenario.schema import load_scenario as _ls
+                sc = _ls(scenario, ov)
+                prog_state["bar"], prog_state["up"] = _progress_bar(
+                    (stop_time or sc.experiment.stop_time) - sc.experiment.start_time,
+                    sc.experiment.start_time, quiet)
+            if prog_state["up"] is not None:
+                prog_state["up"](t)
+
+        def started(m):
+            if not quiet:
+                mode = "adaptive" if m.adaptive is not None else f"{m.n_steps()} steps of {m.h:g} s"
+                typer.echo(f"running {scenario} ({m.scheme}, {mode}) -> {out}", err=True)
+
+        old_handlers = _install_signal_handlers()
+        try:
+            res = run_scenario(scenario, ov, out, step_size=step_size, stop_time=stop_time,
+                               master=master, adaptive=True if adaptive else None,
+                               controller=controller, progress=None if quiet else progress,
+                               on_start=started)
+        finally:
+            import signal
+            for sig, h in old_handlers.items():
+                if h is not None:
+                    signal.signal(sig, h)
+            bar = prog_state.get("bar")
+            if bar is not None:
+                bar.close()
+        if res.status != "ok":
+            raise SimulationFailed(f"{res.failed_component or 'run'} at t={res.failed_time_s:.9g} s: "
+                                   f"{res.reason} (results so far in {out})")
+        typer.echo(f"{out}: {res.steps} steps, {res.sim_time_s:.6g} s simulated in "
+                   f"{res.wall_time_s:.3f} s (realtime factor {res.realtime_factor:.3g})")

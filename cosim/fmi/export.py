@@ -1,0 +1,301 @@
+"""Thin pythonfmu shell over a :class:`cosim.block.Block`, and a complete model description.
+
+The shell forwards every FMI call to the block; it holds no physics. Value references are the
+block's variable indices, so an FMU and the in-process block are addressed identically.
+
+The linux64 binary is the project's runtime (:mod:`cosim.fmi.runtime`) when it compiles, else
+pythonfmu's. Besides the shell's methods, the project's runtime reads and writes Real values
+directly in ``shell.block.values`` (a list indexed by value reference); a NaN or an unknown
+reference goes through the shell's ``set_real``, so errors are recorded exactly as before.
+
+pythonfmu's own modelDescription.xml lacks units, InitialUnknowns and output dependencies (fmpy's
+validation rejects it and masters would see false algebraic loops), so :func:`build_fmu` replaces it
+with one written from the block's declaration.
+"""
+from __future__ import annotations
+
+import importlib
+import inspect
+import pickle
+import shutil
+import tempfile
+import uuid
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+from typing import Any
+
+from pythonfmu import Fmi2Slave
+from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
+from pythonfmu.variables import Real, Integer, Boolean, String
+
+from cosim.block import Block
+from cosim.fmi import runtime as fmu_runtime
+
+_PYFMU_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+PROJECT_PACKAGES = ("cosim", "robots", "plant", "controller")
+_ROOT = Path(__file__).resolve().parents[2]
+
+
+class BlockSlave(Fmi2Slave):
+    """Fmi2Slave forwarding to a block; subclasses set ``block_path`` and ``block_kwargs``."""
+
+    block_path: str = ""
+    block_kwargs: dict = {}
+
+    def __init__(self, **fmi_kwargs):
+        super().__init__(**fmi_kwargs)
+        mod, cls = self.block_path.split(":")
+        self.block: Block = getattr(importlib.import_module(mod), cls)(**self.block_kwargs)
+        self.pending_error: str | None = None
+        self.last_error: str | None = None
+        self.modelName = type(self).__name__
+        self.description = self.block.description
+        blk = self.block
+        for i, v in enumerate(blk.variables):
+            var = _PYFMU_TYPES[v.type](
+                v.name, start=v.start, causality=getattr(Fmi2Causality, v.causality),
+                variability=getattr(Fmi2Variability, v.variability), description=v.description,
+                getter=(lambda i=i: blk.values[i]),
+                setter=(lambda x, i=i: blk.values.__setitem__(i, x)))
+            self.register_variable(var, nested=False)
+
+    # Fast paths: straight to the block's value list (and its NaN check), no per-variable lambdas.
+    def get_real(self, vrs):
+        return self.block.get_real(vrs)
+
+    def set_real(self, vrs, values):
+        self._guard(self.block.set_real, vrs, values)
+
+    def get_integer(self, vrs):
+        return self.block.get_integer(vrs)
+
+    def set_integer(self, vrs, values):
+        self._guard(self.block.set_integer, vrs, values)
+
+    def get_boolean(self, vrs):
+        return self.block.get_boolean(vrs)
+
+    def set_boolean(self, vrs, values):
+        self._guard(self.block.set_boolean, vrs, values)
+
+    def get_string(self, vrs):
+        return self.block.get_string(vrs)
+
+    def set_string(self, vrs, values):
+        self._guard(self.block.set_string, vrs, values)
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.block.setup_experiment(start_time, stop_time, tolerance)
+
+    def enter_initialization_mode(self):
+        self.block.enter_initialization_mode()
+
+    def exit_initialization_mode(self):
+        return self._guard(self.block.exit_initialization_mode)
+
+    def do_step(self, current_time, step_size):
+        return self._guard(self.block.do_step, current_time, step_size)
+
+    def terminate(self):
+        self.block.terminate()
+
+    def _guard(self, fn, *args):
+        """Turn an exception into a failed FMI call with a logged one-line reason.
+
+        An exception crossing pythonfmu's C boundary becomes fmi2Fatal and leaves the instance
+        unusable (the importer may crash on the next call), so nothing is re-raised: a bad
+        set_* is remembered and fails the next doStep / exitInitializationMode.
+        """
+        if self.pending_error is not None and fn in (self.block.do_step,
+                                                     self.block.exit_initialization_mode):
+            self.log(self.pending_error, Fmi2Status.error)   # the deferred reason, as it was
+            return False
+        try:
+            fn(*args)
+            return True
+        except Exception as exc:  # noqa: BLE001 - everything must become an FMI status
+            msg = f"{type(exc).__name__}: {exc}"
+            self.last_error = msg
+            if self.pending_error is None:
+                self.pending_error = msg
+            self.log(msg, Fmi2Status.error)
+            return False
+
+    # The whole block state (Exudyn coordinates, learned weights), not only registered variables.
+    def _get_fmu_state(self):
+        return {"block": self.block.get_state()}
+
+    def _set_fmu_state(self, state):
+        self.block.set_state(state["block"])
+
+    @staticmethod
+    def _fmu_state_to_bytes(state) -> bytes:
+        return pickle.dumps(state)
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes):
+        return pickle.loads(data)
+
+
+# --------------------------------------------------------------------------------------------
+def model_description(block: Block, model_name: str, guid: str,
+                      runtime: str = "cosim") -> ET.Element:
+    """A complete FMI 2.0 CS modelDescription for ``block``; ``runtime`` names the linux64 binary
+    (``cosim``: :mod:`cosim.fmi.runtime`, ``pythonfmu``: pythonfmu's own)."""
+    root = ET.Element("fmiModelDescription", dict(
+        fmiVersion="2.0", modelName=model_name, guid=guid, description=block.description,
+        generationTool=f"cosim (pythonfmu shell, {runtime} runtime)", variableNamingConvention="structured",
+        numberOfEventIndicators="0"))
+    ET.SubElement(root, "CoSimulation", dict(
+        modelIdentifier=model_name, needsExecutionTool="true",
+        canHandleVariableCommunicationStepSize="true", canInterpolateInputs="false",
+        canBeInstantiatedOnlyOncePerProcess="false", canGetAndSetFMUstate="true",
+        canSerializeFMUstate="true", canNotUseMemoryManagementFunctions="true"))
+    units = sorted({v.unit for v in block.variables if v.type == "Real" and v.unit})
+    if units:
+        ud = ET.SubElement(root, "UnitDefinitions")
+        for u in units:
+            ET.SubElement(ud, "Unit", name=u)
+    cats = ET.SubElement(root, "LogCategories")
+    for c in ("logStatusWarning", "logStatusError", "logAll"):
+        ET.SubElement(cats, "Category", name=c)
+    mv = ET.SubElement(root, "ModelVariables")
+    index = {}
+    for i, v in enumerate(block.variables):
+        index[v.name] = i + 1
+        attrs = dict(name=v.name, valueReference=str(i), causality=v.causality,
+                     variability=v.variability)
+        if v.description:
+            attrs["description"] = v.description
+        if v.causality == "output":
+            attrs["initial"] = "calculated"
+        elif v.causality in ("parameter", "input"):
+            if v.causality == "parameter":
+                attrs["initial"] = "exact"
+        sv = ET.SubElement(mv, "ScalarVariable", attrs)
+        tattrs: dict[str, str] = {}
+        if v.causality != "output":
+            tattrs["start"] = _fmt(v.start, v.type)
+        if v.type == "Real" and v.unit:
+            tattrs["unit"] = v.unit
+        if v.minimum is not None:
+            tattrs["min"] = repr(float(v.minimum))
+        if v.maximum is not None:
+            tattrs["max"] = repr(float(v.maximum))
+        ET.SubElement(sv, v.type, tattrs)
+    ms = ET.SubElement(root, "ModelStructure")
+    outs = [v for v in block.variables if v.causality == "output"]
+    inputs = [v.name for v in block.variables if v.causality == "input"]
+    if outs:
+        on = ET.SubElement(ms, "Outputs")
+        iu = ET.SubElement(ms, "InitialUnknowns")
+        for v in outs:
+            deps = inputs if v.depends_on is None else list(v.depends_on)
+            a = dict(index=str(index[v.name]))
+            a["dependencies"] = " ".join(str(index[d]) for d in deps)
+            ET.SubElement(on, "Unknown", a)
+            ET.SubElement(iu, "Unknown", dict(a))
+    ET.indent(root)
+    return root
+
+
+def _fmt(x: Any, typ: str) -> str:
+    if typ == "Real":
+        return repr(float(x))
+    if typ == "Boolean":
+        return "true" if x else "false"
+    return str(x)
+
+
+_SHELL_HEADER = '''"""Generated FMU entry point: a thin shell over {block_path}."""
+import importlib
+import pickle
+
+from pythonfmu import Fmi2Slave
+from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
+from pythonfmu.variables import Boolean, Integer, Real, String
+
+from cosim.block import Block
+
+_PYFMU_TYPES = {{"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}}
+
+
+'''
+
+
+def shell_source(model_name: str, block_path: str, block_kwargs: dict[str, Any]) -> str:
+    """Source of the FMU's entry module: :class:`BlockSlave` itself, renamed and configured.
+
+    pythonfmu's loader mishandles a slave class inherited from another module (the process
+    crashes from the third instantiation on), so the class body is embedded, not imported.
+    """
+    body = inspect.getsource(BlockSlave).replace("class BlockSlave(Fmi2Slave):",
+                                                 f"class {model_name}(Fmi2Slave):", 1)
+    body = body.replace('    block_path: str = ""', f"    block_path = {block_path!r}", 1)
+    body = body.replace("    block_kwargs: dict = {}", f"    block_kwargs = {block_kwargs!r}", 1)
+    return _SHELL_HEADER.format(block_path=block_path) + body
+
+
+def _resource_sources(block_module: str) -> list[Path]:
+    """The project packages, and the block's own top-level module or package where it lies
+    outside them (a block of the tests or the examples)."""
+    srcs = [_ROOT / pkg for pkg in PROJECT_PACKAGES]
+    top = importlib.import_module(block_module.split(".")[0])
+    origin = Path(top.__file__).resolve()
+    own = origin.parent if origin.name == "__init__.py" else origin
+    if own not in srcs:
+        srcs.append(own)
+    return srcs
+
+
+def _stage(src: Path, dest_dir: Path) -> Path:
+    dst = dest_dir / src.name
+    if src.is_dir():
+        shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    else:
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src, dst)
+    return dst
+
+
+def build_fmu(model_name: str, block_path: str, block_kwargs: dict[str, Any] | None,
+              dest_dir: Path) -> Path:
+    """Build ``dest_dir/model_name.fmu`` from a block, with the project packages as resources."""
+    from pythonfmu.builder import FmuBuilder
+
+    dest_dir = Path(dest_dir)
+    dest_dir.mkdir(parents=True, exist_ok=True)
+    mod, cls = block_path.split(":")
+    block = getattr(importlib.import_module(mod), cls)(**(block_kwargs or {}))
+    with tempfile.TemporaryDirectory(prefix="cosim_fmu_") as tmp:
+        tmp = Path(tmp)
+        script = tmp / f"{model_name}.py"
+        script.write_text(shell_source(model_name, block_path, block_kwargs or {}))
+        staged = [_stage(src, tmp / "pkgs") for src in _resource_sources(mod)]
+        built = Path(FmuBuilder.build_FMU(script, dest=tmp / "out", project_files=staged,
+                                          canGetAndSetFMUstate=True, canSerializeFMUstate=True))
+        runtime = fmu_runtime.runtime_library()
+        replace = {}
+        if runtime is not None:
+            replace[f"binaries/linux64/{model_name}.so"] = runtime.read_bytes()
+        with zipfile.ZipFile(built) as zin:
+            guid = ET.fromstring(zin.read("modelDescription.xml")).get("guid") or str(uuid.uuid4())
+            md = model_description(block, model_name, guid,
+                                   runtime="cosim" if runtime is not None else "pythonfmu")
+            replace["modelDescription.xml"] = ET.tostring(md, encoding="UTF-8", xml_declaration=True)
+            target = dest_dir / f"{model_name}.fmu"
+            part = target.with_suffix(".fmu.part")
+            binary = f"binaries/linux64/{model_name}.so"
+            if binary not in zin.namelist() and binary not in replace:
+                import pythonfmu
+                raise RuntimeError(f"{model_name}: pythonfmu ({pythonfmu.__file__}) packed no "
+                                   f"{binary} and the project's runtime did not compile "
+                                   f"({fmu_runtime.last_reason})")
+            with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zout:
+                for item in zin.infolist():
+                    zout.writestr(item, replace.pop(item.filename, None) or zin.read(item))
+                for name, data in replace.items():     # a binary pythonfmu did not pack
+                    zout.writestr(name, data)
+        part.replace(target)  # atomic: a half-written FMU never carries the final name
+    return target

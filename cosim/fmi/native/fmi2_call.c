@@ -1,0 +1,183 @@
+/* cosim_fmi2_call: the master's hot FMI 2.0 calls (fmi2SetReal, fmi2DoStep, fmi2GetReal) from C,
+ * and a per-instance logger.
+ *
+ * A ctypes call costs ~0.8 us of its own (argument conversion, GIL release and re-acquisition):
+ * `python -m benchmarks.plant` sets the Panda's 7 torques in 0.7 us and gets its 35 outputs in 0.9 us
+ * this way, against 1.5 and 4.3 us through ctypes. Function pointers, the component and the
+ * value-reference and value buffers are passed as addresses (the FMU component's preallocated
+ * ctypes arrays).
+ *
+ * The GIL is released around fmi2DoStep, as ctypes does, so a long native step does not block other
+ * threads (the step watchdog, Dask's heartbeats); set / get are short and keep it.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+/* -- logger: formats the FMU's printf-style message and hands it, with the instance's
+ * componentEnvironment, to one Python dispatcher. fmpy's logger proxy keeps a single global
+ * target, so with several FMUs every message went to the last instance's logger (and to a freed
+ * callback once that instance was gone). */
+static PyObject *dispatch = NULL;   /* callable(env: int, status: int, category: str, message: str) */
+
+static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
+                   fmi2String category, fmi2String message, ...)
+{
+    (void)instance;
+    char buf[4096];
+    va_list ap;
+    va_start(ap, message);
+    vsnprintf(buf, sizeof buf, message ? message : "", ap);
+    va_end(ap);
+    PyGILState_STATE gil = PyGILState_Ensure();
+    if (dispatch != NULL) {
+        PyObject *e = PyLong_FromVoidPtr(env);
+        PyObject *c = PyUnicode_DecodeUTF8(category ? category : "", (Py_ssize_t)strlen(category ? category : ""), "replace");
+        PyObject *m = PyUnicode_DecodeUTF8(buf, (Py_ssize_t)strlen(buf), "replace");
+        PyObject *r = (e && c && m) ? PyObject_CallFunction(dispatch, "OiOO", e, (int)status, c, m) : NULL;
+        Py_XDECREF(e); Py_XDECREF(c); Py_XDECREF(m); Py_XDECREF(r);
+        if (r == NULL)
+            PyErr_Clear();   /* a logger must not raise into the FMU */
+    }
+    PyGILState_Release(gil);
+}
+
+/* set_log_dispatch(callable) -> the address of the C logger to put in fmi2CallbackFunctions */
+static PyObject *set_log_dispatch(PyObject *self, PyObject *callable)
+{
+    (void)self;
+    if (!PyCallable_Check(callable)) {
+        PyErr_SetString(PyExc_TypeError, "set_log_dispatch: a callable is required");
+        return NULL;
+    }
+    Py_INCREF(callable);
+    Py_XSETREF(dispatch, callable);
+    return PyLong_FromVoidPtr((void *)logger);
+}
+
+static int addresses(PyObject *const *args, Py_ssize_t n, void **out)
+{
+    for (Py_ssize_t i = 0; i < n; i++) {
+        out[i] = PyLong_AsVoidPtr(args[i]);
+        if (out[i] == NULL && PyErr_Occurred())
+            return 0;
+    }
+    return 1;
+}
+
+/* The leading (fn, component, vr, buffer, n) of set_real / get_real. */
+static int port_args(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t want, const char *usage,
+                     void **a, Py_ssize_t *n)
+{
+    if (nargs != want) {
+        PyErr_SetString(PyExc_TypeError, usage);
+        return 0;
+    }
+    if (!addresses(args, 4, a))
+        return 0;
+    *n = PyLong_AsSsize_t(args[4]);
+    return !(*n < 0 && PyErr_Occurred());
+}
+
+/* set_real(fn, component, vr, buffer, n, values) -> status: the n values (a sequence of floats)
+ * are copied into buffer (n doubles), then fn(component, vr, n, buffer). */
+static PyObject *set_real(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    void *a[4];
+    Py_ssize_t n;
+    if (!port_args(args, nargs, 6, "set_real(fn, component, vr, buffer, n, values)", a, &n))
+        return NULL;
+    PyObject *seq = PySequence_Fast(args[5], "values must be a sequence");
+    if (seq == NULL)
+        return NULL;
+    if (PySequence_Fast_GET_SIZE(seq) != n) {
+        PyErr_Format(PyExc_ValueError, "%zd values given for %zd value references",
+                     PySequence_Fast_GET_SIZE(seq), n);
+        Py_DECREF(seq);
+        return NULL;
+    }
+    PyObject **items = PySequence_Fast_ITEMS(seq);
+    fmi2Real *buf = (fmi2Real *)a[3];
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *x = items[i];
+        double d = PyFloat_CheckExact(x) ? PyFloat_AS_DOUBLE(x) : PyFloat_AsDouble(x);
+        if (d == -1.0 && PyErr_Occurred()) {
+            Py_DECREF(seq);
+            return NULL;
+        }
+        buf[i] = d;
+    }
+    Py_DECREF(seq);
+    fmi2Status st = ((fmi2SetRealTYPE *)a[0])((fmi2Component)a[1], (const fmi2ValueReference *)a[2],
+                                               (size_t)n, buf);
+    return PyLong_FromLong((long)st);
+}
+
+/* get_real(fn, component, vr, buffer, n) -> list of n floats, or the status (an int) on failure. */
+static PyObject *get_real(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    void *a[4];
+    Py_ssize_t n;
+    if (!port_args(args, nargs, 5, "get_real(fn, component, vr, buffer, n)", a, &n))
+        return NULL;
+    fmi2Real *buf = (fmi2Real *)a[3];
+    fmi2Status st = ((fmi2GetRealTYPE *)a[0])((fmi2Component)a[1], (const fmi2ValueReference *)a[2],
+                                               (size_t)n, buf);
+    if (st > fmi2Warning)
+        return PyLong_FromLong((long)st);
+    PyObject *out = PyList_New(n);
+    if (out == NULL)
+        return NULL;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *f = PyFloat_FromDouble(buf[i]);
+        if (f == NULL) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyList_SET_ITEM(out, i, f);
+    }
+    return out;
+}
+
+/* do_step(fn, component, t, h, no_set_prior) -> status */
+static PyObject *do_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    void *a[2];
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "do_step(fn, component, t, h, no_set_prior)");
+        return NULL;
+    }
+    if (!addresses(args, 2, a))
+        return NULL;
+    double t = PyFloat_AsDouble(args[2]), h = PyFloat_AsDouble(args[3]);
+    int no_prior = PyObject_IsTrue(args[4]);
+    if (PyErr_Occurred())
+        return NULL;
+    fmi2Status st;
+    Py_BEGIN_ALLOW_THREADS
+    st = ((fmi2DoStepTYPE *)a[0])((fmi2Component)a[1], t, h, no_prior ? fmi2True : fmi2False);
+    Py_END_ALLOW_THREADS
+    return PyLong_FromLong((long)st);
+}
+
+static PyMethodDef methods[] = {
+    {"set_real", (PyCFunction)(void (*)(void))set_real, METH_FASTCALL, "fmi2SetReal from a sequence"},
+    {"get_real", (PyCFunction)(void (*)(void))get_real, METH_FASTCALL, "fmi2GetReal into a list"},
+    {"do_step", (PyCFunction)(void (*)(void))do_step, METH_FASTCALL, "fmi2DoStep, GIL released"},
+    {"set_log_dispatch", set_log_dispatch, METH_O, "route FMU log messages; returns the logger's address"},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "cosim_fmi2_call",
+                                    "The master's hot FMI 2.0 calls from C.", -1, methods,
+                                    NULL, NULL, NULL, NULL};
+
+PyMODINIT_FUNC PyInit_cosim_fmi2_call(void) { return PyModule_Create(&module); }

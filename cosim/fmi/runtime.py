@@ -1,0 +1,84 @@
+"""Compiled FMI 2.0 pieces (``cosim/fmi/native/``), built once with the system C compiler and cached.
+
+* :func:`runtime_library`: the linux64 binary of the project's Python FMUs (``fmi2_pyslave.c``).
+  pythonfmu's binary adds ~0.7 us per FMI call and ~33 ns per value to ctypes' own ~0.85 us
+  (method lookup by name, ``Py_BuildValue`` per value reference, a Python call to fetch the log
+  queue); with three calls per FMU and step the all-FMU liver scan ran at 1.41x the monolithic
+  run. This runtime drives the same shell class with cached bound methods and reads / writes Real
+  values straight in the block's value list.
+* :func:`call_module`: ``cosim_fmi2_call`` (``fmi2_call.c``), the master's per-step fmi2SetReal /
+  fmi2DoStep / fmi2GetReal from C instead of ctypes, for any FMU (``python -m benchmarks.plant``: set 7
+  values 0.7 against 1.5 us, get 35 values 0.9 against 4.3 us).
+
+Both are compiled against this interpreter's headers (cached by a hash of source, flags and
+interpreter). Without a C compiler or ``Python.h`` they are None and the callers keep pythonfmu's
+binary and ctypes. ``COSIM_FMU_RUNTIME=pythonfmu`` forces both fallbacks.
+"""
+from __future__ import annotations
+
+import importlib.machinery
+import importlib.util
+import os
+import sys
+import sysconfig
+from pathlib import Path
+
+from cosim.codegen import CompileError, cache_dir, compile_cached, find_compiler
+
+NATIVE = Path(__file__).resolve().parent / "native"
+_CFLAGS = ["-O2", "-fPIC", "-shared", "-Wall"]
+#: why the last build returned None (for ``cosim build``'s message)
+last_reason: str | None = None
+_module = None
+
+
+def _fmi2_headers() -> Path:
+    import fmpy
+
+    return Path(fmpy.__file__).resolve().parent / "c-code"
+
+
+def _compile(source: str, stem: str, suffix: str = ".so") -> Path | None:
+    global last_reason
+    last_reason = None
+    if os.environ.get("COSIM_FMU_RUNTIME", "") == "pythonfmu":
+        last_reason = "COSIM_FMU_RUNTIME=pythonfmu"
+        return None
+    if not sys.platform.startswith("linux"):
+        last_reason = f"no native build for platform {sys.platform!r}"
+        return None
+    cc = find_compiler()
+    inc = Path(sysconfig.get_paths()["include"])
+    if cc is None:
+        last_reason = "no C compiler (cc / gcc) on PATH"
+        return None
+    if not (inc / "Python.h").is_file():
+        last_reason = f"no Python.h in {inc}"
+        return None
+    try:
+        return compile_cached(NATIVE / source, cache_dir("fmu-runtime"), stem, cc=cc, suffix=suffix,
+                              flags=[*_CFLAGS, f"-I{inc}", f"-I{_fmi2_headers()}"],
+                              key_extra=sys.version)
+    except CompileError as exc:
+        last_reason = str(exc)
+        return None
+
+
+def runtime_library() -> Path | None:
+    """The compiled FMU runtime (``.so``), or None: pythonfmu's binary is used instead."""
+    return _compile("fmi2_pyslave.c", "fmi2_pyslave")
+
+
+def call_module():
+    """The ``cosim_fmi2_call`` extension module, or None: ctypes is used instead (cached)."""
+    global _module
+    if _module is None:
+        so = _compile("fmi2_call.c", "cosim_fmi2_call", sysconfig.get_config_var("EXT_SUFFIX") or ".so")
+        if so is None:
+            return None
+        loader = importlib.machinery.ExtensionFileLoader("cosim_fmi2_call", str(so))
+        spec = importlib.util.spec_from_file_location("cosim_fmi2_call", str(so), loader=loader)
+        mod = importlib.util.module_from_spec(spec)
+        loader.exec_module(mod)
+        _module = mod
+    return _module

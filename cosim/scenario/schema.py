@@ -1,0 +1,327 @@
+"""The scenario file: schema (typed dataclasses), strict loading, ``--set`` overrides, resolution.
+
+A scenario is a YAML file; a bare name resolves to ``cosim/scenarios/<name>.yaml``. Loading is strict
+(DESIGN 2.7): an unknown key, a value of the wrong type or a missing required key is an
+:class:`InputError` naming the file and the dotted key. Floats may be written ``1e-3`` (YAML 1.2).
+
+Top level
+---------
+``name`` (str, default: file stem), ``description`` (str), ``system`` (required), ``experiment``
+(required), ``record`` (list of patterns) and the registered free sections: ``metrics`` (validated by
+:func:`cosim.results.metrics.load_config` when that module exists), ``safety``, ``report``, ``stability``,
+``sweep``, ``notes`` (free mappings; ``safety`` is typed: :mod:`cosim.safety`). Another part adds its own with :func:`register_section`.
+
+``system``
+    ``components``: mapping name -> component (required, at least one)
+        ``fmu``: path of an FMI 2.0 CS FMU (absolute, or relative to the scenario's folder, the
+        working directory, then the repository root) | ``block``: ``package.module:Class`` |
+        both (then ``use: fmu|block`` or ``cosim run --controller fmu|python`` chooses; default block);
+        ``block_kwargs``: constructor arguments; ``parameters``: FMI variable name -> start value
+        (type-checked against the variable: Real/Integer/Boolean/String; names are dotted,
+        ``tissue.stiffness``, ``probe.position_start[3]``); ``step_multiple`` (int >= 1, default 1)
+        or ``step_size`` (s, an integer multiple of ``experiment.step_size``).
+    ``connections``: list of ``{from: comp.output, to: comp.input, initial: <float, optional>}``
+        (``comp.vec[*]`` on both ends connects a whole vector element by element; Real only; an input is fed at most once; ``initial`` is the input's value while its
+        component initialises before its source has; default the input's start value).
+    ``order``: list of all component names (Gauss-Seidel order and initialisation order;
+        default: topological over the connections, declaration order breaking cycles).
+    ``bonds``: list of ``{force: comp.output, velocity: comp.output, name: str}`` power bonds
+        (each port must feed exactly one input); the energy residual is reported per bond.
+``experiment``
+    ``start_time`` (s, 0), ``stop_time`` (s, required), ``step_size`` (s, required, the base
+    communication step), ``master`` (``gauss-seidel`` | ``jacobi``, default gauss-seidel),
+    ``extrapolation`` (``constant`` | ``linear``), ``record_every`` (int, 1),
+    ``step_timeout_s`` (wall s one doStep may take, none; :mod:`cosim.watchdog`),
+    ``checkpoint_s`` (wall s between ``results.partial.parquet`` flushes, 10; 0 = off),
+    ``adaptive``: {``enabled`` (false), ``tolerance`` (1e-4), ``energy_tolerance`` (J per step,
+    none), ``h_min`` (s, default step_size), ``h_max`` (s, default 1000 h_min), ``h_initial``
+    (s, default 2 h_min), ``safety`` (0.9), ``max_growth`` (2.0), ``variables`` (outputs in the
+    error; default all connected)}.
+``record``
+    ``comp.var`` names or fnmatch patterns (``plant.contact.*``); empty or absent = every output.
+
+Example (plant FMU at 1 ms, controller block at 100 Hz)::
+
+    name: liver-scan-example
+    description: Panda + probe on the abdomen, controller at 100 Hz.
+    system:
+      components:
+        plant:
+          fmu: fmus/PlantProbe.fmu
+          step_multiple: 1
+          parameters: {tissue.environment: abdomen, tissue.stiffness: 1200.0, plant.substeps: 2}
+        controller:
+          block: controller.block:ControllerBlock
+          fmu: fmus/Controller.fmu          # optional second source: --controller fmu
+          step_size: 0.01                   # = step_multiple: 10
+          parameters: {controller.mode: ideal, adapt.K_r: 0.2}
+      connections:                          # '[*]' connects whole vectors element by element
+        - {from: "plant.sensor.force[*]", to: "controller.sensor.force[*]"}
+        - {from: "plant.probe.position[*]", to: "controller.probe.position[*]"}
+        - {from: "plant.probe.velocity[*]", to: "controller.probe.velocity[*]"}
+        - {from: "controller.probe.position_cmd[*]", to: "plant.probe.position_cmd[*]"}
+        - {from: "controller.probe.velocity_cmd[*]", to: "plant.probe.velocity_cmd[*]"}
+      order: [controller, plant]
+      bonds:                                # force into the controller, velocity into the plant
+        - {force: "plant.sensor.force[3]", velocity: "controller.probe.velocity_cmd[3]", name: probe_z}
+    experiment: {start_time: 0.0, stop_time: 30.0, step_size: 0.001, master: gauss-seidel}
+    record: [plant.*, controller.force.*]
+    metrics: {}
+    safety: {max_contact_force_N: 30.0}
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from cosim.scenario.typed import load_typed, load_yaml, parse_scalar, to_plain
+from cosim.errors import InputError
+
+__all__ = ["Scenario", "ComponentSpec", "ConnectionSpec", "BondSpec", "SystemSpec",
+           "ExperimentSpec", "AdaptiveSpec", "load_scenario", "resolve_scenario_path",
+           "register_section", "SECTIONS", "SCENARIO_DIR", "ROOT"]
+
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
+ROOT = Path(__file__).resolve().parents[2]
+
+#: free sections: top-level key -> type (``dict[str, Any]`` = free mapping, or a dataclass)
+SECTIONS: dict[str, Any] = {k: dict[str, Any] for k in
+                            ("metrics", "safety", "report", "stability", "sweep", "notes")}
+
+
+def _register_own() -> None:
+    from cosim.safety import SafetySpec
+    SECTIONS["safety"] = SafetySpec
+
+
+def register_section(name: str, tp: Any = dict[str, Any]) -> None:
+    """Declare a top-level scenario section owned by another part (typed by ``tp``)."""
+    SECTIONS[name] = tp
+
+
+@dataclass
+class ComponentSpec:
+    """One component. Exactly one source is used: ``fmu`` (path) or ``block`` (``module:Class``).
+
+    With both declared, ``use`` (or ``cosim run --controller fmu|python``) selects; default block.
+    """
+    fmu: str | None = None                    #: path to an FMI 2.0 CS FMU (relative: scenario dir, then repo root)
+    block: str | None = None                  #: in-process block ``package.module:Class``
+    block_kwargs: dict[str, Any] = field(default_factory=dict)  #: constructor arguments of the block
+    use: Literal["fmu", "block"] | None = None  #: which source when both are given
+    parameters: dict[str, Any] = field(default_factory=dict)    #: variable name -> start value
+    step_multiple: int = 1                    #: steps every ``step_multiple`` base steps
+    step_size: float | None = None            #: alternative to step_multiple (s); must be a multiple of the base step
+
+    def validate(self, file, key):
+        if self.fmu is None and self.block is None:
+            raise InputError(f"{file}: {key}: needs 'fmu' or 'block'")
+        if self.block is not None and ":" not in self.block:
+            raise InputError(f"{file}: {key}.block: expected 'module:Class', got {self.block!r}")
+        if self.step_multiple < 1:
+            raise InputError(f"{file}: {key}.step_multiple: must be >= 1, got {self.step_multiple}")
+        if self.use == "fmu" and self.fmu is None or self.use == "block" and self.block is None:
+            raise InputError(f"{file}: {key}.use: {self.use!r} selected but no {self.use!r} source given")
+
+
+@dataclass
+class ConnectionSpec:
+    """``from: comp.var`` -> ``to: comp.var``; ``initial`` is the input's value during initialisation."""
+    _aliases = {"from": "src", "to": "dst"}
+    src: str
+    dst: str
+    initial: float | None = None
+
+
+@dataclass
+class BondSpec:
+    """A power bond: a force port and a velocity port (``comp.var``; outputs of the two sides).
+
+    The master finds the inputs they are connected to; residual = |integral (P_out - P_in) dt|.
+    """
+    force: str
+    velocity: str
+    name: str | None = None
+
+
+@dataclass
+class SystemSpec:
+    components: dict[str, ComponentSpec]
+    connections: list[ConnectionSpec] = field(default_factory=list)
+    order: list[str] | None = None            #: Gauss-Seidel order (default: from the connection graph)
+    init_order: list[str] | None = None       #: initialisation order (default: ``order``); sources first lets a block start from its inputs
+    bonds: list[BondSpec] = field(default_factory=list)
+
+    def validate(self, file, key):
+        if not self.components:
+            raise InputError(f"{file}: {key}.components: at least one component is required")
+
+
+@dataclass
+class AdaptiveSpec:
+    """Adaptive communication step (step doubling + energy residual at the bonds)."""
+    enabled: bool = False
+    tolerance: float = 1e-4                   #: step-doubling error bound on the connected outputs (rtol=atol)
+    energy_tolerance: float | None = None     #: bound on the bond energy residual per step (J)
+    h_min: float | None = None                #: smallest step (s; default step_size); the counted grid unit
+    h_max: float | None = None                #: largest step (s; default 1000 h_min)
+    h_initial: float | None = None            #: first macro step (s; default 2 h_min)
+    safety: float = 0.9
+    max_growth: float = 2.0
+    variables: list[str] | None = None        #: outputs entering the error (default: all connected outputs)
+
+    def validate(self, file, key):
+        for n in ("tolerance", "h_min", "h_max", "h_initial", "energy_tolerance"):
+            v = getattr(self, n)
+            if v is not None and not v > 0:
+                raise InputError(f"{file}: {key}.{n}: must be positive, got {v!r}")
+
+
+@dataclass
+class ExperimentSpec:
+    stop_time: float
+    step_size: float                          #: base communication step (s)
+    start_time: float = 0.0
+    master: Literal["jacobi", "gauss-seidel"] = "gauss-seidel"
+    extrapolation: Literal["constant", "linear"] = "constant"
+    adaptive: AdaptiveSpec = field(default_factory=AdaptiveSpec)
+    record_every: int = 1                     #: record every n-th communication point
+    step_timeout_s: float | None = None       #: wall seconds one doStep may take (cosim.watchdog)
+    checkpoint_s: float = 10.0                #: wall seconds between results.partial.parquet flushes (0 = off)
+
+    def validate(self, file, key):
+        k = f"{key}." if key else ""
+        for n in ("start_time", "stop_time"):
+            if not math.isfinite(getattr(self, n)):
+                raise InputError(f"{file}: {k}{n}: must be finite, got {getattr(self, n)!r}")
+        if self.step_timeout_s is not None and not (self.step_timeout_s > 0
+                                                    and math.isfinite(self.step_timeout_s)):
+            raise InputError(f"{file}: {k}step_timeout_s: must be positive, got {self.step_timeout_s!r}")
+        if not (self.checkpoint_s >= 0 and math.isfinite(self.checkpoint_s)):
+            raise InputError(f"{file}: {k}checkpoint_s: must be >= 0, got {self.checkpoint_s!r}")
+        if not (self.step_size > 0 and math.isfinite(self.step_size)):
+            raise InputError(f"{file}: {k}step_size: must be positive, got {self.step_size!r}")
+        if not self.stop_time > self.start_time:
+            raise InputError(f"{file}: {k}stop_time: must exceed start_time ({self.start_time}), "
+                             f"got {self.stop_time!r}")
+        if self.record_every < 1:
+            raise InputError(f"{file}: {k}record_every: must be >= 1")
+
+
+@dataclass
+class Scenario:
+    system: SystemSpec
+    experiment: ExperimentSpec
+    name: str = ""
+    description: str = ""
+    record: list[str] = field(default_factory=list)   #: 'comp.var' patterns (fnmatch); empty = all outputs
+    sections: dict[str, Any] = field(default_factory=dict)  #: free sections (metrics, safety, ...)
+    path: Path | None = None                  #: the file it came from (not part of the schema)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {"name": self.name, "description": self.description,
+             "system": to_plain(self.system), "experiment": to_plain(self.experiment),
+             "record": list(self.record)}
+        for k, v in self.sections.items():
+            d[k] = to_plain(v)
+        return d
+
+
+_CORE = ("name", "description", "system", "experiment", "record")
+_register_own()   # typed ``safety:`` section (cosim/safety.py)
+
+
+def resolve_scenario_path(path_or_name: str | Path) -> Path:
+    p = Path(path_or_name)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        if not p.is_file():
+            raise InputError(f"scenario file {str(p)!r} not found")
+        return p
+    cand = SCENARIO_DIR / f"{path_or_name}.yaml"
+    if not cand.is_file():
+        known = sorted(q.stem for q in SCENARIO_DIR.glob("*.yaml"))
+        raise InputError(f"unknown scenario {str(path_or_name)!r}; known: {', '.join(known)}")
+    return cand
+
+
+def apply_overrides(data: dict, overrides: dict[str, Any] | list[str] | None, file: str) -> dict:
+    """Set dotted keys in the raw mapping. ``components.x...`` is short for ``system.components.x...``.
+
+    Strings from the CLI (``key=value``) are parsed as YAML scalars; the result is type-checked
+    by the strict loader afterwards, so a wrong type or unknown key still fails naming the key.
+    """
+    if not overrides:
+        return data
+    if isinstance(overrides, (list, tuple)):
+        items = {}
+        for s in overrides:
+            if "=" not in s:
+                raise InputError(f"--set {s!r}: expected key=value")
+            k, v = s.split("=", 1)
+            items[k.strip()] = parse_scalar(v)
+        overrides = items
+    data = copy.deepcopy(data)
+    for dotted, value in overrides.items():
+        parts = dotted.split(".")
+        if parts[0] in ("components", "connections", "order", "bonds"):
+            parts = ["system"] + parts
+        # parameter names contain dots: everything after '...components.<c>.parameters' is one key
+        for j in range(2, len(parts) - 1):
+            if parts[j] == "parameters" and parts[j - 2] == "components":
+                parts = parts[:j + 1] + [".".join(parts[j + 1:])]
+                break
+        node = data
+        for i, p in enumerate(parts[:-1]):
+            if not isinstance(node, dict):
+                raise InputError(f"{file}: --set {dotted}: {'.'.join(parts[:i])} is not a mapping")
+            if i >= 2 and parts[i - 1] == "components" and p not in node:
+                raise InputError(f"{file}: --set {dotted}: no component {p!r}; known: "
+                                 f"{', '.join(node)}")
+            if node.get(p) is None:
+                node[p] = {}
+            node = node[p]
+        if not isinstance(node, dict):
+            raise InputError(f"{file}: --set {dotted}: {'.'.join(parts[:-1])} is not a mapping")
+        node[parts[-1]] = value
+    return data
+
+
+def load_scenario(path_or_name: str | Path, overrides: dict[str, Any] | list[str] | None = None) -> Scenario:
+    """Load, override and type-check a scenario. Errors are :class:`InputError` naming file and key."""
+    path = resolve_scenario_path(path_or_name)
+    file = str(path)
+    try:
+        data = load_yaml(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise InputError(f"{file}: not valid YAML: {str(exc).splitlines()[0]}") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{file}: top level must be a mapping")
+    data = apply_overrides(data, overrides, file)
+    for k in data:
+        if k not in _CORE and k not in SECTIONS:
+            raise InputError(f"{file}: {k}: unknown key; known keys: "
+                             f"{', '.join(list(_CORE) + list(SECTIONS))}")
+    for req in ("system", "experiment"):
+        if req not in data:
+            raise InputError(f"{file}: {req}: missing required key")
+    if data.get("metrics") is not None:   # the metrics part validates its own section early
+        try:
+            from cosim.results.metrics import load_config as _metrics_config
+        except ImportError:
+            _metrics_config = None
+        if _metrics_config is not None:
+            _metrics_config(data["metrics"], source=file)
+    sc = Scenario(
+        system=load_typed(SystemSpec, data["system"], file, "system"),
+        experiment=load_typed(ExperimentSpec, data["experiment"], file, "experiment"),
+        name=load_typed(str, data.get("name", path.stem), file, "name"),
+        description=load_typed(str, data.get("description", ""), file, "description"),
+        record=load_typed(list[str], data.get("record", []) or [], file, "record"),
+        sections={k: load_typed(SECTIONS[k], data[k], file, k) for k in data if k in SECTIONS},
+        path=path.resolve())
+    return sc

@@ -1,0 +1,112 @@
+"""Test blocks: tiny blocks for master, fault and FMU tests (no physics of the product)."""
+from __future__ import annotations
+
+from cosim.block import Block, BlockError, Variable, real_vector
+
+
+class Gain(Block):
+    """y = g * u: direct feedthrough (used to build algebraic loops in tests)."""
+
+    model_name = "Gain"
+    description = "static gain y = g u"
+
+    def __init__(self):
+        super().__init__([
+            Variable("g", "parameter", start=1.0, description="gain"),
+            Variable("u", "input", start=0.0, description="input"),
+            Variable("y", "output", description="g * u", depends_on=("u",)),
+        ])
+
+    def initialize(self, t0):
+        self.step(t0, 0.0)
+
+    def step(self, t, h):
+        self.values[2] = self.values[0] * self.values[1]
+
+
+class Failing(Block):
+    """An integrator that raises once time reaches ``fail_at`` (tests of failed runs)."""
+
+    model_name = "Failing"
+    description = "fails at a given time"
+
+    def __init__(self):
+        super().__init__([
+            Variable("fail_at", "parameter", start=1.0, unit="s", description="time of failure"),
+            Variable("u", "input", start=0.0, description="input"),
+            Variable("y", "output", description="integral of u", depends_on=()),
+        ])
+
+    def step(self, t, h):
+        if t + h > self.values[0] + 1e-12:
+            raise ValueError(f"Failing: deliberate failure at t={t:g} (fail_at={self.values[0]:g})")
+        self.values[2] += h * self.values[1]
+
+
+class VectorIntegrator(Block):
+    """Three integrators: y[i]' = u[i] (vector connections ``[*]`` in tests)."""
+
+    model_name = "VectorIntegrator"
+    description = "y' = u, 3 components"
+
+    def __init__(self):
+        super().__init__(real_vector("y0", 3, "parameter", "1", "initial state")
+                         + real_vector("u", 3, "input", "1", "input")
+                         + real_vector("y", 3, "output", "1", "state", depends_on=()))
+
+    def initialize(self, t0):
+        self.values[6:9] = self.values[0:3]
+
+    def step(self, t, h):
+        v = self.values
+        for i in range(3):
+            v[6 + i] += h * v[3 + i]
+
+
+class Faulty(Block):
+    """An integrator y' = u that misbehaves from ``fail_at`` on (fault-handling tests).
+
+    ``fault`` (String): ``raise`` (do_step raises), ``nan`` / ``inf`` (output becomes NaN / inf),
+    ``hang`` (do_step never returns: short sleeps in a loop), ``spin`` (busy loop), ``hang_init``
+    (initialisation never returns), ``none``.
+    """
+
+    model_name = "Faulty"
+    description = "integrator that raises, outputs NaN/inf or hangs from a given time"
+
+    def __init__(self):
+        super().__init__([
+            Variable("fault", "parameter", "String", start="none", description="raise | nan | inf | hang | spin | hang_init | none"),
+            Variable("fail_at", "parameter", start=1.0, unit="s", description="time of the fault"),
+            Variable("u", "input", start=0.0, description="input"),
+            Variable("y", "output", description="integral of u (until the fault)", depends_on=()),
+        ])
+
+    def initialize(self, t0):
+        import time
+
+        if self.values[0] == "hang_init":       # hangs in exitInitializationMode
+            while True:
+                time.sleep(0.002)
+
+    def step(self, t, h):
+        import time
+
+        v = self.values
+        if t + h > v[1] + 1e-12:
+            f = v[0]
+            if f == "raise":
+                raise RuntimeError(f"Faulty: deliberate failure at t={t:g}")
+            if f == "nan":
+                v[3] = float("nan")
+                return
+            if f == "inf":
+                v[3] = float("inf")
+                return
+            if f == "hang":
+                while True:
+                    time.sleep(0.002)
+            if f == "spin":
+                while True:
+                    pass
+        v[3] += h * v[2]
