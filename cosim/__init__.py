@@ -1,0 +1,32 @@
+"""cosim: the co-simulation framework (no physics; imports neither ``plant`` nor ``controller``).
+
+Modules
+-------
+``scenario``
+    Scenario schema and strict typed loading (``schema``, ``typed``), ``--set`` overrides, SSP.
+``system``
+    Components, connections and loop detection of one scenario.
+``block``
+    The block contract (declared variables plus ``step(t, h)``) that plants and controllers implement.
+``components``
+    The component interface the master drives: a block in process or an FMU through fmpy.
+``master``
+    The communication-step plan, the fixed-step and adaptive algorithms, the monitors the loop
+    calls (safety limits, step watchdog), and ``run_scenario``.
+``results``
+    Recorder, atomic writes, the run folder, metrics (``metrics.json``) and provenance.
+``fmi``
+    FMU export (pythonfmu shell, complete model description), the native FMI runtime, the catalog
+    of FMUs that ``cosim build`` makes (entry points ``cosim.fmus``).
+``report``
+    Run and comparison pages from saved results (Jinja templates in ``templates/``).
+``ops``, ``codegen``
+    One law evaluated on NumPy and on CasADi symbols; C code generation and its compiled cache.
+``sweep``
+    Parameter grids and Monte-Carlo samples on Dask.
+``cli``
+    The ``cosim`` command; packages above the framework add commands (entry points
+    ``cosim.commands``).
+
+The layering and the data flow of a run are drawn in ``docs/architecture.md``.
+"""

@@ -1,4 +1,4 @@
-"""Error kinds the CLI maps to exit codes (DESIGN.md section 5)."""
+"""Error kinds the CLI maps to exit codes (docs/design.md, Contracts)."""
 
 
 class InputError(Exception):

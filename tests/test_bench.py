@@ -1,4 +1,4 @@
-"""cosim bench: the printed comparison lines (no wall-time assertions, DESIGN section 6)."""
+"""cosim bench: the printed comparison lines (no wall-time assertions: docs/design.md, How performance is measured)."""
 from __future__ import annotations
 
 import json

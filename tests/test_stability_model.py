@@ -116,7 +116,7 @@ def test_exudyn_linearisation_agrees(exponent, stiffness, damping):
 
 @pytest.mark.parametrize("exponent,stiffness,damping", [(1.0, 1200.0, 4.0), (1.5, 6000.0, 5.0)])
 def test_plant_probe_model_linearisation_agrees(exponent, stiffness, damping):
-    """The colleague's plant (plant/probe.py ProbeModel, flat tissue) linearised by Exudyn."""
+    """The plant's probe model (plant/probe.py ProbeModel, flat tissue) linearised by Exudyn."""
     from analysis.exudyn_check import plant_linearisation
     cfg = config.load("liver-scan").with_(exponent=exponent, stiffness=stiffness, damping=damping)
     r = plant_linearisation(cfg)

@@ -1,4 +1,4 @@
-"""Run metrics: the ``metrics.json`` of a run (DESIGN.md section 5), computed from the results table.
+"""Run metrics: the ``metrics.json`` of a run (docs/design.md, Contracts), computed from the results table.
 
 :func:`compute` returns exactly the keys of :data:`METRIC_KEYS`; a metric whose signals are absent
 (or that does not apply, e.g. no setpoint change, no contact) is ``None`` (``null`` in JSON), never

@@ -17,9 +17,9 @@
 #   planner). The planner, which carries the paper's adaptive DS and Table I gains, stays at 100 Hz.
 # * Tissue unchanged: Hunt-Crossley F = k d^n (1 + c d_dot), k0 = 6000 N/m^1.5, n = 1.5, c = 5 s/m,
 #   so k_eff = 1.5 k0 d^0.5 = 714 / 847 / 947 N/m and c_eff = c F_d = 15 / 25 / 35 N s/m at
-#   3 / 5 / 7 N (the published soft-tissue ranges 0.8-1.6 kN/m and 15-40 N s/m, DESIGN 4);
+#   3 / 5 / 7 N (the published soft-tissue ranges 0.8-1.6 kN/m and 15-40 N s/m, docs/design.md);
 #   stiffness varies +-30 % along the scan.
-# * F/T low-pass 4 Hz (was 20 Hz; first order, sensor.cutoff): the planner samples the force at
+# * F/T low-pass 4 Hz (first order, sensor.cutoff): the planner samples the force at
 #   100 Hz and the Hunt-Crossley damping makes the sampled force loop delayed velocity feedback
 #   (K_r c_eff = 1.5-3.5 > 1). Unfiltered, the reduced loop (servo plant) at 100 Hz is unstable with
 #   Table I K_r = 0.1: spectral radius 1.58 / 2.17 / 2.69 at 3 / 5 / 7 N, critical K_r 0.055 /
@@ -112,7 +112,7 @@ record: []
 metrics:
   setpoint_step_min_N: 0.5         # N: the F_d ramp (<= 0.14 N per 10 ms planner sample) is not a setpoint change
 safety:                            # watched by the master every communication step (cosim/safety.py)
-  max_contact_force_N: 30.0        # N, on plant.contact.force_normal (DESIGN 4: abdominal scanning ~20-35 N)
+  max_contact_force_N: 30.0        # N, on plant.contact.force_normal (abdominal scanning ~20-35 N, docs/design.md)
   barrier_margin_min_m: 0.0        # m, on controller.blf.margin (tan-BLF feasibility)
   action: retract                  # withdraw along the outward normal (controller input safety.retract) ...
   retract_time_s: 0.5              # ... for 0.5 s, then stop
