@@ -70,7 +70,7 @@ def _best(fn, n: int, repeat: int) -> float:
 def measure(compiled: bool, n: int = 200, repeat: int = 5) -> dict:
     b, _, step = replay_block(compiled)
     st = b._st
-    tj, tk = b._t0 + st["k"] * b._Tin, b._t0 + st["kp"] * b._T
+    tj, tk = b._t0 + st.k * b._Tin, b._t0 + st.kp * b._T
     snap = b.get_state()
     torque = _best(lambda: b._control_sample(tj), n, repeat)
     b.set_state(snap)

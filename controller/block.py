@@ -54,83 +54,26 @@ from __future__ import annotations
 from pathlib import Path
 
 import math
-from typing import Any
+from operator import itemgetter
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from cosim.block import Block, BlockError, Variable, real_vector
-
-from operator import itemgetter
-
-from controller import bfnn, blf, ds, laws, panda
 from cosim.codegen import fast_function, flat_function
 from cosim.ops import ops
+
+from controller import bfnn, blf, ds, laws, panda
+from controller.layout import PLAN_IN, PLAN_OUT, inner_layouts
+from controller.parameters import PARAM_INDEX, PARAMETERS, Parameter, parse_setpoints
+from controller.state import ControllerState
 
 #: what the compiled laws are written in (their on-disk cache is keyed by these sources)
 _SOURCES = (Path(__file__).resolve().parent, Path(__file__).resolve().parents[1] / "robots")
 
-__all__ = ["ControllerBlock", "PARAMETERS"]
+__all__ = ["ControllerBlock", "PARAMETERS", "Parameter", "parse_setpoints"]
 
-# name, n (None = scalar), type, unit, default, check ('pos' > 0, 'nonneg' >= 0, None), description
-PARAMETERS: list[tuple] = [
-    ("controller.mode", None, "String", "", "ideal", None, "ideal (probe commands) | torque (Panda joint torques)"),
-    ("controller.rate", None, "Real", "Hz", 100.0, "pos", "controller sample rate"),
-    ("controller.inner_rate", None, "Real", "Hz", 1000.0, "pos", "torque mode: rate of the BLF/torque loop (integer multiple of controller.rate)"),
-    ("controller.compiled", None, "Boolean", "", True, None, "torque mode: evaluate the BLF/BFNN/torque law as a compiled CasADi Function (same code, ~2x faster); false = NumPy"),
-    ("ds.kind", None, "String", "", "line", None, "nominal DS: ds1 | ds2 | limit_cycle | line | module:function"),
-    ("ds.plane", None, "String", "", "xy", None, "plane of the planar fields (xy | xz | yz)"),
-    ("ds.goal", 3, "Real", "m", [0.75, 0.16, 0.05], None, "target of the straight-line DS (eq. 40), W"),
-    ("ds.Q", 3, "Real", "1/s", [3.0, 3.0, 3.0], "nonneg", "gain diagonal of the straight-line DS (eq. 40)"),
-    ("ds.center", 3, "Real", "m", [0.0, 0.0, 0.0], None, "centre of the limit cycle (eq. 37-38), W"),
-    ("ds.K_a", None, "Real", "1/s", 4.0, "nonneg", "radial gain of the limit cycle"),
-    ("ds.r0", None, "Real", "m", 0.25, "nonneg", "radius of the limit cycle"),
-    ("ds.theta_dot", None, "Real", "rad/s", 0.5, None, "angular rate of the limit cycle"),
-    ("adapt.K_r", None, "Real", "m/(N.s)", 0.1, "nonneg", "force-error scaling K_r (Table I K_f), eq. 9"),
-    ("adapt.K_u", None, "Real", "1/W", 0.5, "nonneg", "passivity learning rate K_u, eq. 29"),
-    ("adapt.mode", None, "String", "", "rebase", None, "rebase (eq. 29 each sample) | accumulate (iterative learning)"),
-    ("adapt.mask", 3, "Real", "1", [1.0, 1.0, 1.0], "nonneg", "axes the modulation acts on (1 = modulated)"),
-    ("adapt.correction_max", None, "Real", "1", 2.0, "nonneg", "Frobenius-norm bound of the learned correction of Lambda_P"),
-    ("adapt.inv_rho_max", None, "Real", "1", 10.0, "pos", "upper clip of 1/|rho| (bounds Xi_P)"),
-    ("adapt.switch_width", None, "Real", "N", 0.5, "pos", "width of the free-space -> contact blend of Xi_P"),
-    ("force.setpoints", None, "String", "", "5", None, "desired normal force magnitudes in N, comma separated, stepped every period"),
-    ("force.setpoint_period", None, "Real", "s", 10.0, "pos", "time between setpoint steps"),
-    ("force.schedule_from_contact", None, "Boolean", "", True, None, "schedule clock starts at first contact (else at t0)"),
-    ("force.contact_threshold", None, "Real", "N", 1.0, "pos", "measured |F_e| above which contact is detected"),
-    ("force.contact_latch", None, "Boolean", "", True, None, "contact stays detected after the first contact"),
-    ("force.ramp_time", None, "Real", "s", 0.0, "nonneg", "first setpoint ramped linearly from 0 over this time after the first contact (0 = step)"),
-    ("force.direction", None, "String", "", "measured", None, "direction of F_d: measured (F_e/|F_e|) | fixed (force.normal)"),
-    ("force.normal", 3, "Real", "1", [0.0, 0.0, 1.0], None, "nominal outward normal (W), used for fixed direction and as fallback"),
-    ("tank.enabled", None, "Boolean", "", False, None, "energy-tank passivity controller on"),
-    ("tank.energy_init", None, "Real", "J", 1.0, "nonneg", "initial tank energy (budget)"),
-    ("tank.energy_max", None, "Real", "J", 2.0, "nonneg", "tank capacity"),
-    ("tank.energy_low", None, "Real", "J", 0.2, "pos", "energy below which the planner output is scaled down"),
-    ("blf.gamma", 3, "Real", "m", [0.05, 0.05, 0.05], "pos", "state constraint |e_1i| < gamma_i (Table I)"),
-    ("blf.delta1", 3, "Real", "1/s", [23.0, 23.0, 25.0], "nonneg", "virtual control gain Delta_1 (Table I)"),
-    ("blf.delta_p", 3, "Real", "N.s/m", [3.0, 3.0, 3.0], "nonneg", "linear gain delta_p (Table I)"),
-    ("blf.delta_r", 3, "Real", "N", [50.0, 50.0, 75.0], "nonneg", "robust gain delta_r (Table I)"),
-    ("blf.sign_mode", None, "String", "", "tanh", None, "tanh (boundary layer, default) | sign"),
-    ("blf.boundary_layer", None, "Real", "m/s", 0.1, "pos", "boundary layer eps of tanh(e_2/eps)"),
-    ("bfnn.beta_D", None, "Real", "1/s", 5.0, "nonneg", "sigma-modification of W_D (Table I)"),
-    ("bfnn.beta_C", None, "Real", "1/s", 5.0, "nonneg", "sigma-modification of W_C (Table I)"),
-    ("bfnn.beta_G", None, "Real", "1/s", 5.0, "nonneg", "sigma-modification of W_G (Table I)"),
-    ("bfnn.nu_D", None, "Real", "1", 0.3, "nonneg", "update gain of W_D (Table I)"),
-    ("bfnn.nu_C", None, "Real", "1", 0.3, "nonneg", "update gain of W_C (Table I)"),
-    ("bfnn.nu_G", None, "Real", "1", 0.3, "nonneg", "update gain of W_G (Table I)"),
-    ("bfnn.pos_scale", None, "Real", "m", 0.2, "pos", "position normalisation of the BFNN input"),
-    ("bfnn.vel_scale", None, "Real", "m/s", 0.5, "pos", "velocity normalisation of the BFNN input"),
-    ("bfnn.n_mf", None, "Integer", "", 3, None, "Gaussian membership functions per input"),
-    ("bfnn.n_enhance", None, "Integer", "", 8, None, "enhancement nodes"),
-    ("bfnn.seed", None, "Integer", "", 0, None, "seed of the fixed enhancement weights"),
-    ("robot.q_start", 7, "Real", "rad", list(panda.Q_START), None, "null-space posture target"),
-    ("robot.K_orient", None, "Real", "N.m/rad", 20.0, "nonneg", "orientation-hold stiffness"),
-    ("robot.D_orient", None, "Real", "N.m.s/rad", 1.0, "nonneg", "orientation-hold damping"),
-    ("robot.K_null", None, "Real", "N.m/rad", 3.0, "nonneg", "null-space posture stiffness"),
-    ("robot.D_null", None, "Real", "N.m.s/rad", 0.3, "nonneg", "null-space posture damping"),
-    ("robot.gravity_comp", None, "Boolean", "", True, None, "add the model's joint gravity torque"),
-    ("robot.tool_offset", 3, "Real", "m", [0.0, 0.0, 0.20], None, "probe tip in the last link (flange) frame; plant default probe.length 0.20 (Exudyn's model tool HT is 0.11)"),
-]
 
-_PARAM_INDEX = {p[0]: p for p in PARAMETERS}
 
 
 def _variables() -> list[Variable]:
@@ -176,18 +119,6 @@ def _variables() -> list[Variable]:
            Variable("safety.retract_speed", "parameter", "Real", 0.05, "m/s",
                     "retract speed along the outward normal [m/s]")]
     return vs
-
-
-def parse_setpoints(s: str) -> list[float]:
-    try:
-        vals = [float(x) for x in str(s).replace(";", ",").split(",") if x.strip()]
-    except ValueError:
-        raise BlockError(f"force.setpoints: not a comma-separated list of numbers: {s!r}") from None
-    if not vals:
-        raise BlockError(f"force.setpoints: empty schedule {s!r}")
-    if any(v < 0 or not math.isfinite(v) for v in vals):
-        raise BlockError(f"force.setpoints: magnitudes must be finite and >= 0, got {s!r}")
-    return vals
 
 
 def torque_law(e1c, xi_dot, xa_dot, xa_ddot, z, W_D, W_C, W_G, F_e, q, qd, R_d, P, spec, T):
@@ -246,6 +177,30 @@ _PLAN_OUT = ("probe.position_cmd[*]", "probe.velocity_cmd[*]", "ds.xi_a[*]", "ds
 _FAST_OUT = ("blf.e1[*]", "blf.margin", "blf.force[*]", "robot.tau[*]")
 
 
+class _Plan(NamedTuple):
+    """Results of one planner evaluation (:func:`controller.laws.planner_step` and the port power)."""
+
+    xa_dot: list          # xi_a_dot (m/s, W), 3 floats
+    lambda_norm: float    # Frobenius norm of Lambda_P
+    corr: np.ndarray      # learned correction of Lambda_P (3 x 3)
+    P_ref: float
+    P_star: float
+    P_tot: float
+    E_next: float         # tank energy after the sample
+    a: float              # tank availability
+    port_power: float     # -xi_dot . F_e
+
+
+#: compiled planner: input slices the planner sample fills, output positions it reads
+_PLAN_X_VECTORS = PLAN_IN.span("xi_a", "F_d")
+_PLAN_X_CORR = PLAN_IN["corr"]
+_PLAN_X_REST = PLAN_IN.span("E", "F_meas")
+_PLAN_Y_XA_DOT = PLAN_OUT["xa_dot"]
+_PLAN_Y_CORR = PLAN_OUT["corr"]
+_plan_scalars = itemgetter(*(PLAN_OUT.index(k) for k in (
+    "lambda_norm", "P_ref", "P_star", "P_tot", "E_next", "a", "port_power")))
+
+
 class ControllerBlock(Block):
     """Planner + controller of the paper (see module docstring)."""
 
@@ -255,7 +210,7 @@ class ControllerBlock(Block):
 
     def __init__(self, **params: Any):
         super().__init__(_variables())
-        self._st: dict[str, Any] = {}
+        self._st: ControllerState | None = None
         if params:
             self.configure(**params)
 
@@ -266,10 +221,10 @@ class ControllerBlock(Block):
         Raises BlockError naming the parameter for unknown names and wrong shapes.
         """
         for name, val in params.items():
-            spec = _PARAM_INDEX.get(name)
+            spec = PARAM_INDEX.get(name)
             if spec is None:
                 raise BlockError(f"{self.model_name}: unknown parameter {name!r}")
-            n = spec[1]
+            n = spec.n
             if n is None:
                 if np.ndim(val) != 0:
                     raise BlockError(f"{name}: expected a scalar, got shape {np.shape(val)}")
@@ -282,16 +237,17 @@ class ControllerBlock(Block):
                     self.values[self.vr[f"{name}[{i + 1}]"]] = float(arr[i])
 
     def _p(self, name: str):
-        spec = _PARAM_INDEX[name]
-        if spec[1] is None:
+        n = PARAM_INDEX[name].n
+        if n is None:
             return self.param(name)
-        return np.array([self.param(f"{name}[{i + 1}]") for i in range(spec[1])], dtype=float)
+        return np.array([self.param(f"{name}[{i + 1}]") for i in range(n)], dtype=float)
 
     def _read_params(self) -> dict[str, Any]:
         P: dict[str, Any] = {}
-        for name, n, typ, unit, default, chk, desc in PARAMETERS:
+        for spec in PARAMETERS:
+            name, n, chk = spec.name, spec.n, spec.check
             v = self._p(name)
-            if typ == "Real":
+            if spec.type == "Real":
                 arr = np.atleast_1d(np.asarray(v, dtype=float))
                 if not np.all(np.isfinite(arr)):
                     raise BlockError(f"{name}: must be finite, got {v!r}")
@@ -343,6 +299,7 @@ class ControllerBlock(Block):
         self._Tin = self._T / self._N
         self._spec = bfnn.make_spec(int(P["bfnn.n_mf"]), int(P["bfnn.n_enhance"]), int(P["bfnn.seed"]))
         nf = self._spec.n_features
+        self._init_inner_layout(nf)
         self._build_laws(P, nf)
         self._vr_plan_out = self.vrs(*_PLAN_OUT)
         self._vr_retract, self._vr_retract_speed = self.vr["safety.retract"], self.vr["safety.retract_speed"]
@@ -356,11 +313,7 @@ class ControllerBlock(Block):
             "sensor.force", "probe.position", "probe.velocity", "robot.q", "robot.qd",
             "probe.position_cmd", "probe.velocity_cmd", "robot.tau", "force.desired", "ds.xi_a",
             "ds.xi_a_dot", "blf.e1", "blf.force")}
-        self._st = dict(
-            k=0, kp=0, xi_a=None, xi_a_k=None, t_k=float(t0), xa_dot=np.zeros(3), xa_ddot=np.zeros(3),
-            corr=np.zeros((3, 3)), W_D=np.zeros((nf, 3)), W_C=np.zeros((nf, 3)), W_G=np.zeros((nf, 3)),
-            po_energy=0.0, port_energy=0.0, tank=float(P["tank.energy_init"]), contact=False,
-            t_contact=None, xi0=None, R_d=None, margin_min=math.inf)
+        self._st = ControllerState.start(t0, nf, P["tank.energy_init"])
         # initial outputs (nothing committed: the first sample happens in the first step)
         xi = self._in("probe.position")
         self._out("probe.position_cmd", xi)
@@ -372,9 +325,22 @@ class ControllerBlock(Block):
             tau = panda.gravity_torque(self._in("robot.q"))
         self._out("robot.tau", tau)
         self._set("blf.margin", float(np.min(P["blf.gamma"])))
-        self._set("tank.energy", self._st["tank"])
+        self._set("tank.energy", self._st.tank)
         self._set("tank.scale", 1.0)
         self._set("ds.lambda_norm", math.sqrt(3.0))
+
+    def _init_inner_layout(self, nf: int) -> None:
+        """The compiled inner sample's buffer layout and the slices the samples use."""
+        vin, vout = self._inner_in, self._inner_out = inner_layouts(nf)
+        self._x_inputs = vin.span("xi", "qd")          # read from values in _FAST_IN order
+        self._x_dt = vin.index("dt")
+        self._x_held = vin.span("xi_a_k", "xa_ddot")   # planner outputs held over the inner samples
+        self._x_weights = vin.span("W_D", "W_G")
+        self._y_outputs = vout.span("e1", "tau")       # written to values in _FAST_OUT order
+        self._y_weights = vout.span("W_D", "W_G")
+        if (len(self.vrs(*_FAST_IN)) != self._x_inputs.stop - self._x_inputs.start
+                or len(self.vrs(*_FAST_OUT)) != self._y_outputs.stop - self._y_outputs.start):
+            raise AssertionError("controller: _FAST_IN/_FAST_OUT do not match the inner layout")
 
     def _build_laws(self, P, nf):
         T, Tin, spec = self._T, self._Tin, self._spec
@@ -393,7 +359,7 @@ class ControllerBlock(Block):
 
         self._plan, self._inner = plan, inner
         self._fast = self._fast_plan = None
-        self._fast_views = False     # st["W_*"] are views of the compiled inner sample's input buffer
+        self._fast_views = False     # the state's W_* are views of the compiled inner sample's input buffer
         if not P["controller.compiled"]:
             return
         import os
@@ -403,7 +369,7 @@ class ControllerBlock(Block):
         key = (repr(sorted((k, repr(v.tolist() if isinstance(v, np.ndarray) else v))
                            for k, v in P.items() if k != "_field")), nf, T, Tin)
         if P["controller.mode"] == "torque":
-            shapes = [(3, 1)] * 3 + [(7, 1)] * 2 + [(1, 1)] + [(3, 1)] * 4 + [(3, 3)] + [(nf, 3)] * 3
+            shapes = self._inner_in.shapes
             self._fast = fast_function(("inner",) + key, lambda: flat_function("cosim_inner", inner, shapes),
                                        compile_c, sources=_SOURCES)
         # the planner (field + planner_step) compiled: only worth it as C code (the in-memory
@@ -419,7 +385,7 @@ class ControllerBlock(Block):
         if compile_c:
             try:
                 fp = fast_function(("plan", P["ds.kind"]) + key, lambda: flat_function(
-                    "cosim_plan", plan_flat, [(3, 1)] * 3 + [(3, 3), (1, 1), (3, 1), (3, 1)]), compile_c,
+                    "cosim_plan", plan_flat, PLAN_IN.shapes), compile_c,
                     persist=P["ds.kind"] in _BUILTIN_FIELDS, sources=_SOURCES)
             except Exception:   # noqa: BLE001 - a plug-in field that cannot take CasADi symbols
                 fp = None
@@ -430,21 +396,20 @@ class ControllerBlock(Block):
         """Compiled inner sample: copy the planner-held state into the input buffer and make the
         BFNN weights views of it (after initialisation, a planner sample or a state restore)."""
         ff, st = self._fast, self._st
-        if ff is None or st.get("xi0") is None:
+        if ff is None or st is None or st.xi0 is None:
             return
-        x, nf = ff.x, self._spec.n_features
-        x[24:27], x[27:30], x[30:33], x[33:36] = st["xi_a_k"], st["xa_dot"], st["xa_ddot"], st["xi0"]
-        x[36:45] = np.asarray(st["R_d"], dtype=float).reshape(9)
+        x, L = ff.x, self._inner_in
+        x[L["xi_a_k"]], x[L["xa_dot"]], x[L["xa_ddot"]], x[L["xi0"]] = st.xi_a_k, st.xa_dot, st.xa_ddot, st.xi0
+        x[L["R_d"]] = np.asarray(st.R_d, dtype=float).reshape(9)
         if self._fast_views:
             return
         self._fast_views = True
-        for j, k in enumerate(("W_D", "W_C", "W_G")):
-            a = 45 + 3 * nf * j
-            W = st[k]
+        for k in ("W_D", "W_C", "W_G"):
+            W = getattr(st, k)
             if not (isinstance(W, np.ndarray) and W.base is x):
-                view = x[a:a + 3 * nf].reshape(nf, 3)
+                view = x[L[k]].reshape(L.shape(k))
                 view[...] = W
-                st[k] = view
+                setattr(st, k, view)
 
     def _in(self, name):
         v = self.values
@@ -461,115 +426,153 @@ class ControllerBlock(Block):
     def step(self, t: float, h: float) -> None:
         Tin, st = self._Tin, self._st
         tol = 1e-9 * Tin
-        while self._t0 + st["k"] * Tin <= t + tol:
-            tj = self._t0 + st["k"] * Tin
-            if st["k"] % self._N == 0:
-                self._planner_sample(self._t0 + st["kp"] * self._T)
-                st["kp"] += 1
+        while self._t0 + st.k * Tin <= t + tol:
+            tj = self._t0 + st.k * Tin
+            if st.k % self._N == 0:
+                self._planner_sample(self._t0 + st.kp * self._T)
+                st.kp += 1
             self._control_sample(tj)
-            st["k"] += 1
+            st.k += 1
 
-    # -- one controller sample --------------------------------------------------------------
+    # -- one planner sample (module docstring, steps 1-4) ------------------------------------
+    # 3-vectors as tuples/lists here (NumPy's per-operation cost on 3 elements dominates this
+    # sample); the held state stays NumPy, as the inner sample and the NumPy law use it
     def _planner_sample(self, tk: float) -> None:
-        # 3-vectors as tuples/lists here (NumPy's per-operation cost on 3 elements dominated this
-        # sample); the held state in st stays NumPy, as the inner sample and the NumPy law use it
-        P, st, T = self._P, self._st, self._T
-        v = self.values
+        st, v = self._st, self.values
         F_e = self._get_force(v)
         xi_dot = self._get_vel(v)
-        torque = P["controller.mode"] == "torque"
-        if st["xi_a"] is None:
-            xi = np.array(self._get_pos(v), dtype=float)
-            st["xi_a"] = xi.copy()
-            st["xi0"] = xi.copy()
-            if torque:
-                st["R_d"] = panda.forward_kinematics(self._in("robot.q"), P["robot.tool_offset"])[1]
-        # contact detection and desired force
+        if st.xi_a is None:
+            self._first_sample()
+        nF, n = self._detect_contact(F_e, tk)
+        mag, F_d = self._desired_force(tk, n)
+        xl = st.xi_a.tolist()
+        F_plan = F_e if st.contact else (0.0, 0.0, 0.0)  # free space: below-threshold force = offset/noise
+        if self._fast_plan is not None:
+            plan = self._plan_compiled(xl, F_plan, F_d, xi_dot, F_e)
+        else:
+            plan = self._plan_numpy(st.xi_a, F_plan, F_d, xi_dot, F_e)
+        xdl, mag, F_d = self._retract(F_e, nF, plan.xa_dot, mag, F_d)
+        self._commit(tk, F_e, n, xl, xdl, mag, F_d, plan)
+
+    def _first_sample(self) -> None:
+        """Step 1: the reference and the BFNN input centre start at the measured pose; torque mode
+        holds the orientation ``R(q)``."""
+        st, P = self._st, self._P
+        xi = np.array(self._get_pos(self.values), dtype=float)
+        st.xi_a = xi.copy()
+        st.xi0 = xi.copy()
+        if P["controller.mode"] == "torque":
+            st.R_d = panda.forward_kinematics(self._in("robot.q"), P["robot.tool_offset"])[1]
+
+    def _detect_contact(self, F_e, tk: float):
+        """Step 2, contact: updates the contact flag (and the first contact time); returns ``|F_e|``
+        and the direction of F_d."""
+        P, st = self._P, self._st
         F0, F1, F2 = F_e
         nF = math.sqrt(F0 * F0 + F1 * F1 + F2 * F2)
         thr = P["force.contact_threshold"]
         if nF > thr:
-            if not st["contact"]:
-                st["contact"] = True
-                if st["t_contact"] is None:
-                    st["t_contact"] = tk
-        elif st["contact"] and not P["force.contact_latch"] and nF < 0.5 * thr:
-            st["contact"] = False
+            if not st.contact:
+                st.contact = True
+                if st.t_contact is None:
+                    st.t_contact = tk
+        elif st.contact and not P["force.contact_latch"] and nF < 0.5 * thr:
+            st.contact = False
         n = self._normal0
         if P["force.direction"] == "measured" and nF >= 0.5 * thr:
             n = (F0 / nF, F1 / nF, F2 / nF)
+        return nF, n
+
+    def _desired_force(self, tk: float, n):
+        """Step 2, schedule: ``(|F_d|, F_d)`` at t_k along the direction n (0 before contact)."""
+        P, st = self._P, self._st
         mag = 0.0
-        if st["contact"]:
-            origin = st["t_contact"] if P["force.schedule_from_contact"] else self._t0
+        if st.contact:
+            origin = st.t_contact if P["force.schedule_from_contact"] else self._t0
             sp = P["_setpoints"]
             idx = min(int(math.floor((tk - origin) / P["force.setpoint_period"] + 1e-9)), len(sp) - 1)
             mag = float(sp[max(idx, 0)])
             ramp = P["force.ramp_time"]
             if ramp > 0.0 and idx <= 0:
-                mag *= min(1.0, max(tk - st["t_contact"], 0.0) / ramp)
-        F_d = [mag * n[0], mag * n[1], mag * n[2]]
-        # planner
-        xi_a = st["xi_a"]
-        xl = xi_a.tolist()
-        F_plan = F_e if st["contact"] else (0.0, 0.0, 0.0)  # free space: below-threshold force = offset/noise
-        fp = self._fast_plan
-        if fp is not None:                  # compiled field + planner_step (one C call)
-            x = fp.x
-            x[0:9] = (*xl, *F_plan, *F_d)
-            x[9:18] = st["corr"].reshape(9)
-            x[18:25] = (st["tank"], *xi_dot, *F_e)
-            y = fp()
-            yl = y.tolist()
-            xdl = yl[0:3]
-            corr = y[4:13].reshape(3, 3).copy()
-            lam_norm, P_ref, P_star, P_tot, E_next, a, pp = (yl[3], yl[13], yl[14], yl[15], yl[16],
-                                                             yl[17], yl[18])
-        else:
-            f = np.asarray(P["_field"](xi_a), dtype=float).reshape(3)
-            (xa_dot, Lam, corr, L_R, Xi, P_ref, P_star, P_tot, E_next, a) = self._plan(
-                f, np.array(F_plan, dtype=float), np.array(F_d), st["corr"], st["tank"])
-            xdl = np.asarray(xa_dot, dtype=float).reshape(3).tolist()
-            lam_norm = float(np.linalg.norm(Lam))
-            P_ref, P_star, P_tot, a = (float(np.asarray(x).reshape(())) for x in (P_ref, P_star, P_tot, a))
-            corr = np.asarray(corr, dtype=float).reshape(3, 3)
-            E_next = float(np.asarray(E_next).reshape(()))
-            pp = float(laws.port_power(np.array(xi_dot), np.array(F_e)))
-        if nF >= 0.5 * thr:                                 # last measured outward normal
-            st["retract_omega"] = (F0 / nF, F1 / nF, F2 / nF)
-        if v[self._vr_retract] > 0.5:   # safety retract: away from the tissue
-            omega = st.get("retract_omega")
+                mag *= min(1.0, max(tk - st.t_contact, 0.0) / ramp)
+        return mag, [mag * n[0], mag * n[1], mag * n[2]]
+
+    def _plan_compiled(self, xl, F_plan, F_d, xi_dot, F_e) -> _Plan:
+        """Step 3 as one C call: the compiled field + planner_step (+ the port power)."""
+        st, fp = self._st, self._fast_plan
+        x = fp.x
+        x[_PLAN_X_VECTORS] = (*xl, *F_plan, *F_d)
+        x[_PLAN_X_CORR] = st.corr.reshape(9)
+        x[_PLAN_X_REST] = (st.tank, *xi_dot, *F_e)
+        y = fp()
+        yl = y.tolist()
+        lam_norm, P_ref, P_star, P_tot, E_next, a, pp = _plan_scalars(yl)
+        return _Plan(yl[_PLAN_Y_XA_DOT], lam_norm, y[_PLAN_Y_CORR].reshape(3, 3).copy(),
+                     P_ref, P_star, P_tot, E_next, a, pp)
+
+    def _plan_numpy(self, xi_a, F_plan, F_d, xi_dot, F_e) -> _Plan:
+        """Step 3 in NumPy (the field evaluated on the reference state)."""
+        st = self._st
+        f = np.asarray(self._P["_field"](xi_a), dtype=float).reshape(3)
+        (xa_dot, Lam, corr, L_R, Xi, P_ref, P_star, P_tot, E_next, a) = self._plan(
+            f, np.array(F_plan, dtype=float), np.array(F_d), st.corr, st.tank)
+        xdl = np.asarray(xa_dot, dtype=float).reshape(3).tolist()
+        lam_norm = float(np.linalg.norm(Lam))
+        P_ref, P_star, P_tot, a = (float(np.asarray(x).reshape(())) for x in (P_ref, P_star, P_tot, a))
+        corr = np.asarray(corr, dtype=float).reshape(3, 3)
+        E_next = float(np.asarray(E_next).reshape(()))
+        pp = float(laws.port_power(np.array(xi_dot), np.array(F_e)))
+        return _Plan(xdl, lam_norm, corr, P_ref, P_star, P_tot, E_next, a, pp)
+
+    def _retract(self, F_e, nF: float, xdl, mag: float, F_d):
+        """Safety retract: remembers the last measured outward normal; while ``safety.retract`` is
+        set, overrides the planner velocity with the retract motion along it and drops F_d.
+        Returns ``(xi_a_dot, |F_d|, F_d)``."""
+        st, v = self._st, self.values
+        if nF >= 0.5 * self._P["force.contact_threshold"]:     # last measured outward normal
+            F0, F1, F2 = F_e
+            st.retract_omega = (F0 / nF, F1 / nF, F2 / nF)
+        if v[self._vr_retract] > 0.5:   # away from the tissue
+            omega = st.retract_omega
             if omega is None:
                 omega = self._normal0
             s_r = v[self._vr_retract_speed]
             xdl = [s_r * omega[0], s_r * omega[1], s_r * omega[2]]
             mag, F_d = 0.0, [0.0, 0.0, 0.0]
-        st["corr"] = corr
-        st["tank"] = float(E_next)
-        st["po_energy"] += T * float(P_tot)
-        st["port_energy"] += T * pp
-        if st["kp"] > 0:
-            xp = st["xa_dot"]
+        return xdl, mag, F_d
+
+    def _commit(self, tk: float, F_e, n, xl, xdl, mag: float, F_d, plan: _Plan) -> None:
+        """Steps 3-4 after the plan: held state, outputs, then ``xi_a += T xi_a_dot``."""
+        st, T, v = self._st, self._T, self.values
+        st.corr = plan.corr
+        st.tank = float(plan.E_next)
+        st.po_energy += T * float(plan.P_tot)
+        st.port_energy += T * plan.port_power
+        if st.kp > 0:
+            xp = st.xa_dot
             xdd = [(xdl[0] - xp[0]) / T, (xdl[1] - xp[1]) / T, (xdl[2] - xp[2]) / T]
         else:
             xdd = [0.0, 0.0, 0.0]
-        st["xa_ddot"] = np.array(xdd)
-        st["xa_dot"], st["xi_a_k"], st["t_k"] = np.array(xdl), xi_a.copy(), tk
+        st.xa_ddot = np.array(xdd)
+        st.xa_dot, st.xi_a_k, st.t_k = np.array(xdl), st.xi_a.copy(), tk
         # outputs (held until the next sample), one pass over precomputed value references
+        F0, F1, F2 = F_e
         meas = F0 * n[0] + F1 * n[1] + F2 * n[2]
-        c = st["contact"]
+        c = st.contact
         vals = (xl + xdl + xl + xdl + F_d
                 + [mag, meas, meas - mag if c else 0.0, 1.0 if c else 0.0,
-                   lam_norm, float(P_tot), st["po_energy"], float(P_ref), float(P_star), pp,
-                   st["port_energy"], st["tank"], float(a)])
+                   plan.lambda_norm, float(plan.P_tot), st.po_energy, float(plan.P_ref),
+                   float(plan.P_star), plan.port_power, st.port_energy, st.tank, float(plan.a)])
         for i, x in zip(self._vr_plan_out, vals):
             v[i] = x
         # advance the reference
-        st["xi_a"] = np.array([xl[0] + T * xdl[0], xl[1] + T * xdl[1], xl[2] + T * xdl[2]])
+        st.xi_a = np.array([xl[0] + T * xdl[0], xl[1] + T * xdl[1], xl[2] + T * xdl[2]])
         if self._fast is not None and self._fast_views:
-            self._fast.x[24:33] = (*xl, *xdl, *xdd)   # xi_a_k, xa_dot, xa_ddot; the rest is held
+            self._fast.x[self._x_held] = (*xl, *xdl, *xdd)   # the rest of the buffer is held
         else:
             self._fast_sync()
 
+    # -- one inner sample (module docstring, step 5) -----------------------------------------
     def _control_sample(self, tj: float) -> None:
         """Tracking error and (torque mode) BLF + torque map at the inner rate (:func:`inner_law`).
 
@@ -580,42 +583,43 @@ class ControllerBlock(Block):
         ff = self._fast
         if ff is not None:                  # compiled: one call on a flat buffer, no allocation
             v, x = self.values, ff.x
-            x[0:23] = self._get_fast_in(v)
-            x[23] = tj - st["t_k"]
+            x[self._x_inputs] = self._get_fast_in(v)
+            x[self._x_dt] = tj - st.t_k
             y = ff()
-            x[45:] = y[14:]                 # BFNN weights (st["W_*"] are views of x)
-            for i, yv in zip(self._vr_fast_out, y[0:14].tolist()):
+            x[self._x_weights] = y[self._y_weights]     # BFNN weights (the state's W_* are views of x)
+            for i, yv in zip(self._vr_fast_out, y[self._y_outputs].tolist()):
                 v[i] = yv
             marg = v[self._vr_margin]
-            if marg < st["margin_min"]:
-                st["margin_min"] = marg
+            if marg < st.margin_min:
+                st.margin_min = marg
             return
         xi = self._in("probe.position")
         xi_dot = self._in("probe.velocity")
         if P["controller.mode"] == "torque":
             e1, marg, F_c, tau, W_D, W_C, W_G = self._inner(
                 xi, xi_dot, self._in("sensor.force"), self._in("robot.q"), self._in("robot.qd"),
-                tj - st["t_k"], st["xi_a_k"], st["xa_dot"], st["xa_ddot"], st["xi0"], st["R_d"],
-                st["W_D"], st["W_C"], st["W_G"])
-            st["W_D"], st["W_C"], st["W_G"] = W_D, W_C, W_G
+                tj - st.t_k, st.xi_a_k, st.xa_dot, st.xa_ddot, st.xi0, st.R_d,
+                st.W_D, st.W_C, st.W_G)
+            st.W_D, st.W_C, st.W_G = W_D, W_C, W_G
             self._out("blf.force", F_c)
             self._out("robot.tau", tau)
         else:
             gamma = P["blf.gamma"]
-            e1 = xi - (st["xi_a_k"] + (tj - st["t_k"]) * st["xa_dot"])
+            e1 = xi - (st.xi_a_k + (tj - st.t_k) * st.xa_dot)
             marg = blf.margin(e1, gamma)
         marg = float(marg)
-        st["margin_min"] = min(st["margin_min"], marg)
+        st.margin_min = min(st.margin_min, marg)
         self._out("blf.e1", e1)
         self._set("blf.margin", marg)
 
     # -- state ------------------------------------------------------------------------------
     def get_internal_state(self) -> Any:
-        return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self._st.items()}
+        """The held state as a dict of copies (:meth:`controller.state.ControllerState.to_dict`)."""
+        return {} if self._st is None else self._st.to_dict()
 
     def set_internal_state(self, state: Any) -> None:
-        if state is None:
+        if not state:
             return
-        self._st = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in state.items()}
+        self._st = ControllerState.from_dict(state)
         self._fast_views = False
         self._fast_sync()

@@ -1,0 +1,101 @@
+"""The controller block's parameter table and the parsing of its string-valued entries."""
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+from cosim.block import BlockError
+
+from controller import panda
+
+__all__ = ["Parameter", "PARAMETERS", "PARAM_INDEX", "parse_setpoints"]
+
+
+class Parameter(NamedTuple):
+    """One parameter of the controller block."""
+
+    name: str
+    #: vector length; None for a scalar
+    n: int | None
+    #: FMI type: Real | Integer | Boolean | String
+    type: str
+    unit: str
+    default: Any
+    #: range check of Real values: "pos" (> 0), "nonneg" (>= 0) or None
+    check: str | None
+    description: str
+
+
+PARAMETERS: list[Parameter] = [
+    Parameter("controller.mode", None, "String", "", "ideal", None, "ideal (probe commands) | torque (Panda joint torques)"),
+    Parameter("controller.rate", None, "Real", "Hz", 100.0, "pos", "controller sample rate"),
+    Parameter("controller.inner_rate", None, "Real", "Hz", 1000.0, "pos", "torque mode: rate of the BLF/torque loop (integer multiple of controller.rate)"),
+    Parameter("controller.compiled", None, "Boolean", "", True, None, "torque mode: evaluate the BLF/BFNN/torque law as a compiled CasADi Function (same code, faster); false = NumPy"),
+    Parameter("ds.kind", None, "String", "", "line", None, "nominal DS: ds1 | ds2 | limit_cycle | line | module:function"),
+    Parameter("ds.plane", None, "String", "", "xy", None, "plane of the planar fields (xy | xz | yz)"),
+    Parameter("ds.goal", 3, "Real", "m", [0.75, 0.16, 0.05], None, "target of the straight-line DS (eq. 40), W"),
+    Parameter("ds.Q", 3, "Real", "1/s", [3.0, 3.0, 3.0], "nonneg", "gain diagonal of the straight-line DS (eq. 40)"),
+    Parameter("ds.center", 3, "Real", "m", [0.0, 0.0, 0.0], None, "centre of the limit cycle (eq. 37-38), W"),
+    Parameter("ds.K_a", None, "Real", "1/s", 4.0, "nonneg", "radial gain of the limit cycle"),
+    Parameter("ds.r0", None, "Real", "m", 0.25, "nonneg", "radius of the limit cycle"),
+    Parameter("ds.theta_dot", None, "Real", "rad/s", 0.5, None, "angular rate of the limit cycle"),
+    Parameter("adapt.K_r", None, "Real", "m/(N.s)", 0.1, "nonneg", "force-error scaling K_r (Table I K_f), eq. 9"),
+    Parameter("adapt.K_u", None, "Real", "1/W", 0.5, "nonneg", "passivity learning rate K_u, eq. 29"),
+    Parameter("adapt.mode", None, "String", "", "rebase", None, "rebase (eq. 29 each sample) | accumulate (iterative learning)"),
+    Parameter("adapt.mask", 3, "Real", "1", [1.0, 1.0, 1.0], "nonneg", "axes the modulation acts on (1 = modulated)"),
+    Parameter("adapt.correction_max", None, "Real", "1", 2.0, "nonneg", "Frobenius-norm bound of the learned correction of Lambda_P"),
+    Parameter("adapt.inv_rho_max", None, "Real", "1", 10.0, "pos", "upper clip of 1/|rho| (bounds Xi_P)"),
+    Parameter("adapt.switch_width", None, "Real", "N", 0.5, "pos", "width of the free-space -> contact blend of Xi_P"),
+    Parameter("force.setpoints", None, "String", "", "5", None, "desired normal force magnitudes in N, comma separated, stepped every period"),
+    Parameter("force.setpoint_period", None, "Real", "s", 10.0, "pos", "time between setpoint steps"),
+    Parameter("force.schedule_from_contact", None, "Boolean", "", True, None, "schedule clock starts at first contact (else at t0)"),
+    Parameter("force.contact_threshold", None, "Real", "N", 1.0, "pos", "measured |F_e| above which contact is detected"),
+    Parameter("force.contact_latch", None, "Boolean", "", True, None, "contact stays detected after the first contact"),
+    Parameter("force.ramp_time", None, "Real", "s", 0.0, "nonneg", "first setpoint ramped linearly from 0 over this time after the first contact (0 = step)"),
+    Parameter("force.direction", None, "String", "", "measured", None, "direction of F_d: measured (F_e/|F_e|) | fixed (force.normal)"),
+    Parameter("force.normal", 3, "Real", "1", [0.0, 0.0, 1.0], None, "nominal outward normal (W), used for fixed direction and as fallback"),
+    Parameter("tank.enabled", None, "Boolean", "", False, None, "energy-tank passivity controller on"),
+    Parameter("tank.energy_init", None, "Real", "J", 1.0, "nonneg", "initial tank energy (budget)"),
+    Parameter("tank.energy_max", None, "Real", "J", 2.0, "nonneg", "tank capacity"),
+    Parameter("tank.energy_low", None, "Real", "J", 0.2, "pos", "energy below which the planner output is scaled down"),
+    Parameter("blf.gamma", 3, "Real", "m", [0.05, 0.05, 0.05], "pos", "state constraint |e_1i| < gamma_i (Table I)"),
+    Parameter("blf.delta1", 3, "Real", "1/s", [23.0, 23.0, 25.0], "nonneg", "virtual control gain Delta_1 (Table I)"),
+    Parameter("blf.delta_p", 3, "Real", "N.s/m", [3.0, 3.0, 3.0], "nonneg", "linear gain delta_p (Table I)"),
+    Parameter("blf.delta_r", 3, "Real", "N", [50.0, 50.0, 75.0], "nonneg", "robust gain delta_r (Table I)"),
+    Parameter("blf.sign_mode", None, "String", "", "tanh", None, "tanh (boundary layer, default) | sign"),
+    Parameter("blf.boundary_layer", None, "Real", "m/s", 0.1, "pos", "boundary layer eps of tanh(e_2/eps)"),
+    Parameter("bfnn.beta_D", None, "Real", "1/s", 5.0, "nonneg", "sigma-modification of W_D (Table I)"),
+    Parameter("bfnn.beta_C", None, "Real", "1/s", 5.0, "nonneg", "sigma-modification of W_C (Table I)"),
+    Parameter("bfnn.beta_G", None, "Real", "1/s", 5.0, "nonneg", "sigma-modification of W_G (Table I)"),
+    Parameter("bfnn.nu_D", None, "Real", "1", 0.3, "nonneg", "update gain of W_D (Table I)"),
+    Parameter("bfnn.nu_C", None, "Real", "1", 0.3, "nonneg", "update gain of W_C (Table I)"),
+    Parameter("bfnn.nu_G", None, "Real", "1", 0.3, "nonneg", "update gain of W_G (Table I)"),
+    Parameter("bfnn.pos_scale", None, "Real", "m", 0.2, "pos", "position normalisation of the BFNN input"),
+    Parameter("bfnn.vel_scale", None, "Real", "m/s", 0.5, "pos", "velocity normalisation of the BFNN input"),
+    Parameter("bfnn.n_mf", None, "Integer", "", 3, None, "Gaussian membership functions per input"),
+    Parameter("bfnn.n_enhance", None, "Integer", "", 8, None, "enhancement nodes"),
+    Parameter("bfnn.seed", None, "Integer", "", 0, None, "seed of the fixed enhancement weights"),
+    Parameter("robot.q_start", 7, "Real", "rad", list(panda.Q_START), None, "null-space posture target"),
+    Parameter("robot.K_orient", None, "Real", "N.m/rad", 20.0, "nonneg", "orientation-hold stiffness"),
+    Parameter("robot.D_orient", None, "Real", "N.m.s/rad", 1.0, "nonneg", "orientation-hold damping"),
+    Parameter("robot.K_null", None, "Real", "N.m/rad", 3.0, "nonneg", "null-space posture stiffness"),
+    Parameter("robot.D_null", None, "Real", "N.m.s/rad", 0.3, "nonneg", "null-space posture damping"),
+    Parameter("robot.gravity_comp", None, "Boolean", "", True, None, "add the model's joint gravity torque"),
+    Parameter("robot.tool_offset", 3, "Real", "m", [0.0, 0.0, 0.20], None, "probe tip in the last link (flange) frame; plant default probe.length 0.20 (Exudyn's model tool HT is 0.11)"),
+]
+
+#: the table by name
+PARAM_INDEX: dict[str, Parameter] = {p.name: p for p in PARAMETERS}
+
+
+def parse_setpoints(s: str) -> list[float]:
+    """The ``force.setpoints`` schedule (N): comma- or semicolon-separated magnitudes, finite, >= 0."""
+    try:
+        vals = [float(x) for x in str(s).replace(";", ",").split(",") if x.strip()]
+    except ValueError:
+        raise BlockError(f"force.setpoints: not a comma-separated list of numbers: {s!r}") from None
+    if not vals:
+        raise BlockError(f"force.setpoints: empty schedule {s!r}")
+    if any(v < 0 or not math.isfinite(v) for v in vals):
+        raise BlockError(f"force.setpoints: magnitudes must be finite and >= 0, got {s!r}")
+    return vals

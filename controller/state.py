@@ -1,0 +1,74 @@
+"""The controller block's internal state: what one sample hands to the next (and, as a dict, what
+``get_internal_state``/``set_internal_state`` save and restore)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+__all__ = ["ControllerState"]
+
+
+@dataclass
+class ControllerState:
+    """Held state of :class:`controller.block.ControllerBlock` between samples (SI units, frame W)."""
+
+    #: inner samples taken (the inner grid is ``t0 + k T_in``)
+    k: int = 0
+    #: planner samples taken (the planner grid is ``t0 + kp T``)
+    kp: int = 0
+    #: reference xi_a for the next planner sample; None until the first sample
+    xi_a: np.ndarray | None = None
+    #: reference at the last planner sample (the inner samples extrapolate from it)
+    xi_a_k: np.ndarray | None = None
+    #: time of the last planner sample
+    t_k: float = 0.0
+    #: planner velocity xi_a_dot of the last planner sample
+    xa_dot: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    #: finite difference of xi_a_dot over the last planner interval
+    xa_ddot: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    #: learned correction of Lambda_P
+    corr: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    #: BFNN weights (n_features x 3); views of the compiled inner sample's input buffer when compiled
+    W_D: np.ndarray | None = None
+    W_C: np.ndarray | None = None
+    W_G: np.ndarray | None = None
+    #: integral of P_tot
+    po_energy: float = 0.0
+    #: integral of the port power -xi_dot . F_e
+    port_energy: float = 0.0
+    #: energy-tank level
+    tank: float = 0.0
+    contact: bool = False
+    #: time of the first contact; None before it
+    t_contact: float | None = None
+    #: BFNN input centre (the probe position at the first sample)
+    xi0: np.ndarray | None = None
+    #: flange orientation to hold (torque mode; the one at the first sample)
+    R_d: np.ndarray | None = None
+    #: smallest barrier margin seen
+    margin_min: float = math.inf
+    #: last measured outward normal F_e/|F_e| (the retract direction); None before one is measured
+    retract_omega: tuple[float, float, float] | None = None
+
+    @classmethod
+    def start(cls, t0: float, n_features: int, tank: float) -> "ControllerState":
+        """The state before the first sample at ``t0``."""
+        return cls(t_k=float(t0), W_D=np.zeros((n_features, 3)), W_C=np.zeros((n_features, 3)),
+                   W_G=np.zeros((n_features, 3)), tank=float(tank))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields by name, arrays copied (the weights may be views of a buffer): the block's
+        saved internal state, a plain dict so that a saved state does not depend on this class."""
+        return {f.name: _copied(getattr(self, f.name)) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "ControllerState":
+        """The state of a :meth:`to_dict` snapshot (arrays copied)."""
+        return cls(**{k: _copied(v) for k, v in d.items()})
+
+
+def _copied(v: Any) -> Any:
+    return v.copy() if isinstance(v, np.ndarray) else v
