@@ -345,22 +345,6 @@ def _exudyn_share(sc, name: str, cap: dict) -> float:
     return acc[0]
 
 
-def _plant_apply_inputs(blk) -> Callable[[], None]:
-    """Hand the plant block's current input values to its Exudyn model (what ``step`` does first)."""
-    model = blk.model
-    if hasattr(blk, "_i_tau"):
-        idx = blk._i_tau
-        return lambda: model.set_inputs([blk.values[i] for i in idx])
-    return lambda: model.set_inputs(*blk._cmds())
-
-
-def _plant_outputs(blk) -> Callable[[float], None]:
-    """The plant block's own output code (tip, contact law, F/T sensor model) for a step ``h``."""
-    if hasattr(blk, "_outputs"):
-        return blk._outputs
-    return lambda h: blk._write_outputs(*blk.model.tip(), h)
-
-
 def _monolithic(sc, with_controller: bool = True) -> dict:
     """One Exudyn solve: plant model + controller block's step in a PreStepUserFunction.
 
@@ -403,9 +387,9 @@ def _monolithic(sc, with_controller: bool = True) -> dict:
         sub = int(plant.substeps)
         dt = h / sub
         model.substep = dt
-        contact_pre = getattr(model, "_pre_step", None)
-        apply_inputs = _plant_apply_inputs(plant)
-        outputs = _plant_outputs(plant)
+        contact_pre = model.pre_step
+        apply_inputs = plant.apply_inputs     # what the plant's step does first
+        outputs = plant.write_outputs         # the plant's own outputs (tip, contact law, F/T sensor)
         gs = sc.experiment.master == "gauss-seidel" and system.order.index(cn) < system.order.index(pn)
         t0s = sc.experiment.start_time
         state = {"i": 0}
@@ -441,9 +425,9 @@ def _monolithic(sc, with_controller: bool = True) -> dict:
             return True
 
         mbs.SetPreStepUserFunction(pre_step)
-        from plant.solver import _settings
+        from plant.solver import simulation_settings
 
-        sim = _settings(n * sub, n * h)
+        sim = simulation_settings(n * sub, n * h)
         sim.timeIntegration.startTime = t0s
         sim.timeIntegration.endTime = t0s + n * h
         # Exudyn's faster mode here: a Jacobian per step (1.1 Newton iterations per step) beats

@@ -33,42 +33,42 @@ from plant.solver import IncrementalSolver
 __all__ = ["ProbePlant", "PandaPlant"]
 
 
-def _P(name, start, unit, desc, type_="Real"):
+def _parameter(name, start, unit, desc, type_="Real"):
     return Variable(name, "parameter", type_, start, unit, desc)
 
 
 def _tissue_parameters(env: str, surface_height: float, substeps: int) -> list[Variable]:
     d = TissueParams()
     return [
-        _P("tissue.environment", env, "", "tissue environment: none | flat | force_field | "
+        _parameter("tissue.environment", env, "", "tissue environment: none | flat | force_field | "
            "irregular | abdomen | module:function (a user geometry, see plant.tissue.load_geometry; "
            "unknown to the controller)", "String"),
-        _P("tissue.stiffness", d.stiffness, "N/m^n", "Hunt-Crossley stiffness k of F = k d^n (1 + c d_dot); "
+        _parameter("tissue.stiffness", d.stiffness, "N/m^n", "Hunt-Crossley stiffness k of F = k d^n (1 + c d_dot); "
            "k0 of the abdomen"),
-        _P("tissue.exponent", d.exponent, "1", "Hunt-Crossley exponent n"),
-        _P("tissue.damping", d.damping, "s/m", "Hunt-Crossley damping c of F = k d^n (1 + c d_dot)"),
-        _P("tissue.friction", d.friction, "1", "Coulomb friction coefficient (regularised), 0 = off"),
-        _P("tissue.surface_height", surface_height, "m", "flat: height z of the tissue plane (W)"),
-        _P("tissue.field_gain", d.field_gain, "N/m2", "force_field: K_e of F = K_e (R_0 - r)^2 e_r"),
-        _P("tissue.field_radius", d.field_radius, "m", "force_field: radius R_0 of the field's support"),
+        _parameter("tissue.exponent", d.exponent, "1", "Hunt-Crossley exponent n"),
+        _parameter("tissue.damping", d.damping, "s/m", "Hunt-Crossley damping c of F = k d^n (1 + c d_dot)"),
+        _parameter("tissue.friction", d.friction, "1", "Coulomb friction coefficient (regularised), 0 = off"),
+        _parameter("tissue.surface_height", surface_height, "m", "flat: height z of the tissue plane (W)"),
+        _parameter("tissue.field_gain", d.field_gain, "N/m2", "force_field: K_e of F = K_e (R_0 - r)^2 e_r"),
+        _parameter("tissue.field_radius", d.field_radius, "m", "force_field: radius R_0 of the field's support"),
         *real_vector("tissue.field_center", 2, "parameter", "m", "force_field: centre (x, y) in W",
                      d.field_center),
         *real_vector("tissue.object_axes", 2, "parameter", "m",
                      "irregular: superellipse semi-axes (a along x, b along y)", d.object_axes),
-        _P("tissue.object_exponent", d.object_exponent, "1", "irregular: superellipse exponent m"),
+        _parameter("tissue.object_exponent", d.object_exponent, "1", "irregular: superellipse exponent m"),
         *real_vector("tissue.object_center", 2, "parameter", "m", "irregular: centre (x, y) in W",
                      d.object_center),
         *real_vector("tissue.abdomen_center", 3, "parameter", "m",
                      "abdomen: a point of the cylinder axis (along y), W", d.abdomen_center),
-        _P("tissue.abdomen_radius", d.abdomen_radius, "m", "abdomen: cylinder radius"),
-        _P("tissue.stiffness_variation", d.stiffness_variation, "1",
+        _parameter("tissue.abdomen_radius", d.abdomen_radius, "m", "abdomen: cylinder radius"),
+        _parameter("tissue.stiffness_variation", d.stiffness_variation, "1",
            "abdomen: amplitude a of k(x) = k0 (1 + a sin(2 pi (x - x_c) / L))"),
-        _P("tissue.stiffness_wavelength", d.stiffness_wavelength, "m", "abdomen: wavelength L of k(x)"),
-        _P("sensor.noise_std", 0.0, "N", "F/T sensor white noise standard deviation (N; N.m for torque)"),
-        _P("sensor.drift_rate", 0.0, "N/s0.5", "F/T sensor zero-offset random walk intensity (N/sqrt(s))"),
-        _P("sensor.cutoff", 0.0, "Hz", "F/T sensor first-order low-pass cut-off, 0 = off"),
-        _P("sensor.seed", 0, "", "seed of the sensor's random stream", "Integer"),
-        _P("plant.substeps", substeps, "", "internal Exudyn steps per communication step", "Integer"),
+        _parameter("tissue.stiffness_wavelength", d.stiffness_wavelength, "m", "abdomen: wavelength L of k(x)"),
+        _parameter("sensor.noise_std", 0.0, "N", "F/T sensor white noise standard deviation (N; N.m for torque)"),
+        _parameter("sensor.drift_rate", 0.0, "N/s0.5", "F/T sensor zero-offset random walk intensity (N/sqrt(s))"),
+        _parameter("sensor.cutoff", 0.0, "Hz", "F/T sensor first-order low-pass cut-off, 0 = off"),
+        _parameter("sensor.seed", 0, "", "seed of the sensor's random stream", "Integer"),
+        _parameter("plant.substeps", substeps, "", "internal Exudyn steps per communication step", "Integer"),
     ]
 
 
@@ -107,7 +107,6 @@ class _PlantBlock(Block):
         self._i_st = self.vrs("sensor.torque[*]")
         self._i_k = vr["tissue.local_stiffness"]
         self._i_in = [i for i, v in enumerate(self.variables) if v.causality == "input"]
-        self._names_in = [self.variables[i].name for i in self._i_in]
 
     # -- parameter checking ------------------------------------------------------------------
     def _bad(self, name, value, why):
@@ -239,10 +238,10 @@ class ProbePlant(_PlantBlock):
     def __init__(self):
         super().__init__([
             *_tissue_parameters("flat", -0.01, 2),
-            _P("probe.mass", 0.5, "kg", "mass of the probe body"),
-            _P("servo.stiffness", 1.0e4, "N/m", "servo spring to the commanded position (0 = off)"),
-            _P("servo.damping", 150.0, "N.s/m", "servo damper to the commanded velocity (0 = off)"),
-            _P("probe.gravity", 0.0, "m/s2", "gravity acting on the probe along -z (W); 0: the "
+            _parameter("probe.mass", 0.5, "kg", "mass of the probe body"),
+            _parameter("servo.stiffness", 1.0e4, "N/m", "servo spring to the commanded position (0 = off)"),
+            _parameter("servo.damping", 150.0, "N.s/m", "servo damper to the commanded velocity (0 = off)"),
+            _parameter("probe.gravity", 0.0, "m/s2", "gravity acting on the probe along -z (W); 0: the "
                "servo carries the probe"),
             *real_vector("probe.position_start", 3, "parameter", "m", "initial probe position, W"),
             *real_vector("probe.velocity_start", 3, "parameter", "m/s", "initial probe velocity, W"),
@@ -260,6 +259,15 @@ class ProbePlant(_PlantBlock):
         v = self.values
         return ([v[i] for i in self._i_pc], [v[i] for i in self._i_vc], [v[i] for i in self._i_fc])
 
+    def apply_inputs(self) -> None:
+        """Hand the current commands to the Exudyn model, held over the coming step."""
+        self.model.set_inputs(*self._cmds())
+
+    def write_outputs(self, h: float) -> None:
+        """All outputs from the current system state, at the end of a step ``h``."""
+        p, vel = self.model.tip()
+        self._write_outputs(p, vel, h)
+
     def initialize(self, t0):
         from plant.probe import ProbeModel
 
@@ -272,17 +280,15 @@ class ProbePlant(_PlantBlock):
         v0 = self._vec("probe.velocity_start", 3)
         self._check_inputs()
         self.model = ProbeModel(self.tissue, mass, ks, ds, p0, v0, g)
-        self.model.set_inputs(*self._cmds())  # before the solver computes initial accelerations
+        self.apply_inputs()  # before the solver computes initial accelerations
         self.solver = IncrementalSolver(self.model.mbs, self.substeps, newton="jacobian")
-        p, vel = self.model.tip()
-        self._write_outputs(p, vel, 0.0)
+        self.write_outputs(0.0)
 
     def step(self, t, h):
         self._check_inputs()
-        self.model.set_inputs(*self._cmds())
+        self.apply_inputs()
         self.solver.advance(t, h)
-        p, vel = self.model.tip()
-        self._write_outputs(p, vel, h)
+        self.write_outputs(h)
 
 
 class PandaPlant(_PlantBlock):
@@ -301,7 +307,7 @@ class PandaPlant(_PlantBlock):
             *real_vector("robot.q_start", 7, "parameter", "rad",
                          "initial joint angles (default: tip at W (0.45, 0.05, 0.30), probe down)",
                          DEFAULT_Q_START),
-            _P("probe.length", DEFAULT_PROBE_LENGTH, "m", "flange to probe tip along the flange z axis"),
+            _parameter("probe.length", DEFAULT_PROBE_LENGTH, "m", "flange to probe tip along the flange z axis"),
             *real_vector("robot.tau", 7, "input", "N.m", "joint torques (about the joint axes)"),
             *_common_outputs("at the flange"),
             *real_vector("robot.q", 7, "output", "rad", "joint angles"),
@@ -322,10 +328,19 @@ class PandaPlant(_PlantBlock):
         self._check_inputs()
         self.model = PandaModel(self.tissue, q0, length)
         self.model.substep = 1e-3 / self.substeps
-        self.model.set_inputs(self._get_tau(self.values))
+        self.apply_inputs()
         self._outputs(0.0)
         self.model.refresh_contact(*self._mid[1:])  # before the solver's initial accelerations
-        self.solver = IncrementalSolver(self.model.mbs, self.substeps, pre_step=self.model._pre_step)
+        self.solver = IncrementalSolver(self.model.mbs, self.substeps, pre_step=self.model.pre_step)
+
+    def apply_inputs(self) -> None:
+        """Hand the current joint torques to the Exudyn model, held over the coming step."""
+        self.model.set_inputs(self._get_tau(self.values))
+
+    def write_outputs(self, h: float) -> None:
+        """All outputs from the current system state, at the end of a step ``h`` (and the tip
+        kinematics at the coming step's mid-step prediction)."""
+        self._outputs(h)
 
     def _outputs(self, h, st=None):
         """All outputs from the current system state (``st``: that state if already read), and the
@@ -347,7 +362,7 @@ class PandaPlant(_PlantBlock):
         self._check_inputs()
         v = self.values
         m = self.model
-        m.set_inputs(self._get_tau(v))
+        self.apply_inputs()
         m.substep = h / self.substeps
         mid = self._mid
         if mid is None or mid[0] != 0.5 * m.substep:  # another step size, or restored: recompute

@@ -25,6 +25,9 @@ __all__ = ["ProbeModel"]
 class ProbeModel:
     """Exudyn system of the probe variant (see module docstring)."""
 
+    #: the model's own PreStepUserFunction (none: the contact is a connector user function)
+    pre_step = None
+
     def __init__(self, tissue: TissueParams, mass: float, servo_k: float, servo_d: float,
                  p0, v0=(0.0, 0.0, 0.0), gravity: float = 0.0):
         self.tissue = tissue
@@ -51,7 +54,7 @@ class ProbeModel:
                 f = contact(u, v, tp)[0]
                 return [-f[0], -f[1], -f[2]]
 
-            self._uf = tissue_force
+            self._uf = tissue_force   # keep the Python function alive
             mbs.AddObject(eii.ObjectConnectorCartesianSpringDamper(
                 markerNumbers=[mg, self.marker], springForceUserFunction=tissue_force,
                 visualization=eii.VObjectConnectorCartesianSpringDamper(show=False)))
@@ -71,9 +74,6 @@ class ProbeModel:
         mbs.SetLoadParameter(self.push, "loadVector",
                              [d * v_cmd[0] + f_cmd[0], d * v_cmd[1] + f_cmd[1],
                               d * v_cmd[2] + f_cmd[2] - self.mass * self.gravity])
-
-    def invalidate_inputs(self) -> None:
-        self._last_cmd = None
 
     def tip(self):
         """Position (m, W) and velocity (m/s, W) of the probe tip; lists of 3 floats."""

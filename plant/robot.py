@@ -53,8 +53,8 @@ DEFAULT_TIP_START = (0.45, 0.05, 0.30)
 #: -2.2, 0, 1.9, 0.78)) rounded to 1e-4 rad (tip within 0.05 mm, probe axis within 0.01 deg)
 DEFAULT_Q_START = Q_START
 
-_P = exu.OutputVariableType.Position
-_V = exu.OutputVariableType.Velocity
+_POSITION = exu.OutputVariableType.Position
+_VELOCITY = exu.OutputVariableType.Velocity
 
 
 def make_robot(probe_length: float = DEFAULT_PROBE_LENGTH):
@@ -143,7 +143,9 @@ class PandaModel:
                 self._apply()
             return True
 
-        self._pre_step = pre_step
+        #: the model's own PreStepUserFunction ``(mbs, t) -> bool`` (the contact load of the later
+        #: internal steps); whoever owns the hook calls it
+        self.pre_step = pre_step
         mbs.SetPreStepUserFunction(pre_step)
         mbs.Assemble()
         q0 = [float(x) for x in q_start]
@@ -185,12 +187,4 @@ class PandaModel:
     def tip(self):
         """Tip position (m, W) and velocity (m/s, W); lists of 3 floats."""
         mo = self.mbs.GetMarkerOutput
-        return mo(self.tip_marker, _P).tolist(), mo(self.tip_marker, _V).tolist()
-
-    def flange(self):
-        return self.mbs.GetMarkerOutput(self.flange_marker, _P).tolist()
-
-    def joints(self):
-        """Joint angles (rad) and rates (rad/s) as lists."""
-        sd = self.mbs.systemData
-        return sd.GetODE2Coordinates().tolist(), sd.GetODE2Coordinates_t().tolist()
+        return mo(self.tip_marker, _POSITION).tolist(), mo(self.tip_marker, _VELOCITY).tolist()

@@ -44,12 +44,14 @@ from __future__ import annotations
 
 import exudyn as exu
 
-__all__ = ["IncrementalSolver"]
+__all__ = ["IncrementalSolver", "simulation_settings"]
 
 _INITIAL = exu.ConfigurationType.Initial
 
 
-def _settings(substeps: int, h: float, jacobian_per_step: bool = False) -> "exu.SimulationSettings":
+def simulation_settings(substeps: int, h: float, jacobian_per_step: bool = False) -> "exu.SimulationSettings":
+    """The plant's Exudyn settings: ``substeps`` implicit trapezoidal steps over [0, h], modified
+    Newton (a Jacobian per step if ``jacobian_per_step``), no files, no console output."""
     sim = exu.SimulationSettings()
     ti = sim.timeIntegration
     ti.numberOfSteps = int(substeps)
@@ -108,7 +110,7 @@ class IncrementalSolver:
         self.mbs = mbs
         self.substeps = int(substeps)
         self.newton = newton
-        self.sim = _settings(self.substeps, h, jacobian_per_step=newton == "jacobian")
+        self.sim = simulation_settings(self.substeps, h, jacobian_per_step=newton == "jacobian")
         self.solver = exu.MainSolverImplicitSecondOrder()
         self.solver.InitializeSolver(mbs, self.sim)
         self._h = h

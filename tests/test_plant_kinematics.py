@@ -48,10 +48,10 @@ def test_contact_joint_load_equals_exudyn_tip_force_load():
     F = np.array([3.0, -2.0, 7.5])
     m = _model(q, np.zeros(7))
     J = np.reshape(m.kin(q, np.zeros(7))[5], (3, 7))
-    from plant.solver import _settings
+    from plant.solver import simulation_settings
 
     s = exu.MainSolverImplicitSecondOrder()
-    sim = _settings(1, 1e-3)  # no solution file
+    sim = simulation_settings(1, 1e-3)  # no solution file
     s.InitializeSolver(m.mbs, sim)
     s.ComputeODE2RHS(m.mbs)
     r0 = np.array(s.GetSystemResidual())[:7]
