@@ -1,5 +1,5 @@
 """``cosim bench [SCENARIO]``: co-sim vs monolithic vs plant alone, realtime factor, master
-overhead, optional profile and long-run memory check (DESIGN section 6: ratios from one process)."""
+overhead, optional profile and long-run memory check (ratios from one process)."""
 from __future__ import annotations
 
 import json

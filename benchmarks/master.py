@@ -4,7 +4,7 @@
 shell of :class:`support.blocks.Integrator`) into a temporary folder, connects K instances in a ring
 (``i_j.y -> i_{j+1}.u``) and times, in one process:
 
-1. ``fmpy loop``: the bare fmpy loop of DESIGN section 6 (``getReal``, ``setReal``, ``doStep`` per
+1. ``fmpy loop``: the bare fmpy loop (``getReal``, ``setReal``, ``doStep`` per
    FMU per step through fmpy's public ``FMU2Slave`` methods);
 2. ``ctypes floor``: the same three FMI calls on preallocated arrays straight to the C functions
    through ctypes;

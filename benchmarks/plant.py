@@ -21,7 +21,7 @@ and the ratios ``(fmu - block) / block`` (goal below 10 %), ``(fmu_prealloc - bl
 ``(fmu_master - block) / block``. The block and the three FMU instances (same plant, same inputs)
 are stepped interleaved, step by step, in one process, so all see the same machine load; the steps
 are split into 5 rounds and each figure is the best round's mean (robust against other load on a
-shared machine; absolute times stay noisy, the ratios much less so, DESIGN section 6).
+shared machine; absolute times stay noisy, the ratios much less so).
 """
 from __future__ import annotations
 

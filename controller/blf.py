@@ -21,7 +21,7 @@ acting on the robot; D - 2C skew), ``e_2 = xi_dot - alpha_1``:
 * ``V_2 = e_2^T D e_2 / 2``; ``V_2dot = e_2^T (F_c + F_e - C alpha_1 - G - D alpha_1dot)``
   (skew term cancelled). The barrier term ``-k`` in F_c cancels the cross term ``sum k_i e_2i``
   of V_1dot: the paper's sign is right. The paper's ``+F_e`` would give ``2 F_e`` in V_2dot;
-  with F_e on the right-hand side of the robot dynamics (paper eq. 1, DESIGN sign convention)
+  with F_e on the right-hand side of the robot dynamics (paper eq. 1; F_e the outward tissue force of controller.laws)
   the compensation must be ``-F_e``: **fixed to -F_e**.
 * With BFNN weight laws (``controller.bfnn``) the estimation errors cancel in ``V_W``; the remaining
   approximation error is dominated by ``delta_r`` (sgn) or made ultimately bounded (boundary layer).

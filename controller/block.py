@@ -10,7 +10,7 @@ Panda's light wrist/lateral modes). In ``step(t, h)`` every sample with ``t_j <=
 sample and held (zero-order hold) until the next one. All outputs declare ``depends_on=()``. If
 ``h > T_in`` the catch-up samples of a step see the same inputs.
 
-Discrete-time limits (measured, see the issue-3 report): the planner integrates the force error
+Discrete-time limits (measured): the planner integrates the force error
 with an effective gain ``K_eff = K_r + |f_n|/F_d + K_u |f|^2`` (m/(N s)); with tissue tangent
 stiffness k the sampled planner needs roughly ``K_eff k T < 1`` (and less when the robot lags).
 Table I gains (K_r 0.1, K_u 0.5) on ~850 N/m tissue oscillate at a 100 Hz planner in torque mode

@@ -1,7 +1,7 @@
 """The paper's planner laws (eq. 8-9, 22-33) and the energy tank, written once (backend generic).
 
-Conventions (DESIGN section 3)
-------------------------------
+Conventions
+-----------
 * ``F_e`` (N, frame W) is the reaction of the tissue on the probe; it points out of the body.
   ``F_d`` (N, W) lies along the same outward normal. ``Lambda_R = K_r (F_e - F_d)`` therefore moves
   the probe inward (against the normal) when the force is too small. ``K_r`` in m/(N s).

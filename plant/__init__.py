@@ -1,4 +1,4 @@
-"""The robot–tissue plant in Exudyn (issue 2).
+"""The robot–tissue plant in Exudyn.
 
 Modules
 -------
@@ -19,14 +19,16 @@ Modules
     Panda variant: Exudyn's 7-DOF Franka Panda (``ManipulatorPANDA``, stdDH) as an
     ``ObjectKinematicTree``, joint-torque inputs, massless probe at the flange, F/T sensor at the
     flange, gravity on; default start pose and gravity-compensating torques.
+``kinematics``
+    Compiled tip/flange kinematics of the Panda (outputs, mid-step contact load and its Jacobian).
 ``block``
     The :class:`~cosim.block.Block` subclasses ``ProbePlant`` (FMU ``PlantProbe``) and
     ``PandaPlant`` (FMU ``PlantPanda``), ports as in docs/interfaces.md.
 ``checks``
     Static-contact, energy and gravity-hold checks (``python -m plant.checks`` prints them).
-``bench``
-    Wall time per 1 ms communication step in-process vs. through the FMU
-    (``python -m benchmarks.plant``).
+
+The plant's benchmark (wall time per communication step in-process vs. through the FMU) is
+``python -m benchmarks.plant``.
 
 Placement (Panda variant, frame W = robot base, z up)
 ------------------------------------------------------

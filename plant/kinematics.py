@@ -5,9 +5,9 @@ and rates ``qd`` (rad/s), the probe tip position (m, W), tip velocity (m/s, W) a
 (m, W), and at the mid-step prediction ``q + hh qd`` the tip position, velocity and 3x7
 translational Jacobian (m/rad, W; row-major flat list). Offsets (m) are along the z axis of the
 stdDH frame of link 7 (whose origin is the plant's flange). The plant uses it for its outputs and
-for the contact load ``J_tip^T F`` (N m) on the joints: Exudyn's ``GetMarkerOutput`` costs ~4 us
-per query, and a force load on a kinematic-tree marker adds ~4 us to every right-hand-side
-evaluation (~4.5 per step), against ~3 us for this call.
+for the contact load ``J_tip^T F`` (N m) on the joints: one compiled call is cheaper than
+Exudyn's ``GetMarkerOutput`` queries, and a joint load avoids a force load on a kinematic-tree
+marker, which makes every right-hand-side evaluation dearer.
 
 The kinematics are those of the Panda as defined once in :mod:`robots.panda` (stdDH of Exudyn's
 ``ManipulatorPANDA``, the same model the plant's kinematic tree is built from);

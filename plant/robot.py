@@ -20,7 +20,7 @@ branch is not implemented) and converted with ``Robot.CreateKinematicTree`` into
   internal step of ``h / plant.substeps``); with tissue tangent stiffness ~1 kN/m against the arm's
   effective tip mass of a few kg, omega h ~ 0.03 at h = 1 ms, far inside the stability limit. The
   tip kinematics are compiled (:mod:`plant.kinematics`, checked against the tree's markers at
-  every start): a force load on a tree marker made every right-hand-side evaluation ~4 us dearer.
+  every start): a force load on a tree marker would make every right-hand-side evaluation dearer.
 
 Default start pose (``DEFAULT_Q_START``): the tip at W (0.45, 0.05, 0.30) m, probe pointing straight
 down (flange z = -W z), elbow up, 15 cm above the top of the default abdomen (which peaks at

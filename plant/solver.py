@@ -7,7 +7,7 @@ The solver keeps the start-of-step acceleration in its own vector (``GetAAlgorit
 ``GetSystemState``/``SetSystemState`` do not cover and which has no setter. So at the start of every
 communication step the current state is copied into Exudyn's *initial* configuration and
 ``InitializeSolverInitialConditions`` recomputes the consistent acceleration from it (one mass-matrix
-solve, a few microseconds). Two consequences, both wanted: a step depends on (q, q_t), the inputs
+solve). Two consequences, both wanted: a step depends on (q, q_t), the inputs
 and the parameters only, so a restored system steps bitwise identically; and the acceleration at
 the step start already sees the new (zero-order-held) inputs, so the trapezoidal rule integrates
 the held input over the whole step instead of averaging it with the previous one. No Jacobian of an
@@ -34,7 +34,7 @@ terms of the Panda (gravity; no stiff element, the contact enters as an explicit
 The iteration matrix is thus a function of the step's start state only, so rollback stays bitwise,
 and results agree with per-step Jacobians to Newton tolerance (tests/test_plant_kinematics.py). On
 liver-scan: 2.4 Newton iterations and no Jacobian per step, against 1.2 iterations and a numerical
-Jacobian (7 right-hand sides) per step; the Exudyn step fell from ~86 to ~40 us.
+Jacobian (7 right-hand sides) per step; the mass-matrix iteration is the cheaper step.
 ``newton="jacobian"`` (the probe plant, whose 10 kN/m servo makes K matter) keeps Exudyn's Jacobian
 at every internal step.
 
@@ -114,7 +114,7 @@ class IncrementalSolver:
         self.solver = exu.MainSolverImplicitSecondOrder()
         self.solver.InitializeSolver(mbs, self.sim)
         self._h = h
-        # bound once (perf): pybind attribute lookups cost ~1 us each per step
+        # bound once: pybind attribute lookups are dear on the per-step path
         self._sd = mbs.systemData
         self._it = self.solver.it          # a reference to the solver's own iteration data
         self._init_ic = self.solver.InitializeSolverInitialConditions
