@@ -56,7 +56,7 @@ def test_check_detects_script_errors(tmp_path):
 
 
 def test_script_entry_point(report):
-    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "check_report_browser.py"), str(report)],
+    p = subprocess.run([sys.executable, str(ROOT / "tests" / "support" / "browser_check.py"), str(report)],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stdout + p.stderr
     assert p.stdout.startswith("OK ")
