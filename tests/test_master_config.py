@@ -60,7 +60,7 @@ def test_registered_sections_are_accepted_and_others_fail(tmp_path):
     data["notes"] = {"max_force_N": 30.0}          # a free section
     sc = load_scenario(write(tmp_path, yaml.safe_dump(data)))
     assert sc.sections["notes"] == {"max_force_N": 30.0}
-    data["safety"] = {"max_force_N": 30.0}         # typed (cosim.safety): strict keys
+    data["safety"] = {"max_force_N": 30.0}         # typed (cosim.master.safety): strict keys
     with pytest.raises(InputError, match="safety.max_force_N: unknown key"):
         load_scenario(write(tmp_path, yaml.safe_dump(data)))
     data["safety"] = {"max_contact_force_N": 30.0}

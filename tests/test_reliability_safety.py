@@ -10,7 +10,7 @@ import pytest
 from cosim.cli import main
 from cosim.errors import InputError
 from cosim.master import run_scenario
-from cosim.safety import SafetySpec, resolved_limits
+from cosim.master.safety import SafetySpec, resolved_limits
 from cosim.scenario.schema import load_scenario
 from support import TWO_MASS
 

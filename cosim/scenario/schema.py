@@ -9,7 +9,7 @@ Top level
 ``name`` (str, default: file stem), ``description`` (str), ``system`` (required), ``experiment``
 (required), ``record`` (list of patterns) and the registered free sections: ``metrics`` (validated by
 :func:`cosim.results.metrics.load_config` when that module exists), ``safety``, ``report``, ``stability``,
-``sweep``, ``notes`` (free mappings; ``safety`` is typed: :mod:`cosim.safety`). Another part adds its own with :func:`register_section`.
+``sweep``, ``notes`` (free mappings; ``safety`` is typed: :mod:`cosim.master.safety`). Another part adds its own with :func:`register_section`.
 
 ``system``
     ``components``: mapping name -> component (required, at least one)
@@ -31,7 +31,7 @@ Top level
     ``start_time`` (s, 0), ``stop_time`` (s, required), ``step_size`` (s, required, the base
     communication step), ``master`` (``gauss-seidel`` | ``jacobi``, default gauss-seidel),
     ``extrapolation`` (``constant`` | ``linear``), ``record_every`` (int, 1),
-    ``step_timeout_s`` (wall s one doStep may take, none; :mod:`cosim.watchdog`),
+    ``step_timeout_s`` (wall s one doStep may take, none; :mod:`cosim.master.watchdog`),
     ``checkpoint_s`` (wall s between ``results.partial.parquet`` flushes, 10; 0 = off),
     ``adaptive``: {``enabled`` (false), ``tolerance`` (1e-4), ``energy_tolerance`` (J per step,
     none), ``h_min`` (s, default step_size), ``h_max`` (s, default 1000 h_min), ``h_initial``
@@ -95,7 +95,7 @@ SECTIONS: dict[str, Any] = {k: dict[str, Any] for k in
 
 
 def _register_own() -> None:
-    from cosim.safety import SafetySpec
+    from cosim.master.safety import SafetySpec
     SECTIONS["safety"] = SafetySpec
 
 
@@ -191,7 +191,7 @@ class ExperimentSpec:
     extrapolation: Literal["constant", "linear"] = "constant"
     adaptive: AdaptiveSpec = field(default_factory=AdaptiveSpec)
     record_every: int = 1                     #: record every n-th communication point
-    step_timeout_s: float | None = None       #: wall seconds one doStep may take (cosim.watchdog)
+    step_timeout_s: float | None = None       #: wall seconds one doStep may take (cosim.master.watchdog)
     checkpoint_s: float = 10.0                #: wall seconds between results.partial.parquet flushes (0 = off)
 
     def validate(self, file, key):
@@ -233,7 +233,7 @@ class Scenario:
 
 
 _CORE = ("name", "description", "system", "experiment", "record")
-_register_own()   # typed ``safety:`` section (cosim/safety.py)
+_register_own()   # typed ``safety:`` section (cosim/master/safety.py)
 
 
 def resolve_scenario_path(path_or_name: str | Path) -> Path:

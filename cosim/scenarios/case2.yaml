@@ -79,7 +79,7 @@ experiment:
   master: gauss-seidel
   extrapolation: constant
 record: []
-safety:                            # watched by the master every communication step (cosim/safety.py)
+safety:                            # watched by the master every communication step (cosim/master/safety.py)
   max_contact_force_N: 30.0        # N, on plant.contact.force_normal (abdominal scanning: ~20-35 N)
   barrier_margin_min_m: 0.0        # m, on controller.blf.margin (tan-BLF feasibility)
   action: stop

@@ -111,7 +111,7 @@ experiment:
 record: []
 metrics:
   setpoint_step_min_N: 0.5         # N: the F_d ramp (<= 0.14 N per 10 ms planner sample) is not a setpoint change
-safety:                            # watched by the master every communication step (cosim/safety.py)
+safety:                            # watched by the master every communication step (cosim/master/safety.py)
   max_contact_force_N: 30.0        # N, on plant.contact.force_normal (DESIGN 4: abdominal scanning ~20-35 N)
   barrier_margin_min_m: 0.0        # m, on controller.blf.margin (tan-BLF feasibility)
   action: retract                  # withdraw along the outward normal (controller input safety.retract) ...

@@ -1,6 +1,6 @@
 """The scenario's ``safety:`` section and the master's generic limit monitor (no physics here).
 
-Schema (strict keys, :func:`cosim.scenario.typed.load_typed`)::
+Schema (strict keys, :func:`cosim.scenario.typed.load_typed`; forces in N, lengths in m, times in s)::
 
     safety:
       enabled: true                       # false = section kept but nothing watched
@@ -35,7 +35,7 @@ from typing import Literal
 
 from cosim.errors import InputError
 
-__all__ = ["LimitSpec", "SafetySpec", "SafetyStop", "resolved_limits"]
+__all__ = ["LimitSpec", "SafetySpec", "SafetyStop", "SafetyMonitor", "resolved_limits"]
 
 
 def _finite(file, key, name, v):
@@ -110,3 +110,82 @@ class SafetyStop(Exception):
     def __init__(self, component: str, reason: str):
         super().__init__(reason)
         self.component, self.reason = component, reason
+
+
+class SafetyMonitor:
+    """The limits of a ``safety:`` section, checked on the values the master has just read.
+
+    Parameters
+    ----------
+    spec : the section (or None: nothing watched).
+    components : the system's components by name (to validate the signals).
+    step_size : the master's base step in s (tolerance of the retract deadline).
+
+    Attributes
+    ----------
+    spec : ``spec`` if it watches any signal, else None.
+    signals : watched (component, variable) pairs.
+    events : breaches logged so far, ``{time_s, signal, value, limit, bound, action}``.
+    breach_t : communication time in s of the row that ends the run, once a stop is raised.
+    """
+
+    def __init__(self, spec: SafetySpec | None, components: dict, step_size: float):
+        watched = []
+        for lim in resolved_limits(spec):
+            c, _, v = lim.signal.partition(".")
+            key = f"safety: limit on {lim.signal!r}"
+            if c not in components:
+                raise InputError(f"{key}: unknown component {c!r}; known: {', '.join(components)}")
+            vi = components[c].var(v, key)
+            if vi.type != "Real":
+                raise InputError(f"{key}: {vi.type} variable; only Real signals can be watched")
+            watched.append((c, v, lim))
+        self.spec = spec if watched else None
+        self.signals = [(c, v) for c, v, _ in watched]
+        self.events: list[dict] = []
+        self.breach_t: float | None = None
+        self._watched = watched
+        self._limits: list = []
+        self._h = step_size
+        self._retract_until: float | None = None
+        if self.spec is not None and spec.action == "retract":
+            c, _, v = spec.retract_input.partition(".")
+            key = f"safety.retract_input: {spec.retract_input!r}"
+            if c not in components:
+                raise InputError(f"{key}: unknown component {c!r}; known: {', '.join(components)}")
+            vi = components[c].var(v, key)
+            if vi.causality not in ("input", "parameter") or vi.type != "Real":
+                raise InputError(f"{key}: must be a Real input, is a {vi.type} {vi.causality}")
+            self._retract = (components[c], vi.vr)
+
+    def bind(self, index: dict[tuple[str, str], int]) -> list:
+        """Locate the watched signals in the master's signal vector (``index``: pair -> position);
+        returns the limits as checked (empty: nothing to check)."""
+        self._limits = [(index[(c, v)], lim.min, lim.max, lim.signal, c) for c, v, lim in self._watched]
+        return self._limits
+
+    def check(self, y, t: float) -> None:
+        """Check ``y`` at the new communication point ``t`` (s); raise :class:`SafetyStop` to end
+        the run (at once for ``stop``, ``retract_time_s`` after the first breach for ``retract``)."""
+        sf = self.spec
+        for s, lo, hi, sig, comp in self._limits:
+            x = y[s]
+            if (hi is not None and x > hi) or (lo is not None and x < lo):
+                if any(e["signal"] == sig for e in self.events):
+                    continue
+                kind, bound = ("max", hi) if hi is not None and x > hi else ("min", lo)
+                self.events.append(dict(time_s=t, signal=sig, value=x, limit=kind,
+                                        bound=bound, action=sf.action))
+                msg = f"safety: {sig} = {x:.6g} {'>' if kind == 'max' else '<'} {kind} {bound:g} at t={t:.9g} s"
+                if sf.action == "stop":
+                    self.breach_t = t
+                    raise SafetyStop(comp, msg)
+                if self._retract_until is None:
+                    comp_, vr = self._retract
+                    comp_.set_real([vr], [1.0])
+                    self._retract_until = t + sf.retract_time_s
+                    self._retract_msg, self._retract_comp = msg, comp
+        if self._retract_until is not None and t >= self._retract_until - 1e-9 * self._h:
+            self.breach_t = t
+            raise SafetyStop(self._retract_comp, f"{self._retract_msg}; retracted "
+                             f"({sf.retract_input} = 1) for {sf.retract_time_s:g} s, then stopped")

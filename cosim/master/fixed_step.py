@@ -1,0 +1,112 @@
+"""Fixed-step, multi-rate co-simulation: the sweep orders, the input extrapolation and the loop.
+
+Schemes (``scheme``):
+
+* ``jacobi``: at a communication point every due component gets its inputs from the outputs as
+  they are *before* anyone steps, then all step. Every connection is delayed by one step.
+* ``gauss-seidel``: due components step one after another in ``system.order``; a component sees
+  the outputs its predecessors produced in this step (for them no delay).
+
+Multi-rate: component ``c`` steps every ``m_c`` base steps (``h_c = m_c h``, in s) at base indices
+``k % m_c == 0``; the time grid is counted, ``t_k = t0 + k h``. A component samples its inputs at the
+start of its own step and they are held (zero-order hold) over it (FMUs here cannot interpolate).
+
+Extrapolation: ``constant`` holds the source's newest sample. ``linear`` feeds the value of the line
+through the source's last two samples at the *middle* of the receiver's step (the best constant
+over a held step; FMUs here cannot interpolate inputs): for a delayed signal (Jacobi, or a
+Gauss-Seidel successor) that is an extrapolation, for a same-rate source that has already stepped
+over exactly this interval (Gauss-Seidel predecessor) the mean of its samples at t and t + h. Both
+schemes become second order in H. A slower source that is ahead (a multi-rate controller whose
+held output covers the step) is passed unchanged, keeping its zero-order hold.
+
+The sweeps and :func:`extrapolated` serve the adaptive algorithm too (:mod:`.adaptive`).
+"""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Sequence
+
+if TYPE_CHECKING:
+    from cosim.master.core import Master
+    from cosim.master.plan import Slot
+
+__all__ = ["FixedStep", "SWEEPS", "extrapolated", "n_steps", "advance"]
+
+
+def jacobi(m: "Master", due: Sequence["Slot"], t: float, h: float) -> None:
+    """Every due component gets its inputs, then all step, then all outputs are read."""
+    for p in due:
+        if p.in_port is not None:
+            m._write_inputs(p, t, p.m * h)
+    for p in due:
+        m._step(p, t, p.m * h)
+    for p in due:
+        m._read(p, t + p.m * h)
+
+
+def gauss_seidel(m: "Master", due: Sequence["Slot"], t: float, h: float) -> None:
+    """Due components get their inputs, step and are read one after another."""
+    for p in due:
+        hp = p.m * h
+        if p.in_port is not None:
+            m._write_inputs(p, t, hp)
+        m._step(p, t, hp)
+        m._read(p, t + hp)
+
+
+#: scheme name -> sweep ``sweep(master, due, t, h)`` over one communication step
+SWEEPS = {"jacobi": jacobi, "gauss-seidel": gauss_seidel}
+
+
+def extrapolated(p: "Slot", t: float, h: float, y, y_prev, t_last, t_prev) -> list[float]:
+    """The ``linear`` inputs of ``p`` for its step ``[t, t + h]`` (s): each source's line through
+    its last two samples (``y_prev`` at ``t_prev``, ``y`` at ``t_last``) at mid-step."""
+    tm = t + 0.5 * h
+    vals = list(p.in_get(y))
+    eps = 1e-9 * h
+    for j, (s, src) in enumerate(zip(p.in_slots, p.in_src)):
+        ts, tq = t_last[src], t_prev[src]
+        if tq is None or not ts > tq:
+            continue
+        if ts < tm - eps:          # delayed: extrapolate the last two samples to mid-step
+            vals[j] = y[s] + (y[s] - y_prev[s]) * (tm - ts) / (ts - tq)
+        elif abs(tq - t) <= eps and abs(ts - t - h) <= eps:
+            vals[j] = 0.5 * (y[s] + y_prev[s])   # same-rate, already stepped: mid-step value
+    return vals
+
+
+def n_steps(m: "Master") -> int:
+    """Number of base steps of the fixed-step run (the last one covers the stop time)."""
+    n = round((m.t_end - m.t0) / m.h)
+    if n * m.h + m.t0 < m.t_end - 1e-9 * m.h:
+        n += 1
+    return n
+
+
+def advance(m: "Master", count: int) -> None:
+    """Do ``count`` base communication steps of the multi-rate schedule from the current one."""
+    t0, h = m.t0, m.h
+    n = n_steps(m)
+    due, L = m.due, m.period
+    every = m.record_every
+    prog, pstep = m.progress, max(1, n // 100)
+    record = m._record
+    comm = m._comm_step
+    k = m.steps
+    for k in range(k, min(n, k + count)):
+        comm(t0 + k * h, due[k % L], h)
+        k1 = k + 1
+        m.steps = k1
+        m.t = t0 + k1 * h
+        if k1 % every == 0 or k1 == n:
+            record(m.t)
+        if prog is not None and k1 % pstep == 0:
+            prog(m.t)
+
+
+class FixedStep:
+    """The fixed-step algorithm: base step ``h`` from ``t0`` to the stop time on a counted grid."""
+
+    def run(self, m: "Master") -> tuple[float, float]:
+        """Step to the stop time; returns the smallest and largest step used (s): ``h``, ``h``."""
+        advance(m, n_steps(m) - m.steps)
+        return m.h, m.h

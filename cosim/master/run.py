@@ -1,0 +1,106 @@
+"""Run a scenario end to end: load, override, build the system, run the master, write the folder."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any, Callable
+
+from cosim.errors import InputError
+from cosim.master.core import Master
+from cosim.master.result import RunResult
+from cosim.results.run_folder import checkpointing, clear_run_files, write_run
+
+__all__ = ["run_scenario"]
+
+
+def _allow_local_plugins(scenario) -> None:
+    """Put the scenario's folder on ``sys.path`` so ``module:function`` plug-ins (own DS f(xi),
+    own tissue geometry) can live next to the scenario file."""
+    if scenario.path is not None:
+        folder = str(Path(scenario.path).parent)
+        if folder not in sys.path:
+            sys.path.append(folder)
+
+
+def _overrides(overrides, step_size, stop_time, master, adaptive) -> dict[str, Any]:
+    """The dotted-key overrides: ``overrides`` (mapping, or CLI ``key=value`` strings), then the
+    experiment keywords."""
+    from cosim.scenario.typed import parse_scalar
+
+    ov: dict[str, Any] = {}
+    if isinstance(overrides, (list, tuple)):   # CLI form: "dotted.key=value" strings
+        for item in overrides:
+            if "=" not in item:
+                raise InputError(f"--set {item!r}: expected key=value")
+            k, v = item.split("=", 1)
+            ov[k.strip()] = parse_scalar(v)
+    else:
+        ov.update(overrides or {})
+    for key, value in (("experiment.step_size", step_size), ("experiment.stop_time", stop_time),
+                       ("experiment.master", master), ("experiment.adaptive.enabled", adaptive)):
+        if value is not None:
+            ov[key] = value
+    return ov
+
+
+def _bad_parameter(result: RunResult) -> str | None:
+    """The block's message if the run failed in initialisation with a BlockError (a bad parameter;
+    the FMU shell reports it as ``BlockError: ...`` too), else None."""
+    if result.status == "ok" or result.steps or not result.reason:
+        return None
+    call, _, msg = result.reason.partition(": ")
+    msg = msg.removeprefix("RuntimeError: ")     # FMU shell: a set_* error fails the next call
+    if (call in ("exit_initialization_mode", "exitInitializationMode")
+            or call.startswith(("doStep(t=", "setReal(t="))) and msg.startswith("BlockError: ") \
+            and (result.failed_time_s or 0.0) == 0.0:
+        return msg.removeprefix("BlockError: ").splitlines()[0]
+    return None
+
+
+def run_scenario(path_or_name, overrides: dict | list | None = None, out_dir: Path | str | None = None,
+                 *, step_size: float | None = None, stop_time: float | None = None,
+                 master: str | None = None, adaptive: bool | None = None,
+                 controller: str | None = None, progress: Callable[[float], None] | None = None,
+                 trace: list | None = None, write_report: bool = True,
+                 on_start: Callable[["Master"], None] | None = None) -> RunResult:
+    """Load a scenario (path or name), apply overrides, run it, write the run folder.
+
+    ``overrides`` are dotted keys (``{"components.plant.parameters.tissue.stiffness": 900}``) or
+    ``key=value`` strings; ``step_size``/``stop_time`` (s), ``master``/``adaptive`` override the
+    experiment; ``controller`` (``fmu`` | ``python``) picks the source of dual-source components.
+    With ``out_dir`` the folder gets ``results.parquet``, ``resolved.yaml``, ``stats.json``,
+    ``metrics.json`` and (if :mod:`cosim.report` exists) ``report.html``
+    (:mod:`cosim.results.run_folder`).
+    Raises :class:`InputError` on bad input; a failed run returns ``status == 'failed'``.
+    """
+    from cosim.scenario.schema import load_scenario
+    from cosim.system import build_system
+
+    scenario = load_scenario(path_or_name, _overrides(overrides, step_size, stop_time, master, adaptive))
+    _allow_local_plugins(scenario)
+    prefer = None if controller is None else {"fmu": "fmu", "python": "block", "block": "block"}.get(controller)
+    if controller is not None and prefer is None:
+        raise InputError(f"--controller: expected fmu or python, got {controller!r}")
+    system = build_system(scenario, prefer=prefer)
+    if out_dir is not None:
+        clear_run_files(Path(out_dir))
+        progress = checkpointing(progress, Path(out_dir), scenario)
+    try:
+        m = Master.from_scenario(scenario, system, progress=progress, trace=trace)
+        progress_owner = getattr(progress, "bind", None)
+        if progress_owner is not None:
+            progress_owner(m)
+    except BaseException:
+        system.terminate()
+        raise
+    if on_start is not None:
+        on_start(m)
+    result = m.run()
+    bad = _bad_parameter(result)
+    if bad is not None:   # a block rejected its parameters while initialising: bad input, exit 2
+        raise InputError(f"{scenario.path or scenario.name}: system.components.{result.failed_component}"
+                         f".parameters: {bad}")
+    if out_dir is not None:
+        fmus = {n: c.source for n, c in system.components.items() if c.kind == "fmu"}
+        write_run(result, scenario, Path(out_dir), write_report=write_report, fmus=fmus)
+    return result

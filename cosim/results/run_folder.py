@@ -1,0 +1,128 @@
+"""The run folder ``cosim run --out`` writes: the table, the resolved scenario, stats, metrics,
+provenance and the report; and the periodic checkpoint of a run in progress.
+
+Files (see ``docs/interfaces.md``): ``results.parquet``, ``resolved.yaml``, ``stats.json``,
+``metrics.json`` (:mod:`cosim.results.metrics`), ``provenance.json`` and ``report.html``; while a run
+is in progress ``results.partial.parquet``. Every file is written atomically.
+"""
+from __future__ import annotations
+
+import sys
+import time as _time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from cosim.errors import InputError
+
+if TYPE_CHECKING:
+    from cosim.master import RunResult
+
+__all__ = ["RUN_FILES", "clear_run_files", "checkpointing", "write_run"]
+
+#: files of a previous run that a new run into the same folder removes first
+RUN_FILES = ("results.parquet", "results.partial.parquet", "metrics.json", "stats.json",
+             "resolved.yaml", "report.html")
+
+#: the master's own keys in metrics.json: kept as measured, never replaced by derived metrics
+_MASTER_KEYS = ("status", "master", "step_size_s", "sim_time_s", "wall_time_s", "realtime_factor",
+                "steps")
+
+
+def clear_run_files(out: Path) -> None:
+    """Remove a previous run's files so a crash cannot leave an old, complete-looking table."""
+    for n in RUN_FILES:
+        try:
+            (out / n).unlink()
+        except FileNotFoundError:
+            pass
+        except IsADirectoryError:
+            raise InputError(f"--out {str(out)!r}: {n} is a directory") from None
+
+
+def checkpointing(progress, out: Path, scenario):
+    """Wrap ``progress``: every ``experiment.checkpoint_s`` wall seconds write the rows so far to
+    ``results.partial.parquet`` (atomic; metadata ``cosim.incomplete = true``), so a run killed
+    hard (SIGKILL, power loss) still leaves a readable partial table. Removed by :func:`write_run`.
+
+    The wrapper's ``bind(master)`` names the master whose recorder it writes.
+    """
+    every = scenario.experiment.checkpoint_s
+    if not every:
+        return progress
+    state = {"m": None, "next": _time.perf_counter() + every}
+
+    def tick(t):
+        if progress is not None:
+            progress(t)
+        now = _time.perf_counter()
+        m = state["m"]
+        if now >= state["next"] and m is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            m.recorder.write_parquet(out / "results.partial.parquet",
+                                     {"cosim.incomplete": True, "cosim.scenario.schema": scenario.name,
+                                      "cosim.sim_time_s": m.t - m.t0})
+            state["next"] = _time.perf_counter() + every
+
+    tick.bind = lambda m: state.__setitem__("m", m)
+    return tick
+
+
+def _metrics(result: "RunResult", scenario, stats: dict[str, Any]) -> dict[str, Any]:
+    """metrics.json's content: the master's keys, the failure, the safety events, then the
+    derived metrics (a failure to derive them is noted, not raised: the run's results count)."""
+    from cosim.results import metrics as metrics_mod
+    from cosim.results.metrics import METRIC_KEYS
+
+    metrics: dict[str, Any] = {k: stats[k] for k in _MASTER_KEYS}
+    metrics.update({k: None for k in METRIC_KEYS if k not in metrics})
+    if result.status != "ok":
+        metrics.update(failed_time_s=result.failed_time_s, failed_component=result.failed_component,
+                       reason=result.reason)
+    metrics["safety_events"] = list(result.safety_events)
+    extra: dict[str, Any] = {}
+    try:
+        extra = metrics_mod.to_json_safe(metrics_mod.compute(result.data(), scenario.to_dict(), stats))
+    except InputError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - derived output must not lose the run's results
+        print(f"warning: cosim.results.metrics.compute failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        metrics["metrics_error"] = f"{type(exc).__name__}: {exc}"
+    for k, v in extra.items():
+        if k not in _MASTER_KEYS:
+            metrics[k] = v
+    return metrics
+
+
+def write_run(result: "RunResult", scenario, out: Path, write_report: bool = True,
+              fmus: dict[str, str] | None = None) -> None:
+    """results.parquet, resolved.yaml, stats.json, metrics.json (cosim.results.metrics), provenance.json
+    (package versions, commit, the GUIDs of the FMUs ``fmus``: component -> path) and report.html."""
+    import yaml
+
+    from cosim.results.provenance import write_provenance
+    from cosim.results.recorder import write_json_atomic
+
+    out.mkdir(parents=True, exist_ok=True)
+    result.out_dir = out
+    stats = result.stats()
+    if result.recorder is not None:
+        result.recorder.write_parquet(out / "results.parquet", {"cosim.stats": stats,
+                                                                "cosim.scenario.schema": scenario.name})
+    part = out / "resolved.yaml.part"
+    part.write_text(yaml.safe_dump(scenario.to_dict(), sort_keys=False))
+    part.replace(out / "resolved.yaml")
+    write_json_atomic(out / "stats.json", stats)
+    write_json_atomic(out / "metrics.json", _metrics(result, scenario, stats))
+    write_provenance(out, fmus=fmus or {}, command=sys.argv)
+    try:
+        (out / "results.partial.parquet").unlink()
+    except FileNotFoundError:
+        pass
+    if write_report:
+        from cosim.report import write_report as _write_report
+
+        try:
+            _write_report(out)
+        except Exception as exc:  # noqa: BLE001 - the report is derived from the files above
+            print(f"warning: cosim.report.write_report failed: {type(exc).__name__}: {exc}",
+                  file=sys.stderr)
