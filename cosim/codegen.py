@@ -19,6 +19,8 @@ from typing import Any, Callable, Sequence
 import casadi as ca
 import numpy as np
 
+from cosim.results.atomic import atomic_path, write_atomic
+
 __all__ = ["CompileError", "find_compiler", "compile_cached", "cache_dir", "casadi_function",
            "flat_function", "FastFunction", "fast_function"]
 
@@ -47,16 +49,14 @@ def compile_cached(src: Path, out_dir: Path, stem: str, *, cc: str, flags: Seque
     out = Path(out_dir) / f"{stem}_{key}{suffix}"
     if out.is_file():
         return out
-    tmp = out.with_name(f".{out.name}.{os.getpid()}")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        r = subprocess.run([cc, *flags, str(src), "-o", str(tmp), "-lm"], capture_output=True,
-                           text=True, timeout=300)
-        if r.returncode != 0:
-            tmp.unlink(missing_ok=True)
-            raise CompileError(f"{cc} failed on {src.name}: "
-                               f"{(r.stderr.strip().splitlines() or ['?'])[-1]}")
-        os.replace(tmp, out)
+        with atomic_path(out) as tmp:
+            r = subprocess.run([cc, *flags, str(src), "-o", str(tmp), "-lm"], capture_output=True,
+                               text=True, timeout=300)
+            if r.returncode != 0:
+                raise CompileError(f"{cc} failed on {src.name}: "
+                                   f"{(r.stderr.strip().splitlines() or ['?'])[-1]}")
     except (OSError, subprocess.SubprocessError) as exc:
         raise CompileError(f"cannot build {src.name} in {out.parent}: {exc}") from None
     return out
@@ -296,10 +296,8 @@ def fast_function(key: Any, build: Callable[[], ca.Function], compile_c: bool = 
         try:
             idx = _index_path(key, sources)
             os.makedirs(os.path.dirname(idx), exist_ok=True)
-            tmp = f"{idx}.{os.getpid()}.tmp"
-            with open(tmp, "w") as fh:
-                json.dump(dict(library=ff.library, name=ff.name, n_in=ff.x.size, n_out=ff.y.size), fh)
-            os.replace(tmp, idx)
+            write_atomic(idx, json.dumps(dict(library=ff.library, name=ff.name, n_in=ff.x.size,
+                                              n_out=ff.y.size)))
         except OSError:
             pass
     return ff

@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from cosim.errors import InputError
+from cosim.results.atomic import atomic_path, write_atomic
 
 __all__ = ["Param", "parse_grid", "make_runs", "run_sweep", "gather", "write_report",
            "throughput", "STATUS_BY_EXIT"]
@@ -361,9 +362,8 @@ def gather(out: Path, runs: list[dict], params: Sequence[Param]) -> dict[str, li
     table = pa.Table.from_arrays(arrays, names=cols)
     table = table.replace_schema_metadata({"cosim.sweep.params": json.dumps([p.key for p in params]),
                                            "cosim.sweep.metrics": json.dumps(mkeys)})
-    part = Path(out) / "sweep.parquet.part"
-    pq.write_table(table, part)
-    os.replace(part, Path(out) / "sweep.parquet")
+    with atomic_path(Path(out) / "sweep.parquet") as part:
+        pq.write_table(table, part)
     data["_metric_keys"] = mkeys
     data["_params"] = [p.key for p in params]
     return data
@@ -467,10 +467,7 @@ Results: <code>sweep.parquet</code> (one row per run).</p>
 </body></html>
 """
     p = Path(out) / "sweep.html"
-    part = p.with_name(p.name + ".part")
-    part.write_text(doc)
-    os.replace(part, p)
-    return p
+    return write_atomic(p, doc)
 
 
 # -- throughput -------------------------------------------------------------------------------

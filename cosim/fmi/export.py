@@ -31,6 +31,7 @@ from pythonfmu.variables import Real, Integer, Boolean, String
 
 from cosim.block import Block
 from cosim.fmi import runtime as fmu_runtime
+from cosim.results.atomic import atomic_path
 
 _PYFMU_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 PROJECT_PACKAGES = ("cosim", "robots", "plant", "controller")
@@ -285,17 +286,16 @@ def build_fmu(model_name: str, block_path: str, block_kwargs: dict[str, Any] | N
                                    runtime="cosim" if runtime is not None else "pythonfmu")
             replace["modelDescription.xml"] = ET.tostring(md, encoding="UTF-8", xml_declaration=True)
             target = dest_dir / f"{model_name}.fmu"
-            part = target.with_suffix(".fmu.part")
             binary = f"binaries/linux64/{model_name}.so"
             if binary not in zin.namelist() and binary not in replace:
                 import pythonfmu
                 raise RuntimeError(f"{model_name}: pythonfmu ({pythonfmu.__file__}) packed no "
                                    f"{binary} and the project's runtime did not compile "
                                    f"({fmu_runtime.last_reason})")
-            with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zout:
+            # atomic: a half-written FMU never carries the final name
+            with atomic_path(target) as part, zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zout:
                 for item in zin.infolist():
                     zout.writestr(item, replace.pop(item.filename, None) or zin.read(item))
                 for name, data in replace.items():     # a binary pythonfmu did not pack
                     zout.writestr(name, data)
-        part.replace(target)  # atomic: a half-written FMU never carries the final name
     return target

@@ -14,6 +14,7 @@ import plotly.io as pio
 from plotly.offline import get_plotlyjs
 
 from cosim.results.metrics import METRIC_KEYS, flatten
+from cosim.results.atomic import write_atomic
 from cosim.report import plots
 from cosim.report.data import RunData, load_run
 
@@ -208,10 +209,7 @@ def _common(title: str) -> dict[str, Any]:
 
 def _write(out: Path, text: str) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".part")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(out)
-    return out
+    return write_atomic(out, text, encoding="utf-8")
 
 
 def write_report(run_dir: Path | str, out: Path | str | None = None) -> Path:

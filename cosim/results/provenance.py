@@ -17,6 +17,8 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 from xml.etree import ElementTree
 
+from cosim.results.atomic import write_atomic
+
 PACKAGES = ("numpy", "scipy", "fmpy", "exudyn", "casadi", "pythonfmu", "control", "pyarrow",
             "plotly", "jinja2", "pyyaml", "typer", "dask")
 REPO = Path(__file__).resolve().parents[2]
@@ -83,7 +85,4 @@ def write_provenance(run_dir: Path | str, fmus: Mapping[str, Path | str] | None 
                      command: Sequence[str] | None = None) -> Path:
     """Write ``run_dir/provenance.json`` atomically; return its path."""
     out = Path(run_dir) / "provenance.json"
-    part = out.with_name(out.name + ".part")
-    part.write_text(json.dumps(collect(fmus, command), indent=2) + "\n")
-    part.replace(out)
-    return out
+    return write_atomic(out, json.dumps(collect(fmus, command), indent=2) + "\n")

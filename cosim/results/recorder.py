@@ -1,19 +1,20 @@
 """Columnar results table: preallocated chunks in memory, written as Parquet atomically.
 
 Columns: ``time`` (s) then ``<component>.<variable>``; each field's metadata holds ``unit`` and
-``description``. The file is written to ``<name>.part`` and renamed when complete, so a reader never
-sees a half-written table; a failed run still writes the rows recorded so far.
+``description``. The file is written to a temporary file beside it and renamed when complete
+(:mod:`cosim.results.atomic`), so a reader never sees a half-written table; a failed run still writes the rows recorded so far.
 """
 from __future__ import annotations
 
 import json
-import os
 import struct
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
+
+from cosim.results.atomic import atomic_path, write_atomic
 
 __all__ = ["Column", "Recorder", "write_json_atomic"]
 
@@ -90,18 +91,14 @@ class Recorder:
         table = self.table()
         if metadata:
             table = table.replace_schema_metadata({k: json.dumps(v) for k, v in metadata.items()})
-        part = path.with_name(path.name + ".part")
-        pq.write_table(table, part)
-        os.replace(part, path)
+        with atomic_path(path) as part:
+            pq.write_table(table, part)
         return path
 
 
 def write_json_atomic(path: Path, obj: Any) -> Path:
     path = Path(path)
-    part = path.with_name(path.name + ".part")
-    part.write_text(json.dumps(obj, indent=2, sort_keys=False, default=_jsonable) + "\n")
-    os.replace(part, path)
-    return path
+    return write_atomic(path, json.dumps(obj, indent=2, sort_keys=False, default=_jsonable) + "\n")
 
 
 def _jsonable(x):

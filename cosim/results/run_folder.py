@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from cosim.errors import InputError
+from cosim.results.atomic import write_atomic
 
 if TYPE_CHECKING:
     from cosim.master import RunResult
@@ -108,9 +109,7 @@ def write_run(result: "RunResult", scenario, out: Path, write_report: bool = Tru
     if result.recorder is not None:
         result.recorder.write_parquet(out / "results.parquet", {"cosim.stats": stats,
                                                                 "cosim.scenario.schema": scenario.name})
-    part = out / "resolved.yaml.part"
-    part.write_text(yaml.safe_dump(scenario.to_dict(), sort_keys=False))
-    part.replace(out / "resolved.yaml")
+    write_atomic(out / "resolved.yaml", yaml.safe_dump(scenario.to_dict(), sort_keys=False))
     write_json_atomic(out / "stats.json", stats)
     write_json_atomic(out / "metrics.json", _metrics(result, scenario, stats))
     write_provenance(out, fmus=fmus or {}, command=sys.argv)

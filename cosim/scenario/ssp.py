@@ -15,6 +15,7 @@ from typing import Any
 
 from cosim.scenario.typed import to_plain
 from cosim.errors import InputError
+from cosim.results.atomic import atomic_path
 
 __all__ = ["export_ssd", "import_ssd"]
 
@@ -88,9 +89,8 @@ def export_ssd(scenario, path: Path) -> Path:
     ET.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=repr(ex.start_time), stopTime=repr(ex.stop_time))
     ET.indent(root)
     path = Path(path)
-    part = path.with_name(path.name + ".part")
-    ET.ElementTree(root).write(part, encoding="UTF-8", xml_declaration=True)
-    part.replace(path)
+    with atomic_path(path) as part:
+        ET.ElementTree(root).write(part, encoding="UTF-8", xml_declaration=True)
     return path
 
 
