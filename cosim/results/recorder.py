@@ -35,8 +35,8 @@ class Recorder:
         self.ncols = len(self.columns) + 1
         self.chunk_rows = int(chunk_rows)
         self._chunks: list[np.ndarray] = []
-        # a row is packed straight into the chunk's bytes (struct.pack_into: ~2 us for 78 columns,
-        # against ~3.6 us for NumPy's conversion of a Python sequence)
+        # a row is packed straight into the chunk's bytes: struct.pack_into is cheaper per row than
+        # NumPy's conversion of a Python sequence
         self._row = struct.Struct(f"={self.ncols}d")
         self._new_chunk()
         self.rows = 0
