@@ -517,7 +517,7 @@ def throughput(scenario: str, grid: Sequence[str], *, workers: Sequence[int] = (
 
 if __name__ == "__main__":
     if len(sys.argv) >= 4 and sys.argv[1] == "--child":
-        from cosim.components import exit_process
+        from cosim.fmi.runtime import exit_process
 
         exit_process(_child_main(sys.argv[2:]))
     print("usage: python -m cosim.sweep --child SCENARIO OUT [key=value ...]", file=sys.stderr)

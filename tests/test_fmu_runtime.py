@@ -180,12 +180,14 @@ def _component(path, fast: bool, monkeypatch):
 def test_c_calls_of_the_master_match_ctypes_bitwise(probe_fmus, monkeypatch):
     """FMUComponent's hot read / write / do_step through cosim_fmi2_call and through ctypes: the
     same outputs, bit for bit, on both runtimes."""
+    from cosim import components
+
     assert fmu_runtime.call_module() is not None
     runs = {}
     for runtime, path in probe_fmus.items():
         for fast in (True, False):
             c = _component(path, fast, monkeypatch)
-            assert ("read" in vars(c)) is fast            # rebound on the instance, or the class's
+            assert isinstance(c, components.CCallPath) is fast     # the call path is the class
             c.setup(0.0, 1.0)
             c.enter_initialization()
             c.exit_initialization()

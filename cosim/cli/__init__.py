@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def entry() -> None:
     """Console-script entry (``cosim``, ``python -m cosim``): :func:`main`, then a safe exit."""
-    from cosim.components import exit_process
+    from cosim.fmi.runtime import exit_process
 
     exit_process(main())
 

@@ -1,18 +1,19 @@
-"""Compiled FMI 2.0 pieces (``cosim/fmi/native/``), built once with the system C compiler and cached.
+"""Compiled FMI 2.0 pieces (``cosim/fmi/native/``), built once with the system C compiler and cached,
+and the process exit that FMUs hosting Python need.
 
 * :func:`runtime_library`: the linux64 binary of the project's Python FMUs (``fmi2_pyslave.c``).
-  pythonfmu's binary adds ~0.7 us per FMI call and ~33 ns per value to ctypes' own ~0.85 us
-  (method lookup by name, ``Py_BuildValue`` per value reference, a Python call to fetch the log
-  queue); with three calls per FMU and step the all-FMU liver scan ran at 1.41x the monolithic
-  run. This runtime drives the same shell class with cached bound methods and reads / writes Real
-  values straight in the block's value list.
+  It drives the same pythonfmu shell class as pythonfmu's binary, with bound methods cached per
+  instance and Real values read / written straight in the block's value list, where pythonfmu's
+  binary looks each method up by name, builds every value reference and calls Python to fetch the
+  log queue after each call (``python -m benchmarks.plant`` measures both).
 * :func:`call_module`: ``cosim_fmi2_call`` (``fmi2_call.c``), the master's per-step fmi2SetReal /
-  fmi2DoStep / fmi2GetReal from C instead of ctypes, for any FMU (``python -m benchmarks.plant``: set 7
-  values 0.7 against 1.5 us, get 35 values 0.9 against 4.3 us).
+  fmi2DoStep / fmi2GetReal from C instead of ctypes, for any FMU.
+* :func:`exit_process`: a command's exit, without interpreter finalisation once an FMU is loaded.
 
-Both are compiled against this interpreter's headers (cached by a hash of source, flags and
-interpreter). Without a C compiler or ``Python.h`` they are None and the callers keep pythonfmu's
-binary and ctypes. ``COSIM_FMU_RUNTIME=pythonfmu`` forces both fallbacks.
+Both compiled pieces are built against this interpreter's headers and the FMI 2.0 headers
+(cached by a hash of source, flags and interpreter). Without a C compiler or
+``Python.h`` they are None and the callers keep pythonfmu's binary and ctypes.
+``COSIM_FMU_RUNTIME=pythonfmu`` forces both fallbacks.
 """
 from __future__ import annotations
 
@@ -23,13 +24,12 @@ import sys
 import sysconfig
 from pathlib import Path
 
-from cosim.codegen import CompileError, cache_dir, compile_cached, find_compiler
-
 NATIVE = Path(__file__).resolve().parent / "native"
 _CFLAGS = ["-O2", "-fPIC", "-shared", "-Wall"]
 #: why the last build returned None (for ``cosim build``'s message)
 last_reason: str | None = None
 _module = None
+_fmu_opened = False     # see note_fmu_opened
 
 
 def _fmi2_headers() -> Path:
@@ -40,6 +40,9 @@ def _fmi2_headers() -> Path:
 
 def _compile(source: str, stem: str, suffix: str = ".so") -> Path | None:
     global last_reason
+    # imported here: every command imports this module for exit_process, and codegen loads CasADi
+    from cosim.codegen import CompileError, cache_dir, compile_cached, find_compiler
+
     last_reason = None
     if os.environ.get("COSIM_FMU_RUNTIME", "") == "pythonfmu":
         last_reason = "COSIM_FMU_RUNTIME=pythonfmu"
@@ -82,3 +85,25 @@ def call_module():
         loader.exec_module(mod)
         _module = mod
     return _module
+
+
+def note_fmu_opened() -> None:
+    """Record that an FMU is loaded into this process (:func:`exit_process` then skips the
+    interpreter's finalisation)."""
+    global _fmu_opened
+    _fmu_opened = True
+
+
+def exit_process(code: int) -> None:
+    """End a command-line process with ``code``.
+
+    When pythonfmu FMUs were loaded, the interpreter's own finalisation can abort in their native
+    library (SIGABRT, heap corruption while tearing down the Python objects it hosts), turning a
+    finished run's exit code into -6. Every result file is already written atomically at this
+    point, so the process flushes its streams and leaves without finalisation.
+    """
+    if _fmu_opened:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)

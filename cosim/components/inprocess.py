@@ -1,0 +1,95 @@
+"""An in-process :class:`cosim.block.Block` behind the :class:`~cosim.components.base.Component`
+interface, addressed by the same value references as its FMU (the block's variable indices)."""
+from __future__ import annotations
+
+import importlib
+from operator import itemgetter
+
+from cosim.components.base import Component, StepFailed, VarInfo
+from cosim.errors import InputError
+
+__all__ = ["BlockComponent"]
+
+
+class _BlockPort(list):
+    """Value references of a block port plus a prepared gather (``get(values) -> tuple``)."""
+
+    def __init__(self, vrs):
+        super().__init__(vrs)
+        if len(self) == 1:
+            i = self[0]
+            self.get = lambda v, i=i: (v[i],)
+        elif self:
+            self.get = itemgetter(*self)
+        else:
+            self.get = lambda v: ()
+
+
+class BlockComponent(Component):
+    """An in-process :class:`cosim.block.Block`."""
+
+    kind = "block"
+
+    def __init__(self, name: str, block_path: str, block_kwargs: dict | None = None, key: str = ""):
+        mod, _, cls = block_path.partition(":")
+        try:
+            klass = getattr(importlib.import_module(mod), cls)
+        except (ImportError, AttributeError) as exc:
+            raise InputError(f"{key or name}.block: cannot import {block_path!r}: {exc}") from None
+        try:
+            self.block = klass(**(block_kwargs or {}))
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{key or name}.block: {block_path}({block_kwargs}): {exc}") from None
+        variables = {v.name: VarInfo(v.name, i, v.type, v.causality, v.unit, v.description, v.start,
+                                     v.depends_on) for i, v in enumerate(self.block.variables)}
+        super().__init__(name, variables, block_path)
+        b = self.block
+        self.get_real = b.get_real
+        self.set_real = b.set_real
+        self.get_integer = b.get_integer
+        self.set_integer = b.set_integer
+        self.get_boolean = b.get_boolean
+        self.set_boolean = b.set_boolean
+        self.get_string = b.get_string
+        self.set_string = b.set_string
+        self.write = b.set_real
+
+    def real_port(self, vrs):
+        return _BlockPort(vrs)
+
+    def read(self, port):
+        # a prepared port gathers with one C-level itemgetter (the block's values list may be
+        # replaced by set_state, so it is looked up per call); a plain list goes through get_real
+        g = getattr(port, "get", None)
+        return g(self.block.values) if g is not None else self.block.get_real(port)
+
+    def _call(self, call, fn, *args):
+        try:
+            return fn(*args)
+        except Exception as exc:  # noqa: BLE001 - any block error fails the run, with the reason
+            raise StepFailed(self.name, call, f"{type(exc).__name__}: {exc}") from exc
+
+    def setup(self, start_time, stop_time):
+        self._call("setup_experiment", self.block.setup_experiment, start_time, stop_time)
+
+    def enter_initialization(self):
+        self._call("enter_initialization_mode", self.block.enter_initialization_mode)
+
+    def exit_initialization(self):
+        self._call("exit_initialization_mode", self.block.exit_initialization_mode)
+
+    def do_step(self, t, h):
+        try:
+            self.block.do_step(t, h)
+        except Exception as exc:  # noqa: BLE001
+            raise StepFailed(self.name, f"do_step(t={t:.9g}, h={h:.9g})",
+                             f"{type(exc).__name__}: {exc}") from exc
+
+    def get_state(self):
+        return self.block.get_state()
+
+    def set_state(self, state):
+        self.block.set_state(state)
+
+    def terminate(self):
+        self._call("terminate", self.block.terminate)
