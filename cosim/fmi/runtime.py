@@ -10,8 +10,8 @@ and the process exit that FMUs hosting Python need.
   fmi2DoStep / fmi2GetReal from C instead of ctypes, for any FMU.
 * :func:`exit_process`: a command's exit, without interpreter finalisation once an FMU is loaded.
 
-Both compiled pieces are built against this interpreter's headers and the FMI 2.0 headers
-(cached by a hash of source, flags and interpreter). Without a C compiler or
+Both compiled pieces are built against this interpreter's headers and the FMI 2.0 headers in
+``native/include`` (cached by a hash of source, headers, flags and interpreter). Without a C compiler or
 ``Python.h`` they are None and the callers keep pythonfmu's binary and ctypes.
 ``COSIM_FMU_RUNTIME=pythonfmu`` forces both fallbacks.
 """
@@ -32,10 +32,17 @@ _module = None
 _fmu_opened = False     # see note_fmu_opened
 
 
-def _fmi2_headers() -> Path:
-    import fmpy
+#: the FMI 2.0 headers both sources compile against (the standard's, as fmpy ships them)
+FMI2_INCLUDE = NATIVE / "include"
 
-    return Path(fmpy.__file__).resolve().parent / "c-code"
+def _headers_digest() -> str:
+    # the headers are part of what is compiled, so a change to them is a new cache entry
+    import hashlib
+
+    h = hashlib.sha1()
+    for f in sorted(FMI2_INCLUDE.glob("*.h")):
+        h.update(f.name.encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()
 
 
 def _compile(source: str, stem: str, suffix: str = ".so") -> Path | None:
@@ -60,8 +67,8 @@ def _compile(source: str, stem: str, suffix: str = ".so") -> Path | None:
         return None
     try:
         return compile_cached(NATIVE / source, cache_dir("fmu-runtime"), stem, cc=cc, suffix=suffix,
-                              flags=[*_CFLAGS, f"-I{inc}", f"-I{_fmi2_headers()}"],
-                              key_extra=sys.version)
+                              flags=[*_CFLAGS, f"-I{inc}", f"-I{FMI2_INCLUDE}"],
+                              key_extra=f"{sys.version} {_headers_digest()}")
     except CompileError as exc:
         last_reason = str(exc)
         return None
