@@ -299,7 +299,7 @@ def test_each_fmu_instance_gets_its_own_log_messages(probe_fmus, monkeypatch, fa
 
 def test_a_bad_parameter_of_the_first_fmu_is_named_in_the_main_job(fmu_dir, tmp_path):
     """The plant FMU (instantiated before the controller FMU) rejects a parameter: exit 2 and a
-    message that names it (its message was routed to the controller's logger before)."""
+    message that names it (each instance's messages go to its own logger, not the last one's)."""
     import subprocess
     import sys
 
@@ -317,8 +317,8 @@ def test_a_bad_parameter_of_the_first_fmu_is_named_in_the_main_job(fmu_dir, tmp_
 
 def test_an_fmu_built_after_one_was_loaded_still_has_its_binary(probe_fmus, tmp_path):
     """In a process that loads an FMU before pythonfmu is imported, the FMU's resources (with a
-    copy of pythonfmu lacking its binaries) must not shadow the installed packages: a later build
-    packed an FMU without binaries/linux64 (the runtime had put resources first on sys.path)."""
+    copy of pythonfmu lacking its binaries) must not shadow the installed packages, or a later
+    build packs an FMU without binaries/linux64 (the runtime appends resources to sys.path)."""
     import subprocess
     import sys
 
@@ -337,3 +337,20 @@ print("ok")
 """
     p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0 and p.stdout.strip().endswith("ok"), p.stderr[-2000:]
+
+
+def test_build_warns_on_a_pythonfmu_the_contract_was_not_checked_against(monkeypatch):
+    """cosim/fmi/README.md states what the runtime and the shell rely on in pythonfmu; another
+    version is named at build time."""
+    import warnings
+
+    import pythonfmu
+
+    assert fmu_runtime.pythonfmu_mismatch() is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fmu_runtime.check_pythonfmu()
+    monkeypatch.setattr(pythonfmu, "__version__", "0.0.1")
+    assert "pythonfmu 0.0.1" in fmu_runtime.pythonfmu_mismatch()
+    with pytest.warns(RuntimeWarning, match="README.md"):
+        fmu_runtime.check_pythonfmu()

@@ -6,7 +6,7 @@ block's variable indices, so an FMU and the in-process block are addressed ident
 The linux64 binary is the project's runtime (:mod:`cosim.fmi.runtime`) when it compiles, else
 pythonfmu's. Besides the shell's methods, the project's runtime reads and writes Real values
 directly in ``shell.block.values`` (a list indexed by value reference); a NaN or an unknown
-reference goes through the shell's ``set_real``, so errors are recorded exactly as before.
+reference goes through the shell's ``set_real``, which records the error as on pythonfmu's binary.
 
 pythonfmu's own modelDescription.xml lacks units, InitialUnknowns and output dependencies (fmpy's
 validation rejects it and masters would see false algebraic loops), so :func:`build_fmu` replaces it
@@ -109,7 +109,7 @@ class BlockSlave(Fmi2Slave):
         """
         if self.pending_error is not None and fn in (self.block.do_step,
                                                      self.block.exit_initialization_mode):
-            self.log(self.pending_error, Fmi2Status.error)   # the deferred reason, as it was
+            self.log(self.pending_error, Fmi2Status.error)   # the deferred reason, unchanged
             return False
         try:
             fn(*args)
@@ -261,8 +261,14 @@ def _stage(src: Path, dest_dir: Path) -> Path:
 
 def build_fmu(model_name: str, block_path: str, block_kwargs: dict[str, Any] | None,
               dest_dir: Path) -> Path:
-    """Build ``dest_dir/model_name.fmu`` from a block, with the project packages as resources."""
+    """Build ``dest_dir/model_name.fmu`` from a block, with the project packages as resources.
+
+    Warns (:func:`cosim.fmi.runtime.check_pythonfmu`) if the installed pythonfmu is not a version
+    the shell's and the runtime's reliance on its internals was checked against.
+    """
     from pythonfmu.builder import FmuBuilder
+
+    fmu_runtime.check_pythonfmu()
 
     dest_dir = Path(dest_dir)
     dest_dir.mkdir(parents=True, exist_ok=True)

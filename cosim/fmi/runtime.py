@@ -5,7 +5,9 @@ and the process exit that FMUs hosting Python need.
   It drives the same pythonfmu shell class as pythonfmu's binary, with bound methods cached per
   instance and Real values read / written straight in the block's value list, where pythonfmu's
   binary looks each method up by name, builds every value reference and calls Python to fetch the
-  log queue after each call (``python -m benchmarks.plant`` measures both).
+  log queue after each call (``python -m benchmarks.plant`` measures both). What it and the
+  shell (:mod:`cosim.fmi.export`) rely on in pythonfmu is stated in ``cosim/fmi/README.md``;
+  :func:`check_pythonfmu` warns at build time when another pythonfmu version is installed.
 * :func:`call_module`: ``cosim_fmi2_call`` (``fmi2_call.c``), the master's per-step fmi2SetReal /
   fmi2DoStep / fmi2GetReal from C instead of ctypes, for any FMU.
 * :func:`exit_process`: a command's exit, without interpreter finalisation once an FMU is loaded.
@@ -34,6 +36,32 @@ _fmu_opened = False     # see note_fmu_opened
 
 #: the FMI 2.0 headers both sources compile against (the standard's, as fmpy ships them)
 FMI2_INCLUDE = NATIVE / "include"
+#: pythonfmu versions whose internals fmi2_pyslave.c and export.py rely on were checked (README.md)
+PYTHONFMU_CHECKED = ("0.7.0",)
+
+
+def pythonfmu_mismatch() -> str | None:
+    """A warning text if the installed pythonfmu is not a version the contract in
+    ``cosim/fmi/README.md`` was checked against, else None."""
+    import pythonfmu
+
+    v = getattr(pythonfmu, "__version__", "unknown")
+    if v in PYTHONFMU_CHECKED:
+        return None
+    return (f"pythonfmu {v} is installed; the project's FMU shell and native runtime rely on "
+            f"pythonfmu internals checked against {', '.join(PYTHONFMU_CHECKED)} only "
+            f"(cosim/fmi/README.md lists them): check them, then add the version to "
+            f"cosim.fmi.runtime.PYTHONFMU_CHECKED")
+
+
+def check_pythonfmu() -> None:
+    """Warn (:class:`RuntimeWarning`) if :func:`pythonfmu_mismatch` finds one."""
+    msg = pythonfmu_mismatch()
+    if msg is not None:
+        import warnings
+
+        warnings.warn(msg, RuntimeWarning, stacklevel=2)
+
 
 def _headers_digest() -> str:
     # the headers are part of what is compiled, so a change to them is a new cache entry
