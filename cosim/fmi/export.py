@@ -241,7 +241,12 @@ def _resource_sources(block_module: str) -> list[Path]:
     """The project packages, and the block's own top-level module or package where it lies
     outside them (a block of the tests or the examples)."""
     srcs = [_ROOT / pkg for pkg in PROJECT_PACKAGES]
-    top = importlib.import_module(block_module.split(".")[0])
+    name = block_module.split(".")[0]
+    if name in PROJECT_PACKAGES:
+        # by name: once an FMU is loaded, its resources folder is on sys.path (appended), and a
+        # project package first imported after that comes from the FMU's copy, not from _ROOT
+        return srcs
+    top = importlib.import_module(name)
     origin = Path(top.__file__).resolve()
     own = origin.parent if origin.name == "__init__.py" else origin
     if own not in srcs:
