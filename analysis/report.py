@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.errors import InputError
+from cosim.scenario.overrides import split_assignment
 from analysis import laws
 from analysis.config import StabilityConfig
 from analysis.maps import AXES, boundary, critical_value, grid_map, radius
@@ -33,7 +34,7 @@ class GridSpec:
 def parse_grid(spec: str) -> GridSpec:
     """``NAME=START:STOP:N`` -> GridSpec; InputError naming the spec otherwise."""
     try:
-        name, rng = spec.split("=", 1)
+        name, rng = split_assignment(spec) or ("", "")    # no '=': the unpacking below fails
         a, b, n = rng.split(":")
         g = GridSpec(name.strip(), float(a), float(b), int(n))
     except ValueError:

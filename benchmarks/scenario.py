@@ -73,12 +73,8 @@ def _load(scenario, overrides, stop_time, step_size, extra: dict | None = None):
     if isinstance(overrides, dict):
         ov.update(overrides)
     elif overrides:
-        from cosim.scenario.typed import parse_scalar
-        for s in overrides:
-            if "=" not in s:
-                raise InputError(f"--set {s!r}: expected key=value")
-            k, v = s.split("=", 1)
-            ov[k.strip()] = parse_scalar(v)
+        from cosim.scenario.overrides import parse_sets
+        ov.update(parse_sets(overrides))
     if stop_time is not None:
         if not stop_time > 0:
             raise InputError(f"--stop-time: must be positive, got {stop_time!r}")

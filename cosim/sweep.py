@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from cosim.errors import InputError
+from cosim.scenario.overrides import parse_scalar, split_assignment
 
 __all__ = ["Param", "parse_grid", "make_runs", "run_sweep", "gather", "write_report",
            "throughput", "STATUS_BY_EXIT"]
@@ -59,21 +60,14 @@ class Param:
         return self.low is not None
 
 
-def _parse_value(text: str) -> Any:
-    from cosim.scenario.typed import parse_scalar
-
-    return parse_scalar(text)
-
-
 def parse_grid(specs: Sequence[str], *, ranges: bool = False) -> list[Param]:
     """``NAME=v1,v2,...`` (grid) or ``NAME=low:high`` (``ranges``); :class:`InputError` names the spec."""
     out: list[Param] = []
     seen = set()
     for spec in specs:
         where = f"--grid {spec!r}"
-        name, eq, rest = spec.partition("=")
-        name = name.strip()
-        if not eq or not name or not rest.strip() or any(c.isspace() for c in name):
+        name, rest = split_assignment(spec) or ("", "")
+        if not name or not rest.strip() or any(c.isspace() for c in name):
             raise InputError(f"{where}: expected NAME=v1,v2,... (or NAME=low:high with --samples)")
         if name in seen:
             raise InputError(f"{where}: {name!r} is swept twice")
@@ -94,7 +88,7 @@ def parse_grid(specs: Sequence[str], *, ranges: bool = False) -> list[Param]:
                 raise InputError(f"{where}: empty value in the list")
             if any(":" in t for t in texts) and len(texts) == 1:
                 raise InputError(f"{where}: a low:high range needs --samples N")
-            out.append(Param(name, values=[(t, _parse_value(t)) for t in texts]))
+            out.append(Param(name, values=[(t, parse_scalar(t)) for t in texts]))
     if not out:
         raise InputError("--grid: at least one NAME=... is required")
     return out

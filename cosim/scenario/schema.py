@@ -71,7 +71,6 @@ Example (plant FMU at 1 ms, controller block at 100 Hz)::
 """
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -79,7 +78,8 @@ from typing import Any, Literal
 
 import yaml
 
-from cosim.scenario.typed import load_typed, load_yaml, parse_scalar, to_plain
+from cosim.scenario.overrides import apply_overrides
+from cosim.scenario.typed import load_typed, load_yaml, to_plain
 from cosim.errors import InputError
 
 __all__ = ["Scenario", "ComponentSpec", "ConnectionSpec", "BondSpec", "SystemSpec",
@@ -247,48 +247,6 @@ def resolve_scenario_path(path_or_name: str | Path) -> Path:
         known = sorted(q.stem for q in SCENARIO_DIR.glob("*.yaml"))
         raise InputError(f"unknown scenario {str(path_or_name)!r}; known: {', '.join(known)}")
     return cand
-
-
-def apply_overrides(data: dict, overrides: dict[str, Any] | list[str] | None, file: str) -> dict:
-    """Set dotted keys in the raw mapping. ``components.x...`` is short for ``system.components.x...``.
-
-    Strings from the CLI (``key=value``) are parsed as YAML scalars; the result is type-checked
-    by the strict loader afterwards, so a wrong type or unknown key still fails naming the key.
-    """
-    if not overrides:
-        return data
-    if isinstance(overrides, (list, tuple)):
-        items = {}
-        for s in overrides:
-            if "=" not in s:
-                raise InputError(f"--set {s!r}: expected key=value")
-            k, v = s.split("=", 1)
-            items[k.strip()] = parse_scalar(v)
-        overrides = items
-    data = copy.deepcopy(data)
-    for dotted, value in overrides.items():
-        parts = dotted.split(".")
-        if parts[0] in ("components", "connections", "order", "bonds"):
-            parts = ["system"] + parts
-        # parameter names contain dots: everything after '...components.<c>.parameters' is one key
-        for j in range(2, len(parts) - 1):
-            if parts[j] == "parameters" and parts[j - 2] == "components":
-                parts = parts[:j + 1] + [".".join(parts[j + 1:])]
-                break
-        node = data
-        for i, p in enumerate(parts[:-1]):
-            if not isinstance(node, dict):
-                raise InputError(f"{file}: --set {dotted}: {'.'.join(parts[:i])} is not a mapping")
-            if i >= 2 and parts[i - 1] == "components" and p not in node:
-                raise InputError(f"{file}: --set {dotted}: no component {p!r}; known: "
-                                 f"{', '.join(node)}")
-            if node.get(p) is None:
-                node[p] = {}
-            node = node[p]
-        if not isinstance(node, dict):
-            raise InputError(f"{file}: --set {dotted}: {'.'.join(parts[:-1])} is not a mapping")
-        node[parts[-1]] = value
-    return data
 
 
 def load_scenario(path_or_name: str | Path, overrides: dict[str, Any] | list[str] | None = None) -> Scenario:

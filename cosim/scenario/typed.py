@@ -173,11 +173,9 @@ def load_yaml(text: str) -> Any:
     return yaml.load(text, Loader=yaml_loader())
 
 
-def parse_scalar(text: str) -> Any:
-    """A ``--set`` value: YAML scalar syntax (``900``, ``1e-3``, ``true``, ``[1, 2]``, ``abc``)."""
-    import yaml
-
-    try:
-        return load_yaml(text)
-    except yaml.YAMLError:
-        return text
+def __getattr__(name: str) -> Any:
+    # parse_scalar lives with the --set parser (cosim.scenario.overrides), which imports this module
+    if name == "parse_scalar":
+        from cosim.scenario.overrides import parse_scalar
+        return parse_scalar
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
