@@ -22,9 +22,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, ClassVar, Iterable, Sequence
+from typing import Any, ClassVar, Container, Iterable, Sequence
 
-__all__ = ["Variable", "Block", "BlockError", "real_vector"]
+__all__ = ["Variable", "Block", "BlockError", "real_vector", "vector_base", "vector_elements"]
 
 
 class BlockError(ValueError):
@@ -91,6 +91,23 @@ def real_vector(prefix: str, n: int, causality: str, unit: str, description: str
             for i in range(n)]
 
 
+def vector_base(name: str) -> str | None:
+    """``prefix`` of a whole-vector name ``prefix[*]``; ``None`` for any other name."""
+    return name[:-3] if name.endswith("[*]") else None
+
+
+def vector_elements(prefix: str, names: Container[str]) -> list[str]:
+    """The element names ``prefix[1]``, ``prefix[2]``, ... present in ``names``, up to the first gap.
+
+    One rule for ``prefix[*]`` everywhere (block ports, parameters, connections): a vector is the
+    run of 1-based elements that :func:`real_vector` declares; ``[]`` means there is no such vector.
+    """
+    out: list[str] = []
+    while f"{prefix}[{len(out) + 1}]" in names:
+        out.append(f"{prefix}[{len(out) + 1}]")
+    return out
+
+
 class Block:
     """Base class of every steppable block. See the module docstring for the lifecycle."""
 
@@ -114,14 +131,12 @@ class Block:
         """Value references of ``names``; a ``prefix[*]`` name expands to the whole vector."""
         out: list[int] = []
         for n in names:
-            if n.endswith("[*]"):
-                base = n[:-3]
-                k = 1
-                while f"{base}[{k}]" in self.vr:
-                    out.append(self.vr[f"{base}[{k}]"])
-                    k += 1
-                if k == 1:
+            base = vector_base(n)
+            if base is not None:
+                elements = vector_elements(base, self.vr)
+                if not elements:
                     raise BlockError(f"{self.model_name}: no vector variable {base!r}")
+                out += [self.vr[e] for e in elements]
             else:
                 try:
                     out.append(self.vr[n])

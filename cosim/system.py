@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
+from cosim.block import vector_base, vector_elements
 from cosim.components import Component, StepFailed, open_component
 from cosim.errors import InputError
 
@@ -65,13 +66,6 @@ def split_port(ref: str, key: str, components: dict[str, Any]) -> tuple[str, str
     if comp not in components:
         raise InputError(f"{key}: unknown component {comp!r} in {ref!r}; known: {', '.join(components)}")
     return comp, var
-
-
-def _vector_len(comp, base: str) -> int:
-    k = 0
-    while f"{base}[{k + 1}]" in comp.variables:
-        k += 1
-    return k
 
 
 def step_multiple(step: float, base: float, key: str) -> int:
@@ -171,15 +165,16 @@ def build_system(scenario, prefer: str | None = None) -> System:
             key = f"{file}: system.connections[{i}]"
             s, sv = split_port(cs.src, f"{key}.from", comps)
             d, dv = split_port(cs.dst, f"{key}.to", comps)
-            if sv.endswith("[*]") or dv.endswith("[*]"):   # whole vectors, element by element
-                if not (sv.endswith("[*]") and dv.endswith("[*]")):
+            sb, db = vector_base(sv), vector_base(dv)
+            if sb is not None or db is not None:   # whole vectors, element by element
+                if sb is None or db is None:
                     raise InputError(f"{key}: both ends must be vectors '[*]' ({cs.src} -> {cs.dst})")
-                ns, nd = _vector_len(comps[s], sv[:-3]), _vector_len(comps[d], dv[:-3])
-                if ns == 0:
-                    raise InputError(f"{key}.from: component {s!r} has no vector {sv[:-3]!r}")
-                if nd != ns:
-                    raise InputError(f"{key}: {cs.src} has {ns} elements, {cs.dst} has {nd}")
-                pairs += [(key, cs, s, f"{sv[:-3]}[{k}]", d, f"{dv[:-3]}[{k}]") for k in range(1, ns + 1)]
+                se, de = vector_elements(sb, comps[s].variables), vector_elements(db, comps[d].variables)
+                if not se:
+                    raise InputError(f"{key}.from: component {s!r} has no vector {sb!r}")
+                if len(de) != len(se):
+                    raise InputError(f"{key}: {cs.src} has {len(se)} elements, {cs.dst} has {len(de)}")
+                pairs += [(key, cs, s, a, d, b) for a, b in zip(se, de)]
             else:
                 pairs.append((key, cs, s, sv, d, dv))
         for key, cs, s, sv, d, dv in pairs:
