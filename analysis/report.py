@@ -1,7 +1,6 @@
 """Run the stability/passivity study of one scenario and write ``stability.json`` + ``stability.html``."""
 from __future__ import annotations
 
-import html
 import json
 import math
 from dataclasses import dataclass
@@ -200,36 +199,20 @@ def write(result: dict, out: Path) -> tuple[Path, Path]:
     out.mkdir(parents=True, exist_ok=True)
     pj = out / "stability.json"
     pj.write_text(json.dumps(result, indent=1))
-    from plotly.offline import get_plotlyjs
-    figs = "\n".join(_figure(mp, result["gain_sets"], result["config"]).to_html(full_html=False, include_plotlyjs=False)
-                     for mp in result["maps"])
+    from cosim.report.html import render_page
+
+    figs = [_figure(mp, result["gain_sets"], result["config"]).to_html(full_html=False, include_plotlyjs=False)
+            for mp in result["maps"]]
     crit = result["critical"]
-    rows = "".join(f"<tr><td>{m}</td><td>{result['spectral_radius'][m]:.4f}</td><td>{crit['K_r'][m]}</td>"
-                   f"<td>{crit['step_size_s'][m]}</td></tr>" for m in MASTERS)
-    grows = "".join(f"<tr><td>{g['K_r']}</td><td>{g['K_u']}</td>" +
-                    "".join(f"<td>{g[f'spectral_radius_{m}']:.4f} ({'stable' if g[f'stable_{m}'] else 'UNSTABLE'}; "
-                            f"critical K_r {g[f'critical_K_r_{m}']})</td>"
-                            for m in MASTERS) + "</tr>" for g in result["gain_sets"])
-    prow = "".join(f"<tr><td>{m}</td><td>{p}</td><td>{v['nu']:.4g}</td><td>{v['nu_normal']:.4g}</td>"
-                   f"<td>{v['passive']}</td></tr>"
-                   for m in MASTERS for p, v in result["passivity"][m].items())
-    doc = f"""<!DOCTYPE html><html><head><meta charset="utf-8"><title>Stability: {html.escape(result['scenario'])}</title>
-<script type="text/javascript">{get_plotlyjs()}</script>
-<style>body{{font-family:sans-serif;margin:2em}} td,th{{border:1px solid #ccc;padding:3px 8px}} table{{border-collapse:collapse}}</style>
-</head><body>
-<h1>Linearised stability and passivity: {html.escape(result['scenario'])}</h1>
-<p>Plant: {result['config']['plant']}; step H = {result['step_size_s']} s; heatmaps for the {result['master']} master.
-Laws: {html.escape(result['laws'])} (jacobian path: {result['law_path']}).
-Equilibrium penetration d* = {result['equilibrium']['penetration_m']:.6g} m,
-k_eff = {result['equilibrium']['k_eff_N_per_m']:.6g} N/m, c_eff = {result['equilibrium']['c_eff_Ns_per_m']:.6g} N s/m.
-Continuous-time loop stable: {result['continuous_stable']}.</p>
-<p>F/T sensor low-pass (modelled, part of the plant; the controller samples the filtered force):
-{html.escape(str(result['model'].get('sensor_filter')))}. Port passivity below is of the unfiltered force.</p>
-<h2>Sampled loop</h2><table><tr><th>master</th><th>spectral radius</th><th>critical K_r (m/(N s))</th><th>critical H (s)</th></tr>{rows}</table>
-<h2>Paper case-1 gain sets</h2><table><tr><th>K_r</th><th>K_u</th><th>gauss-seidel</th><th>jacobi</th></tr>{grows}</table>
-<h2>Port passivity (input-feedforward index nu)</h2><table><tr><th>master</th><th>port</th><th>nu</th><th>nu (normal)</th><th>passive</th></tr>{prow}</table>
-<h2>Maps</h2>{figs}
-</body></html>"""
+    sampled = [(m, f"{result['spectral_radius'][m]:.4f}", crit["K_r"][m], crit["step_size_s"][m]) for m in MASTERS]
+    gains = [[g["K_r"], g["K_u"]] + [f"{g[f'spectral_radius_{m}']:.4f} ({'stable' if g[f'stable_{m}'] else 'UNSTABLE'}; "
+                                     f"critical K_r {g[f'critical_K_r_{m}']})" for m in MASTERS]
+             for g in result["gain_sets"]]
+    ports = [(m, p, f"{v['nu']:.4g}", f"{v['nu_normal']:.4g}", v["passive"])
+             for m in MASTERS for p, v in result["passivity"][m].items()]
+    doc = render_page("stability.html.j2", f"Stability: {result['scenario']}", r=result,
+                      sensor_filter=str(result["model"].get("sensor_filter")), masters=MASTERS,
+                      sampled=sampled, gains=gains, ports=ports, figures=figs)
     ph = out / "stability.html"
-    ph.write_text(doc)
+    ph.write_text(doc, encoding="utf-8")
     return pj, ph

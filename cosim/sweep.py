@@ -380,9 +380,7 @@ def _numeric(vals):
 
 
 def write_report(out: Path, data: dict, index: dict) -> Path:
-    """``<out>/sweep.html``: self-contained (plotly.js inline once)."""
-    import html as _html
-
+    """``<out>/sweep.html`` on the report page shell: self-contained (plotly.js inline once)."""
     import plotly.graph_objects as go
     import plotly.io as pio
 
@@ -430,39 +428,26 @@ def write_report(out: Path, data: dict, index: dict) -> Path:
             fig.update_yaxes(title=mk, row=1, col=1)
         fig.update_layout(title=mk, height=380, margin={"l": 60, "r": 20, "t": 50, "b": 50})
         figs.append(fig)
-    parts = []
-    for i, fig in enumerate(figs):
-        parts.append(pio.to_html(fig, include_plotlyjs=(i == 0), full_html=False,
-                                 config={"displaylogo": False}))
+
+    from cosim.report.html import render_page
+
+    parts = [pio.to_html(fig, include_plotlyjs=False, full_html=False, config={"displaylogo": False})
+             for fig in figs]
     head = ["run_id"] + params + ["status", "exit_code", "error"]
-    trs = []
-    for i in range(n):
-        cells = "".join(f"<td>{_html.escape(str(data[c][i]))}</td>" for c in head)
-        cls = "ok" if data["status"][i] == "ok" else "bad"
-        trs.append(f"<tr class='{cls}'>{cells}</tr>")
+    rows = [{"cls": "ok" if data["status"][i] == "ok" else "bad", "cells": [str(data[c][i]) for c in head]}
+            for i in range(n)]
     by: dict[str, int] = {}
     for s in data["status"]:
         by[s] = by.get(s, 0) + 1
     summary = ", ".join(f"{v} {k}" for k, v in by.items())
-    grid_txt = "<br>".join(_html.escape(g) for g in index["grid"])
-    doc = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>Sweep: {_html.escape(index['scenario_name'])}</title>
-<style>body{{font-family:sans-serif;margin:1.5em;max-width:1200px}} table{{border-collapse:collapse;font-size:13px}}
-td,th{{border:1px solid #ccc;padding:2px 6px}} tr.bad td{{background:#fdd}} code{{background:#f4f4f4}}</style>
-</head><body>
-<h1>Sweep of <code>{_html.escape(index['scenario_name'])}</code></h1>
-<p>{index['mode']}{'' if index['seed'] is None else f" (seed {index['seed']}, {index['samples']} samples)"}; {n} runs: {_html.escape(summary)}.
-Parameters:<br><code>{grid_txt}</code></p>
-<p>Fixed overrides: <code>{_html.escape(' '.join(index['sets']) or '(none)')}</code>{'' if index['stop_time'] is None else f"; stop time {index['stop_time']} s"}.
-Results: <code>sweep.parquet</code> (one row per run).</p>
-{''.join(f'<div class="fig">{p}</div>' for p in parts) or '<p>No numeric metric to plot.</p>'}
-<h2>Runs</h2>
-<table><tr>{''.join(f'<th>{_html.escape(c)}</th>' for c in head)}</tr>{''.join(trs)}</table>
-</body></html>
-"""
+    doc = render_page("sweep.html.j2", f"Sweep: {index['scenario_name']}",
+                      scenario_name=index["scenario_name"], mode=index["mode"], seed=index["seed"],
+                      samples=index.get("samples"), n_runs=n, summary=summary, grid=list(index["grid"]),
+                      sets=" ".join(index["sets"]), stop_time=index["stop_time"], figures=parts,
+                      head=head, rows=rows)
     p = Path(out) / "sweep.html"
     part = p.with_name(p.name + ".part")
-    part.write_text(doc)
+    part.write_text(doc, encoding="utf-8")
     os.replace(part, p)
     return p
 

@@ -4,6 +4,6 @@
 side-by-side report of several. The run-folder layout is described in :mod:`cosim.report.data`.
 """
 from cosim.report.data import RunData, load_run
-from cosim.report.html import write_comparison, write_report
+from cosim.report.html import render_page, write_comparison, write_report
 
-__all__ = ["RunData", "load_run", "write_comparison", "write_report"]
+__all__ = ["RunData", "load_run", "render_page", "write_comparison", "write_report"]

@@ -206,6 +206,15 @@ def _common(title: str) -> dict[str, Any]:
             "not_recorded": NOT_RECORDED}
 
 
+def render_page(template: str, title: str, **ctx: Any) -> str:
+    """A page on the shared shell (``_base.html.j2``): autoescaped, plotly.js inlined once.
+
+    For pages built outside this module (the sweep, the stability study); ``ctx`` holds what
+    ``template`` needs besides the shell's ``title``, ``plotlyjs`` and ``generated``.
+    """
+    return _env().get_template(template).render(**{**_common(title), **ctx})
+
+
 def _write(out: Path, text: str) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".part")
