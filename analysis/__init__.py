@@ -1,4 +1,4 @@
-"""Linearised stability and passivity analysis of the force-controlled contact loop (issue 6).
+"""Linearised stability and passivity analysis of the force-controlled contact loop.
 
 Modules: :mod:`.laws` (adapter to controller/ laws), :mod:`.config` (parameters, scenarios),
 :mod:`.model` (CasADi closed loop, equilibrium, linearisation, sampled-data composition),

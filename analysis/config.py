@@ -64,7 +64,7 @@ BUILTIN = {
     # DS1 f = -xi (Q = 1) with the attractor R_0 = 2 below the field boundary; F_d = 8 N.
     "case1": StabilityConfig(name="case1", plant="kinematic", stiffness=8.0, exponent=2.0, damping=0.0,
                              F_d=8.0, K_r=0.5, K_u=0.5, Q=1.0, target_depth=2.0, step_size=0.01),
-    # Fig. 5: linear contact (850 N/m, DESIGN.md sketch), K_a = 4, r_0 = 0.25, K_r = 0.2, K_u = 0.02,
+    # Fig. 5: linear contact (850 N/m), K_a = 4, r_0 = 0.25, K_r = 0.2, K_u = 0.02,
     # worst setpoint 17 N, ideal tracking at 1 kHz.
     "case2": StabilityConfig(name="case2", plant="kinematic", stiffness=850.0, exponent=1.0, damping=0.0,
                              F_d=17.0, K_r=0.2, K_u=0.02, Q=4.0, target_depth=0.25, step_size=0.001),

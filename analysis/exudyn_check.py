@@ -60,7 +60,7 @@ def exudyn_linearisation(cfg: StabilityConfig) -> dict:
 
 
 def plant_linearisation(cfg: StabilityConfig) -> dict:
-    """Same comparison on the colleague's plant: plant.probe.ProbeModel with a flat tissue at z = 0."""
+    """Same comparison on the project's plant: plant.probe.ProbeModel with a flat tissue at z = 0."""
     from plant.probe import ProbeModel
     from plant.tissue import TissueParams
 

@@ -1,6 +1,6 @@
-"""The planner laws the stability analysis linearises: the colleague's ``controller.laws``.
+"""The planner laws the stability analysis linearises: ``controller.laws``.
 
-DESIGN.md section 2 principle 2: each law is written once (``controller/``) and evaluated on NumPy
+Each law is written once (``controller/``) and evaluated on NumPy
 and on CasADi symbols. Nothing here re-implements a law; this adapter only embeds the analysis's
 2-D task space (x tangential, z outward normal) into the controller's 3-D one (y = 0, mask
 ``(1, 0, 1)``: modulation in x and z as in the liver scan) and offers two compositions of the same

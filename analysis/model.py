@@ -30,7 +30,7 @@ z = 0, DS attractor xi_g = (0, -target_depth)):
   plant's own discrete one instead (plant/sensor.py: ``F_f += alpha (F_e(t_j) - F_f)``,
   ``alpha = 1 - exp(-a h)``, once per plant step with the end-of-step force): the step map is then
   the exact composition of N = round(H / h_s) plant steps of h = H / N (mechanics by ZOH). f_c = 0:
-  no filter states, y = (F_e, p, p_dot) as before.
+  no filter states, y = (F_e, p, p_dot).
 
 Coupling at communication step H: Gauss-Seidel (controller first) ``u_k = g(xi_k, y_k)``; Jacobi
 ``u_k = g(xi_{k-1}, y_{k-1})`` (state augmented by the held input).

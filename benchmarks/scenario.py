@@ -1,4 +1,4 @@
-"""Co-simulation benchmark (DESIGN section 6): ratios measured side by side in one process run.
+"""Co-simulation benchmark: ratios measured side by side in one process run.
 
 :func:`bench_scenario` times, for one scenario on its communication grid,
 

@@ -5,7 +5,7 @@ Run-folder layout (written by ``cosim run``; only ``results.parquet`` is require
 ``results.parquet``
     ``time`` (s) and ``<component>.<variable>`` columns, field metadata ``unit``/``description``.
 ``metrics.json``
-    :func:`cosim.results.metrics.compute` output (DESIGN.md section 5). If absent the report computes it
+    :func:`cosim.results.metrics.compute` output. If absent the report computes it
     from the results and says so.
 ``resolved.yaml``
     the resolved scenario (every parameter). ``resolved.json`` is accepted too.

@@ -1,7 +1,7 @@
 """The scenario file: schema (typed dataclasses), strict loading, ``--set`` overrides, resolution.
 
 A scenario is a YAML file; a bare name resolves to ``cosim/scenarios/<name>.yaml``. Loading is strict
-(DESIGN 2.7): an unknown key, a value of the wrong type or a missing required key is an
+(docs/scenarios.md): an unknown key, a value of the wrong type or a missing required key is an
 :class:`InputError` naming the file and the dotted key. Floats may be written ``1e-3`` (YAML 1.2).
 
 Top level

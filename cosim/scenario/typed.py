@@ -1,4 +1,4 @@
-"""Strict typed loading of plain data (YAML mappings) into dataclasses (DESIGN 2.7).
+"""Strict typed loading of plain data (YAML mappings) into dataclasses.
 
 ``load_typed(cls, data, file=...)`` builds ``cls`` from a mapping: every key must be a field,
 every value must match the field's annotation, required fields (no default) must be present.
