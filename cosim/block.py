@@ -99,8 +99,8 @@ def vector_base(name: str) -> str | None:
 def vector_elements(prefix: str, names: Container[str]) -> list[str]:
     """The element names ``prefix[1]``, ``prefix[2]``, ... present in ``names``, up to the first gap.
 
-    One rule for ``prefix[*]`` everywhere (block ports, parameters, connections): a vector is the
-    run of 1-based elements that :func:`real_vector` declares; ``[]`` means there is no such vector.
+    What ``prefix[*]`` means in a port list or a connection: the run of 1-based elements that
+    :func:`real_vector` declares; ``[]`` means there is no such vector.
     """
     out: list[str] = []
     while f"{prefix}[{len(out) + 1}]" in names:
