@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Sequence
 
+from cosim.block import vector_elements
 from cosim.errors import InputError
 
 __all__ = ["VarInfo", "Component", "StepFailed"]
@@ -97,9 +98,7 @@ class Component:
                 continue
             where = f"{key}.{n}" if key else f"{self.name}.{n}"
             base = n[:-3]
-            size = 0
-            while f"{base}[{size + 1}]" in self.variables:
-                size += 1
+            size = len(vector_elements(base, self.variables))
             if size == 0:
                 raise InputError(f"{where}: component {self.name!r} ({self.source}) has no "
                                  f"vector variable {base!r}")

@@ -25,15 +25,11 @@ def _allow_local_plugins(scenario) -> None:
 def _overrides(overrides, step_size, stop_time, master, adaptive) -> dict[str, Any]:
     """The dotted-key overrides: ``overrides`` (mapping, or CLI ``key=value`` strings), then the
     experiment keywords."""
-    from cosim.scenario.typed import parse_scalar
+    from cosim.scenario.overrides import parse_sets
 
     ov: dict[str, Any] = {}
     if isinstance(overrides, (list, tuple)):   # CLI form: "dotted.key=value" strings
-        for item in overrides:
-            if "=" not in item:
-                raise InputError(f"--set {item!r}: expected key=value")
-            k, v = item.split("=", 1)
-            ov[k.strip()] = parse_scalar(v)
+        ov.update(parse_sets(overrides))
     else:
         ov.update(overrides or {})
     for key, value in (("experiment.step_size", step_size), ("experiment.stop_time", stop_time),
