@@ -13,7 +13,7 @@ and the process exit that FMUs hosting Python need.
 * :func:`exit_process`: a command's exit, without interpreter finalisation once an FMU is loaded.
 
 Both compiled pieces are built against this interpreter's headers and the FMI 2.0 headers in
-``native/include`` (cached by a hash of source, headers, flags and interpreter). Without a C compiler or
+``native/third_party`` (cached by a hash of source, headers, flags and interpreter). Without a C compiler or
 ``Python.h`` they are None and the callers keep pythonfmu's binary and ctypes.
 ``COSIM_FMU_RUNTIME=pythonfmu`` forces both fallbacks.
 """
@@ -35,7 +35,7 @@ _fmu_opened = False     # see note_fmu_opened
 
 
 #: the FMI 2.0 headers both sources compile against (the standard's, as fmpy ships them)
-FMI2_INCLUDE = NATIVE / "include"
+FMI2_INCLUDE = NATIVE / "third_party"   # the FMI 2.0 headers, as the standard publishes them
 #: pythonfmu versions whose internals fmi2_pyslave.c and export.py rely on were checked (README.md)
 PYTHONFMU_CHECKED = ("0.7.0",)
 
