@@ -20,22 +20,10 @@ def register(app: typer.Typer) -> None:
                                                       help="servo (probe servo, ideal mode) | kinematic (ideal tracking) | torque (tan-BLF on the probe)"),
                   out: Path = typer.Option(Path("out/stability"), "--out", help="output folder")):
         """Stability maps over (K_r, K_u), tissue stiffness and H; passivity of the contact port."""
-        from analysis import config
         from analysis import report
+        from analysis.api import study
 
-        grids = [report.parse_grid(g) for g in grid or []]
-        cfg = config.load(scenario)
-        if step_size is not None:
-            if not step_size > 0:
-                raise InputError(f"--step-size {step_size}: must be positive")
-            cfg = cfg.with_(step_size=step_size)
-        if plant is not None:
-            if plant not in ("servo", "kinematic", "torque"):
-                raise InputError(f"--plant {plant!r}: expected servo, kinematic or torque")
-            cfg = cfg.with_(plant=plant)
-        if master is not None and master not in ("jacobi", "gauss-seidel"):
-            raise InputError(f"--master {master!r}: expected jacobi or gauss-seidel")
-        res = report.run_study(cfg, grids, master)
+        res = study(scenario, step_size=step_size, master=master, plant=plant, grid=grid or [])
         pj, ph = report.write(res, out)
         typer.echo(f"{pj}\n{ph}")
         typer.echo(f"F/T low-pass: {res['model']['sensor_filter']}")

@@ -22,11 +22,37 @@ Modules
     Run and comparison pages from saved results (Jinja templates in ``templates/``).
 ``ops``, ``codegen``
     One law evaluated on NumPy and on CasADi symbols; C code generation and its compiled cache.
-``sweep``
+``sweeps``
     Parameter grids and Monte-Carlo samples on Dask.
 ``cli``
     The ``cosim`` command; packages above the framework add commands (entry points
     ``cosim.commands``).
+``api``
+    The Python API below, which the command line is built on (docs/python.md).
+
+Python API
+----------
+``run(scenario, set=..., step_size=..., master=..., use=..., out=None) -> Run``;
+``load_run(folder) -> Run``; ``compare(runs, labels, out=...)``; ``scenarios()``;
+``sweep(scenario, grid, workers=...) -> DataFrame``; ``stability(scenario, ...) -> dict``.
+Errors: ``InputError`` (bad input), ``RunFailed`` (failed run), ``CriteriaFailed`` (failed criteria).
 
 The layering and the data flow of a run are drawn in ``docs/architecture.md``.
 """
+
+__all__ = ["run", "load_run", "compare", "scenarios", "sweep", "stability", "Run", "RunFailed",
+           "CriteriaFailed", "InputError", "SimulationFailed", "__version__"]
+
+
+def __getattr__(name: str):
+    # the API loads on first use, so that ``import cosim`` (and the CLI's start) stays light
+    if name == "__version__":
+        from importlib.metadata import version
+        return version("cosim-tissue")
+    if name in ("InputError", "SimulationFailed"):
+        from cosim import errors
+        return getattr(errors, name)
+    if name in __all__:
+        from cosim import api
+        return getattr(api, name)
+    raise AttributeError(f"module 'cosim' has no attribute {name!r}")

@@ -4,9 +4,10 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-# child processes the tests start (cosim CLI, sweep workers) find tests/support and examples/ too
+# child processes the tests start (the cosim CLI, sweep runs, FMU builds) import the test blocks
+# (tests.support.blocks) and the demo blocks (examples/demoblocks.py) as this process does
 os.environ["PYTHONPATH"] = os.pathsep.join(
-    [str(ROOT / "tests"), str(ROOT / "examples")]
+    [str(ROOT), str(ROOT / "examples")]
     + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))
 
 

@@ -61,6 +61,7 @@ def test_console_example_runs(command, workdir):
         assert (out / "metrics.json").is_file() and (out / "report.html").is_file()
 
 
+@pytest.mark.slow
 def test_bash_examples_run(workdir):
     """Shell examples (loops over runs), executed with ``cosim`` bound to this interpreter."""
     blocks = [body for _page, body in _blocks("bash")]
@@ -74,7 +75,7 @@ def test_bash_examples_run(workdir):
 
 def test_python_excerpts_are_verbatim_from_the_examples():
     source = (DOCS / "examples" / "my_models.py").read_text().splitlines()
-    blocks = [body for _page, body in _blocks("python")]
+    blocks = [body for page, body in _blocks("python") if page != "python.md"]
     assert blocks
     for body in blocks:
         lines = [ln for ln in body.splitlines() if ln.strip()]
@@ -83,6 +84,17 @@ def test_python_excerpts_are_verbatim_from_the_examples():
             while pos < len(source) and source[pos] != ln:
                 pos += 1
             assert pos < len(source), f"docs excerpt line not in my_models.py: {ln!r}"
+
+
+def test_python_api_page_runs(tmp_path, monkeypatch):
+    """The API page's blocks, executed in order in one namespace (they build on each other)."""
+    monkeypatch.chdir(tmp_path)
+    ns: dict = {}
+    for page, body in _blocks("python"):
+        if page == "python.md":
+            exec(compile(body, "docs/python.md", "exec"), ns)
+    assert ns["run"].status == "ok" and (tmp_path / "liver-7N.html").is_file()
+    assert ns["units"]["plant.contact.force_normal"] == "N" and len(ns["df"]) == 1501
 
 
 def test_scenario_page_describes_every_schema_key():

@@ -16,7 +16,7 @@ ALLOWED = {
     "analysis": {"cosim", "robots", "plant", "controller"},
     "benchmarks": {"cosim", "robots", "plant", "controller"},
 }
-PROJECT = set(ALLOWED) | {"support", "demoblocks", "tests", "examples"}
+PROJECT = set(ALLOWED) | {"demoblocks", "tests", "examples"}
 
 
 def imports_of(path: Path) -> set[str]:

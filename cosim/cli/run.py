@@ -95,7 +95,7 @@ def register(app: typer.Typer) -> None:
             out: Optional[Path] = typer.Option(None, "--out", help="output folder (default runs/<name>)"),
             quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar")):
         """Run a scenario: results.parquet, resolved.yaml, stats.json, metrics.json, report.html."""
-        from cosim.master import run_scenario
+        from cosim import api
         from cosim.scenario.schema import load_scenario
 
         if master is not None and master not in ("jacobi", "gauss-seidel"):
@@ -127,10 +127,11 @@ def register(app: typer.Typer) -> None:
 
         old_handlers = _install_signal_handlers()
         try:
-            res = run_scenario(scenario, ov, out, step_size=step_size, stop_time=stop_time,
-                               master=master, adaptive=True if adaptive else None,
-                               controller=controller, progress=None if quiet else progress,
-                               on_start=started)
+            run = api.run(scenario, ov, step_size=step_size, stop_time=stop_time, master=master,
+                          adaptive=True if adaptive else None,
+                          use=None if controller is None else {"fmu": "fmu", "python": "block"}[controller],
+                          out=out, check=False, progress=None if quiet else progress, on_start=started)
+            res = run._result
         finally:
             import signal
             for sig, h in old_handlers.items():

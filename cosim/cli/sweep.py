@@ -1,4 +1,4 @@
-"""``cosim sweep SCENARIO --grid NAME=v1,v2 ...``: parameter sweeps on Dask (see :mod:`cosim.sweep`)."""
+"""``cosim sweep SCENARIO --grid NAME=v1,v2 ...``: parameter sweeps on Dask (see :mod:`cosim.sweeps`)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -32,7 +32,7 @@ def register(app: typer.Typer) -> None:
                                          help="throughput: alternating passes per worker count; the best is kept"),
               quiet: bool = typer.Option(False, "--quiet", "-q")):
         """Grid or Monte-Carlo sweep: runs/<id>/, sweep.json, sweep.parquet, sweep.html (resumable)."""
-        from cosim import sweep as S
+        from cosim import sweeps as S
         from cosim.scenario.schema import load_scenario
 
         specs = list(grid or [])

@@ -238,21 +238,29 @@ def shell_source(model_name: str, block_path: str, block_kwargs: dict[str, Any])
     return _SHELL_HEADER.format(block_path=block_path) + body
 
 
-def _resource_sources(block_module: str) -> list[Path]:
-    """The project packages, and the block's own top-level module or package where it lies
-    outside them (a block of the tests or the examples)."""
-    srcs = [_ROOT / pkg for pkg in PROJECT_PACKAGES]
+def _resource_sources(block_module: str, stage_dir: Path) -> list[Path]:
+    """The project packages, and the block's own module where it lies outside them (a block of
+    the tests or the examples): that module with only the ``__init__.py`` of its parent packages."""
+    srcs = [_stage(_ROOT / pkg, stage_dir) for pkg in PROJECT_PACKAGES]
     name = block_module.split(".")[0]
     if name in PROJECT_PACKAGES:
         # by name: once an FMU is loaded, its resources folder is on sys.path (appended), and a
         # project package first imported after that comes from the FMU's copy, not from _ROOT
         return srcs
-    top = importlib.import_module(name)
-    origin = Path(top.__file__).resolve()
-    own = origin.parent if origin.name == "__init__.py" else origin
-    if own not in srcs:
-        srcs.append(own)
-    return srcs
+    origin = Path(importlib.import_module(block_module).__file__).resolve()
+    if origin.name == "__init__.py":
+        origin = origin.parent
+    parts = block_module.split(".")
+    if len(parts) == 1:
+        return srcs + [_stage(origin, stage_dir)]
+    base = origin.parents[len(parts) - 1]          # the folder that holds the top-level package
+    for i in range(1, len(parts)):                   # each parent package, with its __init__.py only
+        rel = Path(*parts[:i])
+        (stage_dir / rel).mkdir(parents=True, exist_ok=True)
+        if (base / rel / "__init__.py").is_file():
+            shutil.copy2(base / rel / "__init__.py", stage_dir / rel / "__init__.py")
+    _stage(origin, stage_dir / Path(*parts[:-1]))
+    return srcs + [stage_dir / parts[0]]
 
 
 def _stage(src: Path, dest_dir: Path) -> Path:
@@ -284,7 +292,7 @@ def build_fmu(model_name: str, block_path: str, block_kwargs: dict[str, Any] | N
         tmp = Path(tmp)
         script = tmp / f"{model_name}.py"
         script.write_text(shell_source(model_name, block_path, block_kwargs or {}))
-        staged = [_stage(src, tmp / "pkgs") for src in _resource_sources(mod)]
+        staged = _resource_sources(mod, tmp / "pkgs")
         built = Path(FmuBuilder.build_FMU(script, dest=tmp / "out", project_files=staged,
                                           canGetAndSetFMUstate=True, canSerializeFMUstate=True))
         runtime = fmu_runtime.runtime_library()

@@ -33,6 +33,8 @@ class RunResult:
     safety_events: list = field(default_factory=list)   # breaches: {time_s, signal, value, ...}
     recorder: Recorder | None = None
     out_dir: Path | None = None
+    scenario: Any = None                 # the resolved Scenario the run was made from
+    fmus: dict[str, str] = field(default_factory=dict)   # component -> FMU path, for provenance
 
     def stats(self) -> dict[str, Any]:
         keys = ("status", "master", "step_size_s", "sim_time_s", "wall_time_s", "realtime_factor",

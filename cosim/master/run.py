@@ -92,11 +92,12 @@ def run_scenario(path_or_name, overrides: dict | list | None = None, out_dir: Pa
     if on_start is not None:
         on_start(m)
     result = m.run()
+    result.scenario = scenario
+    result.fmus = {n: c.source for n, c in system.components.items() if c.kind == "fmu"}
     bad = _bad_parameter(result)
     if bad is not None:   # a block rejected its parameters while initialising: bad input, exit 2
         raise InputError(f"{scenario.path or scenario.name}: system.components.{result.failed_component}"
                          f".parameters: {bad}")
     if out_dir is not None:
-        fmus = {n: c.source for n, c in system.components.items() if c.kind == "fmu"}
-        write_run(result, scenario, Path(out_dir), write_report=write_report, fmus=fmus)
+        write_run(result, scenario, Path(out_dir), write_report=write_report, fmus=result.fmus)
     return result

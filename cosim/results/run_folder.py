@@ -68,7 +68,7 @@ def checkpointing(progress, out: Path, scenario):
     return tick
 
 
-def _metrics(result: "RunResult", scenario, stats: dict[str, Any]) -> dict[str, Any]:
+def run_metrics(result: "RunResult", scenario, stats: dict[str, Any]) -> dict[str, Any]:
     """metrics.json's content: the master's keys, the failure, the safety events, then the
     derived metrics (a failure to derive them is noted, not raised: the run's results count)."""
     from cosim.results import metrics as metrics_mod
@@ -111,7 +111,7 @@ def write_run(result: "RunResult", scenario, out: Path, write_report: bool = Tru
                                                                 "cosim.scenario.schema": scenario.name})
     write_atomic(out / "resolved.yaml", yaml.safe_dump(scenario.to_dict(), sort_keys=False))
     write_json_atomic(out / "stats.json", stats)
-    write_json_atomic(out / "metrics.json", _metrics(result, scenario, stats))
+    write_json_atomic(out / "metrics.json", run_metrics(result, scenario, stats))
     write_provenance(out, fmus=fmus or {}, command=sys.argv)
     try:
         (out / "results.partial.parquet").unlink()

@@ -10,7 +10,7 @@ Two Chromium runs (no extra Python packages needed):
 2. ``--screenshot`` with ``--window-size``.
 
 Install Chromium on Debian: ``apt-get update && apt-get install -y chromium``.
-Usage: ``python -m support.browser_check REPORT.html [--screenshot PNG]`` (exit 0 = ok).
+Usage: ``python -m tests.support.browser_check REPORT.html [--screenshot PNG]`` (exit 0 = ok).
 """
 from __future__ import annotations
 

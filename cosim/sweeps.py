@@ -1,0 +1,500 @@
+"""Parameter sweeps of a scenario on Dask distributed: grid or Monte-Carlo, resumable, one Parquet.
+
+* **Runs**: a grid (Cartesian product of ``NAME=v1,v2,...`` over dotted ``--set`` keys, e.g.
+  ``components.controller.parameters.adapt.K_r`` or ``experiment.step_size``) or Monte-Carlo samples
+  (``NAME=low:high`` uniform ranges, ``samples`` draws from ``numpy.random.default_rng(seed)``;
+  integer bounds without a decimal point draw integers in ``[low, high]``). Every run gets a stable id
+  (``<index>-<hash of its parameters>``) and its own folder ``<out>/runs/<id>``.
+* **Isolation**: each run is a fresh Python subprocess (``python -m cosim.sweeps --child ...``, which
+  calls :func:`cosim.master.run_scenario` and maps errors to the exit codes of ``cosim run``; or
+  ``cosim run`` itself with ``report=True``), so no two Python FMUs ever share an interpreter. The
+  Dask task is :func:`subprocess.run` itself: workers need nothing of this package.
+* **Cluster**: a ``LocalCluster(processes=True, n_workers=workers, threads_per_worker=1)`` by default,
+  or an existing scheduler (``scheduler`` address).
+* **Failures** are recorded, not lost: ``status`` ``ok`` | ``failed`` (exit 1: the simulation failed)
+  | ``bad-input`` (exit 2) | ``error`` (any other exit code, a crash, a timeout), the exit code and the
+  error line, in ``<run>/sweep_run.json`` and in the table.
+* **Resume**: a run whose folder holds a complete ``metrics.json`` (written atomically by the run) is
+  not executed again. ``<out>/sweep.json`` (the index) records the scenario, the grid or ranges, the
+  seed and every run's id and parameters.
+* **Results**: ``<out>/sweep.parquet``, one row per run: ``run_id``, the parameters (column = dotted
+  key), ``status``, ``exit_code``, ``error``, ``finished_after_s`` (seconds from the sweep's first submission) and every ``metrics.json`` key (lists and
+  mappings as JSON text); and ``<out>/sweep.html``, self-contained (plotly.js inline once): a heatmap
+  of each metric over a two-parameter grid, a line over a one-parameter grid, scatters otherwise.
+"""
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from cosim.errors import InputError
+from cosim.results.atomic import atomic_path, write_atomic
+from cosim.scenario.overrides import parse_scalar, split_assignment
+
+__all__ = ["Param", "parse_grid", "make_runs", "run_sweep", "gather", "write_report",
+           "throughput", "STATUS_BY_EXIT"]
+
+STATUS_BY_EXIT = {0: "ok", 1: "failed", 2: "bad-input"}
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@dataclass
+class Param:
+    """One swept key: grid values (text as given, parsed value) or a Monte-Carlo range."""
+    key: str
+    values: list[tuple[str, Any]] = field(default_factory=list)
+    low: float | None = None
+    high: float | None = None
+    integer: bool = False
+
+    @property
+    def is_range(self) -> bool:
+        return self.low is not None
+
+
+def parse_grid(specs: Sequence[str], *, ranges: bool = False) -> list[Param]:
+    """``NAME=v1,v2,...`` (grid) or ``NAME=low:high`` (``ranges``); :class:`InputError` names the spec."""
+    out: list[Param] = []
+    seen = set()
+    for spec in specs:
+        where = f"--grid {spec!r}"
+        name, rest = split_assignment(spec) or ("", "")
+        if not name or not rest.strip() or any(c.isspace() for c in name):
+            raise InputError(f"{where}: expected NAME=v1,v2,... (or NAME=low:high with --samples)")
+        if name in seen:
+            raise InputError(f"{where}: {name!r} is swept twice")
+        seen.add(name)
+        if ranges:
+            lo_s, colon, hi_s = rest.partition(":")
+            try:
+                lo, hi = float(lo_s), float(hi_s)
+            except ValueError:
+                lo = hi = None
+            if not colon or lo is None or not (math.isfinite(lo) and math.isfinite(hi)) or not lo < hi:
+                raise InputError(f"{where}: with --samples expected NAME=low:high with low < high")
+            integer = all(s.strip().lstrip("+-").isdigit() for s in (lo_s, hi_s))
+            out.append(Param(name, low=lo, high=hi, integer=integer))
+        else:
+            texts = [t.strip() for t in rest.split(",")]
+            if any(not t for t in texts):
+                raise InputError(f"{where}: empty value in the list")
+            if any(":" in t for t in texts) and len(texts) == 1:
+                raise InputError(f"{where}: a low:high range needs --samples N")
+            out.append(Param(name, values=[(t, parse_scalar(t)) for t in texts]))
+    if not out:
+        raise InputError("--grid: at least one NAME=... is required")
+    return out
+
+
+def _run_id(i: int, params: dict[str, str]) -> str:
+    h = hashlib.sha1(json.dumps(params, sort_keys=True).encode()).hexdigest()[:10]
+    return f"{i:04d}-{h}"
+
+
+def make_runs(params: Sequence[Param], samples: int | None = None, seed: int = 0) -> list[dict]:
+    """The runs: ``[{"id", "set": {key: text}, "values": {key: value}}]`` (grid or Monte-Carlo)."""
+    runs = []
+    if samples is None:
+        if any(p.is_range for p in params):
+            raise InputError("--grid: low:high ranges need --samples N")
+        for i, combo in enumerate(itertools.product(*[p.values for p in params])):
+            st = {p.key: t for p, (t, _) in zip(params, combo)}
+            runs.append({"id": _run_id(i, st), "set": st,
+                         "values": {p.key: v for p, (_, v) in zip(params, combo)}})
+        return runs
+    import numpy as np
+
+    if samples < 1:
+        raise InputError(f"--samples: must be >= 1, got {samples}")
+    if not all(p.is_range for p in params):
+        raise InputError("--samples: every --grid must be NAME=low:high")
+    rng = np.random.default_rng(seed)
+    for i in range(samples):
+        st, vals = {}, {}
+        for p in params:
+            if p.integer:
+                v: Any = int(rng.integers(int(p.low), int(p.high) + 1))
+                st[p.key] = str(v)
+            else:
+                v = float(rng.uniform(p.low, p.high))
+                st[p.key] = repr(v)
+            vals[p.key] = v
+        runs.append({"id": _run_id(i, st), "set": st, "values": vals})
+    return runs
+
+
+# -- one run (child process) -------------------------------------------------------------------
+def _child_main(argv: Sequence[str]) -> int:
+    """``python -m cosim.sweeps --child SCENARIO OUT [key=value ...]``: one run without report."""
+    from cosim.master import run_scenario
+
+    scenario, out, *sets = argv
+    try:
+        res = run_scenario(scenario, list(sets), Path(out), write_report=False)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if res.status != "ok":
+        print(f"failed: {res.failed_component or 'run'} at t={res.failed_time_s} s: {res.reason}",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def _command(scenario: str, run_dir: Path, sets: dict[str, str], extra: Sequence[str],
+             report: bool) -> list[str]:
+    kv = [f"{k}={v}" for k, v in sets.items()] + list(extra)
+    if report:
+        cmd = [sys.executable, "-m", "cosim.cli", "run", scenario, "--out", str(run_dir), "-q"]
+        for s in kv:
+            cmd += ["--set", s]
+        return cmd
+    return [sys.executable, "-m", "cosim.sweeps", "--child", scenario, str(run_dir), *kv]
+
+
+def _complete_metrics(run_dir: Path) -> dict | None:
+    p = run_dir / "metrics.json"
+    try:
+        d = json.loads(p.read_text())
+    except (OSError, ValueError):
+        return None
+    return d if isinstance(d, dict) and "status" in d else None
+
+
+def _error_line(stderr: str) -> str | None:
+    lines = [ln.strip() for ln in (stderr or "").splitlines() if ln.strip()]
+    for ln in reversed(lines):
+        if ln.startswith(("error:", "failed:")):
+            return ln
+    return lines[-1] if lines else None
+
+
+# -- the sweep --------------------------------------------------------------------------------
+SCHEDULER_TIMEOUT_S = 10.0     # s, to connect to an existing scheduler
+
+
+def _client(scheduler: str | None, workers: int):
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            return Client(scheduler, timeout=SCHEDULER_TIMEOUT_S), None
+        except (OSError, ValueError, TypeError) as exc:   # unreachable, or not an address
+            raise InputError(f"--scheduler {scheduler!r}: cannot connect "
+                             f"({type(exc).__name__}: {exc})") from None
+    if workers < 1:
+        raise InputError(f"--workers: must be >= 1, got {workers}")
+    cluster = LocalCluster(processes=True, n_workers=workers, threads_per_worker=1,
+                           dashboard_address=":0", silence_logs=40)
+    return Client(cluster), cluster
+
+
+def _resolve_scenario(scenario: str) -> str:
+    from cosim.scenario.schema import resolve_scenario_path
+
+    p = resolve_scenario_path(scenario)
+    return str(Path(p).resolve())
+
+
+def run_sweep(scenario: str, grid: Sequence[str], *, out: Path | str, samples: int | None = None,
+              seed: int = 0, scheduler: str | None = None, workers: int = 2,
+              stop_time: float | None = None, sets: Sequence[str] = (), report: bool = False,
+              timeout: float | None = None, html: bool = True,
+              progress: Callable[[dict], None] | None = None, client=None) -> dict:
+    """Run (or resume) a sweep; returns a summary (``executed``, ``skipped``, ``by_status``, ``wall_s``).
+
+    ``sets`` are fixed ``key=value`` overrides for every run; ``stop_time`` overrides the experiment.
+    ``client``: an existing ``dask.distributed.Client`` (else one is made from ``scheduler``/``workers``).
+    """
+    from cosim.scenario.schema import load_scenario
+
+    params = parse_grid(grid, ranges=samples is not None)
+    runs = make_runs(params, samples, seed)
+    scen = _resolve_scenario(scenario)
+    for s in sets:
+        if "=" not in s:
+            raise InputError(f"--set {s!r}: expected key=value")
+    extra = list(sets) + ([f"experiment.stop_time={stop_time!r}"] if stop_time is not None else [])
+    sc = load_scenario(scen, list(extra))    # fixed overrides must be valid for every run
+    out = Path(out)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    index = {"scenario": scen, "scenario_name": sc.name, "mode": "grid" if samples is None else "monte-carlo",
+             "grid": list(grid), "samples": samples, "seed": seed if samples is not None else None,
+             "sets": list(sets), "stop_time": stop_time, "params": [p.key for p in params],
+             "scheduler": scheduler,           # None: a LocalCluster (or the caller's client)
+             "runs": [{"id": r["id"], "set": r["set"]} for r in runs]}
+    from cosim.results.recorder import write_json_atomic
+    write_json_atomic(out / "sweep.json", index)
+
+    todo = [r for r in runs if _complete_metrics(out / "runs" / r["id"]) is None]
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    t0 = time.perf_counter()
+    executed = 0
+    if todo:
+        own = client is None
+        if own:
+            client, cluster = _client(scheduler, workers)
+        try:
+            from dask.distributed import as_completed
+
+            futs = {}
+            t_sub = time.perf_counter()
+            for r in todo:
+                rd = out / "runs" / r["id"]
+                rd.mkdir(parents=True, exist_ok=True)
+                (rd / "metrics.json").unlink(missing_ok=True)
+                cmd = _command(scen, rd, r["set"], extra, report)
+                f = client.submit(subprocess.run, cmd, capture_output=True, text=True, cwd=str(ROOT),
+                                  env=env, timeout=timeout, key=f"run-{r['id']}-{time.time_ns()}",
+                                  pure=False)
+                futs[f] = (r, time.perf_counter())
+            for f in as_completed(list(futs)):
+                r, ts = futs[f]
+                rd = out / "runs" / r["id"]
+                rec = {"id": r["id"], "set": r["set"], "values": r["values"], "command": None}
+                try:
+                    cp = f.result()
+                    rec.update(exit_code=cp.returncode,
+                               status=STATUS_BY_EXIT.get(cp.returncode, "error"),
+                               error=None if cp.returncode == 0 else (_error_line(cp.stderr)
+                                                                       or f"exit code {cp.returncode}"),
+                               stderr_tail=(cp.stderr or "")[-2000:])
+                    rec["command"] = cp.args
+                except subprocess.TimeoutExpired as exc:
+                    rec.update(exit_code=None, status="error", error=f"timeout after {exc.timeout} s")
+                except Exception as exc:  # noqa: BLE001 - a lost worker, a crash: recorded
+                    rec.update(exit_code=None, status="error", error=f"{type(exc).__name__}: {exc}")
+                rec["finished_after_s"] = time.perf_counter() - t_sub
+                write_json_atomic(rd / "sweep_run.json", rec)
+                executed += 1
+                if progress is not None:
+                    progress(rec)
+        finally:
+            if own:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+    wall = time.perf_counter() - t0
+    table = gather(out, runs, params)
+    if html:
+        write_report(out, table, index)
+    by: dict[str, int] = {}
+    for s in table["status"]:
+        by[s] = by.get(s, 0) + 1
+    return {"runs": len(runs), "executed": executed, "skipped": len(runs) - len(todo),
+            "by_status": by, "wall_s": wall, "out": str(out),
+            "parquet": str(out / "sweep.parquet"), "html": str(out / "sweep.html") if html else None}
+
+
+# -- gathering -------------------------------------------------------------------------------
+def _cell(v):
+    if isinstance(v, (list, tuple, dict)):
+        return json.dumps(v)
+    return v
+
+
+def _column(vals: list):
+    import pyarrow as pa
+
+    nn = [v for v in vals if v is not None]
+    if nn and all(isinstance(v, bool) for v in nn):
+        return pa.array(vals, pa.bool_())
+    if nn and all(isinstance(v, int) and not isinstance(v, bool) for v in nn):
+        return pa.array(vals, pa.int64())
+    if nn and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in nn):
+        return pa.array([None if v is None else float(v) for v in vals], pa.float64())
+    if not nn:
+        return pa.array(vals, pa.null()) if False else pa.array([None] * len(vals), pa.float64())
+    return pa.array([None if v is None else (v if isinstance(v, str) else json.dumps(v)) for v in vals],
+                    pa.string())
+
+
+def gather(out: Path, runs: list[dict], params: Sequence[Param]) -> dict[str, list]:
+    """One row per run into ``<out>/sweep.parquet``; returns the columns (name -> list)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    rows = []
+    mkeys: list[str] = []
+    for r in runs:
+        rd = Path(out) / "runs" / r["id"]
+        m = _complete_metrics(rd) or {}
+        try:
+            rec = json.loads((rd / "sweep_run.json").read_text())
+        except (OSError, ValueError):
+            rec = {}
+        status = rec.get("status")
+        if m:   # a complete metrics.json: the run's own status wins (e.g. resumed)
+            status = "ok" if m.get("status") == "ok" else "failed"
+        row = {"run_id": r["id"]}
+        for p in params:
+            row[p.key] = r["values"][p.key]
+        err = rec.get("error")
+        if m and m.get("status") != "ok" and not err:
+            err = m.get("reason")
+        row.update(status=status or "missing", exit_code=rec.get("exit_code", 0 if m.get("status") == "ok" else None),
+                   error=err, finished_after_s=rec.get("finished_after_s"))
+        for k, v in m.items():
+            if k not in mkeys:
+                mkeys.append(k)
+            row[f"{k}"] = _cell(v)
+        rows.append(row)
+    base = ["run_id"] + [p.key for p in params] + ["status", "exit_code", "error", "finished_after_s"]
+    cols = base + [k for k in mkeys if k not in base]
+    data = {c: [row.get(c) for row in rows] for c in cols}
+    arrays = [_column(data[c]) for c in cols]
+    table = pa.Table.from_arrays(arrays, names=cols)
+    table = table.replace_schema_metadata({"cosim.sweep.params": json.dumps([p.key for p in params]),
+                                           "cosim.sweep.metrics": json.dumps(mkeys)})
+    with atomic_path(Path(out) / "sweep.parquet") as part:
+        pq.write_table(table, part)
+    data["_metric_keys"] = mkeys
+    data["_params"] = [p.key for p in params]
+    return data
+
+
+# -- report ----------------------------------------------------------------------------------
+_SKIP_METRICS = {"step_size_s", "sim_time_s", "steps", "exit_code", "finished_after_s"}
+
+
+def _numeric(vals):
+    out = []
+    for v in vals:
+        if isinstance(v, bool) or v is None:
+            out.append(None)
+        elif isinstance(v, (int, float)) and math.isfinite(v):
+            out.append(float(v))
+        else:
+            out.append(None)
+    return out
+
+
+def write_report(out: Path, data: dict, index: dict) -> Path:
+    """``<out>/sweep.html`` on the report page shell: self-contained (plotly.js inline once)."""
+    import plotly.graph_objects as go
+    import plotly.io as pio
+
+    params = data["_params"]
+    metrics = [k for k in data["_metric_keys"] if k not in _SKIP_METRICS]
+    metrics = [k for k in metrics if any(v is not None for v in _numeric(data.get(k, [])))]
+    n = len(data["run_id"])
+    figs = []
+    grid2 = index["mode"] == "grid" and len(params) == 2
+    grid1 = index["mode"] == "grid" and len(params) == 1
+    ok = [s == "ok" for s in data["status"]]
+    for mk in metrics:
+        y = _numeric(data[mk])
+        if grid2:
+            px, py = params
+            xs = list(dict.fromkeys(data[px]))
+            ys = list(dict.fromkeys(data[py]))
+            z = [[None] * len(xs) for _ in ys]
+            text = [[""] * len(xs) for _ in ys]
+            for i in range(n):
+                xi, yi = xs.index(data[px][i]), ys.index(data[py][i])
+                z[yi][xi] = y[i]
+                text[yi][xi] = data["status"][i] + ("" if data["error"][i] is None else f": {data['error'][i]}")
+            fig = go.Figure(go.Heatmap(x=[str(v) for v in xs], y=[str(v) for v in ys], z=z, text=text,
+                                       hovertemplate=f"{px}=%{{x}}<br>{py}=%{{y}}<br>{mk}=%{{z}}<br>%{{text}}"
+                                                     "<extra></extra>", colorbar={"title": mk}))
+            fig.update_xaxes(title=px, type="category")
+            fig.update_yaxes(title=py, type="category")
+        elif grid1:
+            px = params[0]
+            fig = go.Figure(go.Scatter(x=data[px], y=y, mode="lines+markers",
+                                       text=data["status"], name=mk))
+            fig.update_xaxes(title=px)
+            fig.update_yaxes(title=mk)
+        else:
+            from plotly.subplots import make_subplots
+
+            fig = make_subplots(rows=1, cols=len(params), shared_yaxes=True,
+                                subplot_titles=[p for p in params])
+            for j, p in enumerate(params):
+                fig.add_trace(go.Scatter(x=data[p], y=y, mode="markers", name=p, showlegend=False,
+                                         marker={"color": ["#1f77b4" if o else "#d62728" for o in ok]},
+                                         text=data["run_id"]), row=1, col=j + 1)
+                fig.update_xaxes(title=p, row=1, col=j + 1)
+            fig.update_yaxes(title=mk, row=1, col=1)
+        fig.update_layout(title=mk, height=380, margin={"l": 60, "r": 20, "t": 50, "b": 50})
+        figs.append(fig)
+
+    from cosim.report.html import render_page
+
+    parts = [pio.to_html(fig, include_plotlyjs=False, full_html=False, config={"displaylogo": False})
+             for fig in figs]
+    head = ["run_id"] + params + ["status", "exit_code", "error"]
+    rows = [{"cls": "ok" if data["status"][i] == "ok" else "bad", "cells": [str(data[c][i]) for c in head]}
+            for i in range(n)]
+    by: dict[str, int] = {}
+    for s in data["status"]:
+        by[s] = by.get(s, 0) + 1
+    summary = ", ".join(f"{v} {k}" for k, v in by.items())
+    doc = render_page("sweep.html.j2", f"Sweep: {index['scenario_name']}",
+                      scenario_name=index["scenario_name"], mode=index["mode"], seed=index["seed"],
+                      samples=index.get("samples"), n_runs=n, summary=summary, grid=list(index["grid"]),
+                      sets=" ".join(index["sets"]), stop_time=index["stop_time"], figures=parts,
+                      head=head, rows=rows)
+    p = Path(out) / "sweep.html"
+    return write_atomic(p, doc, encoding="utf-8")
+
+
+# -- throughput -------------------------------------------------------------------------------
+def throughput(scenario: str, grid: Sequence[str], *, workers: Sequence[int] = (1, 2),
+               samples: int | None = None, seed: int = 0, stop_time: float | None = None,
+               sets: Sequence[str] = (), out: Path | str | None = None, repeat: int = 1) -> dict:
+    """Runs/s of the same sweep with each worker count (fresh folders, cluster start excluded).
+
+    ``repeat`` > 1 alternates the worker counts (1, 2, 1, 2, ...) and keeps each count's fastest
+    pass: on a shared machine a single pass per count measures the neighbours as much as the sweep.
+    """
+    import tempfile
+
+    from dask.distributed import Client, LocalCluster
+
+    res: dict[str, Any] = {"workers": {}, "repeat": max(1, int(repeat)), "passes": []}
+    base = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="cosim_sweep_tp_"))
+    for r in range(res["repeat"]):
+        for w in workers:
+            cluster = LocalCluster(processes=True, n_workers=w, threads_per_worker=1,
+                                   dashboard_address=":0", silence_logs=40)
+            client = Client(cluster)
+            try:
+                client.wait_for_workers(w)
+                s = run_sweep(scenario, grid, out=base / f"workers-{w}" / f"pass-{r + 1}",
+                              samples=samples, seed=seed, stop_time=stop_time, sets=sets, html=False,
+                              client=client)
+            finally:
+                client.close()
+                cluster.close()
+            rec = {"runs": s["executed"], "wall_s": s["wall_s"],
+                   "runs_per_s": s["executed"] / s["wall_s"] if s["wall_s"] > 0 else None,
+                   "by_status": s["by_status"]}
+            res["passes"].append({"workers": w, **rec})
+            old = res["workers"].get(w)
+            if old is None or (rec["runs_per_s"] or 0.0) > (old["runs_per_s"] or 0.0):
+                res["workers"][w] = rec
+    ws = list(res["workers"])
+    if len(ws) >= 2 and res["workers"][ws[0]]["runs_per_s"]:
+        res["ratio"] = res["workers"][ws[-1]]["runs_per_s"] / res["workers"][ws[0]]["runs_per_s"]
+    res["out"] = str(base)
+    return res
+
+
+if __name__ == "__main__":
+    if len(sys.argv) >= 4 and sys.argv[1] == "--child":
+        from cosim.fmi.runtime import exit_process
+
+        exit_process(_child_main(sys.argv[2:]))
+    print("usage: python -m cosim.sweeps --child SCENARIO OUT [key=value ...]", file=sys.stderr)
+    sys.exit(2)

@@ -1,0 +1,112 @@
+"""cosim bench: the printed comparison lines (no wall-time assertions: docs/design.md, How performance is measured)."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from benchmarks import scenario as B
+from cosim.scenario.schema import SCENARIO_DIR
+from tests.support import TWO_MASS
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _cosim(*args, timeout=180):
+    return subprocess.run([sys.executable, "-m", "cosim.cli", *args], capture_output=True, text=True,
+                          cwd=ROOT, timeout=timeout)
+
+
+def test_bench_two_mass_prints_ratios(tmp_path):
+    js = tmp_path / "b.json"
+    p = _cosim("bench", TWO_MASS, "--stop-time", "0.05", "--repeat", "1", "--trivial-steps", "200",
+               "--json", str(js))
+    assert p.returncode == 0, p.stderr
+    out = p.stdout
+    for line in ("bench: two-mass, 1 ms communication step", "co-sim (master;",
+                 "monolithic (direct loop over the blocks, no master)", "mass1 alone", "spring alone",
+                 "ratio co-sim / monolithic", "goal <= 1.15", "ratio co-sim / plant alone",
+                 "realtime factor (sim s / wall s)", "goal >= 10",
+                 "master overhead (this scenario)", "co-sim split (instrumented run", "master overhead per step per component", "master overhead (trivial blocks)", "master overhead (trivial FMUs)"):
+        assert line in out, line
+    r = json.loads(js.read_text())
+    assert r["cosim"]["steps"] == 50 and r["alone:mass1"]["steps"] == 50
+    for k in ("ratio_cosim_monolithic", "ratio_cosim_plant_alone", "realtime_factor",
+              "master_overhead_us_per_step"):
+        assert isinstance(r[k], float)
+
+
+def test_bench_replays_the_captured_inputs():
+    """The plant-alone replay steps the component with exactly the inputs the master gave it."""
+    sc = B._load(TWO_MASS, None, 0.02, None)
+    cap = B._capture(sc)
+    assert cap["ok"] and len(cap["log"]["mass1"]) == 20
+    assert all(vals is not None and len(vals) == 1 for _, _, vals in cap["log"]["mass1"])
+    assert [round(t, 9) for t, _, _ in cap["log"]["spring"]] == [round(0.001 * k, 9) for k in range(20)]
+
+
+@pytest.mark.skipif(not (SCENARIO_DIR / "liver-scan.yaml").is_file(), reason="liver-scan not present")
+def test_bench_liver_scan_monolithic_exudyn():
+    p = _cosim("bench", "liver-scan", "--stop-time", "0.03", "--repeat", "1", "--trivial-steps", "0",
+               "--no-fmu")
+    assert p.returncode == 0, p.stderr
+    for line in ("bench: liver-scan, 1 ms communication step",
+                 "monolithic (one Exudyn SolveDynamic, controller in PreStepUserFunction)",
+                 "plant alone", "Exudyn step alone", "controller alone",
+                 "ratio co-sim / monolithic", "ratio co-sim / plant alone", "realtime factor"):
+        assert line in p.stdout, line
+
+
+def test_bench_memory_prints_rss_samples():
+    p = _cosim("bench", TWO_MASS, "--memory", "--stop-time", "0.2", "--record-every", "10")
+    assert p.returncode == 0, p.stderr
+    assert "RSS from /proc/self/statm" in p.stdout
+    assert "RSS growth after the first chunk" in p.stdout and "non-recorder RSS growth" in p.stdout
+
+
+def test_bench_bad_input_exit_2():
+    p = _cosim("bench", TWO_MASS, "--stop-time", "-1")
+    assert p.returncode == 2 and "--stop-time" in p.stderr
+    p = _cosim("bench", "no-such-scenario")
+    assert p.returncode == 2 and "no-such-scenario" in p.stderr
+
+
+def test_rss_reader():
+    assert B.rss_bytes() > 1 << 20
+
+
+@pytest.mark.fmu
+@pytest.mark.skipif(not (SCENARIO_DIR / "liver-scan.yaml").is_file(), reason="liver-scan not present")
+def test_bench_liver_scan_with_every_component_as_its_fmu(tmp_path):
+    """--fmu: the plant FMU row and the all-FMU row (the main job's configuration), with their
+    ratios to the monolithic run (FMUs built into a temporary folder when fmus/ has none)."""
+    js = tmp_path / "b.json"
+    p = _cosim("bench", "liver-scan", "--stop-time", "0.02", "--repeat", "1", "--trivial-steps", "0",
+               "--fmu", "--json", str(js))
+    assert p.returncode == 0, p.stderr
+    for line in ("co-sim (master; plant=fmu, controller=block", "co-sim (master; plant=fmu, controller=fmu",
+                 "ratio co-sim(FMU) / monolithic", "ratio co-sim(all FMUs) / monolithic",
+                 "realtime factor (plant FMU)", "realtime factor (all FMUs)"):
+        assert line in p.stdout, line
+    r = json.loads(js.read_text())
+    assert r["cosim_all_fmu"]["sources"] == {"plant": "fmu", "controller": "fmu"}
+    assert r["cosim_all_fmu"]["steps"] == r["cosim"]["steps"] == 20
+    assert r["cosim_fmu"]["sources"]["controller"] == "block"
+    assert isinstance(r["ratio_cosim_all_fmu_monolithic"], float)
+
+
+@pytest.mark.fmu
+@pytest.mark.skipif(not (SCENARIO_DIR / "liver-scan.yaml").is_file(), reason="liver-scan not present")
+def test_bench_memory_with_every_component_as_its_fmu(tmp_path):
+    js = tmp_path / "m.json"
+    p = _cosim("bench", "liver-scan", "--memory", "--fmu", "--stop-time", "0.2", "--record-every", "10",
+               "--json", str(js))
+    assert p.returncode == 0, p.stderr
+    assert "every component as its FMU" in p.stdout and "non-recorder RSS growth" in p.stdout
+    r = json.loads(js.read_text())
+    assert r["sources"] == {"plant": "fmu", "controller": "fmu"} and r["steps"] == 200
+    p = _cosim("bench", TWO_MASS, "--memory", "--fmu", "--stop-time", "0.2")
+    assert p.returncode == 2 and "--fmu" in p.stderr and TWO_MASS in p.stderr
