@@ -32,7 +32,6 @@ Library code; ``cosim bench`` (``cosim/cli/bench.py``) prints the results.
 from __future__ import annotations
 
 import gc
-import importlib
 import os
 import tempfile
 import time
@@ -671,29 +670,21 @@ def master_overhead(steps: int = 5000, kinds: Sequence[str] = ("block", "fmu")) 
                             "direct_us_per_step": direct / steps * 1e6,
                             "overhead_us_per_step_per_component": (r["wall_s"] - direct) / steps / 2 * 1e6}
         if "fmu" in kinds:
-            try:
-                bm = importlib.import_module("benchmarks.master")
-            except ModuleNotFoundError as exc:
-                if exc.name != "benchmarks.master":
-                    raise
-                bm = None
-            if bm is None:
-                out["fmu"] = None
-            else:
-                fmu = ROOT / "fmus" / "Integrator.fmu"
-                if not fmu.is_file():
-                    from cosim.fmi.export import build_fmu
-                    fmu = build_fmu("Integrator", "benchmarks.trivial:Integrator", {}, tmp)
-                mode = bm.floor_mode()       # the master's own call path: C calls or ctypes
-                floor = bm.bench_fmpy_loop(fmu, 2, steps, h, mode)
-                loop = bm.bench_fmpy_loop(fmu, 2, steps, h, "fmpy")
-                master = bm.bench_master(fmu, 2, steps, h, "gauss-seidel", tmp)
-                label = "C-call" if mode == "c" else "ctypes"
-                out["fmu"] = {"master_us_per_step": master * 2e6, "direct_us_per_step": floor * 2e6,
-                              "fmpy_loop_us_per_step_per_fmu": loop * 1e6,
-                              "overhead_us_per_step_per_component": (master - floor) * 1e6,
-                              "floor": label,
-                              "source": f"benchmarks.master (master vs {label} floor)"}
+            from benchmarks import master as bm
+            fmu = ROOT / "fmus" / "Integrator.fmu"
+            if not fmu.is_file():
+                from cosim.fmi.export import build_fmu
+                fmu = build_fmu("Integrator", "benchmarks.trivial:Integrator", {}, tmp)
+            mode = bm.floor_mode()       # the master's own call path: C calls or ctypes
+            floor = bm.bench_fmpy_loop(fmu, 2, steps, h, mode)
+            loop = bm.bench_fmpy_loop(fmu, 2, steps, h, "fmpy")
+            master = bm.bench_master(fmu, 2, steps, h, "gauss-seidel", tmp)
+            label = "C-call" if mode == "c" else "ctypes"
+            out["fmu"] = {"master_us_per_step": master * 2e6, "direct_us_per_step": floor * 2e6,
+                          "fmpy_loop_us_per_step_per_fmu": loop * 1e6,
+                          "overhead_us_per_step_per_component": (master - floor) * 1e6,
+                          "floor": label,
+                          "source": f"benchmarks.master (master vs {label} floor)"}
     return out
 
 

@@ -266,7 +266,7 @@ def _resource_sources(block_module: str, stage_dir: Path) -> list[Path]:
 def _stage(src: Path, dest_dir: Path) -> Path:
     dst = dest_dir / src.name
     if src.is_dir():
-        shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.so", "*.so.sha1"))
     else:
         dst.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(src, dst)

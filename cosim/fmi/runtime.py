@@ -13,7 +13,9 @@ and the process exit that FMUs hosting Python need.
 * :func:`exit_process`: a command's exit, without interpreter finalisation once an FMU is loaded.
 
 Both compiled pieces are built against this interpreter's headers and the FMI 2.0 headers in
-``native/third_party`` (cached by a hash of source, headers, flags and interpreter). Without a C compiler or
+``native/third_party``: at install as extensions (``setup.py``, kept beside this module with a
+stamp of what they were built from), else on first use into the cache (keyed by a hash of
+source, headers, flags and interpreter). Without a C compiler or
 ``Python.h`` they are None and the callers keep pythonfmu's binary and ctypes.
 ``COSIM_FMU_RUNTIME=pythonfmu`` forces both fallbacks.
 """
@@ -73,6 +75,26 @@ def _headers_digest() -> str:
     return h.hexdigest()
 
 
+def source_digest(source: str) -> str:
+    """What a compiled piece is built from: its C source, the FMI headers and the interpreter."""
+    import hashlib
+
+    return hashlib.sha1((NATIVE / source).read_bytes() + _headers_digest().encode()
+                        + sys.version.encode()).hexdigest()
+
+
+def prebuilt(source: str, stem: str) -> Path | None:
+    """The piece that the install built (``setup.py``) beside this module, if it is built from
+    the sources as they are now; None when it is missing or stale (then it is compiled on first
+    use into the cache)."""
+    so = Path(__file__).resolve().parent / f"{stem}{sysconfig.get_config_var('EXT_SUFFIX') or '.so'}"
+    stamp = so.with_name(so.name + ".sha1")
+    try:
+        return so if stamp.read_text().strip() == source_digest(source) else None
+    except OSError:
+        return None
+
+
 def _compile(source: str, stem: str, suffix: str = ".so") -> Path | None:
     global last_reason
     # imported here: every command imports this module for exit_process, and codegen loads CasADi
@@ -85,6 +107,9 @@ def _compile(source: str, stem: str, suffix: str = ".so") -> Path | None:
     if not sys.platform.startswith("linux"):
         last_reason = f"no native build for platform {sys.platform!r}"
         return None
+    built = prebuilt(source, stem)
+    if built is not None:
+        return built
     cc = find_compiler()
     inc = Path(sysconfig.get_paths()["include"])
     if cc is None:

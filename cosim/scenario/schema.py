@@ -268,12 +268,9 @@ def load_scenario(path_or_name: str | Path, overrides: dict[str, Any] | list[str
         if req not in data:
             raise InputError(f"{file}: {req}: missing required key")
     if data.get("metrics") is not None:   # the metrics part validates its own section early
-        try:
-            from cosim.results.metrics import load_config as _metrics_config
-        except ImportError:
-            _metrics_config = None
-        if _metrics_config is not None:
-            _metrics_config(data["metrics"], source=file)
+        from cosim.results.metrics import load_config as metrics_config
+
+        metrics_config(data["metrics"], source=file)
     sc = Scenario(
         system=load_typed(SystemSpec, data["system"], file, "system"),
         experiment=load_typed(ExperimentSpec, data["experiment"], file, "experiment"),

@@ -17,7 +17,7 @@ from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
 
 from cosim.errors import InputError
 
-__all__ = ["load_typed", "to_plain", "parse_scalar"]
+__all__ = ["load_typed", "to_plain", "load_yaml"]
 
 _HINTS: dict[type, dict[str, Any]] = {}
 
@@ -171,11 +171,3 @@ def load_yaml(text: str) -> Any:
     import yaml
 
     return yaml.load(text, Loader=yaml_loader())
-
-
-def __getattr__(name: str) -> Any:
-    # parse_scalar lives with the --set parser (cosim.scenario.overrides), which imports this module
-    if name == "parse_scalar":
-        from cosim.scenario.overrides import parse_scalar
-        return parse_scalar
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,9 +1,8 @@
 /* cosim_fmi2_call: the master's hot FMI 2.0 calls (fmi2SetReal, fmi2DoStep, fmi2GetReal) from C,
  * and a per-instance logger.
  *
- * A ctypes call costs ~0.8 us of its own (argument conversion, GIL release and re-acquisition):
- * `python -m benchmarks.plant` sets the Panda's 7 torques in 0.7 us and gets its 35 outputs in 0.9 us
- * this way, against 1.5 and 4.3 us through ctypes. Function pointers, the component and the
+ * A ctypes call spends most of its cost on its own argument conversion and GIL handling
+ * (`python -m benchmarks.plant` prints both call paths' costs). Function pointers, the component and the
  * value-reference and value buffers are passed as addresses (the FMU component's preallocated
  * ctypes arrays).
  *

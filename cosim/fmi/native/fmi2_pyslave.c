@@ -1,15 +1,15 @@
 /* FMI 2.0 co-simulation runtime for the project's Python FMUs.
  *
  * It loads the same Python shell class as pythonfmu's binary (resources/<slavemodule>.py, a
- * pythonfmu Fmi2Slave subclass forwarding to a cosim Block) and replaces only the C side. Through
- * ctypes, a getReal of 1 value took 1.55 us into pythonfmu's binary and 0.88 us into this one, of
- * 35 values 2.7 against 0.93 us: pythonfmu looks the method up by name, builds each value
- * reference with Py_BuildValue and calls Python to fetch the log queue after every call.
+ * pythonfmu Fmi2Slave subclass forwarding to a cosim Block) and replaces only the C side, whose
+ * per-call cost pythonfmu spends in looking each method up by name, building each value reference
+ * with Py_BuildValue and calling Python to fetch the log queue after every call
+ * (`python -m benchmarks.plant` prints both binaries' costs).
  *
  * Here: bound methods are looked up once; Real values are read from and written to the block's
  * `values` list (indexed by value reference) without a Python call; a NaN or an out-of-range
- * reference falls back to the shell's set_real, which records the error for the next doStep,
- * exactly as before; the log queue is a list checked by its length.
+ * reference falls back to the shell's set_real, which records the error for the next doStep;
+ * the log queue is a list checked by its length.
  *
  * The host process must provide the Python C API (fmpy in the interpreter that built the FMU),
  * as for pythonfmu's binary. Every entry point takes the GIL, so any thread may call it.

@@ -1,0 +1,38 @@
+"""Builds the FMI runtime's C pieces at install (``cosim/fmi/README.md``); the rest of the
+metadata is in pyproject.toml. A build that fails leaves the install working: ``cosim`` then
+compiles the pieces on first use (``cosim.fmi.runtime``)."""
+import sys
+from pathlib import Path
+
+from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from cosim.fmi import runtime  # noqa: E402  (stdlib-only at import)
+
+PIECES = {"fmi2_pyslave": "fmi2_pyslave.c", "cosim_fmi2_call": "fmi2_call.c"}
+
+
+class StampedBuild(build_ext):
+    """build_ext that writes, beside each built piece (in the build folder and, for an editable
+    install, in the source tree), the digest of what it was built from."""
+
+    def run(self):
+        super().run()
+        build_py = self.get_finalized_command("build_py")
+        for ext in self.extensions:
+            built = Path(self.get_ext_fullpath(ext.name))
+            package, _, _ = self.get_ext_fullname(ext.name).rpartition(".")
+            stamp = runtime.source_digest(PIECES[ext.name.rsplit(".", 1)[-1]]) + "\n"
+            for so in {built, Path(build_py.get_package_dir(package)) / built.name}:
+                if so.is_file():
+                    so.with_name(so.name + ".sha1").write_text(stamp)
+
+
+setup(
+    ext_modules=[Extension(f"cosim.fmi.{stem}", sources=[f"cosim/fmi/native/{src}"],
+                           include_dirs=["cosim/fmi/native/third_party"], optional=True)
+                 for stem, src in PIECES.items()] if sys.platform.startswith("linux") else [],
+    cmdclass={"build_ext": StampedBuild},
+)
