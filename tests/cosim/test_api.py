@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import cosim
-from tests.support import ROOT
+from tests.support import FAILING_AT_50MS, ROOT
 
 SET = {"components.controller.parameters.adapt.K_r": 0.25}
 NONDETERMINISTIC = {"wall_time_s", "realtime_factor"}
@@ -76,15 +76,7 @@ def test_bad_input_raises_the_message_the_cli_prints():
 
 def test_a_failed_run_raises_run_failed_with_the_results_so_far(tmp_path):
     sc = tmp_path / "fail.yaml"
-    sc.write_text("""
-system:
-  components:
-    src: {block: "benchmarks.trivial:Integrator", parameters: {x0: 1.0}}
-    f: {block: "tests.support.blocks:Failing", parameters: {fail_at: 0.05}}
-  connections:
-    - {from: src.y, to: f.u}
-experiment: {stop_time: 1.0, step_size: 0.01}
-""")
+    sc.write_text(FAILING_AT_50MS)
     with pytest.raises(cosim.RunFailed) as exc:
         cosim.run(sc)
     r = exc.value.run

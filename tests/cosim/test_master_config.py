@@ -12,7 +12,7 @@ import yaml
 
 from cosim.errors import InputError
 from cosim.scenario.schema import load_scenario, register_section, SECTIONS
-from tests.support import TWO_MASS
+from tests.support import FAILING_AT_50MS, TWO_MASS
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -166,15 +166,7 @@ def test_run_writes_the_run_folder(tmp_path):
 
 
 def test_failing_block_is_exit_1_and_keeps_results(tmp_path):
-    p = write(tmp_path, """
-system:
-  components:
-    src: {block: "benchmarks.trivial:Integrator", parameters: {x0: 1.0}}
-    f: {block: "tests.support.blocks:Failing", parameters: {fail_at: 0.05}}
-  connections:
-    - {from: src.y, to: f.u}
-experiment: {stop_time: 0.1, step_size: 0.01}
-""")
+    p = write(tmp_path, FAILING_AT_50MS)
     out = tmp_path / "out"
     r = cosim("run", p, "--out", out, "-q")
     assert r.returncode == 1
