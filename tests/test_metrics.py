@@ -24,7 +24,11 @@ def test_keys_exactly_design_section_5():
         "status", "master", "step_size_s", "sim_time_s", "wall_time_s", "realtime_factor", "steps",
         "force_rms_error_N", "force_abs_error_p95_N", "force_settle_time_s", "force_within_1N_fraction",
         "tracking_error_max_m", "barrier_margin_min_m", "po_nonpassive_fraction", "po_energy_J",
-        "max_contact_force_N")
+        "max_contact_force_N",
+        "scan_start_s", "scan_end_s", "scan_force_rms_error_N", "scan_force_max_error_N",
+        "scan_distance_m", "scan_speed_mean_m_s", "scan_speed_max_m_s", "scan_contact_losses",
+        "scan_contact_loss_time_s", "joint_torque_utilisation_max", "joint_velocity_utilisation_max",
+        "limits_time_saturated_s")
 
 
 def test_all_keys_present_and_null_without_signals():

@@ -44,6 +44,26 @@ METRIC_HELP = {
     "po_energy_J": "∫P_tot dt at the end of the run",
     "max_contact_force_N": "max |F| of the tissue contact force",
 }
+METRIC_UNITS.update({
+    "scan_start_s": "s", "scan_end_s": "s", "scan_force_rms_error_N": "N", "scan_force_max_error_N": "N",
+    "scan_distance_m": "m", "scan_speed_mean_m_s": "m/s", "scan_speed_max_m_s": "m/s",
+    "scan_contact_losses": "1", "scan_contact_loss_time_s": "s", "joint_torque_utilisation_max": "1",
+    "joint_velocity_utilisation_max": "1", "limits_time_saturated_s": "s",
+})
+METRIC_HELP.update({
+    "scan_start_s": "start of the sliding segment (shaded in the plots)",
+    "scan_end_s": "end of the sliding segment",
+    "scan_force_rms_error_N": "RMS of F_e − F_d along the normal while sliding",
+    "scan_force_max_error_N": "max |F_e − F_d| while sliding",
+    "scan_distance_m": "distance slid in contact (tangential tip speed integrated)",
+    "scan_speed_mean_m_s": "mean tangential tip speed in contact while sliding",
+    "scan_speed_max_m_s": "max tangential tip speed in contact while sliding",
+    "scan_contact_losses": "contact losses while sliding",
+    "scan_contact_loss_time_s": "time out of contact while sliding",
+    "joint_torque_utilisation_max": "per joint: max |τ| / τ_max (Panda limits)",
+    "joint_velocity_utilisation_max": "per joint: max |q̇| / q̇_max (Panda limits)",
+    "limits_time_saturated_s": "time with a torque or torque-rate clip in the plant (saturate mode)",
+})
 NOT_RECORDED = "not recorded"
 PROVENANCE_PACKAGES = ("numpy", "scipy", "fmpy", "exudyn", "casadi", "pythonfmu", "control",
                        "pyarrow", "plotly", "jinja2", "pyyaml", "typer")

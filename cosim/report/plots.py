@@ -69,6 +69,16 @@ def _cfg(run: RunData) -> MetricsConfig:
         return MetricsConfig()
 
 
+def _mark_scan(fig: go.Figure, run: RunData) -> None:
+    """Shade the sliding segment (metrics ``scan_start_s`` .. ``scan_end_s``) if the run has one."""
+    m = run.metrics or {}
+    a, b = m.get("scan_start_s"), m.get("scan_end_s")
+    if a is None or b is None:
+        return
+    fig.add_vrect(x0=a, x1=b, fillcolor="rgba(31,119,180,0.08)", line_width=0, layer="below",
+                  annotation_text="sliding segment", annotation_position="top left")
+
+
 # --------------------------------------------------------------------------- single run
 def force_normal(run: RunData):
     c, cfg = run.columns, _cfg(run)
@@ -86,6 +96,7 @@ def force_normal(run: RunData):
     fig = go.Figure(traces)
     fig.update_xaxes(title="time (s)")
     fig.update_yaxes(title="force along the normal (N)")
+    _mark_scan(fig, run)
     return _layout(fig, "Force tracking along the contact normal"), None
 
 
@@ -129,6 +140,7 @@ def force_error(run: RunData):
     fig.add_trace(_line(t, err, "F_e − F_d (true)", COLORS[1], width=1.5))
     fig.update_xaxes(title="time (s)")
     fig.update_yaxes(title="force error along the normal (N)")
+    _mark_scan(fig, run)
     return _layout(fig, "Force error with ±1 N band"), None
 
 

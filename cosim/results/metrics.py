@@ -52,6 +52,9 @@ METRIC_KEYS: tuple[str, ...] = (
     "tracking_error_max_m", "barrier_margin_min_m", "po_nonpassive_fraction", "po_energy_J",
     "max_contact_force_N",
 )
+from cosim.results.scan import SCAN_KEYS  # noqa: E402 - scan and actuator-limit keys, appended
+
+METRIC_KEYS = METRIC_KEYS + SCAN_KEYS
 
 DEFAULT_GAMMA_M = 0.05  # Table I: gamma_i = 0.05 m
 
@@ -99,10 +102,18 @@ class MetricsConfig:
     setpoint_step_min_N: float = 0.1
     evaluation_start: Any = "contact"
     po_power_tol_W: float = 0.0
+    # scan and actuator-limit metrics (cosim.results.scan)
+    sliding_signal: str = "controller.scan.sliding"
+    velocity_prefix: str = "plant.probe.velocity"
+    contact_normal_prefix: str = "plant.contact.normal"
+    torque_utilisation_prefix: str = "plant.limits.tau_utilisation"
+    velocity_utilisation_prefix: str = "plant.limits.qd_utilisation"
+    time_saturated: str = "plant.limits.time_saturated"
 
 
 _STR_KEYS = {"force_measured", "force_desired", "e1_prefix", "margin", "po_power", "po_energy",
-             "contact_force_prefix"}
+             "contact_force_prefix", "sliding_signal", "velocity_prefix", "contact_normal_prefix",
+             "torque_utilisation_prefix", "velocity_utilisation_prefix", "time_saturated"}
 
 
 def load_config(section: Mapping[str, Any] | None, source: str = "scenario") -> MetricsConfig:
@@ -413,6 +424,10 @@ def compute(results: Any, scenario: Mapping[str, Any] | None = None,
     mag = contact_force_magnitude(cols, cfg)
     if mag is not None and mag.size:
         m["max_contact_force_N"] = _finite(np.max(mag))
+
+    # ---- sliding segment and actuator limits
+    from cosim.results.scan import compute_scan
+    m.update(compute_scan(cols, cfg, mag))
     return m
 
 
