@@ -30,15 +30,17 @@ def load_recording(path: str | Path = DATA):
     return d["inputs"], json.loads(str(d["params"]))
 
 
-def replay_block(compiled: bool, path: str | Path = DATA, steps: int | None = None):
-    """A ControllerBlock stepped through the recording; returns ``(block, outputs, cpu_s_per_step)``."""
+def replay_block(compiled: bool, path: str | Path = DATA, steps: int | None = None,
+                 params: dict | None = None):
+    """A ControllerBlock stepped through the recording (``params``: parameters set on top of the
+    recorded ones); returns ``(block, outputs, cpu_s_per_step)``."""
     from controller.block import ControllerBlock
 
-    rec, params = load_recording(path)
+    rec, rec_params = load_recording(path)
     if steps is not None:
         rec = rec[:steps]
     b = ControllerBlock()
-    for k, v in params.items():
+    for k, v in {**rec_params, **(params or {})}.items():
         b.values[b.vr[k]] = v
     b.values[b.vr["controller.compiled"]] = bool(compiled)
     vin = b.vrs(*IN_PORTS)

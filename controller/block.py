@@ -46,8 +46,16 @@ One sample k (inputs: F_e = sensor.force, xi = probe.position, xi_dot = probe.ve
    ``tau`` (:func:`controller.panda.task_torque`), BFNN weights advanced by explicit Euler over T_in.
    If ``|e_1i| >= gamma_i`` (the constraint is already lost) the barrier terms use ``e_1`` clipped to
    ``0.999 gamma`` so the control stays finite; ``blf.margin`` then reports the negative margin.
+   The torques pass :func:`actuator_limits` (torque and torque-rate clip below the Panda's
+   limits); while a clip acts the BFNN weight laws are frozen (conditional integration,
+   docs/design.md "Actuator limits and anti-windup"); ``limits.clip`` reports the cut.
    ideal mode: the BLF is bypassed (``robot.tau = 0``); ``probe.position_cmd = xi_a``,
    ``probe.velocity_cmd = xi_a_dot``.
+6. Speed bounds and scan phases: the nominal DS is norm-bounded to ``ds.approach_speed`` before
+   contact and ``ds.scan_speed`` in contact, ``xi_a_dot`` to ``ds.speed_max``
+   (:func:`controller.laws.planner_step`); from ``scan.lift_off_time`` the planner withdraws along
+   the last measured outward normal at ``scan.lift_off_speed`` with ``F_d = 0`` (the safety retract's
+   motion); ``scan.sliding`` marks the sliding segment.
 """
 from __future__ import annotations
 
@@ -67,6 +75,7 @@ from controller import bfnn, blf, ds, laws, panda
 from controller.layout import PLAN_IN, PLAN_OUT, inner_layouts
 from controller.parameters import PARAM_INDEX, PARAMETERS, Parameter, parse_setpoints
 from controller.state import ControllerState
+from robots.panda import LIMITS
 
 #: what the compiled laws are written in (their on-disk cache is keyed by these sources)
 _SOURCES = (Path(__file__).resolve().parent, Path(__file__).resolve().parents[1] / "robots")
@@ -118,13 +127,45 @@ def _variables() -> list[Variable]:
                     "last measured outward normal omega = F_e/|F_e| (force.normal if none yet), F_d = 0"),
            Variable("safety.retract_speed", "parameter", "Real", 0.05, "m/s",
                     "retract speed along the outward normal [m/s]")]
+    vs += [Variable("limits.clip", unit="N.m", description="largest cut of the torque and torque-rate "
+                    "limits on the last inner sample, max_j |tau_law,j - tau_j| (0 = within the limits)", **out),
+           Variable("scan.sliding", unit="1", description="1 in the sliding segment: in contact, "
+                    "scan.settle_time after F_d reached its first setpoint, before the lift-off", **out)]
     return vs
 
 
-def torque_law(e1c, xi_dot, xa_dot, xa_ddot, z, W_D, W_C, W_G, F_e, q, qd, R_d, P, spec, T):
+def actuator_limits(tau, tau_prev, P, T):
+    """The torques the robot accepts (backend generic): ``tau`` (N m) clipped to
+    ``+-limits.torque_scale tau_max`` and its change from ``tau_prev`` to
+    ``+-limits.rate_scale tau_rate_max T`` (``robots.panda.LIMITS``; a scale of 0 leaves that
+    limit off). Returns ``(tau_limited, clip)``, ``clip = max_j |tau_j - tau_limited_j|`` (N m)."""
+    o = ops(tau, tau_prev)
+    tau, tau_prev = o.vec(tau), o.vec(tau_prev)
+    out = tau
+    rs, ts = P["limits.rate_scale"], P["limits.torque_scale"]
+    if rs > 0:
+        d = o.vec([rs * r * T for r in LIMITS["tau_rate_max"]])
+        out = o.fmin(o.fmax(out, tau_prev - d), tau_prev + d)
+    if ts > 0:
+        m = o.vec([ts * x for x in LIMITS["tau_max"]])
+        out = o.fmin(o.fmax(out, -m), m)
+    dev = o.fabs(tau - out)
+    clip = dev[0]
+    for j in range(1, 7):
+        clip = o.fmax(clip, dev[j])
+    return out, clip
+
+
+def torque_law(e1c, xi_dot, xa_dot, xa_ddot, z, W_D, W_C, W_G, F_e, q, qd, R_d, P, spec, T,
+               tau_prev=None):
     """BLF + BFNN + Panda torque map of one sample (backend generic; P: parameter dict, T: s).
 
-    Returns ``(F_c, W_D_next, W_C_next, W_G_next, tau)``.
+    With ``tau_prev`` (the torques of the previous sample, N m) the torques pass
+    :func:`actuator_limits`, and the BFNN weight laws integrate only while no limit clips
+    (conditional integration, docs/design.md "Actuator limits and anti-windup"): the factor
+    ``k = clip(1 - clip / limits.windup_band, 0, 1)`` scales the weight rates.
+
+    Returns ``(F_c, W_D_next, W_C_next, W_G_next, tau, clip)`` (``clip`` 0 without ``tau_prev``).
     """
     gamma, d1 = P["blf.gamma"], P["blf.delta1"]
     alpha1 = blf.virtual_control(xa_dot, e1c, gamma, d1)
@@ -140,15 +181,22 @@ def torque_law(e1c, xi_dot, xa_dot, xa_ddot, z, W_D, W_C, W_G, F_e, q, qd, R_d, 
     tau = panda.task_torque(q, qd, F_c, R_d, P["robot.q_start"], P["robot.K_orient"], P["robot.D_orient"],
                             P["robot.K_null"], P["robot.D_null"], P["robot.tool_offset"],
                             bool(P["robot.gravity_comp"]))
-    return F_c, W_D + T * dWD, W_C + T * dWC, W_G + T * dWG, tau
+    if tau_prev is None:
+        return F_c, W_D + T * dWD, W_C + T * dWC, W_G + T * dWG, tau, 0.0
+    tau, clip = actuator_limits(tau, tau_prev, P, T)
+    o = ops(tau, clip)
+    k = o.fmin(o.fmax(1.0 - clip / P["limits.windup_band"], 0.0), 1.0) * T
+    return F_c, W_D + k * dWD, W_C + k * dWC, W_G + k * dWG, tau, clip
 
 
-def inner_law(xi, xi_dot, F_e, q, qd, dt, xi_a_k, xa_dot, xa_ddot, xi0, R_d, W_D, W_C, W_G, P, spec, T):
+def inner_law(xi, xi_dot, F_e, q, qd, dt, xi_a_k, xa_dot, xa_ddot, xi0, R_d, W_D, W_C, W_G, tau_prev,
+              P, spec, T):
     """One whole inner (torque-mode) sample, backend generic: reference, tracking error, barrier
     margin, clipped error, BFNN input and :func:`torque_law` (the compiled path is this function on
     CasADi symbols, the NumPy path this function on arrays).
 
-    ``xi_ref = xi_a_k + dt xa_dot`` (dt = t - t_k). Returns ``(e1, margin, F_c, tau, W_D', W_C', W_G')``.
+    ``xi_ref = xi_a_k + dt xa_dot`` (dt = t - t_k); ``tau_prev`` the previous sample's torques (N m).
+    Returns ``(e1, margin, F_c, tau, clip, W_D', W_C', W_G')``.
     """
     o = ops(xi, xi_dot, F_e, q, qd, dt, xi_a_k, W_D)
     gamma = P["blf.gamma"]
@@ -159,9 +207,9 @@ def inner_law(xi, xi_dot, F_e, q, qd, dt, xi_a_k, xa_dot, xa_ddot, xi0, R_d, W_D
     zp = (xi - o.vec(xi0)) / P["bfnn.pos_scale"]
     zv = xi_dot / P["bfnn.vel_scale"]
     z = o.vertcat(*[zp[i] for i in range(3)], *[zv[i] for i in range(3)])
-    F_c, W_D1, W_C1, W_G1, tau = torque_law(e1c, xi_dot, xa_dot, xa_ddot, z, W_D, W_C, W_G, F_e, q, qd,
-                                            R_d, P, spec, T)
-    return e1, marg, F_c, tau, W_D1, W_C1, W_G1
+    F_c, W_D1, W_C1, W_G1, tau, clip = torque_law(e1c, xi_dot, xa_dot, xa_ddot, z, W_D, W_C, W_G, F_e,
+                                                  q, qd, R_d, P, spec, T, tau_prev)
+    return e1, marg, F_c, tau, clip, W_D1, W_C1, W_G1
 
 
 #: inputs read from ``values`` by the compiled inner sample, in buffer order (23 values)
@@ -174,7 +222,7 @@ _PLAN_OUT = ("probe.position_cmd[*]", "probe.velocity_cmd[*]", "ds.xi_a[*]", "ds
              "force.contact", "ds.lambda_norm", "po.power", "po.energy", "po.ref_power",
              "po.ref_star_power", "po.port_power", "po.port_energy", "tank.energy", "tank.scale")
 #: compiled inner-sample outputs written to ``values`` (buffer order after e1 and margin)
-_FAST_OUT = ("blf.e1[*]", "blf.margin", "blf.force[*]", "robot.tau[*]")
+_FAST_OUT = ("blf.e1[*]", "blf.margin", "blf.force[*]", "robot.tau[*]", "limits.clip")
 
 
 class _Plan(NamedTuple):
@@ -194,7 +242,9 @@ class _Plan(NamedTuple):
 #: compiled planner: input slices the planner sample fills, output positions it reads
 _PLAN_X_VECTORS = PLAN_IN.span("xi_a", "F_d")
 _PLAN_X_CORR = PLAN_IN["corr"]
-_PLAN_X_REST = PLAN_IN.span("E", "F_meas")
+_PLAN_X_REST = PLAN_IN.span("E", "v_max")
+#: v_max of the planner when no speed bound is set (m/s): the bound never acts
+_NO_SPEED_LIMIT = 1e9
 _PLAN_Y_XA_DOT = PLAN_OUT["xa_dot"]
 _PLAN_Y_CORR = PLAN_OUT["corr"]
 _plan_scalars = itemgetter(*(PLAN_OUT.index(k) for k in (
@@ -309,6 +359,7 @@ class ControllerBlock(Block):
         self._get_vel = itemgetter(*self.vrs("probe.velocity[*]"))
         self._vr_fast_out = self.vrs(*_FAST_OUT)
         self._vr_margin = self.vr["blf.margin"]
+        self._vr_sliding = self.vr["scan.sliding"]
         self._iv = {k: self.vrs(f"{k}[*]") for k in (
             "sensor.force", "probe.position", "probe.velocity", "robot.q", "robot.qd",
             "probe.position_cmd", "probe.velocity_cmd", "robot.tau", "force.desired", "ds.xi_a",
@@ -324,6 +375,7 @@ class ControllerBlock(Block):
         if P["controller.mode"] == "torque" and P["robot.gravity_comp"]:
             tau = panda.gravity_torque(self._in("robot.q"))
         self._out("robot.tau", tau)
+        self._st.tau_prev = np.asarray(tau, dtype=float).reshape(7).copy()
         self._set("blf.margin", float(np.min(P["blf.gamma"])))
         self._set("tank.energy", self._st.tank)
         self._set("tank.scale", 1.0)
@@ -336,7 +388,9 @@ class ControllerBlock(Block):
         self._x_dt = vin.index("dt")
         self._x_held = vin.span("xi_a_k", "xa_ddot")   # planner outputs held over the inner samples
         self._x_weights = vin.span("W_D", "W_G")
-        self._y_outputs = vout.span("e1", "tau")       # written to values in _FAST_OUT order
+        self._x_tau_prev = vin["tau_prev"]
+        self._y_tau = vout["tau"]
+        self._y_outputs = vout.span("e1", "clip")      # written to values in _FAST_OUT order
         self._y_weights = vout.span("W_D", "W_G")
         if (len(self.vrs(*_FAST_IN)) != self._x_inputs.stop - self._x_inputs.start
                 or len(self.vrs(*_FAST_OUT)) != self._y_outputs.stop - self._y_outputs.start):
@@ -348,11 +402,12 @@ class ControllerBlock(Block):
                   f_on=P["force.contact_threshold"],
                   width=min(P["adapt.switch_width"], P["force.contact_threshold"]),
                   inv_rho_max=P["adapt.inv_rho_max"], tank_enabled=bool(P["tank.enabled"]),
-                  E_low=P["tank.energy_low"], E_max=P["tank.energy_max"])
+                  E_low=P["tank.energy_low"], E_max=P["tank.energy_max"],
+                  output_speed_max=P["ds.speed_max"] if P["ds.speed_max"] > 0 else None)
         K_r, K_u = P["adapt.K_r"], P["adapt.K_u"]
 
-        def plan(f, F_e, F_d, corr, E):
-            return laws.planner_step(f, F_e, F_d, corr, E, K_r, K_u, T, **kw)
+        def plan(f, F_e, F_d, corr, E, v_max):
+            return laws.planner_step(f, F_e, F_d, corr, E, K_r, K_u, T, speed_max=v_max, **kw)
 
         def inner(*a):
             return inner_law(*a, P, spec, Tin)
@@ -376,8 +431,9 @@ class ControllerBlock(Block):
         # Function's call costs more than NumPy); user plug-in fields that are not CasADi-clean stay NumPy
         field = P["_field"]
 
-        def plan_flat(xi_a, F_e, F_d, corr, E, xi_dot, F_meas):
-            xa_dot, Lam, corr1, _LR, _Xi, P_ref, P_star, P_tot, E_next, a = plan(field(xi_a), F_e, F_d, corr, E)
+        def plan_flat(xi_a, F_e, F_d, corr, E, xi_dot, F_meas, v_max):
+            xa_dot, Lam, corr1, _LR, _Xi, P_ref, P_star, P_tot, E_next, a = plan(field(xi_a), F_e, F_d, corr,
+                                                                                E, v_max)
             o = ops(Lam)
             return (xa_dot, o.sqrt(o.sumsqr(Lam)), corr1, P_ref, P_star, P_tot, E_next, a,
                     laws.port_power(xi_dot, F_meas))
@@ -404,10 +460,10 @@ class ControllerBlock(Block):
         if self._fast_views:
             return
         self._fast_views = True
-        for k in ("W_D", "W_C", "W_G"):
+        for k in ("W_D", "W_C", "W_G", "tau_prev"):
             W = getattr(st, k)
             if not (isinstance(W, np.ndarray) and W.base is x):
-                view = x[L[k]].reshape(L.shape(k))
+                view = x[L[k]].reshape(L.shape(k) if k != "tau_prev" else (7,))
                 view[...] = W
                 setattr(st, k, view)
 
@@ -447,12 +503,23 @@ class ControllerBlock(Block):
         mag, F_d = self._desired_force(tk, n)
         xl = st.xi_a.tolist()
         F_plan = F_e if st.contact else (0.0, 0.0, 0.0)  # free space: below-threshold force = offset/noise
+        v_max = self._P["ds.scan_speed" if st.contact else "ds.approach_speed"]
+        v_max = v_max if v_max > 0 else _NO_SPEED_LIMIT
         if self._fast_plan is not None:
-            plan = self._plan_compiled(xl, F_plan, F_d, xi_dot, F_e)
+            plan = self._plan_compiled(xl, F_plan, F_d, xi_dot, F_e, v_max)
         else:
-            plan = self._plan_numpy(st.xi_a, F_plan, F_d, xi_dot, F_e)
-        xdl, mag, F_d = self._retract(F_e, nF, plan.xa_dot, mag, F_d)
+            plan = self._plan_numpy(st.xi_a, F_plan, F_d, xi_dot, F_e, v_max)
+        xdl, mag, F_d, lifting = self._retract(F_e, nF, plan.xa_dot, mag, F_d, tk)
         self._commit(tk, F_e, n, xl, xdl, mag, F_d, plan)
+        self.values[self._vr_sliding] = 1.0 if self._sliding(tk, lifting) else 0.0
+
+    def _sliding(self, tk: float, lifting: bool) -> bool:
+        """In the sliding segment at t_k: in contact, ``scan.settle_time`` after the F_d ramp, before
+        the lift-off."""
+        st, P = self._st, self._P
+        if lifting or not st.contact or st.t_contact is None:
+            return False
+        return tk >= st.t_contact + P["force.ramp_time"] + P["scan.settle_time"] - 1e-9 * self._T
 
     def _first_sample(self) -> None:
         """Step 1: the reference and the BFNN input centre start at the measured pose; torque mode
@@ -497,25 +564,25 @@ class ControllerBlock(Block):
                 mag *= min(1.0, max(tk - st.t_contact, 0.0) / ramp)
         return mag, [mag * n[0], mag * n[1], mag * n[2]]
 
-    def _plan_compiled(self, xl, F_plan, F_d, xi_dot, F_e) -> _Plan:
+    def _plan_compiled(self, xl, F_plan, F_d, xi_dot, F_e, v_max) -> _Plan:
         """Step 3 as one C call: the compiled field + planner_step (+ the port power)."""
         st, fp = self._st, self._fast_plan
         x = fp.x
         x[_PLAN_X_VECTORS] = (*xl, *F_plan, *F_d)
         x[_PLAN_X_CORR] = st.corr.reshape(9)
-        x[_PLAN_X_REST] = (st.tank, *xi_dot, *F_e)
+        x[_PLAN_X_REST] = (st.tank, *xi_dot, *F_e, v_max)
         y = fp()
         yl = y.tolist()
         lam_norm, P_ref, P_star, P_tot, E_next, a, pp = _plan_scalars(yl)
         return _Plan(yl[_PLAN_Y_XA_DOT], lam_norm, y[_PLAN_Y_CORR].reshape(3, 3).copy(),
                      P_ref, P_star, P_tot, E_next, a, pp)
 
-    def _plan_numpy(self, xi_a, F_plan, F_d, xi_dot, F_e) -> _Plan:
+    def _plan_numpy(self, xi_a, F_plan, F_d, xi_dot, F_e, v_max) -> _Plan:
         """Step 3 in NumPy (the field evaluated on the reference state)."""
         st = self._st
         f = np.asarray(self._P["_field"](xi_a), dtype=float).reshape(3)
         (xa_dot, Lam, corr, L_R, Xi, P_ref, P_star, P_tot, E_next, a) = self._plan(
-            f, np.array(F_plan, dtype=float), np.array(F_d), st.corr, st.tank)
+            f, np.array(F_plan, dtype=float), np.array(F_d), st.corr, st.tank, v_max)
         xdl = np.asarray(xa_dot, dtype=float).reshape(3).tolist()
         lam_norm = float(np.linalg.norm(Lam))
         P_ref, P_star, P_tot, a = (float(np.asarray(x).reshape(())) for x in (P_ref, P_star, P_tot, a))
@@ -524,22 +591,28 @@ class ControllerBlock(Block):
         pp = float(laws.port_power(np.array(xi_dot), np.array(F_e)))
         return _Plan(xdl, lam_norm, corr, P_ref, P_star, P_tot, E_next, a, pp)
 
-    def _retract(self, F_e, nF: float, xdl, mag: float, F_d):
-        """Safety retract: remembers the last measured outward normal; while ``safety.retract`` is
-        set, overrides the planner velocity with the retract motion along it and drops F_d.
-        Returns ``(xi_a_dot, |F_d|, F_d)``."""
-        st, v = self._st, self.values
-        if nF >= 0.5 * self._P["force.contact_threshold"]:     # last measured outward normal
+    def _retract(self, F_e, nF: float, xdl, mag: float, F_d, tk: float):
+        """Safety retract and scan lift-off: remembers the last measured outward normal; while
+        ``safety.retract`` is set (or from ``scan.lift_off_time`` on), overrides the planner
+        velocity with the motion along it at ``safety.retract_speed`` (``scan.lift_off_speed``) and
+        drops F_d. Returns ``(xi_a_dot, |F_d|, F_d, withdrawing)``."""
+        st, v, P = self._st, self.values, self._P
+        if nF >= 0.5 * P["force.contact_threshold"]:     # last measured outward normal
             F0, F1, F2 = F_e
             st.retract_omega = (F0 / nF, F1 / nF, F2 / nF)
+        lift = P["scan.lift_off_time"]
+        s_r = None
         if v[self._vr_retract] > 0.5:   # away from the tissue
+            s_r = v[self._vr_retract_speed]
+        elif lift > 0 and tk >= self._t0 + lift - 1e-9 * self._T:
+            s_r = P["scan.lift_off_speed"]
+        if s_r is not None:
             omega = st.retract_omega
             if omega is None:
                 omega = self._normal0
-            s_r = v[self._vr_retract_speed]
             xdl = [s_r * omega[0], s_r * omega[1], s_r * omega[2]]
             mag, F_d = 0.0, [0.0, 0.0, 0.0]
-        return xdl, mag, F_d
+        return xdl, mag, F_d, s_r is not None
 
     def _commit(self, tk: float, F_e, n, xl, xdl, mag: float, F_d, plan: _Plan) -> None:
         """Steps 3-4 after the plan: held state, outputs, then ``xi_a += T xi_a_dot``."""
@@ -587,6 +660,7 @@ class ControllerBlock(Block):
             x[self._x_dt] = tj - st.t_k
             y = ff()
             x[self._x_weights] = y[self._y_weights]     # BFNN weights (the state's W_* are views of x)
+            x[self._x_tau_prev] = y[self._y_tau]        # the torques the next sample's rate limit starts from
             for i, yv in zip(self._vr_fast_out, y[self._y_outputs].tolist()):
                 v[i] = yv
             marg = v[self._vr_margin]
@@ -596,13 +670,15 @@ class ControllerBlock(Block):
         xi = self._in("probe.position")
         xi_dot = self._in("probe.velocity")
         if P["controller.mode"] == "torque":
-            e1, marg, F_c, tau, W_D, W_C, W_G = self._inner(
+            e1, marg, F_c, tau, clip, W_D, W_C, W_G = self._inner(
                 xi, xi_dot, self._in("sensor.force"), self._in("robot.q"), self._in("robot.qd"),
                 tj - st.t_k, st.xi_a_k, st.xa_dot, st.xa_ddot, st.xi0, st.R_d,
-                st.W_D, st.W_C, st.W_G)
+                st.W_D, st.W_C, st.W_G, st.tau_prev)
             st.W_D, st.W_C, st.W_G = W_D, W_C, W_G
+            st.tau_prev = np.asarray(tau, dtype=float).reshape(7)
             self._out("blf.force", F_c)
-            self._out("robot.tau", tau)
+            self._out("robot.tau", st.tau_prev)
+            self._set("limits.clip", float(np.asarray(clip).reshape(())))
         else:
             gamma = P["blf.gamma"]
             e1 = xi - (st.xi_a_k + (tj - st.t_k) * st.xa_dot)

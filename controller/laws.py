@@ -38,7 +38,7 @@ __all__ = [
     "robust_term", "mask_potential", "adaptive_ds", "passivity_observer", "port_power",
     "smoothstep", "potential_eigenvalues", "orthonormal_basis", "potential_factor",
     "potential_factor_basis", "learning_step", "clip_norm", "update_potential",
-    "planner_step", "tank_scale", "tank_update",
+    "planner_step", "tank_scale", "tank_update", "speed_limit",
 ]
 
 _TINY = 1e-12
@@ -210,9 +210,19 @@ def tank_update(E, P, h, E_max):
     return o.fmin(o.fmax(E - h * P, 0.0), E_max)
 
 
+def speed_limit(v, v_max):
+    """``v`` scaled down to the norm ``v_max`` (m/s) if it is faster, else unchanged (direction
+    kept, smooth in ``v`` away from the bound)."""
+    o = ops(v, v_max)
+    v = o.vec(v)
+    n = o.sqrt(o.dot(v, v))
+    return v * o.fmin(1.0, v_max / o.fmax(n, _TINY))
+
+
 def planner_step(xi_d_dot, F_e, F_d, correction_prev, E_tank, K_r, K_u, h,
                  mask=(1.0, 1.0, 1.0), mode="rebase", correction_max=2.0, f_on=1.0, width=0.5,
-                 inv_rho_max=10.0, tank_enabled=False, E_low=0.2, E_max=2.0):
+                 inv_rho_max=10.0, tank_enabled=False, E_low=0.2, E_max=2.0, speed_max=None,
+                 output_speed_max=None):
     """One planner sample (eq. 8, 9, 22-33, optional tank). Returns a tuple
 
     ``(xi_a_dot, Lambda_P, correction, Lambda_R, Xi_P, P_ref, P_ref_star, P_tot, E_tank_next, scale)``.
@@ -224,9 +234,16 @@ def planner_step(xi_d_dot, F_e, F_d, correction_prev, E_tank, K_r, K_u, h,
     degree one in ``(Lambda_P, Lambda_R)``, so the scaled power is exactly ``a P_tot``; it drains the
     tank, passive power refills it up to ``E_max``. As ``a -> 0`` when the tank empties, the observed
     energy ``int P_tot dt`` stays below the initial budget ``E(0)``.
+
+    Speed limits (m/s, None = none): ``speed_max`` bounds the norm of the nominal DS velocity
+    before anything else (the limited field is the nominal DS the observer and the learning see);
+    ``output_speed_max`` bounds the norm of the adapted velocity ``xi_a_dot`` the robot is asked
+    to follow (the modulation can amplify the tangential speed up to ``1 + inv_rho_max`` times).
     """
     o = ops(xi_d_dot, F_e, F_d, correction_prev, E_tank, K_r, K_u)
     xi_d_dot, F_e, F_d = o.vec(xi_d_dot), o.vec(F_e), o.vec(F_d)
+    if speed_max is not None:
+        xi_d_dot = speed_limit(xi_d_dot, speed_max)
     Lambda_R = robust_term(F_e, F_d, K_r, mask)
     Xi = potential_factor(F_e, F_d, f_on, width, inv_rho_max)
     dL = learning_step(F_e, F_d, xi_d_dot)
@@ -243,4 +260,6 @@ def planner_step(xi_d_dot, F_e, F_d, correction_prev, E_tank, K_r, K_u, h,
     P_ref, P_star, P_tot = passivity_observer(Lam, xi_d_dot, Lambda_R, F_e, F_d)
     E_next = tank_update(E_tank, P_tot, h, E_max) if tank_enabled else E_tank
     xi_a_dot = adaptive_ds(Lam, xi_d_dot, Lambda_R)
+    if output_speed_max is not None:
+        xi_a_dot = speed_limit(xi_a_dot, output_speed_max)
     return xi_a_dot, Lam, corr, Lambda_R, Xi, P_ref, P_star, P_tot, E_next, a

@@ -46,15 +46,16 @@ def inner_layouts(n_features: int) -> tuple[FlatLayout, FlatLayout]:
     W = (n_features, 3)
     vin = FlatLayout([("xi", (3, 1)), ("xi_dot", (3, 1)), ("F_e", (3, 1)), ("q", (7, 1)), ("qd", (7, 1)),
                       ("dt", (1, 1)), ("xi_a_k", (3, 1)), ("xa_dot", (3, 1)), ("xa_ddot", (3, 1)),
-                      ("xi0", (3, 1)), ("R_d", (3, 3)), ("W_D", W), ("W_C", W), ("W_G", W)])
+                      ("xi0", (3, 1)), ("R_d", (3, 3)), ("W_D", W), ("W_C", W), ("W_G", W),
+                      ("tau_prev", (7, 1))])
     vout = FlatLayout([("e1", (3, 1)), ("margin", (1, 1)), ("F_c", (3, 1)), ("tau", (7, 1)),
-                       ("W_D", W), ("W_C", W), ("W_G", W)])
+                       ("clip", (1, 1)), ("W_D", W), ("W_C", W), ("W_G", W)])
     return vin, vout
 
 
 #: input of the compiled planner sample (the block's ``plan_flat``: its arguments, in order)
 PLAN_IN = FlatLayout([("xi_a", (3, 1)), ("F_e", (3, 1)), ("F_d", (3, 1)), ("corr", (3, 3)), ("E", (1, 1)),
-                      ("xi_dot", (3, 1)), ("F_meas", (3, 1))])
+                      ("xi_dot", (3, 1)), ("F_meas", (3, 1)), ("v_max", (1, 1))])
 #: output of the compiled planner sample (``plan_flat``'s results, in order)
 PLAN_OUT = FlatLayout([("xa_dot", (3, 1)), ("lambda_norm", (1, 1)), ("corr", (3, 3)), ("P_ref", (1, 1)),
                        ("P_star", (1, 1)), ("P_tot", (1, 1)), ("E_next", (1, 1)), ("a", (1, 1)),

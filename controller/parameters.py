@@ -81,6 +81,15 @@ PARAMETERS: list[Parameter] = [
     Parameter("robot.K_null", None, "Real", "N.m/rad", 3.0, "nonneg", "null-space posture stiffness"),
     Parameter("robot.D_null", None, "Real", "N.m.s/rad", 0.3, "nonneg", "null-space posture damping"),
     Parameter("robot.gravity_comp", None, "Boolean", "", True, None, "add the model's joint gravity torque"),
+    Parameter("limits.torque_scale", None, "Real", "1", 0.95, "nonneg", "commanded joint torques clipped to this fraction of the Panda's tau_max (robots.panda.LIMITS); 0 = no clip"),
+    Parameter("limits.rate_scale", None, "Real", "1", 0.95, "nonneg", "commanded torque rate limited to this fraction of the Panda's tau_rate_max; 0 = no limit"),
+    Parameter("limits.windup_band", None, "Real", "N.m", 0.05, "pos", "anti-windup: the BFNN weight laws stop integrating once a limit clips by this much"),
+    Parameter("ds.approach_speed", None, "Real", "m/s", 0.0, "nonneg", "norm bound of the nominal DS velocity before contact (free-space approach); 0 = none"),
+    Parameter("ds.scan_speed", None, "Real", "m/s", 0.0, "nonneg", "norm bound of the nominal DS velocity in contact (scanning); 0 = none"),
+    Parameter("ds.speed_max", None, "Real", "m/s", 0.0, "nonneg", "norm bound of the adapted velocity xi_a_dot; 0 = none"),
+    Parameter("scan.lift_off_time", None, "Real", "s", 0.0, "nonneg", "from this time (from t0) the planner lifts the probe off along the outward normal with F_d = 0; 0 = never"),
+    Parameter("scan.lift_off_speed", None, "Real", "m/s", 0.02, "pos", "lift-off speed along the outward normal"),
+    Parameter("scan.settle_time", None, "Real", "s", 0.5, "nonneg", "the sliding segment (scan.sliding) starts this long after F_d reaches its first setpoint"),
     Parameter("robot.tool_offset", 3, "Real", "m", [0.0, 0.0, 0.20], None, "probe tip in the last link (flange) frame; plant default probe.length 0.20 (Exudyn's model tool HT is 0.11)"),
 ]
 

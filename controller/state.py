@@ -52,6 +52,8 @@ class ControllerState:
     margin_min: float = math.inf
     #: last measured outward normal F_e/|F_e| (the retract direction); None before one is measured
     retract_omega: tuple[float, float, float] | None = None
+    #: torques of the last inner sample (N m, torque mode): where the next rate limit starts
+    tau_prev: np.ndarray = field(default_factory=lambda: np.zeros(7))
 
     @classmethod
     def start(cls, t0: float, n_features: int, tank: float) -> "ControllerState":

@@ -15,6 +15,10 @@ velocities; the start-of-step acceleration is recomputed from them at every step
 :mod:`plant.solver`) and the sensor's random stream, offsets and filter, beside the port values
 (which hold the inputs, so the held commands/torques are restored too).
 
+The Panda plant enforces the robot's limits (:mod:`plant.limits`, ``limits.mode``): in ``reflex``
+mode a breach fails the step with a BlockError in the master's safety form; ``saturate`` clips the
+torques. Its ``limits.*`` outputs report the per-joint utilisation.
+
 Bad parameters raise :class:`~cosim.block.BlockError` from ``initialize`` (the FMU shell turns it
 into a failed fmi2ExitInitializationMode / first fmi2DoStep), a NaN or infinite input raises it from
 ``set_real`` or ``step``; each message names the variable and the value.
@@ -25,12 +29,16 @@ import math
 import operator
 
 from cosim.block import Block, BlockError, Variable, real_vector
+from robots.panda import LIMITS
 
 from plant.tissue import ENVIRONMENTS, TissueParams, contact, load_geometry
 from plant.sensor import FTSensor
 from plant.solver import IncrementalSolver
 
 __all__ = ["ProbePlant", "PandaPlant"]
+
+_TAU_MAX = tuple(float(x) for x in LIMITS["tau_max"])
+_QD_MAX = tuple(float(x) for x in LIMITS["qd_max"])
 
 
 def _parameter(name, start, unit, desc, type_="Real"):
@@ -243,6 +251,10 @@ class ProbePlant(_PlantBlock):
             _parameter("servo.damping", 150.0, "N.s/m", "servo damper to the commanded velocity (0 = off)"),
             _parameter("probe.gravity", 0.0, "m/s2", "gravity acting on the probe along -z (W); 0: the "
                "servo carries the probe"),
+            _parameter("probe.tracking", "servo", "", "servo (the probe body follows the commands "
+               "through the servo spring-damper) | exact (ideal tracking: the tip is where the planner "
+               "puts it, p = p_cmd + (t - t_cmd) v_cmd with t_cmd the time the command arrived, "
+               "v = v_cmd; the body's dynamics are bypassed)", "String"),
             *real_vector("probe.position_start", 3, "parameter", "m", "initial probe position, W"),
             *real_vector("probe.velocity_start", 3, "parameter", "m/s", "initial probe velocity, W"),
             *real_vector("probe.position_cmd", 3, "input", "m", "commanded probe position, W"),
@@ -268,6 +280,16 @@ class ProbePlant(_PlantBlock):
         p, vel = self.model.tip()
         self._write_outputs(p, vel, h)
 
+    def _exact_step(self, t, h):
+        """Exact tracking: the tip moves along the held command from the time it arrived."""
+        pc, vc, _ = self._cmds()
+        ex = self._exact
+        if ex[0] != (tuple(pc), tuple(vc)):
+            ex[0], ex[1] = (tuple(pc), tuple(vc)), t
+        dt = t + h - ex[1]
+        p = [pc[i] + dt * vc[i] for i in range(3)]
+        self._write_outputs(p, list(vc), h)
+
     def initialize(self, t0):
         from plant.probe import ProbeModel
 
@@ -278,17 +300,36 @@ class ProbePlant(_PlantBlock):
         g = self._real("probe.gravity")
         p0 = self._vec("probe.position_start", 3)
         v0 = self._vec("probe.velocity_start", 3)
+        tracking = self.param("probe.tracking")
+        if tracking not in ("servo", "exact"):
+            self._bad("probe.tracking", tracking, "must be one of servo, exact")
         self._check_inputs()
         self.model = ProbeModel(self.tissue, mass, ks, ds, p0, v0, g)
         self.apply_inputs()  # before the solver computes initial accelerations
         self.solver = IncrementalSolver(self.model.mbs, self.substeps, newton="jacobian")
         self.write_outputs(0.0)
+        # exact tracking: [the command followed, the time it arrived]; starts at the start pose
+        self._exact = [None, t0] if tracking == "exact" else None
 
     def step(self, t, h):
         self._check_inputs()
+        if self._exact is not None:
+            self._exact_step(t, h)
+            return
         self.apply_inputs()
         self.solver.advance(t, h)
         self.write_outputs(h)
+
+    def get_internal_state(self):
+        s = super().get_internal_state()
+        return None if s is None else (s, None if self._exact is None else list(self._exact))
+
+    def set_internal_state(self, state):
+        if state is None:
+            return
+        super().set_internal_state(state[0])
+        if state[1] is not None:
+            self._exact = list(state[1])
 
 
 class PandaPlant(_PlantBlock):
@@ -312,30 +353,74 @@ class PandaPlant(_PlantBlock):
             *_common_outputs("at the flange"),
             *real_vector("robot.q", 7, "output", "rad", "joint angles"),
             *real_vector("robot.qd", 7, "output", "rad/s", "joint rates"),
+            # -- the robot's limits (plant.limits)
+            _parameter("limits.mode", "reflex", "", "joint/Cartesian limits of robots.panda.LIMITS: "
+               "reflex (a breach stops the arm and fails the run) | saturate (torque and torque rate "
+               "clipped, state breaches counted)", "String"),
+            *real_vector("robot.tau_applied", 7, "output", "N.m",
+                         "joint torques applied over the last step (commanded, clipped in saturate mode)"),
+            *real_vector("limits.tau_utilisation", 7, "output", "1",
+                         "|tau_j| / tau_max_j of the commanded torque of the last step"),
+            *real_vector("limits.qd_utilisation", 7, "output", "1", "|qd_j| / qd_max_j"),
+            Variable("limits.saturated", "output", "Real", 0.0, "1",
+                     "1 if a torque or torque-rate clip acted on the last step (saturate mode)", ()),
+            Variable("limits.time_saturated", "output", "Real", 0.0, "s",
+                     "time with a torque or torque-rate clip acting (saturate mode)", ()),
+            Variable("limits.time_beyond", "output", "Real", 0.0, "s",
+                     "time with the joint position, velocity or tip speed beyond its limit "
+                     "(saturate mode)", ()),
         ])
         self._init_indices()
         self._i_tau = self.vrs("robot.tau[*]")
         self._get_tau = operator.itemgetter(*self._i_tau)  # the 7 torques as a tuple
         self._i_q = self.vrs("robot.q[*]")
         self._i_qd = self.vrs("robot.qd[*]")
+        self._i_ta = self.vrs("robot.tau_applied[*]")
+        self._i_tu = self.vrs("limits.tau_utilisation[*]")
+        self._i_qu = self.vrs("limits.qd_utilisation[*]")
+        self._i_lim = [self.vr[n] for n in ("limits.saturated", "limits.time_saturated",
+                                            "limits.time_beyond")]
 
     def initialize(self, t0):
         from plant.robot import PandaModel
 
+        from plant.limits import MODES, LimitGuard
+
         self._common_setup()
         q0 = self._vec("robot.q_start", 7)
         length = self._real("probe.length", 0.0)
+        mode = self.param("limits.mode")
+        if mode not in MODES:
+            self._bad("limits.mode", mode, f"must be one of {', '.join(MODES)}")
+        self.guard = LimitGuard(mode)
         self._check_inputs()
         self.model = PandaModel(self.tissue, q0, length)
         self.model.substep = 1e-3 / self.substeps
         self.apply_inputs()
+        self.guard.prev = None   # the first step's torque has no predecessor to rate-check against
         self._outputs(0.0)
         self.model.refresh_contact(*self._mid[1:])  # before the solver's initial accelerations
         self.solver = IncrementalSolver(self.model.mbs, self.substeps, pre_step=self.model.pre_step)
 
-    def apply_inputs(self) -> None:
-        """Hand the current joint torques to the Exudyn model, held over the coming step."""
-        self.model.set_inputs(self._get_tau(self.values))
+    def apply_inputs(self, t: float = 0.0, h: float = 0.0) -> None:
+        """Hand the current joint torques to the Exudyn model, held over the coming step
+        ``[t, t + h]`` (clipped in saturate mode; a breach in reflex mode raises BlockError)."""
+        from plant.limits import Reflex
+
+        tau = self._get_tau(self.values)
+        try:
+            applied = self.guard.torques(tau, t, h)
+        except Reflex as exc:
+            raise BlockError(f"{self.model_name}: {exc}") from None
+        self.model.set_inputs(applied)
+        v, g = self.values, self.guard
+        ita, itu = self._i_ta, self._i_tu
+        for j in range(7):
+            v[ita[j]] = applied[j]
+            v[itu[j]] = abs(tau[j]) / _TAU_MAX[j]
+        i = self._i_lim
+        v[i[0]] = 1.0 if g.saturated else 0.0
+        v[i[1]] = g.time_saturated
 
     def write_outputs(self, h: float) -> None:
         """All outputs from the current system state, at the end of a step ``h`` (and the tip
@@ -357,12 +442,15 @@ class PandaPlant(_PlantBlock):
         iq, iqd = self._i_q, self._i_qd
         v[iq[0]], v[iq[1]], v[iq[2]], v[iq[3]], v[iq[4]], v[iq[5]], v[iq[6]] = q.tolist()
         v[iqd[0]], v[iqd[1]], v[iqd[2]], v[iqd[3]], v[iqd[4]], v[iqd[5]], v[iqd[6]] = qd.tolist()
+        iqu = self._i_qu
+        for j in range(7):
+            v[iqu[j]] = abs(v[iqd[j]]) / _QD_MAX[j]
 
     def step(self, t, h):
         self._check_inputs()
         v = self.values
         m = self.model
-        self.apply_inputs()
+        self.apply_inputs(t, h)
         m.substep = h / self.substeps
         mid = self._mid
         if mid is None or mid[0] != 0.5 * m.substep:  # another step size, or restored: recompute
@@ -371,7 +459,26 @@ class PandaPlant(_PlantBlock):
             mid = (0.5 * m.substep,) + tuple(m.kin(q, qd, 0.5 * m.substep)[3:])
         m.refresh_contact(*mid[1:])  # the first internal step's contact load, before the restart
         self._outputs(h, self.solver.advance(t, h))
+        self._check_state(t + h, h)
+
+    def _check_state(self, t, h):
+        from plant.limits import Reflex
+
+        v = self.values
+        try:
+            self.guard.state([v[i] for i in self._i_q], [v[i] for i in self._i_qd],
+                             [v[i] for i in self._i_vel], t, h)
+        except Reflex as exc:
+            raise BlockError(f"{self.model_name}: {exc}") from None
+        v[self._i_lim[2]] = self.guard.time_beyond
+
+    def get_internal_state(self):
+        s = super().get_internal_state()
+        return None if s is None else (s, self.guard.get_state())
 
     def set_internal_state(self, state):
-        super().set_internal_state(state)
+        if state is None:
+            return
+        super().set_internal_state(state[0])
+        self.guard.set_state(state[1])
         self._mid = None  # the outputs' kinematics are recomputed from the restored values

@@ -72,7 +72,10 @@ def test_counted_sample_grid_and_zero_order_hold():
 
 
 def test_state_is_a_snapshot_and_restores_exactly():
-    b = start(make(**{"controller.mode": "torque", "controller.rate": 1000.0}))
+    # actuator limits off: the made-up inputs saturate the torques, and the anti-windup would hold
+    # the weights this test watches change
+    b = start(make(**{"controller.mode": "torque", "controller.rate": 1000.0,
+                      "limits.torque_scale": 0.0, "limits.rate_scale": 0.0}))
     f = [0.0, 0.0, 2.0]
     b.set_real(b.vrs("sensor.force[*]"), f)
     for k in range(20):

@@ -73,7 +73,9 @@ def test_c_build_is_cached(monkeypatch, tmp_path):
 
 
 def test_compiled_state_snapshot_restores_exactly():
-    b, _, _ = replay_block(True, steps=300)
+    # actuator limits off: the recording is open loop, its torques clip, and the anti-windup would
+    # hold the weights this test watches change
+    b, _, _ = replay_block(True, steps=300, params={"limits.torque_scale": 0.0, "limits.rate_scale": 0.0})
     rec = np.load("tests/data/liver_scan_controller_inputs.npz")["inputs"]
     vin = b.vrs("sensor.force[*]", "probe.position[*]", "probe.velocity[*]", "robot.q[*]", "robot.qd[*]")
     s = b.get_state()

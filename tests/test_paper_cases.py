@@ -3,10 +3,12 @@
 Each test runs ``cosim run SCENARIO`` (the CLI contract, subprocess) with a shortened stop time and
 checks ``metrics.json`` and ``results.parquet``. Full-length numbers are in the scenario headers.
 
-* liver-scan, F_d = 3, 5, 7 N, Table I gains, planner 100 Hz: from 1 s after first contact to the end,
-  RMS force error (true normal force vs F_d) < 0.3 N, max abs error < 1 N (computed here from the
-  table: metrics.json has no max key), ``|e_1| < gamma = 0.05 m`` over the whole run.
-  Stop time 4 s (full run 6 s): first contact at ~0.26 s, so 3.7 s of contact and 2.7 s of evaluation.
+* paper-sec5 (the paper's Sec. V liver scan on the Panda, speed-bounded), F_d = 3, 5, 7 N, Table I
+  gains, planner 100 Hz: from 1 s after first contact to the end, RMS force error (true normal force
+  vs F_d) < 0.3 N, max abs error < 1 N (computed here from the table), ``|e_1| < gamma = 0.05 m``
+  over the whole run, every joint's torque and velocity utilisation <= 0.8.
+  Stop time 6 s (full run 9 s): first contact at ~4.16 s (approach bounded to 0.05 m/s), so 1.8 s
+  of contact and 0.8 s of evaluation. The clinical scan (liver-scan) is tests/test_liver_scan.py.
 * case 2: two setpoint changes (5 -> 9 -> 13 N, stop 22 s): each change settles back within 1 N in
   under 1 s and the error stays within 0.5 N from 0.5 s after the change until the next one (or the end).
 * case 1: DS1 and DS2 x the three gain sets: every run bounded and converging (|F| error and the
@@ -89,8 +91,8 @@ def test_force_ramp_after_first_contact():
 
 # ------------------------------------------------------------------------------ liver scan
 @pytest.mark.parametrize("F_d", [3.0, 5.0, 7.0])
-def test_liver_scan_force_and_constraint(tmp_path, F_d):
-    m, cols = _run("liver-scan", tmp_path, 4.0, f"{CP}.force.setpoints={F_d:g}")
+def test_paper_sec5_force_and_constraint(tmp_path, F_d):
+    m, cols = _run("paper-sec5", tmp_path, 6.0, f"{CP}.force.setpoints={F_d:g}")
     assert m["status"] == "ok"
     t = cols["time"]
     t_c = _first_contact(cols)
@@ -107,11 +109,14 @@ def test_liver_scan_force_and_constraint(tmp_path, F_d):
     assert m["force_settle_time_s"] == []   # the F_d ramp is not a setpoint change (metrics.setpoint_step_min_N)
     # the contact transition (F_d ramp) keeps the impact far below the scenario's safety limit
     assert m["max_contact_force_N"] < 15.0
+    assert max(m["joint_torque_utilisation_max"]) <= 0.8
+    assert max(m["joint_velocity_utilisation_max"]) <= 0.8
 
 
-def test_liver_scan_keeps_table_I_gains_and_100Hz():
+@pytest.mark.parametrize("name", ["paper-sec5", "liver-scan"])
+def test_liver_scans_keep_table_I_gains_and_100Hz(name):
     import yaml
-    sc = yaml.safe_load((ROOT / "cosim/scenarios/liver-scan.yaml").read_text())
+    sc = yaml.safe_load((ROOT / f"cosim/scenarios/{name}.yaml").read_text())
     p = sc["system"]["components"]["controller"]["parameters"]
     assert p["controller.rate"] == 100.0
     assert p["adapt.K_r"] == 0.1 and p["adapt.K_u"] == 0.5

@@ -63,6 +63,10 @@ def test_contact_joint_load_equals_exudyn_tip_force_load():
     assert np.allclose(r1 - r0, J.T @ F, rtol=1e-10, atol=1e-10)
 
 
+#: liver-scan to 0.4 s past the first contact (2.42 s, at the approach speed), F_d ramping
+STOP, STEPS = 2.8, 2800
+
+
 def _liver_scan(stop_time, per_step_jacobian, substeps=1):
     """The closed-loop liver-scan (in-process blocks) to ``stop_time``; returns the plant block,
     its Exudyn solver and the recorded data."""
@@ -89,12 +93,12 @@ def _liver_scan(stop_time, per_step_jacobian, substeps=1):
 
 
 def test_mass_matrix_newton_matches_per_step_jacobians():
-    a, (na, ja), da = _liver_scan(0.6, per_step_jacobian=False)
+    a, (na, ja), da = _liver_scan(STOP, per_step_jacobian=False)
     assert max(da["plant.contact.force_normal"]) > 2.0   # in contact with the abdomen
     assert ja == 0                                       # no numerical Jacobian was needed
-    assert na / 600 < 3.5
-    b, (nb, jb), db = _liver_scan(0.6, per_step_jacobian=True)
-    assert jb >= 600                                     # the reference differentiated every step
+    assert na / STEPS < 3.5
+    b, (nb, jb), db = _liver_scan(STOP, per_step_jacobian=True)
+    assert jb >= STEPS                                    # the reference differentiated every step
     # both to Newton tolerance (1e-5): differences ~1e3 times below the discretisation error
     # (halving the internal step moves the force by 0.12 N, the tip by 47 um)
     assert np.max(np.abs(da["plant.robot.q[1]"] - db["plant.robot.q[1]"])) < 2e-6
@@ -109,11 +113,11 @@ def test_internal_substeps_refresh_the_contact_load_in_the_pre_step(monkeypatch)
     orig = PandaModel._contact_torque
     monkeypatch.setattr(PandaModel, "_contact_torque",
                         lambda self, p, v, J: (calls.append(1), orig(self, p, v, J))[1])
-    _, (n1, j1), d1 = _liver_scan(0.6, False)
-    assert len(calls) == 600 + 1                  # once per step (and once at initialisation)
+    _, (n1, j1), d1 = _liver_scan(STOP, False)
+    assert len(calls) == STEPS + 1                 # once per step (and once at initialisation)
     calls.clear()
-    _, (n2, j2), d2 = _liver_scan(0.6, False, substeps=2)
-    assert len(calls) == 2 * 600 + 1              # and once more per step, in the pre-step
+    _, (n2, j2), d2 = _liver_scan(STOP, False, substeps=2)
+    assert len(calls) == 2 * STEPS + 1             # and once more per step, in the pre-step
     assert j2 == 0 and n2 > n1                    # two Newton solves per step, still no Jacobian
     f1, f2 = d1["plant.contact.force_normal"], d2["plant.contact.force_normal"]
     assert max(f2) > 2.0

@@ -20,7 +20,7 @@ from cosim.master.adaptive import Adaptive
 from cosim.master.fixed_step import SWEEPS, FixedStep, advance, extrapolated, n_steps
 from cosim.master.plan import Plan, Slot, select_columns
 from cosim.master.result import RunResult
-from cosim.master.safety import SafetyMonitor, SafetyStop
+from cosim.master.safety import SafetyMonitor, SafetyStop, component_safety_event
 from cosim.results.recorder import Recorder
 from cosim.system import System
 
@@ -355,6 +355,9 @@ class Master:
                     wd.__exit__(None, None, None)
         except StepFailed as exc:
             status, reason, comp_failed, t_failed = "failed", f"{exc.call}: {exc.reason}", exc.component, self.t
+            ev = component_safety_event(exc.component, exc.reason)
+            if ev is not None:
+                self.safety_events.append(ev)
             if _INTERRUPTS:
                 reason, comp_failed = _INTERRUPTS[-1], None
             elif wd is not None and wd.fired is not None:

@@ -24,18 +24,44 @@ master first sets ``retract_input`` to 1 and continues for ``retract_time_s`` (t
 withdraws along the measured outward normal), then stops the same way. The row at the breach is
 recorded. ``safety_events`` is ``[]`` for a run without breach.
 
+A component may stop itself (a robot's reflex): its failure reason in the same form,
+``safety: <variable> = <value> > max <bound> at t=<t> s; <action>: ...``, is logged as a safety
+event of that component (:func:`component_safety_event`) beside the failed run's reason.
+
 The limits are checked on every communication step the master does, so in adaptive mode also on
 trial steps that are then rejected (conservative). Only the first breach of each signal is logged.
 """
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Literal
 
 from cosim.errors import InputError
 
-__all__ = ["LimitSpec", "SafetySpec", "SafetyStop", "SafetyMonitor", "resolved_limits"]
+__all__ = ["LimitSpec", "SafetySpec", "SafetyStop", "SafetyMonitor", "resolved_limits",
+           "component_safety_event"]
+
+#: a component's own safety stop, in the form of the monitor's messages:
+#: ``safety: <variable> = <value> > max <bound> at t=<t> s; <action>: <detail>``
+_COMPONENT_SAFETY = re.compile(
+    r"safety: (?P<var>\S+) = (?P<value>\S+) [<>] (?P<kind>max|min) (?P<bound>\S+) at t=(?P<t>\S+) s"
+    r"(?:; (?P<action>\w+))?")
+
+
+def component_safety_event(component: str, reason: str) -> dict | None:
+    """The safety event of a component that stopped itself (a robot's reflex, say): its failure
+    ``reason`` carries the monitor's message form; None if it does not."""
+    m = _COMPONENT_SAFETY.search(reason or "")
+    if m is None:
+        return None
+    try:
+        value, bound, t = float(m["value"]), float(m["bound"]), float(m["t"])
+    except ValueError:
+        return None
+    return dict(time_s=t, signal=f"{component}.{m['var']}", value=value, limit=m["kind"],
+                bound=bound, action=m["action"] or "stop")
 
 
 def _finite(file, key, name, v):

@@ -1,49 +1,53 @@
-# Liver ultrasound scan (paper Sec. V, Fig. 7-9) on the 7-DOF Franka Panda (standing in for Baxter).
-# Straight-line DS (eq. 40, Q = diag(3,3,3)) from the start pose above the abdomen to a target below
-# the skin; the adaptive DS modulates x and z only (as in the paper) so the probe presses with F_d
-# along the surface normal and slides over the body. Table I gains unchanged (gamma, Delta_1,
-# delta_p, delta_r, betas, nus, K_f = K_r = 0.1, K_u = 0.5), planner (control) at the paper's 100 Hz.
-# F_d: 5 N by default; 3 and 7 N with --set components.controller.parameters.force.setpoints=3
+# Liver ultrasound scan on the 7-DOF Franka Panda (standing in for the paper's Baxter), inside the
+# Panda's limits: approach the skin, press F_d, slide over the curved abdomen across its stiffness
+# variation at a clinical scanning speed, lift off. F_d: 5 N by default; 3 and 7 N with
+# --set components.controller.parameters.force.setpoints=3. The paper's own Sec. V set-up is
+# paper-sec5.yaml.
 #
-# Deviations from the paper, and why (stability numbers: `cosim stability liver-scan --grid
-# cutoff=2:30:8`, which models this F/T filter per 1 ms plant step; full runs with `cosim run`):
-# * Target [0.66, 0.10, 0.03] m instead of [0.75, 0.16, 0.05]: the paper's target lies outside the
-#   abdomen placed in the Panda's workspace (cylinder axis along y at x = 0.5 m, z = -0.1 m,
-#   R = 0.25 m). This one is 4.4 cm below the skin, down the far flank of the body: the probe meets
-#   the skin at x = 0.57 m and slides 11 cm over the body (to x = 0.69 m) through the stiffness
-#   variation before it settles, as in the paper's Fig. 7 (approach, compliant slide, convergence).
-# * Torque loop at 1 kHz (controller.inner_rate, block default): it stands for the robot's
-#   joint-torque interface (Panda FCI 1 kHz; Baxter's torque mode likewise runs far above the
-#   planner). The planner, which carries the paper's adaptive DS and Table I gains, stays at 100 Hz.
-# * Tissue unchanged: Hunt-Crossley F = k d^n (1 + c d_dot), k0 = 6000 N/m^1.5, n = 1.5, c = 5 s/m,
-#   so k_eff = 1.5 k0 d^0.5 = 714 / 847 / 947 N/m and c_eff = c F_d = 15 / 25 / 35 N s/m at
-#   3 / 5 / 7 N (the published soft-tissue ranges 0.8-1.6 kN/m and 15-40 N s/m, docs/design.md);
-#   stiffness varies +-30 % along the scan.
-# * F/T low-pass 4 Hz (first order, sensor.cutoff): the planner samples the force at
-#   100 Hz and the Hunt-Crossley damping makes the sampled force loop delayed velocity feedback
-#   (K_r c_eff = 1.5-3.5 > 1). Unfiltered, the reduced loop (servo plant) at 100 Hz is unstable with
-#   Table I K_r = 0.1: spectral radius 1.58 / 2.17 / 2.69 at 3 / 5 / 7 N, critical K_r 0.055 /
-#   0.038 / 0.030 (Gauss-Seidel). With the low-pass the critical K_r is 0.22 / 0.14 / 0.10 at
-#   20 Hz, 0.65 / 0.39 / 0.29 at 8 Hz and 1.09 / 0.85 / 0.61 at 4 Hz; as configured the spectral
-#   radius is 0.94 (the tangential DS mode 1 - 2 Q H; the force mode lies well inside) at all three
-#   forces. Under Jacobi (a whole planner-step delay) the 4 Hz critical K_r is 0.14 / 0.12 / 0.10.
-#   The full Panda run is less forgiving than the reduced probe servo: at 20 Hz it oscillates
-#   at the 50 Hz Nyquist (true force 0..13 N, RMS error 4.8 N), at 8 Hz it holds K_r = 0.1 but
-#   oscillates at 50 Hz at K_r = 0.2 (7 N); at 4 Hz it holds K_r = 0.3 at 7 N (RMS 0.05 N), a gain margin of
-#   >= 3 for Table I K_r. A real Mini45 is read through a filtered interface; 4 Hz is far above
-#   the scan's force content (stiffness changes over 0.3 m at < 0.3 m/s; breathing in a real scan ~0.3 Hz).
-#   Alternative with the 8 Hz filter: c = 3 s/m (c_eff 9-21 N s/m), margin ~2 at 7 N.
-#   Noise 0.05 N, drift 0.02 N/sqrt(s) kept.
-# * Contact transition: force.ramp_time = 0.5 s (controller parameter, default 0 = step): F_d rises
-#   linearly from 0 over 0.5 s after first contact. The probe meets the skin at the DS speed; with a
-#   step to F_d the impact peak reached 44 N at 5 N (4 Hz filter), over the 30 N safety limit;
-#   with the ramp it is 7.7 / 7.7 / 9.1 N at 3 / 5 / 7 N.
-# Full 6 s runs (`cosim run liver-scan [--set ...force.setpoints=3|7]`), from 1 s after first contact
-# (0.30 s) to the end: RMS force error 0.075 / 0.078 / 0.079 N, max 0.14 / 0.15 / 0.16 N at
-# 3 / 5 / 7 N; |e_1| <= 0.022 m < gamma = 0.05 m over the whole run (barrier margin >= 0.028 m);
-# contact-force peak at first contact 8.4 / 9.0 / 13.9 N. tests/test_paper_cases.py (short: 4 s).
+# Phases (planner at 100 Hz, torque loop at 1 kHz, Table I gains gamma, Delta_1, delta_p, delta_r,
+# betas, nus, K_r = 0.1, K_u = 0.5 unchanged):
+# * start with the tip at W (0.40, 0.05, 0.20) m, probe down, 7 cm above the skin;
+# * approach along the straight-line DS (eq. 40, Q = diag(3,3,3)) towards the target
+#   (0.80, 0.05, -0.05) m inside the body, the nominal DS bounded to ds.approach_speed = 0.04 m/s and
+#   the planner output to ds.speed_max = 0.05 m/s: the probe meets the skin at 0.040 m/s (x = 0.48 m);
+# * contact: F_d ramps from 0 over force.ramp_time = 0.5 s; in contact the nominal DS is bounded to
+#   ds.scan_speed = 0.012 m/s. The modulation cancels its normal part (lambda_1 = 0 at F_e = F_d)
+#   and doubles its tangential part (lambda_t = 1 + 1/|rho| = 2), so the probe slides along +x over
+#   the body at about 21 mm/s while the force loop presses F_d along the measured normal;
+# * sliding segment (controller output scan.sliding, the report's shaded band): from 0.5 s
+#   (scan.settle_time) after the ramp to the lift-off;
+# * lift-off at scan.lift_off_time = 11 s: the planner withdraws along the outward normal at
+#   scan.lift_off_speed = 0.02 m/s with F_d = 0.
+#
+# Deviations from the paper, and why:
+# * Speed bounds (ds.approach_speed, ds.scan_speed, ds.speed_max): the unbounded line DS asks for
+#   Q |goal - xi| ~ 1 m/s at the start; the Panda then needs joint rates up to 2x its limits and
+#   torques up to 3x (joint 6), and the probe touches the skin at ~0.5 m/s. Robotic scans approach at
+#   a few cm/s and slide at 10-30 mm/s (docs/design.md, The real robot).
+# * Actuator limits in the controller (block defaults limits.torque_scale = limits.rate_scale =
+#   0.95): commanded torques clipped to 0.95 tau_max, their rate to 0.95 x 1000 N m/s, BFNN weight
+#   laws frozen while a clip acts (docs/design.md, Actuator limits and anti-windup). The rate clip
+#   acts only in the first samples (gravity torque to the first BLF torque).
+# * Target and start pose: chosen so that the slide is >= 15 cm over the body's top and across
+#   half a wavelength of the stiffness variation (x = 0.48 .. 0.65 m: k from k0 to 1.3 k0).
+# * Torque loop at 1 kHz (controller.inner_rate): the robot's joint-torque interface (Panda FCI
+#   1 kHz); the planner stays at the paper's 100 Hz.
+# * Tissue: Hunt-Crossley F = k d^n (1 + c d_dot), k0 = 6000 N/m^1.5, n = 1.5, c = 5 s/m, so
+#   k_eff = 1.5 k0 d^0.5 = 714 / 847 / 947 N/m and c_eff = c F_d = 15 / 25 / 35 N s/m at 3 / 5 / 7 N
+#   (published soft-tissue ranges 0.8-1.6 kN/m, 15-40 N s/m); stiffness varies +-30 % along x.
+# * F/T low-pass 4 Hz (sensor.cutoff): the planner samples the force at 100 Hz and the Hunt-Crossley
+#   damping makes the sampled force loop delayed velocity feedback (K_r c_eff = 1.5-3.5 > 1);
+#   unfiltered the reduced loop at 100 Hz is unstable with K_r = 0.1 (spectral radius 1.58 / 2.17 /
+#   2.69 at 3 / 5 / 7 N; `cosim stability liver-scan --grid cutoff=2:30:8`). With 4 Hz the critical
+#   K_r is 1.09 / 0.85 / 0.61. Noise 0.05 N, drift 0.02 N/sqrt(s).
+# Full runs (`cosim run liver-scan [--set ...force.setpoints=3|7]`), 3 / 5 / 7 N: contact at 2.42 s,
+# sliding segment 3.56-11.0 s; force error over it RMS 0.026 / 0.024 / 0.023 N, max 0.070 / 0.073 /
+# 0.069 N; slid 15.7 / 15.9 / 16.1 cm at 21 mm/s mean, 24 mm/s max, no contact loss; first-contact
+# peak 3.20 / 5.37 / 7.53 N; |e_1| <= 0.9 mm; max utilisation torque 0.57 (joint 2), velocity 0.17
+# (joint 6).
+# tests/test_liver_scan.py (shortened runs).
 name: liver-scan
-description: "Paper Sec. V: Panda scans a curved abdomen at F_d = 5 N (3 or 7 N by --set), tan-BLF control at 100 Hz."
+description: "Panda scans a curved abdomen within its limits: approach at 4 cm/s, press F_d = 5 N (3 or 7 N by --set), slide 15 cm at ~21 mm/s, lift off."
 system:
   components:
     plant:
@@ -68,6 +72,13 @@ system:
         sensor.cutoff: 4.0               # Hz, F/T low-pass (the damped contact sampled at 100 Hz needs it, see header)
         sensor.seed: 1
         plant.substeps: 1
+        robot.q_start[1]: 0.0681          # rad: tip at W (0.40, 0.05, 0.20) m, probe down
+        robot.q_start[2]: 0.4222
+        robot.q_start[3]: 0.0549
+        robot.q_start[4]: -2.6092
+        robot.q_start[5]: 0.0276
+        robot.q_start[6]: 2.1873
+        robot.q_start[7]: 0.78
     controller:
       fmu: fmus/Controller.fmu
       block: controller.block:ControllerBlock
@@ -77,9 +88,20 @@ system:
         controller.mode: torque
         controller.rate: 100.0           # Hz
         ds.kind: line
-        ds.goal[1]: 0.66                 # m
-        ds.goal[2]: 0.10
-        ds.goal[3]: 0.03
+        ds.goal[1]: 0.80                 # m, inside the body (see header)
+        ds.goal[2]: 0.05
+        ds.goal[3]: -0.05
+        ds.approach_speed: 0.04          # m/s, nominal DS bound in free space
+        ds.scan_speed: 0.012             # m/s, nominal DS bound in contact (slides at ~21 mm/s)
+        ds.speed_max: 0.05               # m/s, bound of the planner output xi_a_dot
+        scan.lift_off_time: 11.0         # s
+        robot.q_start[1]: 0.0681         # rad, null-space posture = the start pose
+        robot.q_start[2]: 0.4222
+        robot.q_start[3]: 0.0549
+        robot.q_start[4]: -2.6092
+        robot.q_start[5]: 0.0276
+        robot.q_start[6]: 2.1873
+        robot.q_start[7]: 0.78
         ds.Q[1]: 3.0                     # 1/s
         ds.Q[2]: 3.0
         ds.Q[3]: 3.0
@@ -104,7 +126,7 @@ system:
   init_order: [plant, controller]    # the controller starts from the plant's initial outputs (measured pose)
 experiment:
   start_time: 0.0
-  stop_time: 6.0
+  stop_time: 12.0
   step_size: 0.001
   master: gauss-seidel
   extrapolation: constant

@@ -1,0 +1,138 @@
+"""The Panda's joint and Cartesian limits as the real robot enforces them (``robots.panda.LIMITS``).
+
+Checked on every communication step of :class:`plant.block.PandaPlant`:
+
+* commanded joint torque ``|tau_j| <= tau_max_j`` (N m) and torque rate
+  ``|tau_j,k - tau_j,k-1| / h <= tau_rate_max_j`` (N m/s; from the second step on: the first
+  commanded torque has no predecessor);
+* joint position ``q_min_j <= q_j <= q_max_j`` (rad), joint velocity ``|qd_j| <= qd_max_j``
+  (rad/s) and the tip's Cartesian speed ``|v_tip| <= cartesian_speed_max`` (m/s), on the state
+  reached at the end of the step.
+
+``limits.mode``:
+
+* ``reflex`` (default, the robot's behaviour): the first breach stops the arm and fails the run.
+  The plant raises a :class:`~cosim.block.BlockError` whose message starts with the master's safety
+  form (``safety: robot.tau[6] = 35.2 > max 12 at t=0.123 s; reflex: ...``), which the master
+  records as a safety event of the plant (``cosim.master.core``) and reports as the failure reason.
+* ``saturate``: the commanded torques are clipped to ``+-tau_max`` and their change per step to
+  ``+-tau_rate_max h`` before they are applied; every step with a clip counts towards
+  ``limits.time_saturated`` (s). The joint state cannot be clipped without forces the robot does
+  not have, so position, velocity and Cartesian-speed breaches are counted in
+  ``limits.time_beyond`` (s) and the run continues.
+
+Utilisation outputs (``limits.tau_utilisation[j] = |tau_j| / tau_max_j`` of the commanded torque,
+``limits.qd_utilisation[j] = |qd_j| / qd_max_j``) give the margins the report shows.
+"""
+from __future__ import annotations
+
+import math
+
+from robots.panda import LIMITS
+
+__all__ = ["MODES", "LimitGuard"]
+
+MODES = ("reflex", "saturate")
+
+_TAU_MAX = tuple(float(x) for x in LIMITS["tau_max"])
+_RATE_MAX = tuple(float(x) for x in LIMITS["tau_rate_max"])
+_QD_MAX = tuple(float(x) for x in LIMITS["qd_max"])
+_Q_MIN = tuple(float(x) for x in LIMITS["q_min"])
+_Q_MAX = tuple(float(x) for x in LIMITS["q_max"])
+_V_MAX = float(LIMITS["cartesian_speed_max"])
+
+
+class Reflex(Exception):
+    """A limit breach in reflex mode: ``message`` in the master's safety form."""
+
+
+def _event(signal, value, bound, t, what):
+    op, kind = (">", "max") if value > bound else ("<", "min")
+    return (f"safety: {signal} = {value:.6g} {op} {kind} {bound:g} at t={t:.9g} s; reflex: {what}, "
+            "the arm is stopped")
+
+
+class LimitGuard:
+    """Limit checks and torque saturation of one Panda plant (see the module docstring)."""
+
+    def __init__(self, mode: str):
+        self.mode = mode
+        self.prev: tuple | None = None     # torques applied on the previous step (N m)
+        self.time_saturated = 0.0          # s
+        self.time_beyond = 0.0             # s
+        self.saturated = False             # a clip on the last step
+
+    def get_state(self):
+        return (self.prev, self.time_saturated, self.time_beyond, self.saturated)
+
+    def set_state(self, s):
+        self.prev, self.time_saturated, self.time_beyond, self.saturated = s
+
+    def torques(self, tau, t: float, h: float) -> tuple:
+        """The torques to apply (N m) for commanded ``tau`` over the step ``[t, t + h]``; raises
+        :class:`Reflex` in reflex mode on a torque or torque-rate breach."""
+        prev = self.prev
+        if self.mode == "reflex":
+            for j in range(7):
+                x = tau[j]
+                if abs(x) > _TAU_MAX[j]:
+                    b = math.copysign(_TAU_MAX[j], x)
+                    raise Reflex(_event(f"robot.tau[{j + 1}]", x, b, t,
+                                        f"joint {j + 1} torque {x:.4g} N.m beyond its limit "
+                                        f"{_TAU_MAX[j]:g} N.m"))
+                if prev is not None and h > 0:
+                    r = (x - prev[j]) / h
+                    if abs(r) > _RATE_MAX[j]:
+                        raise Reflex(_event(f"robot.tau_rate[{j + 1}]", r, math.copysign(_RATE_MAX[j], r), t,
+                                            f"joint {j + 1} torque rate {r:.4g} N.m/s beyond its "
+                                            f"limit {_RATE_MAX[j]:g} N.m/s"))
+            self.prev = tuple(tau)
+            return self.prev
+        out = []
+        clipped = False
+        for j in range(7):
+            x = tau[j]
+            lim = _TAU_MAX[j]
+            y = min(lim, max(-lim, x))
+            if prev is not None and h > 0:
+                d = _RATE_MAX[j] * h
+                y = min(prev[j] + d, max(prev[j] - d, y))
+            if y != x:
+                clipped = True
+            out.append(y)
+        self.saturated = clipped
+        if clipped:
+            self.time_saturated += h
+        self.prev = tuple(out)
+        return self.prev
+
+    def state(self, q, qd, v_tip, t: float, h: float) -> None:
+        """Check the joint state and tip velocity (m/s, W) reached at ``t``; raises :class:`Reflex`
+        in reflex mode, counts ``time_beyond`` in saturate mode."""
+        bad = None
+        for j in range(7):
+            if q[j] > _Q_MAX[j] or q[j] < _Q_MIN[j]:
+                b = _Q_MAX[j] if q[j] > _Q_MAX[j] else _Q_MIN[j]
+                bad = (f"robot.q[{j + 1}]", q[j], b, f"joint {j + 1} position {q[j]:.4g} rad beyond its "
+                       f"range [{_Q_MIN[j]:g}, {_Q_MAX[j]:g}] rad")
+                break
+            if abs(qd[j]) > _QD_MAX[j]:
+                bad = (f"robot.qd[{j + 1}]", qd[j], math.copysign(_QD_MAX[j], qd[j]),
+                       f"joint {j + 1} velocity {qd[j]:.4g} rad/s beyond its limit {_QD_MAX[j]:g} rad/s")
+                break
+        if bad is None:
+            s = math.sqrt(v_tip[0] ** 2 + v_tip[1] ** 2 + v_tip[2] ** 2)
+            if s > _V_MAX:
+                bad = ("robot.tip_speed", s, _V_MAX, f"Cartesian speed {s:.4g} m/s beyond its "
+                       f"limit {_V_MAX:g} m/s")
+        if bad is None:
+            return
+        if self.mode == "reflex":
+            raise Reflex(_event(bad[0], bad[1], bad[2], t, bad[3]))
+        self.time_beyond += h
+
+    @staticmethod
+    def utilisation(tau, qd) -> tuple[list, list]:
+        """``|tau_j| / tau_max_j`` and ``|qd_j| / qd_max_j`` (1)."""
+        return ([abs(tau[j]) / _TAU_MAX[j] for j in range(7)],
+                [abs(qd[j]) / _QD_MAX[j] for j in range(7)])

@@ -1,0 +1,82 @@
+"""liver-scan scans inside the Panda's limits: approach <= 0.05 m/s, contact, slide at a clinical
+speed pressing F_d, lift off. Targets at 3, 5 and 7 N on shortened runs (6.5 s: contact at 2.42 s,
+sliding segment from 3.56 s), the >= 15 cm slide and the lift-off on one full run (12 s)."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CP = "components.controller.parameters"
+GAMMA = 0.05          # Table I, m
+
+
+def _run(out: Path, stop: float | None, *sets: str):
+    args = [sys.executable, "-m", "cosim.cli", "run", "liver-scan", "-q", "--out", str(out)]
+    if stop is not None:
+        args += ["--stop-time", str(stop)]
+    for s in sets:
+        args += ["--set", s]
+    r = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, f"exit {r.returncode}\n{r.stdout}\n{r.stderr}"
+    m = json.loads((out / "metrics.json").read_text())
+    tab = pq.read_table(out / "results.parquet")
+    return m, {n: tab.column(n).to_numpy() for n in tab.column_names}
+
+
+def _contact_index(c) -> int:
+    F = np.sqrt(sum(c[f"plant.contact.force[{i}]"] ** 2 for i in (1, 2, 3)))
+    idx = np.flatnonzero(F > 0.1)
+    assert idx.size, "no contact"
+    return int(idx[0])
+
+
+def _speed(c):
+    return np.sqrt(sum(c[f"plant.probe.velocity[{i}]"] ** 2 for i in (1, 2, 3)))
+
+
+@pytest.mark.parametrize("F_d", [3.0, 5.0, 7.0])
+def test_targets_while_sliding(tmp_path, F_d):
+    m, c = _run(tmp_path, 6.5, f"{CP}.force.setpoints={F_d:g}")
+    assert m["status"] == "ok" and m["safety_events"] == []
+    t = c["time"]
+    ic = _contact_index(c)
+    assert np.max(_speed(c)[:ic + 1]) <= 0.05                     # approach and touch-down
+    assert m["scan_start_s"] is not None and m["scan_end_s"] == pytest.approx(t[-1])
+    assert m["scan_end_s"] - m["scan_start_s"] > 2.5              # the shortened sliding segment
+    seg = c["controller.scan.sliding"] > 0.5
+    assert np.all(c["controller.force.desired_normal"][seg] == pytest.approx(F_d))
+    assert m["scan_force_rms_error_N"] < 0.2, m["scan_force_rms_error_N"]
+    assert m["scan_force_max_error_N"] < 0.6, m["scan_force_max_error_N"]
+    assert m["scan_contact_losses"] == 0 and m["scan_contact_loss_time_s"] == 0.0
+    assert 0.010 <= m["scan_speed_mean_m_s"] <= 0.030 and m["scan_speed_max_m_s"] <= 0.030
+    assert m["tracking_error_max_m"] < GAMMA and m["barrier_margin_min_m"] > 0.0
+    assert max(m["joint_torque_utilisation_max"]) <= 0.8
+    assert max(m["joint_velocity_utilisation_max"]) <= 0.8
+    first = (t >= t[ic]) & (t < t[ic] + 1.5)
+    assert np.max(c["plant.contact.force_normal"][first]) <= F_d + 2.0   # first-contact peak
+
+
+def test_full_scan_slides_15_cm_and_lifts_off(tmp_path):
+    m, c = _run(tmp_path, None)
+    t = c["time"]
+    assert m["status"] == "ok" and t[-1] == pytest.approx(12.0)
+    assert m["scan_distance_m"] >= 0.15, m["scan_distance_m"]
+    assert m["scan_end_s"] == pytest.approx(10.99, abs=0.011)    # up to the lift-off at 11 s
+    assert m["scan_contact_losses"] == 0
+    x = c["plant.probe.position[1]"]
+    seg = c["controller.scan.sliding"] > 0.5
+    assert x[seg][-1] - x[seg][0] > 0.12                          # across the stiffness variation in x
+    k = c["plant.tissue.local_stiffness"][seg]
+    assert k.max() / k.min() > 1.2
+    after = t >= 11.0 + 0.01
+    assert np.all(c["controller.force.desired_normal"][after] == 0.0)
+    assert np.all(c["plant.contact.force_normal"][t >= 11.5] == 0.0)  # lifted off
+    assert max(m["joint_torque_utilisation_max"]) <= 0.8
+    assert max(m["joint_velocity_utilisation_max"]) <= 0.8
