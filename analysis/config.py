@@ -100,8 +100,9 @@ def from_scenario(data: dict, file: str) -> StabilityConfig:
     centre); otherwise ``tissue.stiffness/exponent/damping``, depth = surface height - goal z.
     F_d: the first entry of ``force.setpoints``. H: 1/``controller.rate`` (else the experiment step
     times the controller's ``step_multiple``). F/T low-pass: ``sensor.cutoff`` (Hz, 0 = off), updated
-    per plant step ``experiment.step_size`` x plant ``step_multiple`` (``sensor_step``). The probe servo is always modelled (the scenario's
-    ideal mode is a stiff servo); ``controller.mode: torque`` is analysed in the same servo form.
+    per plant step ``experiment.step_size`` x plant ``step_multiple`` (``sensor_step``). The probe servo is modelled
+    unless the plant tracks exactly (``probe.tracking: exact``: the kinematic plant);
+    ``controller.mode: torque`` is analysed in the same servo form.
     """
     try:
         comps = data["system"]["components"]
@@ -156,7 +157,9 @@ def from_scenario(data: dict, file: str) -> StabilityConfig:
             kw["master"] = m
     except (TypeError, ValueError) as exc:
         raise InputError(f"{file}: a parameter the stability analysis needs is not numeric ({exc})")
-    return base.with_(plant="servo", **kw)
+    # exact tracking (probe.tracking: exact) is the kinematic plant; everything else the servo
+    plant = "kinematic" if str(P.get("probe.tracking", "servo")) == "exact" else "servo"
+    return base.with_(plant=plant, **kw)
 
 
 def load(scenario: str) -> StabilityConfig:

@@ -2,15 +2,30 @@
 # Limit-cycle DS (eq. 37-38) around the object's centre; F_d steps 5 -> 9 -> 13 -> 17 N every 10 s.
 # The object (eq. 39 is garbled) is a superellipse |x/a|^m + |y/b|^m = 1 with a linear contact law
 # F = k d along the radial direction (the paper's "force proportional to the distance").
-# Ideal tracking: the probe body follows xi_a through a stiff servo.
-# Deviations from the paper: the object shape (eq. 39 garbled: superellipse, semi-axes 0.30/0.27 m,
-# exponent 2.5) and the contact law (linear, 850 N/m, no damping) are our resolution; gains K_r = 0.2,
-# K_u = 0.02 and the limit cycle (K_a = 4, r_0 = 0.25 m, theta_dot = 0.5 rad/s) as in the paper,
-# planner at 100 Hz. Full 40 s run: after each change (5, 9, 13, 17 N) the error is within 1 N after
-# 0.042-0.045 s, within 0.5 N from 0.05-0.09 s after it, and from 1 s after the change to the next
-# one within 0.26 / 0.28 / 0.29 / 0.30 N (RMS 0.15-0.17 N); the paper asks for 1 N. tests/test_paper_cases.py (short: 22 s).
+#
+# Plant: the probe variant with exact ideal tracking (probe.tracking = exact: the tip is where the
+# planner puts it, p = xi_a + (t - t_k) xi_a_dot), because the paper assumes ideal tracking for this
+# case. A stiff servo instead adds a lag (up to 4 mm) that damps the force loop and hides how close
+# to its stability limit the sampled planner is.
+#
+# Deviations from the paper, and why:
+# * Planner at 1 kHz (controller.rate, stepped every 1 ms) instead of 100 Hz, gains unchanged
+#   (K_r = 0.2, K_u = 0.02). The sampled force loop's gain per sample is about
+#   T k (K_r + |f_n| / F_d) (k = 850 N/m, f_n the DS's inward speed, ~0.15 m/s on the object):
+#   2.0 at 100 Hz at 5 N, so the error alternates in sign every sample and decays only through the
+#   F_d dependence (5 -> 9 N: 5.8, 12.0, 6.6, 11.3, 7.2 N at the planner samples, 92 % overshoot);
+#   0.2 at 1 kHz, a monotone, well-damped response. The paper's setting stays runnable:
+#   `cosim run case2 --set components.controller.parameters.controller.rate=100
+#   --set components.controller.step_multiple=10` (it rings as above).
+# * The object shape (superellipse, semi-axes 0.30/0.27 m, exponent 2.5) and the contact law (linear,
+#   850 N/m, no damping) are our resolution of eq. 39; the limit cycle (K_a = 4, r_0 = 0.25 m,
+#   theta_dot = 0.5 rad/s) as in the paper.
+# Full 40 s run: overshoot 6.9 / 7.1 / 7.2 % of the 4 N steps at 10 / 20 / 30 s, no sign-alternating
+# ringing, within 1 N 5-8 ms after each change; from 1 s after a change to the next the error stays
+# within 0.28 / 0.28 / 0.29 N (RMS over the run 0.18 N); the paper asks for 1 N.
+# tests/test_paper_cases.py and tests/test_case2_damping.py (short: 22 s).
 name: case2
-description: "Paper case 2: limit-cycle DS around an irregular object, F_d 5 -> 9 -> 13 -> 17 N every 10 s (ideal tracking)."
+description: "Paper case 2: limit-cycle DS around an irregular object, F_d 5 -> 9 -> 13 -> 17 N every 10 s (exact ideal tracking, planner 1 kHz)."
 system:
   components:
     plant:
@@ -30,8 +45,7 @@ system:
         tissue.object_center[1]: 0.0
         tissue.object_center[2]: 0.0
         probe.mass: 0.5                  # kg
-        servo.stiffness: 20000.0         # N/m, stiff servo = ideal tracking
-        servo.damping: 200.0             # N s/m
+        probe.tracking: exact            # the tip is where the planner puts it (see header)
         probe.position_start[1]: 0.45    # m: start outside the object
         probe.position_start[2]: 0.0
         probe.position_start[3]: 0.0
@@ -42,10 +56,10 @@ system:
       fmu: fmus/Controller.fmu
       block: controller.block:ControllerBlock
       use: block
-      step_multiple: 10                  # 100 Hz at the 1 ms base step
+      step_multiple: 1                   # the planner at 1 kHz (see header)
       parameters:
         controller.mode: ideal
-        controller.rate: 100.0           # Hz
+        controller.rate: 1000.0          # Hz (paper: 100 Hz, see header)
         ds.kind: limit_cycle
         ds.plane: xy
         ds.center[1]: 0.0
