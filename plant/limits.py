@@ -70,8 +70,13 @@ class LimitGuard:
 
     def torques(self, tau, t: float, h: float) -> tuple:
         """The torques to apply (N m) for commanded ``tau`` over the step ``[t, t + h]``; raises
-        :class:`Reflex` in reflex mode on a torque or torque-rate breach."""
+        :class:`Reflex` in reflex mode on a torque or torque-rate breach. ``h = 0`` (initialisation:
+        the inputs held before the first step) checks nothing and clips only the torque."""
         prev = self.prev
+        if h <= 0:
+            if self.mode == "reflex":
+                return tuple(tau)
+            return tuple(min(m, max(-m, x)) for x, m in zip(tau, _TAU_MAX))
         if self.mode == "reflex":
             for j in range(7):
                 x = tau[j]
@@ -80,7 +85,7 @@ class LimitGuard:
                     raise Reflex(_event(f"robot.tau[{j + 1}]", x, b, t,
                                         f"joint {j + 1} torque {x:.4g} N.m beyond its limit "
                                         f"{_TAU_MAX[j]:g} N.m"))
-                if prev is not None and h > 0:
+                if prev is not None:
                     r = (x - prev[j]) / h
                     if abs(r) > _RATE_MAX[j]:
                         raise Reflex(_event(f"robot.tau_rate[{j + 1}]", r, math.copysign(_RATE_MAX[j], r), t,
@@ -94,7 +99,7 @@ class LimitGuard:
             x = tau[j]
             lim = _TAU_MAX[j]
             y = min(lim, max(-lim, x))
-            if prev is not None and h > 0:
+            if prev is not None:
                 d = _RATE_MAX[j] * h
                 y = min(prev[j] + d, max(prev[j] - d, y))
             if y != x:

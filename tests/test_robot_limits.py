@@ -242,3 +242,26 @@ def test_component_safety_event_is_parsed_from_the_reason():
     assert ev == dict(time_s=0.001, signal="plant.robot.tau[6]", value=13.0, limit="max", bound=12.0,
                       action="reflex")
     assert component_safety_event("plant", "BlockError: input 'robot.tau[1]' must be finite") is None
+
+
+def test_the_reflex_through_the_plant_fmu_is_a_failed_run_not_bad_input(tmp_path):
+    """The FMU plant's reflex on its very first step: exit 1 with the safety event (a BlockError
+    on the first step is otherwise read as a bad parameter, exit 2)."""
+    p = _cosim("build", "PlantPanda", "--out", str(tmp_path / "fmus"))
+    assert p.returncode == 0, p.stderr
+    out = tmp_path / "run"
+    sets = [a for s in UNLIMITED[:2] + [f"{CP}.ds.approach_speed=0", f"{CP}.ds.speed_max=0",
+                                        "components.plant.use=fmu",
+                                        f"components.plant.fmu={tmp_path / 'fmus' / 'PlantPanda.fmu'}"]
+            for a in ("--set", s)]
+    p = _cosim("run", "liver-scan", "--stop-time", "0.1", "-q", "--out", str(out), *sets)
+    assert p.returncode == 1, p.stdout + p.stderr
+    [ev] = json.loads((out / "metrics.json").read_text())["safety_events"]
+    assert ev["action"] == "reflex" and ev["signal"].startswith("plant.robot.tau")
+
+
+def test_a_bad_limits_mode_in_a_scenario_is_bad_input(tmp_path):
+    p = _cosim("run", "liver-scan", "--stop-time", "0.01", "-q", "--out", str(tmp_path / "run"),
+               "--set", "components.plant.parameters.limits.mode=clip")
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert "limits.mode" in p.stderr and "Traceback" not in p.stderr

@@ -44,6 +44,8 @@ def _bad_parameter(result: RunResult) -> str | None:
     the FMU shell reports it as ``BlockError: ...`` too), else None."""
     if result.status == "ok" or result.steps or not result.reason:
         return None
+    if result.safety_events:      # a component's own safety stop (a reflex) is a failed run
+        return None
     call, _, msg = result.reason.partition(": ")
     msg = msg.removeprefix("RuntimeError: ")     # FMU shell: a set_* error fails the next call
     if (call in ("exit_initialization_mode", "exitInitializationMode")
