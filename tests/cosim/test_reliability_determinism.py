@@ -39,9 +39,6 @@ def metrics(out):
     ("liver-scan", 0.2, []),
 ])
 def test_in_process_repeat_is_bitwise_identical(tmp_path, name, stop, ov):
-    from cosim.scenario.schema import SCENARIO_DIR
-    if not (SCENARIO_DIR / f"{name}.yaml").is_file():
-        pytest.skip(f"scenario {name} not in this checkout")
     r1 = run_scenario(name, ov, tmp_path / "a", stop_time=stop, write_report=False)
     r2 = run_scenario(name, ov, tmp_path / "b", stop_time=stop, write_report=False)
     assert r1.status == r2.status == "ok"

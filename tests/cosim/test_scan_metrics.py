@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from cosim.results import metrics as M
-from support.synthetic import make_run
+from tests.support.synthetic import make_run
 
 H = 1e-3
 

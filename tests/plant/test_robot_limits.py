@@ -16,7 +16,7 @@ from plant.checks import make
 from plant.robot import DEFAULT_Q_START, gravity_torques, make_robot
 from robots.panda import LIMITS
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 H = 1e-3
 CP = "components.controller.parameters"
 G = gravity_torques(make_robot(), DEFAULT_Q_START)

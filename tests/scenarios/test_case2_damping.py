@@ -15,7 +15,7 @@ import pytest
 from plant.block import ProbePlant
 from plant.checks import make
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 H = 1e-3
 
 
