@@ -40,6 +40,8 @@ def register(app: typer.Typer) -> None:
         typer.echo(f"{pj}\n{ph}")
         typer.echo(f"F/T low-pass: {res['model']['sensor_filter']}")
         for m in ("gauss-seidel", "jacobi"):
-            typer.echo(f"{m}: spectral radius {res['spectral_radius'][m]:.4f} "
-                       f"({'stable' if res['stable'][m] else 'UNSTABLE'}) at K_r = {res['config']['K_r']}, "
-                       f"critical K_r {res['critical']['K_r'][m]}, critical H {res['critical']['step_size_s'][m]}")
+            kc, hc = res['critical']['K_r'][m], res['critical']['step_size_s'][m]
+            typer.echo(f"{m}: spectral radius {res['spectral_radius'][m]:.4f} (dimensionless; "
+                       f"{'stable' if res['stable'][m] else 'UNSTABLE'}) at K_r = {res['config']['K_r']} m/(N s), "
+                       f"critical K_r {'none found' if kc is None else f'{kc:.4g} m/(N s)'}, "
+                       f"critical H {'none found' if hc is None else f'{hc:.4g} s'}")

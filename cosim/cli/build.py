@@ -9,10 +9,19 @@ import typer
 from cosim.fmi.catalog import fmus
 from cosim.errors import InputError
 
-DEFAULT_DIR = Path(__file__).resolve().parents[2] / "fmus"
+def default_dir() -> Path:
+    """``fmus/`` of the source checkout the package runs from (editable install), else of the
+    working folder: an installed package never writes into site-packages. Scenarios find both
+    (:func:`cosim.components.resolve_fmu_path` looks in the scenario's folder, the working folder
+    and the checkout)."""
+    checkout = Path(__file__).resolve().parents[2]
+    if (checkout / "pyproject.toml").is_file() and (checkout / "cosim").is_dir():
+        return checkout / "fmus"
+    return Path.cwd() / "fmus"
 
 
-def build_all(names: list[str] | None = None, out: Path = DEFAULT_DIR) -> list[Path]:
+
+def build_all(names: list[str] | None = None, out: Path | None = None) -> list[Path]:
     from cosim.fmi.export import build_fmu
 
     catalog = fmus()
@@ -20,7 +29,8 @@ def build_all(names: list[str] | None = None, out: Path = DEFAULT_DIR) -> list[P
     unknown = [n for n in names if n not in catalog]
     if unknown:
         raise InputError(f"unknown FMU {unknown[0]!r}; known: {', '.join(catalog)}")
-    return [build_fmu(n, *catalog[n], Path(out)) for n in names]
+    out = default_dir() if out is None else Path(out)
+    return [build_fmu(n, *catalog[n], out) for n in names]
 
 
 def warm_caches() -> tuple[list[str], list[str]]:
@@ -49,21 +59,28 @@ def warm_caches() -> tuple[list[str], list[str]]:
 def register(app: typer.Typer) -> None:
     @app.command("build")
     def build(names: Optional[List[str]] = typer.Argument(None, help="FMU names (default: all)"),
-              out: Path = typer.Option(DEFAULT_DIR, "--out", help="destination folder"),
+              out: Optional[Path] = typer.Option(None, "--out",
+                                                 help="destination folder (default: fmus/ of the checkout or working folder)"),
               warm: bool = typer.Option(True, "--warm/--no-warm",
                                         help="compile the named scenarios' generated C code now")):
         """Build the plant and controller FMUs (FMI 2.0 co-simulation) into fmus/."""
         import time
 
+        import logging
+
+        from cosim.cli.conventions import verbosity
         from cosim.fmi import runtime as fmu_runtime
 
-        for p in build_all(names, out):
-            typer.echo(str(p))
+        detail = verbosity() <= logging.INFO     # cache file names only with -v
+        for p in build_all(names, default_dir() if out is None else out):
+            typer.echo(f"built {p}")
         lib = fmu_runtime.runtime_library()
-        typer.echo(f"FMI runtime (linux64): cosim, {lib}" if lib is not None else
+        typer.echo(("FMI runtime (linux64): cosim, native C runtime" + (f" ({lib})" if detail else ""))
+                   if lib is not None else
                    f"FMI runtime (linux64): pythonfmu's binary ({fmu_runtime.last_reason})")
         calls = fmu_runtime.call_module()   # compiled now rather than by the first run
-        typer.echo(f"master's FMI calls: C, {calls.__file__}" if calls is not None else
+        typer.echo(("master's FMI calls: C, compiled module" + (f" ({calls.__file__})" if detail else ""))
+                   if calls is not None else
                    f"master's FMI calls: ctypes ({fmu_runtime.last_reason})")
         if warm:
             t0 = time.perf_counter()

@@ -91,8 +91,11 @@ def register(app: typer.Typer) -> None:
             master: Optional[str] = typer.Option(None, "--master", help="jacobi | gauss-seidel"),
             adaptive: bool = typer.Option(False, "--adaptive", help="adaptive communication step"),
             set_: Optional[List[str]] = typer.Option(None, "--set", help="override key=value (dotted)"),
-            controller: Optional[str] = typer.Option(None, "--controller", help="fmu | python"),
-            out: Optional[Path] = typer.Option(None, "--out", help="output folder (default runs/<name>)"),
+            use: Optional[str] = typer.Option(None, "--use",
+                                              help="fmu | block: source of every component declaring both"),
+            controller: Optional[str] = typer.Option(None, "--controller", hidden=True,
+                                                     help="deprecated alias of --use (python = block)"),
+            out: Optional[Path] = typer.Option(None, "--out", help="output folder (default reports/<name>)"),
             quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar")):
         """Run a scenario: results.parquet, resolved.yaml, stats.json, metrics.json, report.html."""
         from cosim.master import run_scenario
@@ -100,13 +103,14 @@ def register(app: typer.Typer) -> None:
 
         if master is not None and master not in ("jacobi", "gauss-seidel"):
             raise InputError(f"--master: expected jacobi or gauss-seidel, got {master!r}")
-        if controller is not None and controller not in ("fmu", "python"):
-            raise InputError(f"--controller: expected fmu or python, got {controller!r}")
+        from cosim.cli.conventions import component_source, default_out, run_summary
+
+        source = component_source(use, controller)
         if step_size is not None and not step_size > 0:
             raise InputError(f"--step-size: must be positive, got {step_size!r}")
         if out is None:
             name = load_scenario(scenario, list(set_ or [])).name or "run"
-            out = Path("runs") / name
+            out = default_out(name)
         ov = list(set_ or [])
         prog_state = {}
 
@@ -129,7 +133,7 @@ def register(app: typer.Typer) -> None:
         try:
             res = run_scenario(scenario, ov, out, step_size=step_size, stop_time=stop_time,
                                master=master, adaptive=True if adaptive else None,
-                               controller=controller, progress=None if quiet else progress,
+                               controller=source, progress=None if quiet else progress,
                                on_start=started)
         finally:
             import signal
@@ -143,4 +147,6 @@ def register(app: typer.Typer) -> None:
             raise SimulationFailed(f"{res.failed_component or 'run'} at t={res.failed_time_s:.9g} s: "
                                    f"{res.reason} (results so far in {out})")
         typer.echo(f"{out}: {res.steps} steps, {res.sim_time_s:.6g} s simulated in "
-                   f"{res.wall_time_s:.3f} s (realtime factor {res.realtime_factor:.3g})")
+                   f"{res.wall_time_s:.3f} s (realtime factor {res.realtime_factor:.3g} sim s / wall s)")
+        for line in run_summary(out, res.status):
+            typer.echo(line)

@@ -23,7 +23,7 @@ def open_component(name: str, spec, scenario_dir: Path | None, prefer: str | Non
                    key: str = "") -> Component:
     """Instantiate the component of a :class:`cosim.scenario.schema.ComponentSpec`.
 
-    ``prefer`` (``fmu`` | ``block``) picks the source when both are declared (CLI ``--controller``);
+    ``prefer`` (``fmu`` | ``block``) picks the source when both are declared (CLI ``--use``);
     otherwise ``spec.use``, otherwise the block.
     """
     use = spec.use

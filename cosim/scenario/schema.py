@@ -15,7 +15,7 @@ Top level
     ``components``: mapping name -> component (required, at least one)
         ``fmu``: path of an FMI 2.0 CS FMU (absolute, or relative to the scenario's folder, the
         working directory, then the repository root) | ``block``: ``package.module:Class`` |
-        both (then ``use: fmu|block`` or ``cosim run --controller fmu|python`` chooses; default block);
+        both (then ``use: fmu|block`` or ``cosim run --use fmu|block`` chooses; default block);
         ``block_kwargs``: constructor arguments; ``parameters``: FMI variable name -> start value
         (type-checked against the variable: Real/Integer/Boolean/String; names are dotted,
         ``tissue.stiffness``, ``probe.position_start[3]``); ``step_multiple`` (int >= 1, default 1)
@@ -52,7 +52,7 @@ Example (plant FMU at 1 ms, controller block at 100 Hz)::
           parameters: {tissue.environment: abdomen, tissue.stiffness: 1200.0, plant.substeps: 2}
         controller:
           block: controller.block:ControllerBlock
-          fmu: fmus/Controller.fmu          # optional second source: --controller fmu
+          fmu: fmus/Controller.fmu          # optional second source: --use fmu
           step_size: 0.01                   # = step_multiple: 10
           parameters: {controller.mode: ideal, adapt.K_r: 0.2}
       connections:                          # '[*]' connects whole vectors element by element
@@ -108,7 +108,7 @@ def register_section(name: str, tp: Any = dict[str, Any]) -> None:
 class ComponentSpec:
     """One component. Exactly one source is used: ``fmu`` (path) or ``block`` (``module:Class``).
 
-    With both declared, ``use`` (or ``cosim run --controller fmu|python``) selects; default block.
+    With both declared, ``use`` (or ``cosim run --use fmu|block``) selects; default block.
     """
     fmu: str | None = None                    #: path to an FMI 2.0 CS FMU (relative: scenario dir, then repo root)
     block: str | None = None                  #: in-process block ``package.module:Class``
