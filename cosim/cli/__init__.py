@@ -15,7 +15,7 @@ import typer
 
 from cosim.errors import InputError, SimulationFailed
 
-COMMAND_MODULES = ("build", "run", "scenarios", "report", "sweep")
+COMMAND_MODULES = ("build", "run", "scenarios", "report", "sweep", "export", "vars", "plot")
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   context_settings={"help_option_names": ["-h", "--help"]},

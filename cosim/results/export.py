@@ -1,0 +1,155 @@
+"""A run folder's ``results.parquet`` in the formats other tools open.
+
+* :func:`variables`: name, unit, description and type of each column (the Parquet fields'
+  metadata, written by :mod:`cosim.results.recorder`).
+* :func:`write_csv`: the CSV FMPy writes (``fmpy.util.write_csv``: a header of quoted names, one
+  row per communication point; ``fmpy.util.read_csv`` reads it back) with full-precision values,
+  and the units beside it in ``<name>.units.csv`` (``"name","unit","description"``): FMPy's
+  header carries names only, so units in it would break FMPy's reader.
+* :func:`write_mat`: the Dymola/OpenModelica trajectory format (MAT v4, ``binTrans``) that OMPlot,
+  DyMat and Dymola read; ``scipy.io.loadmat`` reads it too (:func:`read_mat` decodes it).
+"""
+from __future__ import annotations
+
+import fnmatch
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from cosim.errors import InputError
+from cosim.results.atomic import atomic_path
+
+__all__ = ["Var", "variables", "select", "load_columns", "write_csv", "write_mat", "read_mat"]
+
+
+@dataclass(frozen=True)
+class Var:
+    name: str
+    unit: str
+    description: str
+    type: str
+
+
+def _results(run_dir: Path) -> Path:
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise InputError(f"run folder not found: {run_dir}")
+    p = run_dir / "results.parquet"
+    if not p.is_file():
+        raise InputError(f"results not found: {p}")
+    return p
+
+
+def variables(run_dir: Path) -> list[Var]:
+    """The recorded columns (``time`` first) with the unit and description stored in the file."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    schema = pq.read_schema(_results(run_dir))
+    out = []
+    for f in schema:
+        md = {k.decode(): v.decode() for k, v in (f.metadata or {}).items()}
+        t = ("Boolean" if pa.types.is_boolean(f.type) else "Integer" if pa.types.is_integer(f.type)
+             else "Real" if pa.types.is_floating(f.type) else str(f.type))
+        out.append(Var(f.name, md.get("unit", ""), md.get("description", ""), t))
+    return out
+
+
+def select(names: Sequence[str], patterns: Sequence[str] | None) -> list[str]:
+    """The names matching any glob pattern (``plant.contact.*``; comma-separated lists allowed),
+    in file order, ``time`` excluded; all of them without patterns. A pattern matching nothing is
+    an :class:`InputError`."""
+    names = [n for n in names if n != "time"]
+    pats = [p.strip() for ps in (patterns or []) for p in ps.split(",") if p.strip()]
+    if not pats:
+        return names
+    chosen = set()
+    for p in pats:
+        hit = [n for n in names if fnmatch.fnmatchcase(n, p)]
+        if not hit:
+            raise InputError(f"--vars {p!r}: matches no variable (see cosim vars DIR)")
+        chosen.update(hit)
+    return [n for n in names if n in chosen]
+
+
+def load_columns(run_dir: Path, patterns: Sequence[str] | None = None) -> tuple[list[Var], dict[str, np.ndarray]]:
+    """The selected variables (``time`` first) and their values as NumPy arrays."""
+    import pyarrow.parquet as pq
+
+    allv = variables(run_dir)
+    keep = ["time"] + select([v.name for v in allv], patterns)
+    table = pq.read_table(_results(run_dir), columns=keep)
+    by = {v.name: v for v in allv}
+    return [by[n] for n in keep], {n: table.column(n).to_numpy() for n in keep}
+
+
+def write_csv(run_dir: Path, out: Path, patterns: Sequence[str] | None = None) -> tuple[Path, Path]:
+    """``out`` in FMPy's CSV layout and ``<out stem>.units.csv``; returns both paths."""
+    vs, data = load_columns(run_dir, patterns)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    cols = []
+    for v in vs:
+        a = data[v.name]
+        cols.append(a.astype(np.int64).astype(str) if v.type in ("Integer", "Boolean")
+                    else a.astype(np.float64).astype(str))   # shortest round-trip digits
+    header = ",".join(f'"{v.name}"' for v in vs)
+    body = "\n".join(",".join(row) for row in zip(*cols)) if len(vs) and len(data["time"]) else ""
+    with atomic_path(out) as part:
+        Path(part).write_text(header + "\n" + body + ("\n" if body else ""))
+    units = out.with_name(out.stem + ".units.csv")
+
+    def q(s: str) -> str:
+        return '"' + s.replace('"', '""') + '"'
+
+    with atomic_path(units) as part:
+        Path(part).write_text('"name","unit","description"\n' + "".join(
+            f"{q(v.name)},{q(v.unit)},{q(v.description)}\n" for v in vs))
+    return out, units
+
+
+def _char_matrix(strings: Sequence[str], transposed: bool) -> np.ndarray:
+    width = max([len(s) for s in strings] + [1])
+    m = np.array([list(s.ljust(width)) for s in strings], dtype="U1")
+    return np.ascontiguousarray(m.T) if transposed else m
+
+
+def write_mat(run_dir: Path, out: Path, patterns: Sequence[str] | None = None) -> Path:
+    """The Dymola trajectory MAT file: ``Aclass``, ``name``, ``description`` (with the unit in
+    brackets, as Dymola writes it), ``dataInfo``, ``data_1`` (start and stop time) and ``data_2``
+    (one row per variable, ``time`` first)."""
+    import scipy.io
+
+    vs, data = load_columns(run_dir, patterns)
+    t = data["time"].astype(np.float64)
+    n = len(vs)
+    info = np.zeros((4, n), dtype=np.int32)
+    info[:, 0] = (0, 1, 0, -1)                       # time: the abscissa
+    for j in range(1, n):
+        info[:, j] = (2, j + 1, 0, -1)               # data_2, row j + 1 (1-based), linear
+    data2 = np.vstack([data[v.name].astype(np.float64) for v in vs]) if len(t) else np.zeros((n, 0))
+    data1 = np.array([[t[0], t[-1]]] if len(t) else [[0.0, 0.0]], dtype=np.float64)
+    desc = [f"{v.description} [{v.unit}]" if v.unit else v.description for v in vs]
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out) as part:
+        with open(part, "wb") as fh:
+            scipy.io.savemat(fh, {
+                "Aclass": _char_matrix(["Atrajectory", "1.1", "", "binTrans"], transposed=False),
+                "name": _char_matrix([v.name for v in vs], transposed=True),
+                "description": _char_matrix(desc, transposed=True),
+                "dataInfo": info, "data_1": data1, "data_2": data2}, format="4")
+    return out
+
+
+def read_mat(path: Path) -> dict[str, np.ndarray]:
+    """Decode a trajectory MAT file written by :func:`write_mat` with ``scipy.io.loadmat``:
+    ``{name: values}``."""
+    import scipy.io
+
+    m = scipy.io.loadmat(str(path), chars_as_strings=False)
+    names = ["".join(c).rstrip() for c in m["name"].T]
+    info, data2 = m["dataInfo"], m["data_2"]
+    return {n: data2[abs(int(info[1, j])) - 1] for j, n in enumerate(names)}
