@@ -18,8 +18,8 @@ def test_ssd_round_trip_runs_identically(tmp_path):
     else:
         validate_tree(etree.parse(str(ssd)).getroot(), "SystemStructureDescription.xsd")
     data = import_ssd(ssd)
-    assert data["experiment"] == {"start_time": 0.0, "stop_time": 0.05}
-    data["experiment"]["step_size"] = sc.experiment.step_size
+    assert data["experiment"]["start_time"] == 0.0 and data["experiment"]["stop_time"] == 0.05
+    assert data["experiment"]["step_size"] == sc.experiment.step_size   # cosim's annotation
     p = tmp_path / "from-ssd.yaml"
     p.write_text(yaml.safe_dump(data))
     back = load_scenario(p)

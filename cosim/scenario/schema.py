@@ -238,7 +238,7 @@ _register_own()   # typed ``safety:`` section (cosim/master/safety.py)
 
 def resolve_scenario_path(path_or_name: str | Path) -> Path:
     p = Path(path_or_name)
-    if p.suffix in (".yaml", ".yml") or p.exists():
+    if p.suffix in (".yaml", ".yml", ".ssd", ".ssp") or p.exists():
         if not p.is_file():
             raise InputError(f"scenario file {str(p)!r} not found")
         return p
@@ -253,10 +253,15 @@ def load_scenario(path_or_name: str | Path, overrides: dict[str, Any] | list[str
     """Load, override and type-check a scenario. Errors are :class:`InputError` naming file and key."""
     path = resolve_scenario_path(path_or_name)
     file = str(path)
-    try:
-        data = load_yaml(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise InputError(f"{file}: not valid YAML: {str(exc).splitlines()[0]}") from None
+    if path.suffix in (".ssd", ".ssp"):   # SSP 1.0 system structure (cosim.scenario.ssp)
+        from cosim.scenario import ssp
+
+        data = (ssp.import_ssp if path.suffix == ".ssp" else ssp.import_ssd)(path)
+    else:
+        try:
+            data = load_yaml(path.read_text()) or {}
+        except yaml.YAMLError as exc:
+            raise InputError(f"{file}: not valid YAML: {str(exc).splitlines()[0]}") from None
     if not isinstance(data, dict):
         raise InputError(f"{file}: top level must be a mapping")
     data = apply_overrides(data, overrides, file)

@@ -17,17 +17,19 @@ from cosim.scenario.typed import to_plain
 from cosim.errors import InputError
 from cosim.results.atomic import atomic_path
 
-__all__ = ["export_ssd", "import_ssd"]
+__all__ = ["export_ssd", "export_ssp", "import_ssd", "import_ssp"]
 
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
       "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
-      "cosim": "urn:cosim:master"}
+      "cosim": "urn:cosim:master",
+      "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations"}
 for _p, _u in NS.items():
     ET.register_namespace(_p, _u)
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 BLOCK_TYPE = "application/x-cosim-block"
 ANNOTATION = "org.cosim.master"
+OSP_ANNOTATION = "com.opensimulationplatform"   # libcosim reads each component's osp:StepSizeHint
 
 
 def _q(prefix: str, tag: str) -> str:
@@ -39,77 +41,234 @@ def _ptype(x: Any) -> str:
         "Real" if isinstance(x, float) else "String"
 
 
-def export_ssd(scenario, path: Path) -> Path:
-    """Write the scenario's system (and default experiment) as an SSP 1.0 ``.ssd`` file."""
+def _system_info(scenario, prefer: dict[str, str], initialise: bool = True):
+    """Variables of each component, the scalar connections (``[*]`` expanded) and each connected
+    input's value at the start time (its source's output after cosim's initialisation, in
+    ``init_order``), from the system built with the given source per component (then terminated).
+
+    The start values go into the SSD as parameter bindings of the inputs: an importer that
+    initialises its components without exchanging values (libcosim) then starts each component
+    from the same inputs as cosim does."""
+    import dataclasses
+
+    from cosim.system import build_system
+
+    comps = {n: dataclasses.replace(c, use=prefer[n]) if n in prefer else c
+             for n, c in scenario.system.components.items()}
+    sc = dataclasses.replace(scenario, system=dataclasses.replace(scenario.system, components=comps))
+    system = build_system(sc)
+    try:
+        variables = {n: dict(c.variables) for n, c in system.components.items()}
+        starts: dict[str, dict[str, float]] = {}
+        if initialise:
+            from cosim.master import Master
+
+            Master.from_scenario(sc, system).initialize()
+            for c in system.connections:
+                src = system.components[c.src]
+                v = src.get_real([src.var(c.src_var).vr])[0]
+                starts.setdefault(c.dst, {})[c.dst_var] = float(v)
+        return variables, list(system.connections), starts
+    finally:
+        system.terminate()
+
+
+def _value(v: Any, typ: str) -> tuple[str, str]:
+    if typ == "Real" and isinstance(v, (int, float)) and not isinstance(v, bool):
+        return "Real", repr(float(v))
+    if typ == "Integer" and isinstance(v, int) and not isinstance(v, bool):
+        return "Integer", str(v)
+    t = _ptype(v)
+    return t, ("true" if v else "false") if t == "Boolean" else repr(v) if t == "Real" else str(v)
+
+
+def _use(spec, typ: str) -> str | None:
+    """``use`` as written back: the scenario's own when it selects the exported source."""
+    chosen = "fmu" if typ == FMU_TYPE else "block"
+    if spec.fmu is None or spec.block is None:
+        return spec.use
+    return spec.use if (spec.use or "block") == chosen else chosen
+
+
+def _ssd_tree(scenario, sources: dict[str, tuple[str, str]], variables, connections,
+              starts: dict[str, dict[str, float]]) -> ET.Element:
+    """The SSD of ``scenario``: ``sources`` maps component -> (type, source); connectors are every
+    input and output (scalars); connections are scalar."""
     sysd = scenario.system
     root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=scenario.name or "system")
     system = ET.SubElement(root, _q("ssd", "System"), name=scenario.name or "system")
+    if scenario.description:
+        system.set("description", scenario.description)
     elements = ET.SubElement(system, _q("ssd", "Elements"))
-    kinds: dict[tuple[str, str], str] = {}
-    for c in sysd.connections:
-        for ref, kind in ((c.src, "output"), (c.dst, "input")):
-            comp, _, var = ref.partition(".")
-            kinds[(comp, var)] = kind
-    extra: dict[str, Any] = {"components": {}, "order": sysd.order,
+    plain = scenario.to_dict()
+    extra: dict[str, Any] = {"components": {}, "order": sysd.order, "init_order": sysd.init_order,
                              "bonds": [to_plain(b) for b in sysd.bonds],
-                             "initial": {f"{c.src}->{c.dst}": c.initial for c in sysd.connections
-                                         if c.initial is not None}}
+                             "initial": {f"{c.src}.{c.src_var}->{c.dst}.{c.dst_var}": c.initial
+                                         for c in connections if c.initial is not None},
+                             "experiment": plain["experiment"], "record": plain.get("record") or [],
+                             "sections": {k: v for k, v in plain.items()
+                                          if k not in ("name", "description", "system", "experiment", "record")}}
     for name, spec in sysd.components.items():
-        is_fmu = spec.fmu is not None and (spec.block is None or spec.use == "fmu")
-        el = ET.SubElement(elements, _q("ssd", "Component"), name=name,
-                           type=FMU_TYPE if is_fmu else BLOCK_TYPE,
-                           source=spec.fmu if is_fmu else spec.block)
+        typ, src = sources[name]
+        el = ET.SubElement(elements, _q("ssd", "Component"), name=name, type=typ, source=src)
         cons = ET.SubElement(el, _q("ssd", "Connectors"))
-        for (comp, var), kind in kinds.items():
-            if comp == name:
-                ET.SubElement(ET.SubElement(cons, _q("ssd", "Connector"), name=var, kind=kind), _q("ssc", "Real"))
-        if spec.parameters:
+        for v in variables[name].values():
+            if v.causality in ("input", "output"):
+                ET.SubElement(ET.SubElement(cons, _q("ssd", "Connector"), name=v.name, kind=v.causality),
+                              _q("ssc", v.type if v.type in ("Real", "Integer", "Boolean", "String") else "Real"))
+        inputs = {k: v for k, v in starts.get(name, {}).items() if k not in (spec.parameters or {})}
+        if spec.parameters or inputs:
             pb = ET.SubElement(ET.SubElement(el, _q("ssd", "ParameterBindings")), _q("ssd", "ParameterBinding"))
             ps = ET.SubElement(ET.SubElement(pb, _q("ssd", "ParameterValues")), _q("ssv", "ParameterSet"),
                                version="1.0", name=f"{name}-parameters")
             params = ET.SubElement(ps, _q("ssv", "Parameters"))
-            for k, v in spec.parameters.items():
-                t = _ptype(v)
-                val = ("true" if v else "false") if t == "Boolean" else repr(v) if t == "Real" else str(v)
+            for k, v in list((spec.parameters or {}).items()) + list(inputs.items()):
+                var = variables[name].get(k)
+                t, val = _value(v, var.type if var is not None else _ptype(v))
                 ET.SubElement(ET.SubElement(params, _q("ssv", "Parameter"), name=k), _q("ssv", t), value=val)
+            if inputs:
+                extra.setdefault("input_starts", {})[name] = sorted(inputs)
+        base = scenario.experiment.step_size
+        h = spec.step_size if spec.step_size is not None else (spec.step_multiple or 1) * base
+        osp = ET.SubElement(ET.SubElement(el, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
+                            type=OSP_ANNOTATION)
+        ET.SubElement(osp, _q("osp", "StepSizeHint"), value=repr(float(h)))
         extra["components"][name] = {k: v for k, v in (("step_multiple", spec.step_multiple),
                                                        ("step_size", spec.step_size),
-                                                       ("fmu", spec.fmu), ("block", spec.block),
-                                                       ("use", spec.use),
+                                                       ("fmu", src if typ == FMU_TYPE else spec.fmu),
+                                                       ("block", spec.block),
+                                                       ("use", _use(spec, typ)),
                                                        ("block_kwargs", spec.block_kwargs or None))
                                      if v is not None}
     conns = ET.SubElement(system, _q("ssd", "Connections"))
-    for c in sysd.connections:
-        (sc, _, sv), (dc, _, dv) = c.src.partition("."), c.dst.partition(".")
-        ET.SubElement(conns, _q("ssd", "Connection"), startElement=sc, startConnector=sv,
-                      endElement=dc, endConnector=dv)
+    for c in connections:
+        ET.SubElement(conns, _q("ssd", "Connection"), startElement=c.src, startConnector=c.src_var,
+                      endElement=c.dst, endConnector=c.dst_var)
     ann = ET.SubElement(ET.SubElement(system, _q("ssd", "Annotations")), _q("ssc", "Annotation"), type=ANNOTATION)
     ET.SubElement(ann, _q("cosim", "Master")).text = json.dumps(extra)
     ex = scenario.experiment
     ET.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=repr(ex.start_time), stopTime=repr(ex.stop_time))
     ET.indent(root)
+    return root
+
+
+def export_ssd(scenario, path: Path) -> Path:
+    """Write the scenario's system (and default experiment) as an SSP 1.0 ``.ssd`` file: each
+    component with the source the scenario selects, vector connections as scalar ones."""
+    sources, prefer = {}, {}
+    for name, spec in scenario.system.components.items():
+        is_fmu = spec.fmu is not None and (spec.block is None or spec.use == "fmu")
+        sources[name] = (FMU_TYPE, spec.fmu) if is_fmu else (BLOCK_TYPE, spec.block)
+        prefer[name] = "fmu" if is_fmu else "block"
+    variables, connections, starts = _system_info(scenario, prefer)
+    root = _ssd_tree(scenario, sources, variables, connections, starts)
     path = Path(path)
     with atomic_path(path) as part:
         ET.ElementTree(root).write(part, encoding="UTF-8", xml_declaration=True)
     return path
 
 
-def import_ssd(path: Path) -> dict[str, Any]:
-    """Read an ``.ssd`` into a scenario mapping ``{name, system, experiment}`` (plain data, to be
-    completed with ``experiment.step_size`` and loaded by :func:`cosim.scenario.schema.load_scenario`)."""
+def export_ssp(scenario_ref, out: Path, overrides: list[str] | dict | None = None) -> list[str]:
+    """``cosim export SCENARIO --ssp OUT``: an ``.ssp`` archive (``SystemStructure.ssd``, the FMUs
+    under ``resources/``; parameter values bound in the SSD) or, for ``OUT.ssd``, the SSD alone.
+    In the archive each component that declares an FMU is that FMU (``cosim build`` makes them);
+    an in-process-only block stays ``application/x-cosim-block``, which only cosim runs.
+    Returns the lines to print."""
+    import zipfile
+
+    from cosim.components import resolve_fmu_path
+    from cosim.scenario.schema import load_scenario
+
+    out = Path(out)
+    scenario = load_scenario(scenario_ref, overrides)
+    if out.suffix == ".ssd":
+        return [str(export_ssd(scenario, out))]
+    if out.suffix != ".ssp":
+        raise InputError(f"--ssp {out}: expected a .ssp or .ssd file name")
+    scen_dir = Path(scenario.path).parent if scenario.path else None
+    sources, prefer, files, notes = {}, {}, {}, []
+    for name, spec in scenario.system.components.items():
+        if spec.fmu is None:
+            sources[name], prefer[name] = (BLOCK_TYPE, spec.block), "block"
+            notes.append(f"note: component {name!r} is an in-process block ({spec.block}); "
+                         f"only cosim runs it")
+            continue
+        fmu = resolve_fmu_path(spec.fmu, scen_dir)
+        if not fmu.is_file():
+            raise InputError(f"{scenario.path or scenario.name}: system.components.{name}.fmu: "
+                             f"{spec.fmu!r} not found (run cosim build)")
+        member = f"resources/{fmu.name}"
+        if files.get(member, fmu) != fmu:
+            member = f"resources/{name}-{fmu.name}"
+        files[member] = fmu
+        sources[name], prefer[name] = (FMU_TYPE, member), "fmu"
+    variables, connections, starts = _system_info(scenario, prefer)
+    root = _ssd_tree(scenario, sources, variables, connections, starts)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out) as part:
+        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("SystemStructure.ssd", ET.tostring(root, encoding="UTF-8", xml_declaration=True))
+            for member, fmu in files.items():
+                z.write(fmu, member)
+    n_conn = len(connections)
+    return notes + [f"{out}: SSP 1.0 archive, {len(sources)} components ({len(files)} FMUs), "
+                    f"{n_conn} scalar connections"]
+
+
+def import_ssp(path: Path) -> dict[str, Any]:
+    """Read an ``.ssp`` archive: its ``SystemStructure.ssd`` as :func:`import_ssd` does, with FMU
+    sources extracted once to ``~/.cache/cosim-tissue/ssp/<archive hash>/`` (absolute paths)."""
+    import hashlib
+    import os
+    import zipfile
+
     path = Path(path)
+    try:
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+        zf = zipfile.ZipFile(path)
+    except (OSError, zipfile.BadZipFile) as exc:
+        raise InputError(f"{path}: cannot read SSP archive: {exc}") from None
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "cosim-tissue" / "ssp" / digest
+    with zf:
+        if "SystemStructure.ssd" not in zf.namelist():
+            raise InputError(f"{path}: no SystemStructure.ssd in the archive")
+        if not (base / "SystemStructure.ssd").is_file():
+            tmp = base.with_name(base.name + f".part{os.getpid()}")
+            zf.extractall(tmp)
+            try:
+                tmp.rename(base)
+            except OSError:   # another process extracted it first
+                import shutil
+                shutil.rmtree(tmp, ignore_errors=True)
+    data = import_ssd(base / "SystemStructure.ssd", source_name=str(path))
+    for spec in data["system"]["components"].values():
+        if spec.get("fmu") and not Path(spec["fmu"]).is_absolute():
+            spec["fmu"] = str(base / spec["fmu"])
+    return data
+
+
+def import_ssd(path: Path, source_name: str | None = None) -> dict[str, Any]:
+    """Read an ``.ssd`` into a scenario mapping ``{name, system, experiment, ...}`` (plain data for
+    :func:`cosim.scenario.schema.load_scenario`). The experiment, record and other sections come
+    from cosim's annotation when present; an SSD from another tool gives start and stop time only
+    (``--step-size`` completes it). Relative FMU sources are relative to the SSD's folder."""
+    path = Path(path)
+    label = source_name or str(path)
     try:
         root = ET.parse(path).getroot()
     except (OSError, ET.ParseError) as exc:
-        raise InputError(f"{path}: cannot read SSD: {exc}") from None
+        raise InputError(f"{label}: cannot read SSD: {exc}") from None
     system = root.find("ssd:System", NS)
     if system is None:
-        raise InputError(f"{path}: no ssd:System element")
+        raise InputError(f"{label}: no ssd:System element")
     extra: dict[str, Any] = {}
     for ann in system.findall("ssd:Annotations/ssc:Annotation", NS):
         el = ann.find("cosim:Master", NS)
         if ann.get("type") == ANNOTATION and el is not None and el.text:
-            extra = json.loads(el.text)
+            try:
+                extra = json.loads(el.text)
+            except ValueError as exc:
+                raise InputError(f"{label}: annotation {ANNOTATION}: not valid JSON: {exc}") from None
     comps: dict[str, Any] = {}
     for el in system.findall("ssd:Elements/ssd:Component", NS):
         name, typ, src = el.get("name"), el.get("type", FMU_TYPE), el.get("source")
@@ -123,6 +282,8 @@ def import_ssd(path: Path) -> dict[str, Any]:
                 v = p.find(f"ssv:{t}", NS)
                 if v is not None:
                     params[p.get("name")] = conv(v.get("value"))
+        for k in extra.get("input_starts", {}).get(name, ()):   # cosim feeds them itself
+            params.pop(k, None)
         if params:
             spec["parameters"] = params
         comps[name] = spec
@@ -136,13 +297,25 @@ def import_ssd(path: Path) -> dict[str, Any]:
             d["initial"] = init[f"{src}->{dst}"]
         conns.append(d)
     sysmap: dict[str, Any] = {"components": comps, "connections": conns}
+    for spec in comps.values():
+        if spec.get("fmu") and not Path(spec["fmu"]).is_absolute() and (path.parent / spec["fmu"]).is_file():
+            spec["fmu"] = str(path.parent / spec["fmu"])
     if extra.get("order"):
         sysmap["order"] = extra["order"]
+    if extra.get("init_order"):
+        sysmap["init_order"] = extra["init_order"]
     if extra.get("bonds"):
         sysmap["bonds"] = [{k: v for k, v in b.items() if v is not None} for b in extra["bonds"]]
     out: dict[str, Any] = {"name": root.get("name", path.stem), "system": sysmap}
+    if system.get("description"):
+        out["description"] = system.get("description")
+    experiment = dict(extra.get("experiment") or {})
     de = root.find("ssd:DefaultExperiment", NS)
-    if de is not None:
-        out["experiment"] = {k: float(de.get(a)) for k, a in (("start_time", "startTime"),
-                                                               ("stop_time", "stopTime")) if de.get(a)}
+    if de is not None:   # the SSD's own element wins: another tool may have edited it
+        experiment.update({k: float(de.get(a)) for k, a in (("start_time", "startTime"),
+                                                            ("stop_time", "stopTime")) if de.get(a)})
+    out["experiment"] = experiment
+    if extra.get("record"):
+        out["record"] = extra["record"]
+    out.update(extra.get("sections") or {})
     return out
