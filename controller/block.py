@@ -51,6 +51,7 @@ One sample k (inputs: F_e = sensor.force, xi = probe.position, xi_dot = probe.ve
 """
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import math
@@ -118,7 +119,10 @@ def _variables() -> list[Variable]:
                     "last measured outward normal omega = F_e/|F_e| (force.normal if none yet), F_d = 0"),
            Variable("safety.retract_speed", "parameter", "Real", 0.05, "m/s",
                     "retract speed along the outward normal [m/s]")]
-    return vs
+    # the planner's outputs hold between its samples t_k = t0 + k T: discrete for FMI importers
+    planned = {p.removesuffix("[*]") for p in _PLAN_OUT}
+    return [dataclasses.replace(v, variability="discrete") if v.name.split("[")[0] in planned else v
+            for v in vs]
 
 
 def torque_law(e1c, xi_dot, xa_dot, xa_ddot, z, W_D, W_C, W_G, F_e, q, qd, R_d, P, spec, T):
@@ -207,6 +211,8 @@ class ControllerBlock(Block):
     model_name = "Controller"
     description = ("Passivity-based adaptive DS planner with tan-BLF/BFNN task-space controller "
                    "(robust passivity DS paper, eq. 3-9, 22-40)")
+    #: s, the communication step FMI importers default to: one sample at the default controller.rate
+    default_step_size = 0.01
 
     def __init__(self, **params: Any):
         super().__init__(_variables())

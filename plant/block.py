@@ -43,8 +43,8 @@ def _tissue_parameters(env: str, surface_height: float, substeps: int) -> list[V
         _parameter("tissue.environment", env, "", "tissue environment: none | flat | force_field | "
            "irregular | abdomen | module:function (a user geometry, see plant.tissue.load_geometry; "
            "unknown to the controller)", "String"),
-        _parameter("tissue.stiffness", d.stiffness, "N/m^n", "Hunt-Crossley stiffness k of F = k d^n (1 + c d_dot); "
-           "k0 of the abdomen"),
+        _parameter("tissue.stiffness", d.stiffness, "N/m^n", "Hunt-Crossley stiffness k of F = k d^n (1 + c d_dot), "
+           "unit N/m^n: N/m^1.5 at the default n = 1.5, N/m at n = 1, N/m2 at n = 2; k0 of the abdomen"),
         _parameter("tissue.exponent", d.exponent, "1", "Hunt-Crossley exponent n"),
         _parameter("tissue.damping", d.damping, "s/m", "Hunt-Crossley damping c of F = k d^n (1 + c d_dot)"),
         _parameter("tissue.friction", d.friction, "1", "Coulomb friction coefficient (regularised), 0 = off"),

@@ -43,11 +43,20 @@ class BlockSlave(Fmi2Slave):
 
     block_path: str = ""
     block_kwargs: dict = {}
+    requirements: tuple = ()
 
     def __init__(self, **fmi_kwargs):
         super().__init__(**fmi_kwargs)
         mod, cls = self.block_path.split(":")
-        self.block: Block = getattr(importlib.import_module(mod), cls)(**self.block_kwargs)
+        try:
+            module = importlib.import_module(mod)
+        except ImportError as exc:   # logged by the runtime as the instantiation's error
+            import sys
+            raise ImportError(f"{type(self).__name__}: the host Python ({sys.executable}, "
+                              f"{sys.version.split()[0]}) lacks {exc.name or exc}; this FMU needs "
+                              f"{', '.join(self.requirements) or 'its Python packages'} "
+                              f"(resources/requirements.txt)") from None
+        self.block: Block = getattr(module, cls)(**self.block_kwargs)
         self.pending_error: str | None = None
         self.last_error: str | None = None
         self.modelName = type(self).__name__
@@ -144,8 +153,14 @@ def model_description(block: Block, model_name: str, guid: str,
                       runtime: str = "cosim") -> ET.Element:
     """A complete FMI 2.0 CS modelDescription for ``block``; ``runtime`` names the linux64 binary
     (``cosim``: :mod:`cosim.fmi.runtime`, ``pythonfmu``: pythonfmu's own)."""
+    from cosim.fmi import metadata as fmu_meta
+
+    reqs = fmu_meta.requirements()
+    needs = (f"Needs a {fmu_meta.python_requirement()} host with {', '.join(reqs)} "
+             f"(resources/requirements.txt).")
     root = ET.Element("fmiModelDescription", dict(
-        fmiVersion="2.0", modelName=model_name, guid=guid, description=block.description,
+        fmiVersion="2.0", modelName=model_name, guid=guid,
+        description=f"{block.description.rstrip('. ')}. {needs}" if block.description else needs, **fmu_meta.header_attributes(),
         generationTool=f"cosim (pythonfmu shell, {runtime} runtime)", variableNamingConvention="structured",
         numberOfEventIndicators="0"))
     ET.SubElement(root, "CoSimulation", dict(
@@ -153,22 +168,30 @@ def model_description(block: Block, model_name: str, guid: str,
         canHandleVariableCommunicationStepSize="true", canInterpolateInputs="false",
         canBeInstantiatedOnlyOncePerProcess="false", canGetAndSetFMUstate="true",
         canSerializeFMUstate="true", canNotUseMemoryManagementFunctions="true"))
-    units = sorted({v.unit for v in block.variables if v.type == "Real" and v.unit})
-    if units:
-        ud = ET.SubElement(root, "UnitDefinitions")
-        for u in units:
-            ET.SubElement(ud, "Unit", name=u)
+    ud = fmu_meta.unit_definitions(v.unit for v in block.variables if v.type == "Real")
+    if ud is not None:
+        root.append(ud)
     cats = ET.SubElement(root, "LogCategories")
     for c in ("logStatusWarning", "logStatusError", "logAll"):
         ET.SubElement(cats, "Category", name=c)
+    ET.SubElement(root, "DefaultExperiment", startTime="0.0",
+                  stepSize=repr(float(getattr(block, "default_step_size", 1e-3))))
+    tool = ET.SubElement(ET.SubElement(root, "VendorAnnotations"), "Tool", name="cosim")
+    host = ET.SubElement(tool, "PythonHost", python=fmu_meta.python_requirement())
+    for r in reqs:
+        ET.SubElement(host, "Requirement", spec=r)
     mv = ET.SubElement(root, "ModelVariables")
     index = {}
     for i, v in enumerate(block.variables):
         index[v.name] = i + 1
         attrs = dict(name=v.name, valueReference=str(i), causality=v.causality,
                      variability=v.variability)
-        if v.description:
-            attrs["description"] = v.description
+        unit = fmu_meta.fmi_unit(v.unit) if v.type == "Real" else None
+        desc = v.description
+        if v.type == "Real" and v.unit and unit is None and v.unit not in desc:
+            desc = f"{desc} [{v.unit}]".strip()     # a unit without SI base exponents: stated here
+        if desc:
+            attrs["description"] = desc
         if v.causality == "output":
             attrs["initial"] = "calculated"
         elif v.causality in ("parameter", "input"):
@@ -178,8 +201,8 @@ def model_description(block: Block, model_name: str, guid: str,
         tattrs: dict[str, str] = {}
         if v.causality != "output":
             tattrs["start"] = _fmt(v.start, v.type)
-        if v.type == "Real" and v.unit:
-            tattrs["unit"] = v.unit
+        if unit:
+            tattrs["unit"] = unit
         if v.minimum is not None:
             tattrs["min"] = repr(float(v.minimum))
         if v.maximum is not None:
@@ -235,6 +258,9 @@ def shell_source(model_name: str, block_path: str, block_kwargs: dict[str, Any])
                                                  f"class {model_name}(Fmi2Slave):", 1)
     body = body.replace('    block_path: str = ""', f"    block_path = {block_path!r}", 1)
     body = body.replace("    block_kwargs: dict = {}", f"    block_kwargs = {block_kwargs!r}", 1)
+    from cosim.fmi.metadata import requirements
+
+    body = body.replace("    requirements: tuple = ()", f"    requirements = {tuple(requirements())!r}", 1)
     return _SHELL_HEADER.format(block_path=block_path) + body
 
 
@@ -257,7 +283,13 @@ def _resource_sources(block_module: str) -> list[Path]:
 
 def _stage(src: Path, dest_dir: Path) -> Path:
     dst = dest_dir / src.name
-    if src.is_dir():
+    if src.is_dir() and src == _ROOT / "cosim":      # only the parts an FMU runs
+        from cosim.fmi.metadata import COSIM_RESOURCES
+
+        for rel in COSIM_RESOURCES:
+            (dst / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src / rel, dst / rel)
+    elif src.is_dir():
         shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
     else:
         dst.parent.mkdir(parents=True, exist_ok=True)
@@ -285,6 +317,12 @@ def build_fmu(model_name: str, block_path: str, block_kwargs: dict[str, Any] | N
         script = tmp / f"{model_name}.py"
         script.write_text(shell_source(model_name, block_path, block_kwargs or {}))
         staged = [_stage(src, tmp / "pkgs") for src in _resource_sources(mod)]
+        from cosim.fmi.metadata import python_requirement, requirements
+
+        reqs = tmp / "pkgs" / "requirements.txt"
+        reqs.write_text(f"# {model_name}.fmu runs in the host's Python ({python_requirement()}); "
+                        f"it needs:\n" + "".join(f"{r}\n" for r in requirements()))
+        staged.append(reqs)
         built = Path(FmuBuilder.build_FMU(script, dest=tmp / "out", project_files=staged,
                                           canGetAndSetFMUstate=True, canSerializeFMUstate=True))
         runtime = fmu_runtime.runtime_library()
