@@ -25,6 +25,7 @@ import os
 import sys
 import sysconfig
 from pathlib import Path
+from typing import Sequence
 
 NATIVE = Path(__file__).resolve().parent / "native"
 _CFLAGS = ["-O2", "-fPIC", "-shared", "-Wall"]
@@ -73,7 +74,26 @@ def _headers_digest() -> str:
     return h.hexdigest()
 
 
-def _compile(source: str, stem: str, suffix: str = ".so") -> Path | None:
+def libpython_flags() -> list[str]:
+    """Linker flags that make the runtime load this interpreter's shared libpython itself, so a
+    host that is not Python (a C or C++ FMI importer ``dlopen``-ing the binary with ``RTLD_NOW``)
+    resolves the Python C API; [] when the interpreter has no shared library (a static build
+    provides the API only inside its own process). In a Python host of a shared build the library
+    is the one the process already has (same soname), so there is still one interpreter."""
+    if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
+        return []
+    libdir = sysconfig.get_config_var("LIBDIR")
+    ldlib = sysconfig.get_config_var("LDLIBRARY") or ""
+    if not libdir or not ldlib.startswith("lib") or ".so" not in ldlib or not (Path(libdir) / ldlib).exists():
+        return []
+    name = ldlib[3:ldlib.index(".so")]
+    # --no-as-needed: the library is named before the source, where --as-needed would drop it
+    soname = sysconfig.get_config_var("INSTSONAME") or ldlib
+    return ["-Wl,--no-as-needed", f"-L{libdir}", f"-l{name}", f"-Wl,-rpath,{libdir}", "-ldl",
+            f'-DCOSIM_LIBPYTHON="{soname}"']
+
+
+def _compile(source: str, stem: str, suffix: str = ".so", link: Sequence[str] = ()) -> Path | None:
     global last_reason
     # imported here: every command imports this module for exit_process, and codegen loads CasADi
     from cosim.codegen import CompileError, cache_dir, compile_cached, find_compiler
@@ -95,7 +115,7 @@ def _compile(source: str, stem: str, suffix: str = ".so") -> Path | None:
         return None
     try:
         return compile_cached(NATIVE / source, cache_dir("fmu-runtime"), stem, cc=cc, suffix=suffix,
-                              flags=[*_CFLAGS, f"-I{inc}", f"-I{FMI2_INCLUDE}"],
+                              flags=[*_CFLAGS, f"-I{inc}", f"-I{FMI2_INCLUDE}", *link],
                               key_extra=f"{sys.version} {_headers_digest()}")
     except CompileError as exc:
         last_reason = str(exc)
@@ -104,7 +124,7 @@ def _compile(source: str, stem: str, suffix: str = ".so") -> Path | None:
 
 def runtime_library() -> Path | None:
     """The compiled FMU runtime (``.so``), or None: pythonfmu's binary is used instead."""
-    return _compile("fmi2_pyslave.c", "fmi2_pyslave")
+    return _compile("fmi2_pyslave.c", "fmi2_pyslave", link=libpython_flags())
 
 
 def call_module():

@@ -16,6 +16,9 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#ifdef COSIM_LIBPYTHON
+#include <dlfcn.h>
+#endif
 
 #include <ctype.h>
 #include <math.h>
@@ -211,6 +214,12 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     if (!Py_IsInitialized()) {     /* a host that loaded, but did not start, Python */
+#ifdef COSIM_LIBPYTHON
+        /* A host that is not Python may have loaded this binary RTLD_LOCAL: promote the linked
+         * libpython to the global scope, where the interpreter's extension modules look up the
+         * C API. */
+        dlopen(COSIM_LIBPYTHON, RTLD_NOW | RTLD_GLOBAL | RTLD_NOLOAD);
+#endif
         Py_InitializeEx(0);
         PyEval_SaveThread();
     }
