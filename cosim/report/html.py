@@ -103,8 +103,15 @@ def _sections(builders, *args, prefix: str = "") -> list[dict[str, Any]]:
 def _metric_rows(metrics: dict[str, Any] | None) -> list[dict[str, str]]:
     metrics = metrics or {}
     keys = list(METRIC_KEYS) + [k for k in metrics if k not in METRIC_KEYS]
-    return [{"key": k, "value": fmt(metrics.get(k)) if k in metrics else "missing",
-             "unit": METRIC_UNITS.get(k, ""), "help": METRIC_HELP.get(k, "")} for k in keys]
+    def value(k):
+        if k not in metrics:
+            return "missing"
+        if k == "force_settle_time_s" and metrics[k] == []:
+            return "no setpoint change"
+        return fmt(metrics[k])
+
+    return [{"key": k, "value": value(k), "unit": METRIC_UNITS.get(k, ""), "help": METRIC_HELP.get(k, "")}
+            for k in keys]
 
 
 def _stat_rows(run: RunData) -> list[tuple[str, str]]:

@@ -284,19 +284,20 @@ MAX_OTHER_TRACES = 24
 
 
 def other_signals(run: RunData):
-    """Every other numeric column, one panel per component (legend: name and unit)."""
+    """Every other numeric column, one panel per unit (signals of one unit share an axis, so a
+    large value in one unit does not flatten the others; legend: name and unit)."""
     c, cfg = run.columns, _cfg(run)
     used = {cfg.force_measured, cfg.force_desired, cfg.margin, cfg.po_power, cfg.po_energy}
     groups: dict[str, list[str]] = {}
     for k, v in c.items():
         if k == "time" or k in used or DEDICATED.match(k) or v.dtype.kind != "f":
             continue
-        groups.setdefault(k.split(".", 1)[0], []).append(k)
+        groups.setdefault(run.units.get(k) or "?", []).append(k)
     if not groups:
         return None, "no other recorded signals"
-    comps = list(groups)[:MAX_OTHER_COMPONENTS]
+    comps = sorted(groups, key=lambda u: -len(groups[u]))[:MAX_OTHER_COMPONENTS]
     fig = make_subplots(rows=len(comps), cols=1, shared_xaxes=True, vertical_spacing=0.05,
-                        subplot_titles=comps)
+                        subplot_titles=[f"unit: {u} ({len(groups[u])} signals)" for u in comps])
     dropped = 0
     t = c["time"]
     for r, comp in enumerate(comps, start=1):
@@ -309,7 +310,8 @@ def other_signals(run: RunData):
     fig.update_xaxes(title="time (s)", row=len(comps), col=1)
     note_parts = []
     if len(groups) > len(comps):
-        note_parts.append(f"{len(groups) - len(comps)} more component(s) not shown")
+        note_parts.append(f"{len(groups) - len(comps)} more unit(s) not shown: "
+                          f"{', '.join(u for u in groups if u not in comps)}")
     if dropped:
         note_parts.append(f"{dropped} more signal(s) not shown (see the column list)")
     fig = _layout(fig, "Other recorded signals (click a legend entry to hide it)",
