@@ -12,6 +12,8 @@ sys.path.insert(0, str(HERE))
 from cosim.fmi import runtime  # noqa: E402  (stdlib-only at import)
 
 PIECES = {"fmi2_pyslave": "fmi2_pyslave.c", "cosim_fmi2_call": "fmi2_call.c"}
+# the FMU runtime loads the shared libpython itself (non-Python hosts), as its first-use build does
+LINK = {"fmi2_pyslave": runtime.libpython_flags(), "cosim_fmi2_call": []}
 
 
 class StampedBuild(build_ext):
@@ -32,7 +34,9 @@ class StampedBuild(build_ext):
 
 setup(
     ext_modules=[Extension(f"cosim.fmi.{stem}", sources=[f"cosim/fmi/native/{src}"],
-                           include_dirs=["cosim/fmi/native/third_party"], optional=True)
+                           include_dirs=["cosim/fmi/native/third_party"], optional=True,
+                           extra_compile_args=[f for f in LINK[stem] if f.startswith("-D")],
+                           extra_link_args=[f for f in LINK[stem] if not f.startswith("-D")])
                  for stem, src in PIECES.items()] if sys.platform.startswith("linux") else [],
     cmdclass={"build_ext": StampedBuild},
 )

@@ -59,6 +59,7 @@ One sample k (inputs: F_e = sensor.force, xi = probe.position, xi_dot = probe.ve
 """
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import math
@@ -131,7 +132,10 @@ def _variables() -> list[Variable]:
                     "limits on the last inner sample, max_j |tau_law,j - tau_j| (0 = within the limits)", **out),
            Variable("scan.sliding", unit="1", description="1 in the sliding segment: in contact, "
                     "scan.settle_time after F_d reached its first setpoint, before the lift-off", **out)]
-    return vs
+    # the planner's outputs hold between its samples t_k = t0 + k T: discrete for FMI importers
+    planned = {p.removesuffix("[*]") for p in _PLAN_OUT}
+    return [dataclasses.replace(v, variability="discrete") if v.name.split("[")[0] in planned else v
+            for v in vs]
 
 
 def actuator_limits(tau, tau_prev, P, T):
@@ -257,6 +261,8 @@ class ControllerBlock(Block):
     model_name = "Controller"
     description = ("Passivity-based adaptive DS planner with tan-BLF/BFNN task-space controller "
                    "(robust passivity DS paper, eq. 3-9, 22-40)")
+    #: s, the communication step FMI importers default to: one sample at the default controller.rate
+    default_step_size = 0.01
 
     def __init__(self, **params: Any):
         super().__init__(_variables())

@@ -15,7 +15,7 @@ Top level
     ``components``: mapping name -> component (required, at least one)
         ``fmu``: path of an FMI 2.0 CS FMU (absolute, or relative to the scenario's folder, the
         working directory, then the repository root) | ``block``: ``package.module:Class`` |
-        both (then ``use: fmu|block`` or ``cosim run --controller fmu|python`` chooses; default block);
+        both (then ``use: fmu|block`` or ``cosim run --use fmu|block`` chooses; default block);
         ``block_kwargs``: constructor arguments; ``parameters``: FMI variable name -> start value
         (type-checked against the variable: Real/Integer/Boolean/String; names are dotted,
         ``tissue.stiffness``, ``probe.position_start[3]``); ``step_multiple`` (int >= 1, default 1)
@@ -52,7 +52,7 @@ Example (plant FMU at 1 ms, controller block at 100 Hz)::
           parameters: {tissue.environment: abdomen, tissue.stiffness: 1200.0, plant.substeps: 2}
         controller:
           block: controller.block:ControllerBlock
-          fmu: fmus/Controller.fmu          # optional second source: --controller fmu
+          fmu: fmus/Controller.fmu          # optional second source: --use fmu
           step_size: 0.01                   # = step_multiple: 10
           parameters: {controller.mode: ideal, adapt.K_r: 0.2}
       connections:                          # '[*]' connects whole vectors element by element
@@ -108,7 +108,7 @@ def register_section(name: str, tp: Any = dict[str, Any]) -> None:
 class ComponentSpec:
     """One component. Exactly one source is used: ``fmu`` (path) or ``block`` (``module:Class``).
 
-    With both declared, ``use`` (or ``cosim run --controller fmu|python``) selects; default block.
+    With both declared, ``use`` (or ``cosim run --use fmu|block``) selects; default block.
     """
     fmu: str | None = None                    #: path to an FMI 2.0 CS FMU (relative: scenario dir, then repo root)
     block: str | None = None                  #: in-process block ``package.module:Class``
@@ -238,7 +238,7 @@ _register_own()   # typed ``safety:`` section (cosim/master/safety.py)
 
 def resolve_scenario_path(path_or_name: str | Path) -> Path:
     p = Path(path_or_name)
-    if p.suffix in (".yaml", ".yml") or p.exists():
+    if p.suffix in (".yaml", ".yml", ".ssd", ".ssp") or p.exists():
         if not p.is_file():
             raise InputError(f"scenario file {str(p)!r} not found")
         return p
@@ -253,10 +253,15 @@ def load_scenario(path_or_name: str | Path, overrides: dict[str, Any] | list[str
     """Load, override and type-check a scenario. Errors are :class:`InputError` naming file and key."""
     path = resolve_scenario_path(path_or_name)
     file = str(path)
-    try:
-        data = load_yaml(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise InputError(f"{file}: not valid YAML: {str(exc).splitlines()[0]}") from None
+    if path.suffix in (".ssd", ".ssp"):   # SSP 1.0 system structure (cosim.scenario.ssp)
+        from cosim.scenario import ssp
+
+        data = (ssp.import_ssp if path.suffix == ".ssp" else ssp.import_ssd)(path)
+    else:
+        try:
+            data = load_yaml(path.read_text()) or {}
+        except yaml.YAMLError as exc:
+            raise InputError(f"{file}: not valid YAML: {str(exc).splitlines()[0]}") from None
     if not isinstance(data, dict):
         raise InputError(f"{file}: top level must be a mapping")
     data = apply_overrides(data, overrides, file)
