@@ -1,9 +1,11 @@
 /* A plain C FMI 2.0 co-simulation host (no Python): dlopen(RTLD_NOW) the FMU's binary,
- * instantiate, initialise, 100 steps of h, terminate. Usage: fmi2_host BINARY RESOURCE_URI GUID NAME H */
+ * instantiate, set String parameters, initialise, 100 steps of h, terminate.
+ * Usage: fmi2_host BINARY RESOURCE_URI GUID NAME H [VR=STRING ...] */
 #include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 #include "fmi2Functions.h"
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
@@ -22,7 +24,7 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
 
 int main(int argc, char **argv)
 {
-    if (argc != 6) { fprintf(stderr, "usage\n"); return 2; }
+    if (argc < 6) { fprintf(stderr, "usage\n"); return 2; }
     void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
     if (!lib) { printf("dlopen failed: %s\n", dlerror()); return 3; }
     LOAD(fmi2InstantiateTYPE *, fmi2Instantiate)
@@ -32,10 +34,18 @@ int main(int argc, char **argv)
     LOAD(fmi2DoStepTYPE *, fmi2DoStep)
     LOAD(fmi2TerminateTYPE *, fmi2Terminate)
     LOAD(fmi2FreeInstanceTYPE *, fmi2FreeInstance)
+    LOAD(fmi2SetStringTYPE *, fmi2SetString)
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     fmi2Component c = fmi2Instantiate(argv[4], fmi2CoSimulation, argv[3], argv[2], &cb, fmi2False, fmi2False);
     if (!c) { printf("instantiate failed\n"); return 4; }
     double h = atof(argv[5]), t = 0.0;
+    for (int a = 6; a < argc; a++) {           /* String parameters, before initialisation */
+        char *eq = strchr(argv[a], '=');
+        if (!eq) { printf("bad parameter %s\n", argv[a]); return 2; }
+        fmi2ValueReference vr = (fmi2ValueReference)strtoul(argv[a], NULL, 10);
+        fmi2String value = eq + 1;
+        if (fmi2SetString(c, &vr, 1, &value) > fmi2Warning) { printf("setString %s failed\n", argv[a]); return 4; }
+    }
     if (fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) > fmi2Warning ||
         fmi2EnterInitializationMode(c) > fmi2Warning || fmi2ExitInitializationMode(c) > fmi2Warning) {
         printf("initialisation failed\n"); return 5;

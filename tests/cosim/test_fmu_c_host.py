@@ -14,7 +14,7 @@ from cosim.fmi import runtime
 from fmpy import read_model_description
 
 pytestmark = pytest.mark.fmu
-HOST = Path(__file__).resolve().parent / "support" / "native" / "fmi2_host.c"
+HOST = Path(__file__).resolve().parents[1] / "support" / "native" / "fmi2_host.c"
 
 
 @pytest.fixture(scope="module")
@@ -39,6 +39,11 @@ def _env():
     return env
 
 
+# the host sets no inputs: the unpowered Panda falls under gravity, which its reflex would stop
+# within 100 steps, so it runs with the limits in saturate mode (counted, not stopped)
+STRINGS = {"PlantPanda": {"limits.mode": "saturate"}}
+
+
 @pytest.mark.parametrize("name, h", [("PlantProbe", 0.001), ("Controller", 0.01), ("PlantPanda", 0.001)])
 def test_c_host_runs_the_fmu(host, fmu_dir, tmp_path, name, h):
     from cosim.cli.build import build_all
@@ -50,7 +55,9 @@ def test_c_host_runs_the_fmu(host, fmu_dir, tmp_path, name, h):
     with zipfile.ZipFile(fmu) as z:
         z.extractall(d)
     md = read_model_description(str(fmu))
+    vrs = {v.name: v.valueReference for v in md.modelVariables}
     p = subprocess.run([str(host), str(d / "binaries" / "linux64" / f"{name}.so"),
-                        (d / "resources").as_uri(), md.guid, name, repr(h)],
+                        (d / "resources").as_uri(), md.guid, name, repr(h),
+                        *[f"{vrs[k]}={v}" for k, v in STRINGS.get(name, {}).items()]],
                        capture_output=True, text=True, env=_env(), cwd=tmp_path, timeout=300)
     assert p.returncode == 0 and p.stdout.strip().endswith("ok 100 steps"), p.stdout[-3000:] + p.stderr[-2000:]

@@ -10,7 +10,7 @@ from cosim.cli import main
 from cosim.cli.conventions import component_source, configure_logging, run_summary, verbosity
 from cosim.errors import InputError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TWO_MASS = ROOT / "examples" / "two-mass.yaml"
 
 

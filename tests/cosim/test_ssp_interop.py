@@ -10,7 +10,7 @@ import pytest
 
 from cosim.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.fmu
 
 # Jacobi, every component each base step, every connected output 0 at t0: the semantics of fmpy's

@@ -7,7 +7,7 @@ from cosim.report import plots
 from cosim.report.data import load_run
 from cosim.report.html import _metric_rows
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_other_signals_one_panel_per_unit(tmp_path):

@@ -10,7 +10,7 @@ import scipy.io
 from cosim.cli import main
 from cosim.results.export import read_mat
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
