@@ -26,7 +26,7 @@ import operator
 
 from cosim.block import Block, BlockError, Variable, real_vector
 
-from plant.tissue import ENVIRONMENTS, TissueParams, contact, load_geometry
+from plant.tissue import ENVIRONMENTS, TissueParams, contact, load_geometry, stored_energy
 from plant.sensor import FTSensor
 from plant.solver import IncrementalSolver
 
@@ -89,6 +89,13 @@ def _common_outputs(sensor_where: str) -> list[Variable]:
                      f"measured torque about the sensor point ({sensor_where}), W"),
         Variable("tissue.local_stiffness", "output", "Real", 0.0, "N/m^n",
                  "tissue stiffness at the tip (K_e for the force field)", ()),
+        Variable("contact.port_energy", "output", "Real", 0.0, "J",
+                 "true port energy int xi_dot . F_e dt from t0 (trapezoid over the plant's steps): "
+                 "energy the tissue has delivered to the probe; its negative is the energy the "
+                 "probe has delivered to the tissue", ()),
+        Variable("contact.stored_energy", "output", "Real", 0.0, "J",
+                 "elastic energy of the tissue at the current penetration (plant.tissue.stored_energy)",
+                 ()),
     ]
 
 
@@ -106,6 +113,8 @@ class _PlantBlock(Block):
         self._i_sf = self.vrs("sensor.force[*]")
         self._i_st = self.vrs("sensor.torque[*]")
         self._i_k = vr["tissue.local_stiffness"]
+        self._i_pe = vr["contact.port_energy"]
+        self._i_se = vr["contact.stored_energy"]
         self._i_in = [i for i, v in enumerate(self.variables) if v.causality == "input"]
 
     # -- parameter checking ------------------------------------------------------------------
@@ -194,6 +203,11 @@ class _PlantBlock(Block):
         f, fn, nrm, pen, k = contact(p, vel, self.tissue)
         ip, iv, icf, inr = self._i_pos, self._i_vel, self._i_cf, self._i_n
         f0, f1, f2 = f
+        if h > 0.0:  # trapezoid of xi_dot . F_e between the previous and this step's end state
+            p_old = (v[iv[0]] * v[icf[0]] + v[iv[1]] * v[icf[1]] + v[iv[2]] * v[icf[2]])
+            p_new = vel[0] * f0 + vel[1] * f1 + vel[2] * f2
+            v[self._i_pe] += 0.5 * h * (p_old + p_new)
+        v[self._i_se] = stored_energy(pen, k, self.tissue)
         v[ip[0]], v[ip[1]], v[ip[2]] = p
         v[iv[0]], v[iv[1]], v[iv[2]] = vel
         v[icf[0]] = f0

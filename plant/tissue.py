@@ -62,7 +62,8 @@ import math
 from dataclasses import dataclass
 
 __all__ = ["ENVIRONMENTS", "TissueParams", "hunt_crossley", "geometry", "contact",
-           "superellipse_radius", "abdomen_stiffness", "contact_potential", "load_geometry"]
+           "superellipse_radius", "abdomen_stiffness", "contact_potential", "stored_energy",
+           "load_geometry"]
 
 ENVIRONMENTS = ("none", "flat", "force_field", "irregular", "abdomen")
 
@@ -104,6 +105,23 @@ def hunt_crossley(d: float, d_dot: float, k: float, n: float, c: float) -> float
 def contact_potential(d: float, k: float, n: float) -> float:
     """Elastic energy (J) stored at penetration d: k d^(n+1) / (n+1)."""
     return k * d ** (n + 1.0) / (n + 1.0) if d > 0.0 else 0.0
+
+
+def stored_energy(d: float, k: float, tp: TissueParams) -> float:
+    """Elastic energy (J) of the tissue at penetration d (m) with local stiffness k.
+
+    ``force_field``: ``K_e d^3 / 3``, the exact potential of ``K_e (R_0 - r)^2 e_r``. Hunt–Crossley
+    environments: ``k d^(n+1) / (n+1)`` (:func:`contact_potential`, the work of the elastic part
+    along the normal). It is the exact potential of the contact force on a flat surface; on the
+    irregular object (radial force, not normal to the boundary) and on the abdomen (k varying
+    along x) the elastic field is not conservative, so port energy minus stored energy there is
+    the dissipation plus the field's own work.
+    """
+    if d <= 0.0:
+        return 0.0
+    if tp.environment == "force_field":
+        return tp.field_gain * d ** 3 / 3.0
+    return contact_potential(d, k, tp.exponent)
 
 
 def superellipse_radius(nu: float, a: float, b: float, m: float) -> float:

@@ -186,5 +186,5 @@ def test_plant_bench_drives_every_path_to_identical_outputs(fmus):
 
     r = bench_plant(steps=20, fmu_path=fmus["PlantPanda"], rounds=2)
     assert set(r["us_per_step"]) == {"block", "fmu", "fmu_prealloc", "fmu_master"}
-    assert (r["n_inputs"], r["n_outputs"], r["steps"]) == (7, 35, 20)
+    assert (r["n_inputs"], r["n_outputs"], r["steps"]) == (7, 37, 20)
     assert all(v > 0 for v in r["us_per_step"].values())
