@@ -11,6 +11,8 @@
   Dask task is :func:`subprocess.run` itself: workers need nothing of this package.
 * **Cluster**: a ``LocalCluster(processes=True, n_workers=workers, threads_per_worker=1)`` by default,
   or an existing scheduler (``scheduler`` address).
+* **Verdicts**: each row carries its run's ``verdict`` (``pass`` | ``fail`` | null, the scenario's
+  acceptance criteria) and ``criteria``; a run failing its criteria (exit 3) has status ``ok``.
 * **Failures** are recorded, not lost: ``status`` ``ok`` | ``failed`` (exit 1: the simulation failed)
   | ``bad-input`` (exit 2) | ``error`` (any other exit code, a crash, a timeout), the exit code and the
   error line, in ``<run>/sweep_run.json`` and in the table.
@@ -43,7 +45,8 @@ from cosim.scenario.overrides import parse_scalar, split_assignment
 __all__ = ["Param", "parse_grid", "make_runs", "run_sweep", "gather", "write_report",
            "throughput", "STATUS_BY_EXIT"]
 
-STATUS_BY_EXIT = {0: "ok", 1: "failed", 2: "bad-input"}
+#: exit 3 is a completed run that fails its criteria: status ok, ``verdict`` fail in its row
+STATUS_BY_EXIT = {0: "ok", 1: "failed", 2: "bad-input", 3: "ok"}
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -266,7 +269,7 @@ def run_sweep(scenario: str, grid: Sequence[str], *, out: Path | str, samples: i
                     cp = f.result()
                     rec.update(exit_code=cp.returncode,
                                status=STATUS_BY_EXIT.get(cp.returncode, "error"),
-                               error=None if cp.returncode == 0 else (_error_line(cp.stderr)
+                               error=None if cp.returncode in (0, 3) else (_error_line(cp.stderr)
                                                                        or f"exit code {cp.returncode}"),
                                stderr_tail=(cp.stderr or "")[-2000:])
                     rec["command"] = cp.args

@@ -116,8 +116,8 @@ def check(argv, capsys, label):
     elif rc == 1:                               # a legitimate simulation failure, reported
         COUNTS["1:" + err.split(":", 3)[-1][:60]] += 1
         assert err.startswith("failed: "), err
-    else:
-        assert rc == 0, (rc, err)
+    else:                                       # 3: completed, failing the scenario's criteria
+        assert rc in (0, 3), (rc, err)
 
 
 mutation = st.sampled_from(["drop", "add", "replace", "replace", "param", "conn", "step"])

@@ -23,8 +23,13 @@ def test_keys_exactly_design_section_5():
     assert M.METRIC_KEYS == (
         "status", "master", "step_size_s", "sim_time_s", "wall_time_s", "realtime_factor", "steps",
         "force_rms_error_N", "force_abs_error_p95_N", "force_settle_time_s", "force_within_1N_fraction",
-        "tracking_error_max_m", "barrier_margin_min_m", "po_nonpassive_fraction", "po_energy_J",
-        "max_contact_force_N")
+        "tracking_error_max_m", "barrier_margin_min_m", "po_energy_J",
+        "max_contact_force_N",
+        "port_energy_delivered_J", "port_energy_delivered_max_J", "environment_stored_energy_J",
+        "environment_dissipated_J", "passivity_budget_J", "passivity_margin_min_J",
+        "passivity_verdict", "force_below_desired_fraction",
+        "force_error_dominant_frequency_Hz", "force_error_oscillation_amplitude_N",
+        "force_error_sign_change_rate_Hz", "verdict", "criteria")
 
 
 def test_all_keys_present_and_null_without_signals():
@@ -150,21 +155,24 @@ def test_find_gamma_defaults_and_list():
     assert M.find_gamma({"p": {"blf.gamma[3]": 0.07}}) == [0.05, 0.05, 0.07]
 
 
-def test_po_fraction_over_contact_phase_and_energy():
+def test_force_below_desired_fraction_over_contact_phase_and_po_energy():
     t = np.arange(1000) * 0.01                   # 0 .. 9.99 s
     force = {f"plant.contact.force[{i + 1}]": np.zeros(t.size) for i in range(3)}
     force["plant.contact.force[1]"][500:] = 3.0
     force["plant.contact.force[3]"][500:] = 4.0  # contact from sample 500 on, |F| = 5
     p = np.full(t.size, -1.0)
-    p[:500] = 7.0                                # free space: not counted
-    p[500:650] = 1.0                             # 150 of 500 contact samples non-passive
-    m = M.compute({"time": t, "controller.po.power": p, **force}, {})
-    assert m["po_nonpassive_fraction"] == pytest.approx(0.3)
+    fe = np.full(t.size, 5.0)
+    fd = np.full(t.size, 5.0)
+    fe[:500] = 0.0                               # free space: not counted
+    fe[500:650] = 4.0                            # 150 of 500 contact samples below F_d
+    m = M.compute({"time": t, "controller.po.power": p, "plant.contact.force_normal": fe,
+                   "controller.force.desired_normal": fd, **force}, {})
+    assert m["force_below_desired_fraction"] == pytest.approx(0.3)
     assert m["max_contact_force_N"] == pytest.approx(5.0)
     # energy: trapezoid of P_tot without an energy column ...
     m = M.compute({"time": t, "controller.po.power": np.full(t.size, 2.0)}, {})
     assert m["po_energy_J"] == pytest.approx(2.0 * 9.99)
-    assert m["po_nonpassive_fraction"] == 1.0  # no contact signal: the whole run
+    assert m["force_below_desired_fraction"] is None  # no force signals
     # ... or the last value of the energy column
     m = M.compute({"time": t, "controller.po.power": p, "controller.po.energy": np.linspace(0, -3, t.size)}, {})
     assert m["po_energy_J"] == pytest.approx(-3.0)

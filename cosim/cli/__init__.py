@@ -34,7 +34,9 @@ for _ep in entry_points(group="cosim.commands"):
 
 def main(argv: list[str] | None = None) -> int:
     try:
-        app(args=argv, standalone_mode=False)
+        code = app(args=argv, standalone_mode=False)
+        if isinstance(code, int) and not isinstance(code, bool) and code:
+            return code   # a command's typer.Exit(n): click returns n without standalone mode
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -93,8 +93,13 @@ def register(app: typer.Typer) -> None:
             set_: Optional[List[str]] = typer.Option(None, "--set", help="override key=value (dotted)"),
             controller: Optional[str] = typer.Option(None, "--controller", help="fmu | python"),
             out: Optional[Path] = typer.Option(None, "--out", help="output folder (default runs/<name>)"),
-            quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar")):
-        """Run a scenario: results.parquet, resolved.yaml, stats.json, metrics.json, report.html."""
+            quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
+            no_criteria: bool = typer.Option(False, "--no-criteria",
+                                             help="skip the scenario's acceptance criteria")):
+        """Run a scenario: results.parquet, resolved.yaml, stats.json, metrics.json, report.html.
+
+        Exit codes: 0 done (criteria pass or none), 1 failed or interrupted, 2 bad input, 3 the
+        run completed but fails its scenario's acceptance criteria."""
         from cosim.master import run_scenario
         from cosim.scenario.schema import load_scenario
 
@@ -130,7 +135,7 @@ def register(app: typer.Typer) -> None:
             res = run_scenario(scenario, ov, out, step_size=step_size, stop_time=stop_time,
                                master=master, adaptive=True if adaptive else None,
                                controller=controller, progress=None if quiet else progress,
-                               on_start=started)
+                               on_start=started, criteria=not no_criteria)
         finally:
             import signal
             for sig, h in old_handlers.items():
@@ -144,3 +149,6 @@ def register(app: typer.Typer) -> None:
                                    f"{res.reason} (results so far in {out})")
         typer.echo(f"{out}: {res.steps} steps, {res.sim_time_s:.6g} s simulated in "
                    f"{res.wall_time_s:.3f} s (realtime factor {res.realtime_factor:.3g})")
+        from cosim.results.criteria import report_verdict
+        if report_verdict(out) == "fail":
+            raise typer.Exit(3)

@@ -58,7 +58,8 @@ def run_scenario(path_or_name, overrides: dict | list | None = None, out_dir: Pa
                  master: str | None = None, adaptive: bool | None = None,
                  controller: str | None = None, progress: Callable[[float], None] | None = None,
                  trace: list | None = None, write_report: bool = True,
-                 on_start: Callable[["Master"], None] | None = None) -> RunResult:
+                 on_start: Callable[["Master"], None] | None = None,
+                 criteria: bool = True) -> RunResult:
     """Load a scenario (path or name), apply overrides, run it, write the run folder.
 
     ``overrides`` are dotted keys (``{"components.plant.parameters.tissue.stiffness": 900}``) or
@@ -67,6 +68,7 @@ def run_scenario(path_or_name, overrides: dict | list | None = None, out_dir: Pa
     With ``out_dir`` the folder gets ``results.parquet``, ``resolved.yaml``, ``stats.json``,
     ``metrics.json`` and (if :mod:`cosim.report` exists) ``report.html``
     (:mod:`cosim.results.run_folder`).
+    ``criteria=False`` skips the scenario's acceptance criteria (``verdict`` null in metrics.json).
     Raises :class:`InputError` on bad input; a failed run returns ``status == 'failed'``.
     """
     from cosim.scenario.schema import load_scenario
@@ -98,5 +100,6 @@ def run_scenario(path_or_name, overrides: dict | list | None = None, out_dir: Pa
                          f".parameters: {bad}")
     if out_dir is not None:
         fmus = {n: c.source for n, c in system.components.items() if c.kind == "fmu"}
-        write_run(result, scenario, Path(out_dir), write_report=write_report, fmus=fmus)
+        write_run(result, scenario, Path(out_dir), write_report=write_report, fmus=fmus,
+                  criteria=criteria)
     return result

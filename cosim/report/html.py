@@ -24,7 +24,12 @@ METRIC_UNITS = {
     "step_size_s": "s", "sim_time_s": "s", "wall_time_s": "s", "realtime_factor": "1",
     "force_rms_error_N": "N", "force_abs_error_p95_N": "N", "force_settle_time_s": "s",
     "force_within_1N_fraction": "1", "tracking_error_max_m": "m", "barrier_margin_min_m": "m",
-    "po_nonpassive_fraction": "1", "po_energy_J": "J", "max_contact_force_N": "N",
+    "po_energy_J": "J", "max_contact_force_N": "N",
+    "port_energy_delivered_J": "J", "port_energy_delivered_max_J": "J",
+    "environment_stored_energy_J": "J", "environment_dissipated_J": "J", "passivity_budget_J": "J",
+    "passivity_margin_min_J": "J", "force_below_desired_fraction": "1",
+    "force_error_dominant_frequency_Hz": "Hz", "force_error_oscillation_amplitude_N": "N",
+    "force_error_sign_change_rate_Hz": "1/s",
 }
 METRIC_HELP = {
     "status": "ok or failed",
@@ -40,8 +45,20 @@ METRIC_HELP = {
     "force_within_1N_fraction": "fraction of window samples with |F_e − F_d| ≤ 1 N",
     "tracking_error_max_m": "max over run and axes of |e₁|",
     "barrier_margin_min_m": "min over run and axes of γ − |e₁| (< 0: violated)",
-    "po_nonpassive_fraction": "fraction of contact samples with P_tot > 0",
-    "po_energy_J": "∫P_tot dt at the end of the run",
+    "po_energy_J": "the observer's view: ∫P_tot dt (eq. 28: commanded velocities, filtered force, planner rate)",
+    "port_energy_delivered_J": "true port energy the probe delivered to the tissue, −∫ξ̇·F_e dt, at the end",
+    "port_energy_delivered_max_J": "its maximum over the run",
+    "environment_stored_energy_J": "tissue's elastic energy at the end",
+    "environment_dissipated_J": "delivered − change of stored: the tissue's dissipation (or field work)",
+    "passivity_budget_J": "S(0): initial kinetic energy + energy-tank budget",
+    "passivity_margin_min_J": "min over t of S(0) − delivered(t) (< 0: not passive)",
+    "passivity_verdict": "passive if the margin never falls below 0",
+    "force_below_desired_fraction": "fraction of contact samples with F_e < F_d",
+    "force_error_dominant_frequency_Hz": "largest spectral peak of F_e − F_d, evaluation window",
+    "force_error_oscillation_amplitude_N": "amplitude of that peak",
+    "force_error_sign_change_rate_Hz": "sign changes of F_e − F_d per s (±0.1 N hysteresis)",
+    "verdict": "the scenario's acceptance criteria: pass, fail or null (none)",
+    "criteria": "each criterion: value, bounds, passed",
     "max_contact_force_N": "max |F| of the tissue contact force",
 }
 NOT_RECORDED = "not recorded"
@@ -156,6 +173,22 @@ def _banner(run: RunData) -> dict[str, str]:
     return {"cls": "failed", "text": text}
 
 
+def _verdict(run: RunData) -> dict[str, Any] | None:
+    """The criteria banner: the verdict and one line per criterion; ``None`` without criteria."""
+    from cosim.results.criteria import describe
+
+    m = run.metrics or {}
+    verdict = m.get("verdict")
+    if verdict not in ("pass", "fail"):
+        return None
+    rows = [r for r in (m.get("criteria") or []) if isinstance(r, dict)]
+    return {"verdict": verdict, "cls": "ok" if verdict == "pass" else "failed",
+            "text": f"acceptance criteria: {verdict.upper()} "
+                    f"({sum(bool(r.get('passed')) for r in rows)} of {len(rows)} hold)",
+            "rows": [{"passed": bool(r.get("passed")), "text": describe(r), "why": r.get("why") or ""}
+                     for r in rows]}
+
+
 def _safety_lines(run: RunData) -> list[str]:
     """One line per safety breach recorded in ``metrics.json`` (``safety_events``)."""
     ev = (run.metrics or {}).get("safety_events") or []
@@ -241,6 +274,7 @@ def write_report(run_dir: Path | str, out: Path | str | None = None) -> Path:
         description=str((run.scenario or {}).get("description") or ""),
         banner=_banner(run),
         safety_lines=_safety_lines(run),
+        verdict=_verdict(run),
         metrics=_metric_rows(run.metrics),
         window_info=_window_info(run),
         metrics_note=("metrics.json not recorded; computed from the results at report time"

@@ -213,7 +213,7 @@ def passivity(run: RunData):
     if not have_p and not have_e:
         return None, _missing(cfg.po_power, cfg.po_energy)
     fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.06)
-    names = {cfg.po_power: "P_tot (PO, eq. 28)", "controller.po.port_power": "port power −ξ̇ᵀF_e",
+    names = {cfg.po_power: "P_tot (PO, eq. 28)", "controller.po.port_power": "observer's port power −ξ̇ᵀF_e (planner rate)",
              cfg.po_energy: "∫P_tot dt", "controller.tank.energy": "tank energy"}
     for i, k in enumerate(have_p):
         fig.add_trace(_line(t, c[k], names[k], COLORS[i]), row=1, col=1)
@@ -226,7 +226,33 @@ def passivity(run: RunData):
     fig.update_yaxes(title="power (W)", row=1, col=1)
     fig.update_yaxes(title="energy (J)", row=2, col=1)
     fig.update_xaxes(title="time (s)", row=2, col=1)
-    return _layout(fig, "Passivity observer: P_tot (> 0 non-passive) and its integral", 560), None
+    return _layout(fig, "Passivity observer, the controller's view: P_tot and its integral "
+                        "(commanded velocities, filtered force, planner rate)", 560), None
+
+
+def passivity_margin(run: RunData):
+    """The physical verdict over time: S(0) − E_out(t) at the true port (cosim.results.passivity)."""
+    from cosim.results.passivity import margin_series
+
+    s = margin_series(run.columns, (run.scenario or {}).get("passivity"))
+    if s is None:
+        return None, _missing("plant.contact.port_energy", "plant.probe.velocity[1..3]")
+    t = s["time"]
+    fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.06)
+    fig.add_trace(_line(t, s["margin"], "margin S(0) − E_out(t)", COLORS[0]), row=1, col=1)
+    fig.add_hline(y=0.0, row=1, col=1, line=dict(color="red", width=1), annotation_text="not passive below")
+    fig.add_trace(_line(t, s["delivered"], "E_out = −∫ξ̇·F_e dt (delivered to the tissue)", COLORS[1]),
+                  row=2, col=1)
+    if s["stored"] is not None:
+        fig.add_trace(_line(t, s["stored"], "tissue's stored elastic energy", COLORS[2]), row=2, col=1)
+    fig.add_hline(y=s["budget"], row=2, col=1, line=dict(color="gray", dash="dash", width=1),
+                  annotation_text=f"S(0) = {s['budget']:.4g} J")
+    fig.update_yaxes(title="margin (J)", row=1, col=1)
+    fig.update_yaxes(title="energy (J)", row=2, col=1)
+    fig.update_xaxes(title="time (s)", row=2, col=1)
+    note = ("storage S = kinetic energy + energy tank; passive while E_out(t) ≤ S(0) = initial "
+            "kinetic energy + the tank's initial energy (true port signals, plant step)")
+    return _layout(fig, "Physical passivity at the port: margin over time", 560), note
 
 
 def barrier_margin(run: RunData):
@@ -334,6 +360,7 @@ SINGLE_PLOTS = (
     ("force-error", force_error),
     ("probe-path", probe_path),
     ("passivity", passivity),
+    ("passivity-margin", passivity_margin),
     ("barrier-margin", barrier_margin),
     ("joint-torques", joint_torques),
     ("other-signals", other_signals),

@@ -45,12 +45,21 @@ from typing import Any, Mapping
 import numpy as np
 
 from cosim.errors import InputError
+from cosim.results import oscillation, passivity
 
 METRIC_KEYS: tuple[str, ...] = (
     "status", "master", "step_size_s", "sim_time_s", "wall_time_s", "realtime_factor", "steps",
     "force_rms_error_N", "force_abs_error_p95_N", "force_settle_time_s", "force_within_1N_fraction",
-    "tracking_error_max_m", "barrier_margin_min_m", "po_nonpassive_fraction", "po_energy_J",
+    "tracking_error_max_m", "barrier_margin_min_m", "po_energy_J",
     "max_contact_force_N",
+    # physical passivity at the port (cosim.results.passivity), oscillation of the force error
+    # (cosim.results.oscillation), the verdict of the scenario's criteria (cosim.results.criteria)
+    "port_energy_delivered_J", "port_energy_delivered_max_J", "environment_stored_energy_J",
+    "environment_dissipated_J", "passivity_budget_J", "passivity_margin_min_J",
+    "passivity_verdict", "force_below_desired_fraction",
+    "force_error_dominant_frequency_Hz", "force_error_oscillation_amplitude_N",
+    "force_error_sign_change_rate_Hz",
+    "verdict", "criteria",
 )
 
 DEFAULT_GAMMA_M = 0.05  # Table I: gamma_i = 0.05 m
@@ -82,8 +91,6 @@ class MetricsConfig:
         A jump of F_d between consecutive samples larger than this is a setpoint change (N).
     evaluation_start : str | float
         ``"contact"``, ``"start"`` or an absolute time in s (see module docstring).
-    po_power_tol_W : float
-        P_tot > tol counts as non-passive (eq. 27 uses 0) (W).
     """
 
     force_measured: str = "plant.contact.force_normal"
@@ -98,7 +105,6 @@ class MetricsConfig:
     settle_band_N: float = 1.0
     setpoint_step_min_N: float = 0.1
     evaluation_start: Any = "contact"
-    po_power_tol_W: float = 0.0
 
 
 _STR_KEYS = {"force_measured", "force_desired", "e1_prefix", "margin", "po_power", "po_energy",
@@ -320,11 +326,19 @@ def compute(results: Any, scenario: Mapping[str, Any] | None = None,
             ``min_t min_i (gamma_i - abs(e_1i))`` over the whole run: the ``margin`` column if
             present, else computed from e_1 and gamma (scenario ``blf.gamma[i]``, default 0.05 m).
             Negative means the barrier constraint was violated.
-        ``po_nonpassive_fraction`` (1)
-            fraction of contact-phase samples with ``P_tot > po_power_tol_W`` (eq. 27: non-passive).
         ``po_energy_J`` (J)
-            the integral of P_tot at the end of the run: the last value of the ``po_energy`` column,
-            else the trapezoidal integral of ``po_power`` over the run.
+            the passivity *observer's* view (eq. 28: desired velocities, filtered force, planner
+            rate): the integral of P_tot at the end of the run, the last value of the
+            ``po_energy`` column, else the trapezoidal integral of ``po_power`` over the run.
+            Not a physical energy; physical passivity is :mod:`cosim.results.passivity`.
+        passivity keys
+            :data:`cosim.results.passivity.PASSIVITY_KEYS` (port energy, stored and dissipated
+            energy, budget, margin, verdict, ``force_below_desired_fraction``).
+        oscillation keys
+            :data:`cosim.results.oscillation.OSCILLATION_KEYS` over the evaluation window.
+        ``verdict``, ``criteria``
+            :func:`cosim.results.criteria.evaluate` of the scenario's ``criteria:`` section
+            (both ``None`` without one).
         ``max_contact_force_N`` (N)
             maximum over the run of the contact force magnitude (vector norm, else ``abs(F_e)``).
     """
@@ -359,7 +373,7 @@ def compute(results: Any, scenario: Mapping[str, Any] | None = None,
     m["steps"] = int(steps) if steps is not None else None
 
     if time is None:
-        return m
+        return _with_verdict(m, scenario)
 
     t_contact = first_contact_time(cols, cfg)
 
@@ -380,6 +394,7 @@ def compute(results: Any, scenario: Mapping[str, Any] | None = None,
                 m["force_rms_error_N"] = float(np.sqrt(np.mean(e ** 2)))
                 m["force_abs_error_p95_N"] = float(np.percentile(np.abs(e), 95))
                 m["force_within_1N_fraction"] = float(np.mean(np.abs(e) <= 1.0))
+                m.update(oscillation.compute(time[w], e))
         changes = setpoint_changes(time, np.nan_to_num(f_d), cfg.setpoint_step_min_N)
         m["force_settle_time_s"] = settle_times(time, err, changes, cfg.settle_band_N)
 
@@ -394,14 +409,8 @@ def compute(results: Any, scenario: Mapping[str, Any] | None = None,
         gamma = np.array(find_gamma(scenario, len(e1)))
         m["barrier_margin_min_m"] = _finite(np.nanmin(gamma[None, :] - abs_e1))
 
-    # ---- passivity observer
-    if cfg.po_power in cols:
-        p = cols[cfg.po_power]
-        phase = np.isfinite(p)
-        if t_contact is not None:
-            phase &= time >= t_contact
-        if phase.any():
-            m["po_nonpassive_fraction"] = float(np.mean(p[phase] > cfg.po_power_tol_W))
+    # ---- passivity observer (the controller's view) and physical passivity at the port
+    m.update(passivity.compute(cols, scenario, cfg, t_contact))
     if cfg.po_energy in cols:
         en = cols[cfg.po_energy][np.isfinite(cols[cfg.po_energy])]
         m["po_energy_J"] = float(en[-1]) if en.size else None
@@ -413,6 +422,17 @@ def compute(results: Any, scenario: Mapping[str, Any] | None = None,
     mag = contact_force_magnitude(cols, cfg)
     if mag is not None and mag.size:
         m["max_contact_force_N"] = _finite(np.max(mag))
+    return _with_verdict(m, scenario)
+
+
+def _with_verdict(m: dict[str, Any], scenario: Mapping[str, Any]) -> dict[str, Any]:
+    """``verdict`` and ``criteria`` of the scenario's ``criteria:`` section over ``m``."""
+    from cosim.results.criteria import CriterionSpec, evaluate
+    from cosim.scenario.typed import load_typed
+
+    section = scenario.get("criteria") if isinstance(scenario, Mapping) else None
+    specs = load_typed(list[CriterionSpec], section or [], "scenario", "criteria")
+    m["verdict"], m["criteria"] = evaluate(to_json_safe(m), specs)
     return m
 
 

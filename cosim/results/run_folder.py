@@ -68,9 +68,10 @@ def checkpointing(progress, out: Path, scenario):
     return tick
 
 
-def _metrics(result: "RunResult", scenario, stats: dict[str, Any]) -> dict[str, Any]:
+def _metrics(result: "RunResult", scenario, stats: dict[str, Any], criteria: bool = True) -> dict[str, Any]:
     """metrics.json's content: the master's keys, the failure, the safety events, then the
-    derived metrics (a failure to derive them is noted, not raised: the run's results count)."""
+    derived metrics (a failure to derive them is noted, not raised: the run's results count).
+    ``criteria=False`` skips the scenario's acceptance criteria (``verdict`` null)."""
     from cosim.results import metrics as metrics_mod
     from cosim.results.metrics import METRIC_KEYS
 
@@ -82,7 +83,10 @@ def _metrics(result: "RunResult", scenario, stats: dict[str, Any]) -> dict[str, 
     metrics["safety_events"] = list(result.safety_events)
     extra: dict[str, Any] = {}
     try:
-        extra = metrics_mod.to_json_safe(metrics_mod.compute(result.data(), scenario.to_dict(), stats))
+        sc = scenario.to_dict()
+        if not criteria:
+            sc.pop("criteria", None)
+        extra = metrics_mod.to_json_safe(metrics_mod.compute(result.data(), sc, stats))
     except InputError:
         raise
     except Exception as exc:  # noqa: BLE001 - derived output must not lose the run's results
@@ -95,7 +99,7 @@ def _metrics(result: "RunResult", scenario, stats: dict[str, Any]) -> dict[str, 
 
 
 def write_run(result: "RunResult", scenario, out: Path, write_report: bool = True,
-              fmus: dict[str, str] | None = None) -> None:
+              fmus: dict[str, str] | None = None, criteria: bool = True) -> None:
     """results.parquet, resolved.yaml, stats.json, metrics.json (cosim.results.metrics), provenance.json
     (package versions, commit, the GUIDs of the FMUs ``fmus``: component -> path) and report.html."""
     import yaml
@@ -111,7 +115,7 @@ def write_run(result: "RunResult", scenario, out: Path, write_report: bool = Tru
                                                                 "cosim.scenario.schema": scenario.name})
     write_atomic(out / "resolved.yaml", yaml.safe_dump(scenario.to_dict(), sort_keys=False))
     write_json_atomic(out / "stats.json", stats)
-    write_json_atomic(out / "metrics.json", _metrics(result, scenario, stats))
+    write_json_atomic(out / "metrics.json", _metrics(result, scenario, stats, criteria))
     write_provenance(out, fmus=fmus or {}, command=sys.argv)
     try:
         (out / "results.partial.parquet").unlink()

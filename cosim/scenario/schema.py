@@ -96,7 +96,11 @@ SECTIONS: dict[str, Any] = {k: dict[str, Any] for k in
 
 def _register_own() -> None:
     from cosim.master.safety import SafetySpec
+    from cosim.results.criteria import CriterionSpec
+    from cosim.results.passivity import PassivitySpec
     SECTIONS["safety"] = SafetySpec
+    SECTIONS["criteria"] = list[CriterionSpec]   # acceptance criteria (cosim/results/criteria.py)
+    SECTIONS["passivity"] = PassivitySpec        # port passivity signals (cosim/results/passivity.py)
 
 
 def register_section(name: str, tp: Any = dict[str, Any]) -> None:

@@ -80,3 +80,8 @@ safety:                            # watched by the master every communication s
   max_contact_force_N: 30.0        # N, on plant.contact.force_normal (abdominal scanning: ~20-35 N)
   barrier_margin_min_m: 0.0        # m, on controller.blf.margin (tan-BLF feasibility)
   action: stop
+criteria:                          # acceptance (cosim/results/criteria.py): `cosim run` exits 3 when one fails
+  - {metric: force_settle_time_s, max: 0.5, why: "Fig. 4: into 1 N within 0.5 s of contact (0.11-0.42 s)"}
+  - {metric: barrier_margin_min_m, min: 0.0, why: "eq. 3-4: the tan-BLF constraint |e_1| < gamma holds"}
+  - {metric: max_contact_force_N, max: 30.0, why: "clinical: abdominal contact up to about 20-35 N"}
+  - {metric: force_error_oscillation_amplitude_N, max: 0.5, why: "stable: no sustained force oscillation"}

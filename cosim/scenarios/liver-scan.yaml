@@ -116,3 +116,11 @@ safety:                            # watched by the master every communication s
   barrier_margin_min_m: 0.0        # m, on controller.blf.margin (tan-BLF feasibility)
   action: retract                  # withdraw along the outward normal (controller input safety.retract) ...
   retract_time_s: 0.5              # ... for 0.5 s, then stop
+criteria:                          # acceptance (cosim/results/criteria.py): `cosim run` exits 3 when one fails
+  - {metric: force_rms_error_N, max: 1.0, why: "Fig. 8-9: F_d tracked within 1 N during the slide"}
+  - {metric: force_within_1N_fraction, min: 0.95, why: "Fig. 8-9: force error within 1 N"}
+  - {metric: force_error_oscillation_amplitude_N, max: 0.5, why: "stable: no sustained force oscillation"}
+  - {metric: force_error_sign_change_rate_Hz, max: 5.0, why: "stable: the error does not alternate like a limit cycle"}
+  - {metric: passivity_verdict, equals: passive, why: "passive at the probe-tissue port: delivered energy within the tank budget (docs/design.md)"}
+  - {metric: barrier_margin_min_m, min: 0.0, why: "eq. 3-4, Table I gamma: the tan-BLF constraint holds"}
+  - {metric: max_contact_force_N, max: 20.0, why: "clinical: abdominal scans at 20-35 N at most; the lower end"}

@@ -110,3 +110,44 @@ class Faulty(Block):
                 while True:
                     pass
         v[3] += h * v[2]
+
+
+class DampingServoCommand(Block):
+    """A probe command with a viscous gain on the measured velocity, for passivity verdicts.
+
+    Commands ``position_cmd = position`` (no spring) and
+    ``velocity_cmd = (1 + beta) velocity + push`` (m/s, W), each element clipped to ``+-v_max``.
+    On the probe plant's servo
+    ``F = k_s (p_cmd - p) + d_s (v_cmd - v)`` that is a damper ``d_s beta`` plus a constant push
+    ``d_s push``: ``beta < 0`` dissipates, ``beta > 0`` is negative damping, an active controller.
+    """
+
+    model_name = "DampingServoCommand"
+    description = "velocity command (1 + beta) v + push: positive beta is negative damping"
+
+    def __init__(self):
+        super().__init__([
+            Variable("beta", "parameter", start=-1.0, unit="1", description="velocity gain - 1"),
+            Variable("v_max", "parameter", start=0.5, unit="m/s", description="command clip"),
+            *real_vector("push", 3, "parameter", "m/s", "constant commanded velocity, W"),
+            *real_vector("probe.position", 3, "input", "m", "probe tip position, W"),
+            *real_vector("probe.velocity", 3, "input", "m/s", "probe tip velocity, W"),
+            *real_vector("probe.position_cmd", 3, "output", "m", "commanded position, W", depends_on=()),
+            *real_vector("probe.velocity_cmd", 3, "output", "m/s", "commanded velocity, W", depends_on=()),
+        ])
+        self._ip = self.vrs("probe.position[*]")
+        self._iv = self.vrs("probe.velocity[*]")
+        self._ipc = self.vrs("probe.position_cmd[*]")
+        self._ivc = self.vrs("probe.velocity_cmd[*]")
+        self._ipush = self.vrs("push[*]")
+
+    def initialize(self, t0):
+        self.step(t0, 0.0)
+
+    def step(self, t, h):
+        v = self.values
+        b = 1.0 + v[self.vr["beta"]]
+        vmax = v[self.vr["v_max"]]
+        for ip, iv, ipc, ivc, ipu in zip(self._ip, self._iv, self._ipc, self._ivc, self._ipush):
+            v[ipc] = v[ip]
+            v[ivc] = max(-vmax, min(vmax, b * v[iv] + v[ipu]))

@@ -83,7 +83,13 @@ def make_run(run_dir: Path | str, *, duration_s: float = 20.0, h: float = 1e-3,
         "controller.po.energy": (energy, "J", "integral of P_tot"),
         "controller.po.port_power": (-xdot * force[:, 0], "W", "port power"),
         "plant.contact.penetration": (pen, "m", "penetration"),
+        "plant.contact.stored_energy": (500.0 * pen ** 2, "J", "elastic energy, k = 1000 N/m"),
     }
+    zdot = np.gradient(z, t)
+    port_power = xdot * force[:, 0] + zdot * force[:, 2]
+    cols["plant.contact.port_energy"] = (
+        np.concatenate([[0.0], np.cumsum(0.5 * (port_power[1:] + port_power[:-1]) * h)]), "J",
+        "int xi_dot . F_e dt")
     for i in range(3):
         cols[f"plant.contact.force[{i + 1}]"] = (force[:, i], "N", "tissue force on probe, W")
         cols[f"plant.sensor.force[{i + 1}]"] = (sensor[:, i], "N", "measured force, W")

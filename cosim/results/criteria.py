@@ -1,0 +1,131 @@
+"""Acceptance criteria: the scenario's ``criteria:`` section and the run's verdict.
+
+Schema (a list; strict keys, :func:`cosim.scenario.typed.load_typed`)::
+
+    criteria:
+      - {metric: force_rms_error_N, max: 1.0, why: "paper: error within 1 N"}
+      - {metric: barrier_margin_min_m, min: 0.0}
+      - {metric: passivity_verdict, equals: passive}
+
+``metric`` is any key of :data:`cosim.results.metrics.METRIC_KEYS` (an unknown key is an input
+error naming the file and the key); a criterion has ``min`` and/or ``max`` (numbers, inclusive
+bounds) or ``equals`` (a string or number, compared exactly). A list-valued metric
+(``force_settle_time_s``) passes when every entry passes.
+
+Verdict (``metrics.json``): ``verdict`` is ``"pass"`` when every criterion holds, ``"fail"`` when
+one does not, and ``None`` when the scenario has no criteria or they were skipped
+(``cosim run --no-criteria``; ``criteria`` is then ``None`` too). A criterion whose metric is ``null`` (or a list with a ``null``
+entry) fails: what cannot be measured is not shown to hold. ``criteria`` lists every criterion
+with its value, its bounds and ``passed``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+from cosim.errors import InputError
+
+__all__ = ["CriterionSpec", "evaluate", "describe", "report_verdict"]
+
+
+@dataclass
+class CriterionSpec:
+    """One acceptance criterion on a metric of ``metrics.json``."""
+    metric: str
+    min: float | None = None
+    max: float | None = None
+    equals: str | float | None = None
+    why: str = ""                               #: the claim or bound it encodes (shown in the report)
+
+    def validate(self, file, key):
+        from cosim.results.metrics import METRIC_KEYS
+        if self.metric not in METRIC_KEYS or self.metric in ("verdict", "criteria"):
+            raise InputError(f"{file}: {key}.metric: unknown metric {self.metric!r}; known: "
+                             f"{', '.join(k for k in METRIC_KEYS if k not in ('verdict', 'criteria'))}")
+        for n in ("min", "max"):
+            v = getattr(self, n)
+            if v is not None and not math.isfinite(v):
+                raise InputError(f"{file}: {key}.{n}: must be a finite number, got {v!r}")
+        if self.equals is not None and (self.min is not None or self.max is not None):
+            raise InputError(f"{file}: {key}: 'equals' excludes 'min' and 'max'")
+        if self.equals is None and self.min is None and self.max is None:
+            raise InputError(f"{file}: {key}: needs 'min', 'max' or 'equals'")
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise InputError(f"{file}: {key}: min {self.min!r} exceeds max {self.max!r}")
+
+
+def _spec(c: Any) -> CriterionSpec:
+    if isinstance(c, CriterionSpec):
+        return c
+    return CriterionSpec(**dict(c))
+
+
+def _holds(value: Any, c: CriterionSpec) -> bool:
+    if value is None or isinstance(value, (list, tuple, dict)):
+        return False
+    if c.equals is not None:
+        return value == c.equals
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        return False
+    return (c.min is None or value >= c.min) and (c.max is None or value <= c.max)
+
+
+def evaluate(metrics: Mapping[str, Any], criteria: Sequence[Any] | None) -> tuple[str | None, list[dict] | None]:
+    """The verdict and the per-criterion rows for ``metrics`` under ``criteria``.
+
+    An empty list-valued metric (``force_settle_time_s == []``: no setpoint change) passes: there is
+    no change to settle after.
+    """
+    if not criteria:
+        return None, None
+    rows = []
+    for c in map(_spec, criteria):
+        value = metrics.get(c.metric)
+        if isinstance(value, (list, tuple)):
+            passed = all(_holds(v, c) for v in value)
+        else:
+            passed = _holds(value, c)
+        rows.append({"metric": c.metric, "value": value, "min": c.min, "max": c.max,
+                     "equals": c.equals, "why": c.why, "passed": bool(passed)})
+    return ("pass" if all(r["passed"] for r in rows) else "fail"), rows
+
+
+def describe(row: Mapping[str, Any]) -> str:
+    """One line for a criterion row: ``force_rms_error_N = 0.12 <= 1 (pass)``."""
+    def f(v):
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(f(x) for x in v) + "]"
+        return "null" if v is None else str(v)
+    if row.get("equals") is not None:
+        bound = f"== {f(row['equals'])}"
+    else:
+        parts = []
+        if row.get("min") is not None:
+            parts.append(f">= {f(row['min'])}")
+        if row.get("max") is not None:
+            parts.append(f"<= {f(row['max'])}")
+        bound = " and ".join(parts)
+    return f"{row['metric']} = {f(row.get('value'))} {bound} ({'pass' if row.get('passed') else 'FAIL'})"
+
+
+def report_verdict(run_dir) -> str | None:
+    """Print the verdict of the run folder's ``metrics.json`` criterion by criterion (stdout) and
+    return it (``"pass"``, ``"fail"`` or ``None``)."""
+    import json
+    from pathlib import Path
+
+    try:
+        m = json.loads((Path(run_dir) / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return None
+    verdict = m.get("verdict")
+    if verdict is None:
+        return None
+    rows = m.get("criteria") or []
+    print(f"verdict: {verdict.upper()} ({sum(bool(r.get('passed')) for r in rows)}/{len(rows)} criteria)")
+    for r in rows:
+        print(f"  {describe(r)}")
+    return verdict
