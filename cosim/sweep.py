@@ -150,7 +150,8 @@ def _child_main(argv: Sequence[str]) -> int:
         print(f"failed: {res.failed_component or 'run'} at t={res.failed_time_s} s: {res.reason}",
               file=sys.stderr)
         return 1
-    return 0
+    from cosim.results.criteria import report_verdict
+    return 3 if report_verdict(out) == "fail" else 0   # the exit code of ``cosim run``
 
 
 def _command(scenario: str, run_dir: Path, sets: dict[str, str], extra: Sequence[str],

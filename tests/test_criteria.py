@@ -112,14 +112,15 @@ def test_run_without_criteria_has_null_verdict(tmp_path):
     assert m["verdict"] is None and m["criteria"] is None
 
 
-def test_sweep_records_the_verdict_per_run(tmp_path):
-    """0.05 s at 0.01 s is 5 steps (fails 'steps >= 10'), 0.2 s is 20 (passes); through
-    ``cosim run`` (report mode) the failing run exits 3 and stays status ok."""
+@pytest.mark.parametrize("report", [True, False])
+def test_sweep_records_the_verdict_per_run(tmp_path, report):
+    """0.05 s at 0.01 s is 5 steps (fails 'steps >= 10'), 0.2 s is 20 (passes); the failing run
+    exits 3 (through ``cosim run`` or the sweep's own child) and stays status ok."""
     from cosim import sweep as S
 
     out = tmp_path / "sw"
     S.run_sweep(str(_scenario(tmp_path)), ["experiment.stop_time=0.05,0.2"], out=out, workers=1,
-                report=True, html=False)
+                report=report, html=False)
     rows = {r["experiment.stop_time"]: r for r in pq.read_table(out / "sweep.parquet").to_pylist()}
     assert rows[0.05]["verdict"] == "fail" and rows[0.05]["exit_code"] == 3
     assert rows[0.05]["status"] == "ok" and rows[0.05]["error"] is None
