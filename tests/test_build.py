@@ -27,8 +27,8 @@ def test_build_warms_the_compiled_code_of_the_named_scenarios(tmp_path):
     cached = {p.name.rsplit("_", 1)[0] for p in (tmp_path / "cache").glob("*.so")}
     assert {"cosim_inner", "cosim_plan", "plant_kinematics"} <= cached
     before = sorted(p.name for p in (tmp_path / "cache").iterdir())
-    _cosim(env, "run", "liver-scan", "--stop-time", "0.01", "-q", "--out", str(tmp_path / "run"))
-    _cosim(env, "run", "case2", "--stop-time", "0.01", "-q", "--out", str(tmp_path / "run2"))
+    _cosim(env, "run", "liver-scan", "--stop-time", "0.01", "-q", "--no-criteria", "--out", str(tmp_path / "run"))
+    _cosim(env, "run", "case2", "--stop-time", "0.01", "-q", "--no-criteria", "--out", str(tmp_path / "run2"))
     assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == before   # nothing compiled
 
 

@@ -71,6 +71,8 @@ def test_evaluate_bounds_equals_lists_and_nulls():
     assert evaluate(m, [c(metric="f", equals="passive")])[0] == "pass"
     assert evaluate(m, [c(metric="f", equals="not passive")])[0] == "fail"
     assert evaluate(m, [c(metric="f", max=1.0)])[0] == "fail"          # a string has no bound
+    v, rows = evaluate({**m, "status": "failed"}, [c(metric="a", max=1.0)])
+    assert v == "fail" and rows[0]["metric"] == "status" and rows[1]["passed"] is True
     row = evaluate(m, [c(metric="a", max=0.5, why="w")])[1][0]
     assert row == {"metric": "a", "value": 1.0, "min": None, "max": 0.5, "equals": None,
                    "why": "w", "passed": False}

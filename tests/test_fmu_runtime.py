@@ -252,7 +252,7 @@ def test_main_job_is_identical_with_pythonfmu_binary_and_ctypes(tmp_path):
         assert expected in out
         assert ("master's FMI calls: C," if mode == "cosim" else "master's FMI calls: ctypes") in out
         run = tmp_path / f"run-{mode}"
-        cosim("run", "liver-scan", "--controller", "fmu", "--stop-time", "0.4", "-q", "--out", str(run),
+        cosim("run", "liver-scan", "--controller", "fmu", "--stop-time", "0.4", "-q", "--no-criteria", "--out", str(run),
               "--set", f"components.plant.fmu={fmus / 'PlantPanda.fmu'}",
               "--set", f"components.controller.fmu={fmus / 'Controller.fmu'}")
         tables[mode] = pq.read_table(run / "results.parquet").to_pydict()

@@ -14,7 +14,8 @@ bounds) or ``equals`` (a string or number, compared exactly). A list-valued metr
 
 Verdict (``metrics.json``): ``verdict`` is ``"pass"`` when every criterion holds, ``"fail"`` when
 one does not, and ``None`` when the scenario has no criteria or they were skipped
-(``cosim run --no-criteria``; ``criteria`` is then ``None`` too). A criterion whose metric is ``null`` (or a list with a ``null``
+(``cosim run --no-criteria``; ``criteria`` is then ``None`` too). A failed run (``status`` not
+``ok``) fails: its first row is ``status == ok``. A criterion whose metric is ``null`` (or a list with a ``null``
 entry) fails: what cannot be measured is not shown to hold. ``criteria`` lists every criterion
 with its value, its bounds and ``passed``.
 """
@@ -80,6 +81,10 @@ def evaluate(metrics: Mapping[str, Any], criteria: Sequence[Any] | None) -> tupl
     if not criteria:
         return None, None
     rows = []
+    status = metrics.get("status")
+    if status not in (None, "ok"):   # a failed run fails its criteria, whatever it measured
+        rows.append({"metric": "status", "value": status, "min": None, "max": None, "equals": "ok",
+                     "why": "the run completed", "passed": False})
     for c in map(_spec, criteria):
         value = metrics.get(c.metric)
         if isinstance(value, (list, tuple)):
