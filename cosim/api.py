@@ -144,7 +144,7 @@ def _units(result) -> tuple[dict[str, str], dict[str, str]]:
 def run(scenario: str | Path, set: Mapping[str, Any] | Sequence[str] | None = None, *,
         step_size: float | None = None, stop_time: float | None = None, master: str | None = None,
         adaptive: bool | None = None, use: str | None = None, out: Path | str | None = None,
-        check: bool = True,
+        criteria: bool = True, check: bool = True,
         progress: Callable[[float], None] | None = None,
         on_start: Callable[[Any], None] | None = None) -> Run:
     """Run a scenario (a name from :func:`scenarios` or a YAML path).
@@ -153,7 +153,8 @@ def run(scenario: str | Path, set: Mapping[str, Any] | Sequence[str] | None = No
     ``step_size`` / ``stop_time`` (s), ``master`` (``jacobi`` | ``gauss-seidel``), ``adaptive``
     override the experiment; ``use`` (``fmu`` | ``block``) picks the source of every component that
     has both; ``out``: also write the run folder there (results, metrics, resolved scenario,
-    report). With ``check`` a failed run raises
+    report). ``criteria=False`` skips the scenario's acceptance criteria (verdict None). With
+    ``check`` a failed run raises
     :class:`RunFailed` and a failed verdict :class:`CriteriaFailed`; without, the run is returned.
     """
     from cosim.master import run_scenario
@@ -165,7 +166,7 @@ def run(scenario: str | Path, set: Mapping[str, Any] | Sequence[str] | None = No
     res = run_scenario(scenario, overrides, out, step_size=step_size, stop_time=stop_time,
                        master=master, adaptive=adaptive,
                        controller=None if use is None else {"fmu": "fmu", "block": "python"}[use],
-                       progress=progress, on_start=on_start)
+                       progress=progress, on_start=on_start, criteria=criteria)
     sc = res.scenario
     if out is not None:
         r = load_run(out)
@@ -174,7 +175,7 @@ def run(scenario: str | Path, set: Mapping[str, Any] | Sequence[str] | None = No
         stats = res.stats()
         units, descs = _units(res)
         r = Run(columns=res.data(), units=units, descriptions=descs,
-                metrics=run_metrics(res, sc, stats), stats=stats, scenario=sc.to_dict(),
+                metrics=run_metrics(res, sc, stats, criteria), stats=stats, scenario=sc.to_dict(),
                 _result=res, _scenario_obj=sc)
     if check:
         if r.status != "ok":
@@ -186,9 +187,10 @@ def run(scenario: str | Path, set: Mapping[str, Any] | Sequence[str] | None = No
 
 
 def _criteria_message(r: Run) -> str:
-    failed = [c for c in (r.metrics.get("criteria") or []) if not c.get("passed", True)]
-    parts = [f"{c.get('metric')} = {c.get('value')!r} (limit {c.get('threshold')!r})" for c in failed]
-    return "acceptance criteria failed: " + ("; ".join(parts) or "see metrics.json")
+    from cosim.results.criteria import describe
+
+    failed = [c for c in (r.metrics.get("criteria") or []) if not c.get("passed")]
+    return "acceptance criteria failed: " + ("; ".join(describe(c) for c in failed) or "see metrics.json")
 
 
 def load_run(folder: Path | str) -> Run:

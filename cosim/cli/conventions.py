@@ -82,7 +82,7 @@ def default_out(name: str):
     return Path("reports") / name
 
 
-def run_summary(out, status: str) -> list[str]:
+def run_summary(out, status: str, criteria: bool = True) -> list[str]:
     """The closing lines of ``cosim run``: the status and verdict, then the report's path.
 
     The verdict is the run folder's ``metrics.json`` ``verdict`` when the scenario defines
@@ -99,5 +99,7 @@ def run_summary(out, status: str) -> list[str]:
     if isinstance(verdict, dict):
         verdict = verdict.get("verdict", verdict.get("status"))
     report = out / "report.html"
-    return [f"status: {status}, verdict: {verdict if verdict is not None else 'none (no acceptance criteria)'}",
+    shown = verdict if verdict is not None else \
+        ("none (no acceptance criteria)" if criteria else "not judged (--no-criteria)")
+    return [f"status: {status}, verdict: {shown}",
             f"report: {report if report.is_file() else '(not written)'}"]

@@ -96,8 +96,13 @@ def register(app: typer.Typer) -> None:
             controller: Optional[str] = typer.Option(None, "--controller", hidden=True,
                                                      help="deprecated alias of --use (python = block)"),
             out: Optional[Path] = typer.Option(None, "--out", help="output folder (default reports/<name>)"),
-            quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar")):
-        """Run a scenario: results.parquet, resolved.yaml, stats.json, metrics.json, report.html."""
+            quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
+            no_criteria: bool = typer.Option(False, "--no-criteria",
+                                             help="skip the scenario's acceptance criteria")):
+        """Run a scenario: results.parquet, resolved.yaml, stats.json, metrics.json, report.html.
+
+        Exit codes: 0 done (criteria pass or none), 1 failed or interrupted, 2 bad input, 3 the
+        run completed but fails its scenario's acceptance criteria."""
         from cosim import api
         from cosim.scenario.schema import load_scenario
 
@@ -132,7 +137,7 @@ def register(app: typer.Typer) -> None:
         old_handlers = _install_signal_handlers()
         try:
             run = api.run(scenario, ov, step_size=step_size, stop_time=stop_time, master=master,
-                          adaptive=True if adaptive else None, use=source, out=out, check=False,
+                          adaptive=True if adaptive else None, use=source, out=out, check=False, criteria=not no_criteria,
                           progress=None if quiet else progress, on_start=started)
             res = run._result
         finally:
@@ -148,5 +153,10 @@ def register(app: typer.Typer) -> None:
                                    f"{res.reason} (results so far in {out})")
         typer.echo(f"{out}: {res.steps} steps, {res.sim_time_s:.6g} s simulated in "
                    f"{res.wall_time_s:.3f} s (realtime factor {res.realtime_factor:.3g} sim s / wall s)")
-        for line in run_summary(out, res.status):
+        from cosim.results.criteria import report_verdict
+
+        verdict = report_verdict(out)
+        for line in run_summary(out, res.status, criteria=not no_criteria):
             typer.echo(line)
+        if verdict == "fail":
+            raise typer.Exit(3)

@@ -253,7 +253,7 @@ def test_main_job_is_identical_with_pythonfmu_binary_and_ctypes(tmp_path):
         assert ("master's FMI calls: C," if mode == "cosim" else "master's FMI calls: ctypes") in out
         run = tmp_path / f"run-{mode}"
         # approach at 0.1 m/s (scenario: 0.04) so that first contact comes at 1.0 s
-        cosim("run", "liver-scan", "--controller", "fmu", "--stop-time", "1.05", "-q", "--out", str(run),
+        cosim("run", "liver-scan", "--controller", "fmu", "--stop-time", "1.05", "-q", "--no-criteria", "--out", str(run),
               "--set", f"components.plant.fmu={fmus / 'PlantPanda.fmu'}",
               "--set", f"components.controller.fmu={fmus / 'Controller.fmu'}",
               "--set", "components.controller.parameters.ds.approach_speed=0.1",

@@ -186,6 +186,7 @@ def test_plant_bench_drives_every_path_to_identical_outputs(fmus):
 
     r = bench_plant(steps=20, fmu_path=fmus["PlantPanda"], rounds=2)
     assert set(r["us_per_step"]) == {"block", "fmu", "fmu_prealloc", "fmu_master"}
-    # 35 tip/contact/sensor/joint outputs + 24 of the limits (applied torques, utilisations, times)
-    assert (r["n_inputs"], r["n_outputs"], r["steps"]) == (7, 59, 20)
+    # 35 tip/contact/sensor/joint outputs, 2 port energies, 24 of the limits (applied torques,
+    # utilisations, times)
+    assert (r["n_inputs"], r["n_outputs"], r["steps"]) == (7, 61, 20)
     assert all(v > 0 for v in r["us_per_step"].values())
