@@ -94,7 +94,8 @@ def test_python_api_page_runs(tmp_path, monkeypatch):
         if page == "python.md":
             exec(compile(body, "docs/python.md", "exec"), ns)
     assert ns["run"].status == "ok" and (tmp_path / "liver-7N.html").is_file()
-    assert ns["units"]["plant.contact.force_normal"] == "N" and len(ns["df"]) == 1501
+    assert ns["run"].verdict == "pass" and ns["short"].verdict is None
+    assert ns["units"]["plant.contact.force_normal"] == "N" and len(ns["df"]) == 12001
 
 
 def test_scenario_page_describes_every_schema_key():

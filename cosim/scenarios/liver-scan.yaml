@@ -146,3 +146,10 @@ criteria:                          # acceptance (cosim/results/criteria.py): `co
   - {metric: passivity_verdict, equals: passive, why: "passive at the probe-tissue port: delivered energy within the tank budget (docs/design.md)"}
   - {metric: barrier_margin_min_m, min: 0.0, why: "eq. 3-4, Table I gamma: the tan-BLF constraint holds"}
   - {metric: max_contact_force_N, max: 20.0, why: "clinical: abdominal scans at 20-35 N at most; the lower end"}
+  - {metric: scan_force_rms_error_N, max: 0.2, why: "clinical scan: force RMS below 0.2 N while sliding"}
+  - {metric: scan_force_max_error_N, max: 0.6, why: "clinical scan: force error below 0.6 N while sliding"}
+  - {metric: scan_distance_m, min: 0.15, why: "the scan slides at least 15 cm over the abdomen"}
+  - {metric: scan_speed_mean_m_s, min: 0.010, max: 0.030, why: "clinical scanning speed 10-30 mm/s"}
+  - {metric: scan_contact_losses, max: 0, why: "the probe keeps contact while sliding"}
+  - {metric: joint_torque_utilisation_max, max: 0.8, why: "within the Panda's torque limits with a margin"}
+  - {metric: joint_velocity_utilisation_max, max: 0.8, why: "within the Panda's velocity limits with a margin"}

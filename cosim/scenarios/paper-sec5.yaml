@@ -99,3 +99,12 @@ safety:                            # watched by the master every communication s
   barrier_margin_min_m: 0.0        # m, on controller.blf.margin (tan-BLF feasibility)
   action: retract                  # withdraw along the outward normal (controller input safety.retract) ...
   retract_time_s: 0.5              # ... for 0.5 s, then stop
+criteria:                          # acceptance (cosim/results/criteria.py): `cosim run` exits 3 when one fails
+  - {metric: tracking_error_max_m, max: 0.05, why: "Sec. V: tracking error within +-0.05 m under the BLF"}
+  - {metric: barrier_margin_min_m, min: 0.0, why: "eq. 3-4, Table I gamma: the tan-BLF constraint holds"}
+  - {metric: force_within_1N_fraction, min: 0.95, why: "Fig. 8-9: F_d tracked within 1 N"}
+  - {metric: force_error_oscillation_amplitude_N, max: 0.5, why: "stable: no sustained force oscillation"}
+  - {metric: passivity_verdict, equals: passive, why: "passive at the probe-tissue port (docs/design.md)"}
+  - {metric: joint_torque_utilisation_max, max: 0.8, why: "within the Panda's torque limits with a margin"}
+  - {metric: joint_velocity_utilisation_max, max: 0.8, why: "within the Panda's velocity limits with a margin"}
+  - {metric: max_contact_force_N, max: 20.0, why: "clinical: abdominal scans at 20-35 N at most; the lower end"}

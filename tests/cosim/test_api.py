@@ -113,6 +113,6 @@ def test_the_example_notebook_runs():
     values = run_notebook(ROOT / "examples" / "api-tour.ipynb")
     stab = values[1]
     assert set(stab) == {"gauss-seidel", "jacobi"} and all(ok for _, ok in stab.values())
-    final = values[2]
-    assert [round(v) for v in final.values()] == [3, 5, 7]
-    assert len(values[4]) == 2
+    assert values[2] == {3: "pass", 5: "pass", 7: "pass"}
+    assert (values[3].loc["scan_distance_m"] >= 0.15).all()
+    assert len(values[4]) == 2 and set(values[4]["status"]) == {"ok"}

@@ -76,8 +76,8 @@ def test_case2_archive_is_valid_scalar_and_runs_as_the_scenario(paper_fmus, tmp_
     bound = {p.name: p.value for b in plant.parameterBindings for s in b.parameterValues for p in s.parameters}
     assert float(bound["tissue.stiffness"]) == 850.0 and bound["tissue.environment"] == "irregular"
     # cosim runs the archive exactly as the scenario with its FMUs
-    assert main(["run", str(ssp), "--stop-time", "0.2", "-q", "--out", str(tmp_path / "a")]) == 0
-    assert main(["run", "case2", "--use", "fmu", *sets, "--stop-time", "0.2", "-q",
+    assert main(["run", str(ssp), "--stop-time", "0.2", "-q", "--no-criteria", "--out", str(tmp_path / "a")]) == 0
+    assert main(["run", "case2", "--use", "fmu", *sets, "--stop-time", "0.2", "-q", "--no-criteria",
                  "--out", str(tmp_path / "b")]) == 0
     a, b = _table(tmp_path / "a"), _table(tmp_path / "b")
     assert len(a["time"]) == 201 and a == b
@@ -87,8 +87,8 @@ def test_ssd_with_blocks_runs_like_the_yaml(tmp_path):
     ssd = tmp_path / "case2.ssd"
     assert main(["export", "case2", "--ssp", str(ssd)]) == 0
     assert "[*]" not in ssd.read_text()
-    assert main(["run", str(ssd), "--stop-time", "0.05", "-q", "--out", str(tmp_path / "a")]) == 0
-    assert main(["run", "case2", "--stop-time", "0.05", "-q", "--out", str(tmp_path / "b")]) == 0
+    assert main(["run", str(ssd), "--stop-time", "0.05", "-q", "--no-criteria", "--out", str(tmp_path / "a")]) == 0
+    assert main(["run", "case2", "--stop-time", "0.05", "-q", "--no-criteria", "--out", str(tmp_path / "b")]) == 0
     assert _table(tmp_path / "a") == _table(tmp_path / "b")
 
 

@@ -113,7 +113,7 @@ def test_a_scenario_beyond_the_torque_limit_fails_with_the_reflex(tmp_path):
     out = tmp_path / "run"
     sets = [a for s in UNLIMITED[:2] + [f"{CP}.ds.approach_speed=0", f"{CP}.ds.speed_max=0"]
             for a in ("--set", s)]
-    p = _cosim("run", "liver-scan", "--stop-time", "0.5", "-q", "--out", str(out), *sets)
+    p = _cosim("run", "liver-scan", "--stop-time", "0.5", "-q", "--no-criteria", "--out", str(out), *sets)
     assert p.returncode == 1, p.stdout + p.stderr
     text = p.stdout + p.stderr
     assert "reflex: joint" in text and "Traceback" not in text
@@ -131,7 +131,7 @@ def test_the_same_scenario_in_saturate_mode_runs_and_reports_the_time(tmp_path):
     out = tmp_path / "run"
     sets = [a for s in UNLIMITED[:2] + ["components.plant.parameters.limits.mode=saturate"]
             for a in ("--set", s)]
-    p = _cosim("run", "liver-scan", "--stop-time", "0.3", "-q", "--out", str(out), *sets)
+    p = _cosim("run", "liver-scan", "--stop-time", "0.3", "-q", "--no-criteria", "--out", str(out), *sets)
     assert p.returncode == 0, p.stdout + p.stderr
     m = json.loads((out / "metrics.json").read_text())
     assert m["status"] == "ok" and m["safety_events"] == []
@@ -146,7 +146,7 @@ def test_the_same_scenario_in_saturate_mode_runs_and_reports_the_time(tmp_path):
 
 def test_utilisation_matches_the_recorded_columns(tmp_path):
     out = tmp_path / "run"
-    p = _cosim("run", "liver-scan", "--stop-time", "3.0", "-q", "--out", str(out))
+    p = _cosim("run", "liver-scan", "--stop-time", "3.0", "-q", "--no-criteria", "--out", str(out))
     assert p.returncode == 0, p.stdout + p.stderr
     m = json.loads((out / "metrics.json").read_text())
     tab = pq.read_table(out / "results.parquet")
@@ -254,14 +254,14 @@ def test_the_reflex_through_the_plant_fmu_is_a_failed_run_not_bad_input(tmp_path
                                         "components.plant.use=fmu",
                                         f"components.plant.fmu={tmp_path / 'fmus' / 'PlantPanda.fmu'}"]
             for a in ("--set", s)]
-    p = _cosim("run", "liver-scan", "--stop-time", "0.1", "-q", "--out", str(out), *sets)
+    p = _cosim("run", "liver-scan", "--stop-time", "0.1", "-q", "--no-criteria", "--out", str(out), *sets)
     assert p.returncode == 1, p.stdout + p.stderr
     [ev] = json.loads((out / "metrics.json").read_text())["safety_events"]
     assert ev["action"] == "reflex" and ev["signal"].startswith("plant.robot.tau")
 
 
 def test_a_bad_limits_mode_in_a_scenario_is_bad_input(tmp_path):
-    p = _cosim("run", "liver-scan", "--stop-time", "0.01", "-q", "--out", str(tmp_path / "run"),
+    p = _cosim("run", "liver-scan", "--stop-time", "0.01", "-q", "--no-criteria", "--out", str(tmp_path / "run"),
                "--set", "components.plant.parameters.limits.mode=clip")
     assert p.returncode == 2, p.stdout + p.stderr
     assert "limits.mode" in p.stderr and "Traceback" not in p.stderr

@@ -20,7 +20,7 @@ H = 1e-3
 
 
 def _run(out: Path, stop: float, *sets: str):
-    args = [sys.executable, "-m", "cosim.cli", "run", "case2", "-q", "--stop-time", str(stop), "--out", str(out)]
+    args = [sys.executable, "-m", "cosim.cli", "run", "case2", "-q", "--no-criteria", "--stop-time", str(stop), "--out", str(out)]
     for s in sets:
         args += ["--set", s]
     r = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=600)

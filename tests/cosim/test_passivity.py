@@ -24,7 +24,7 @@ system:
         tissue.damping: {c}
         probe.position_start[3]: -0.005
     controller:
-      block: support.blocks:DampingServoCommand
+      block: tests.support.blocks:DampingServoCommand
       parameters: {{beta: {beta}, v_max: 1.0, "push[3]": -0.05}}
   connections:
     - {{from: "plant.probe.position[*]", to: "controller.probe.position[*]"}}
@@ -48,17 +48,19 @@ def _run(tmp_path, name, beta, c=5.0, stop=4.0):
 
 
 def test_table_i_liver_scan_is_passive_at_the_port(tmp_path):
-    """Table I (liver scan, Panda, full run): the probe delivers about 0.11 J to the abdomen,
-    mostly dissipated by the Hunt–Crossley damping, well within the 1 J tank budget."""
+    """Table I (liver scan, Panda, full run): the probe delivers about 0.09 J to the abdomen, all
+    of it dissipated by the Hunt–Crossley damping once the probe has lifted off (the tissue gives
+    its stored energy back on the way out), well within the 1 J tank budget."""
     out = tmp_path / "liver"
     assert run_scenario("liver-scan", out_dir=out, write_report=True).status == "ok"
     m = json.loads((out / "metrics.json").read_text())
     assert m["passivity_verdict"] == "passive"
     assert m["passivity_budget_J"] == pytest.approx(1.0)
-    assert m["port_energy_delivered_J"] == pytest.approx(0.111, abs=0.01)
+    assert m["port_energy_delivered_J"] == pytest.approx(0.091, abs=0.01)
     assert m["passivity_margin_min_J"] == pytest.approx(1.0 - m["port_energy_delivered_max_J"])
     assert m["passivity_margin_min_J"] > 0.8
-    assert 0 < m["environment_stored_energy_J"] < m["port_energy_delivered_J"]
+    assert m["environment_stored_energy_J"] == 0.0                 # lifted off: nothing stored
+    assert m["port_energy_delivered_max_J"] > m["port_energy_delivered_J"]   # returned at lift-off
     assert m["environment_dissipated_J"] == pytest.approx(
         m["port_energy_delivered_J"] - m["environment_stored_energy_J"], abs=1e-9)
     assert m["environment_dissipated_J"] > 0.05          # damping c = 5 s/m dissipates

@@ -118,7 +118,7 @@ def test_run_without_criteria_has_null_verdict(tmp_path):
 def test_sweep_records_the_verdict_per_run(tmp_path, report):
     """0.05 s at 0.01 s is 5 steps (fails 'steps >= 10'), 0.2 s is 20 (passes); the failing run
     exits 3 (through ``cosim run`` or the sweep's own child) and stays status ok."""
-    from cosim import sweep as S
+    from cosim import sweeps as S
 
     out = tmp_path / "sw"
     S.run_sweep(str(_scenario(tmp_path)), ["experiment.stop_time=0.05,0.2"], out=out, workers=1,
