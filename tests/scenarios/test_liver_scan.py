@@ -20,7 +20,7 @@ GAMMA = 0.05          # Table I, m
 def _run(out: Path, stop: float | None, *sets: str):
     args = [sys.executable, "-m", "cosim.cli", "run", "liver-scan", "-q", "--out", str(out)]
     if stop is not None:
-        args += ["--stop-time", str(stop)]
+        args += ["--stop-time", str(stop), "--no-criteria"]   # a shortened scan is not judged
     for s in sets:
         args += ["--set", s]
     r = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=600)
