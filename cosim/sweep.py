@@ -167,7 +167,8 @@ def _complete_metrics(run_dir: Path) -> dict | None:
         d = json.loads(p.read_text())
     except (OSError, ValueError):
         return None
-    return d if isinstance(d, dict) and "status" in d else None
+    # "running": the run was killed before it finished writing; it is redone
+    return d if isinstance(d, dict) and d.get("status") not in (None, "running") else None
 
 
 def _error_line(stderr: str) -> str | None:

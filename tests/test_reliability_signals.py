@@ -56,7 +56,8 @@ def test_sigkill_leaves_readable_partial_checkpoint(tmp_path):
     table = pq.read_table(part)                   # atomic rename: never half-written
     assert table.num_rows > 0
     assert json.loads(table.schema.metadata[b"cosim.incomplete"]) is True
-    assert not (out / "results.parquet").exists() and not (out / "metrics.json").exists()
+    assert not (out / "results.parquet").exists()
+    assert json.loads((out / "metrics.json").read_text()) == {"status": "running"}   # visibly incomplete
 
 
 def test_sigterm_inside_an_fmu_is_reported_as_the_interrupt(tmp_path):

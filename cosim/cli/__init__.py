@@ -3,7 +3,8 @@
 Each command module exposes ``register(app)``; packages above the framework add theirs as entry
 points of the group ``cosim.commands`` (``stability`` from :mod:`analysis.cli`, ``bench`` from
 :mod:`benchmarks.cli`), so the framework imports neither. Library code never reads ``sys.argv``; errors become
-exit codes here: :class:`InputError` -> 2 (one line, no traceback), :class:`SimulationFailed` -> 1.
+exit codes here: :class:`InputError` -> 2 (one line, no traceback), :class:`SimulationFailed` -> 1,
+an interrupt (SIGINT, SIGTERM, SIGHUP) anywhere -> 1, never 0.
 """
 from __future__ import annotations
 
@@ -34,7 +35,7 @@ for _ep in entry_points(group="cosim.commands"):
 
 def main(argv: list[str] | None = None) -> int:
     try:
-        app(args=argv, standalone_mode=False)
+        rv = app(args=argv, standalone_mode=False)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -54,7 +55,14 @@ def main(argv: list[str] | None = None) -> int:
                 show()
             return 2 if code == 2 else code
         raise
-    return 0
+    if rv == INTERRUPTED:     # Typer's code for a KeyboardInterrupt it caught: an interrupted run is a failed one
+        print("interrupted", file=sys.stderr)
+        return 1
+    return rv if isinstance(rv, int) else 0
+
+
+#: the exit code Typer returns (standalone_mode=False) for a KeyboardInterrupt
+INTERRUPTED = 130
 
 
 def entry() -> None:

@@ -96,51 +96,60 @@ def register(app: typer.Typer) -> None:
             quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar")):
         """Run a scenario: results.parquet, resolved.yaml, stats.json, metrics.json, report.html."""
         from cosim.master import run_scenario
+        from cosim.results.out_folder import default_out
         from cosim.scenario.schema import load_scenario
 
-        if master is not None and master not in ("jacobi", "gauss-seidel"):
-            raise InputError(f"--master: expected jacobi or gauss-seidel, got {master!r}")
-        if controller is not None and controller not in ("fmu", "python"):
-            raise InputError(f"--controller: expected fmu or python, got {controller!r}")
-        if step_size is not None and not step_size > 0:
-            raise InputError(f"--step-size: must be positive, got {step_size!r}")
-        if out is None:
-            name = load_scenario(scenario, list(set_ or [])).name or "run"
-            out = Path("runs") / name
-        ov = list(set_ or [])
-        prog_state = {}
-
-        def progress(t):
-            if "bar" not in prog_state:
-                from cosim.scenario.schema import load_scenario as _ls
-                sc = _ls(scenario, ov)
-                prog_state["bar"], prog_state["up"] = _progress_bar(
-                    (stop_time or sc.experiment.stop_time) - sc.experiment.start_time,
-                    sc.experiment.start_time, quiet)
-            if prog_state["up"] is not None:
-                prog_state["up"](t)
-
-        def started(m):
-            if not quiet:
-                mode = "adaptive" if m.adaptive is not None else f"{m.n_steps()} steps of {m.h:g} s"
-                typer.echo(f"running {scenario} ({m.scheme}, {mode}) -> {out}", err=True)
-
-        old_handlers = _install_signal_handlers()
+        old_handlers = _install_signal_handlers()   # from here on an interrupt fails the run (exit 1)
         try:
-            res = run_scenario(scenario, ov, out, step_size=step_size, stop_time=stop_time,
-                               master=master, adaptive=True if adaptive else None,
-                               controller=controller, progress=None if quiet else progress,
-                               on_start=started)
+            _run(scenario, step_size, stop_time, master, adaptive, set_, controller, out, quiet,
+                 run_scenario, default_out, load_scenario)
         finally:
             import signal
             for sig, h in old_handlers.items():
                 if h is not None:
                     signal.signal(sig, h)
-            bar = prog_state.get("bar")
-            if bar is not None:
-                bar.close()
-        if res.status != "ok":
-            raise SimulationFailed(f"{res.failed_component or 'run'} at t={res.failed_time_s:.9g} s: "
-                                   f"{res.reason} (results so far in {out})")
-        typer.echo(f"{out}: {res.steps} steps, {res.sim_time_s:.6g} s simulated in "
-                   f"{res.wall_time_s:.3f} s (realtime factor {res.realtime_factor:.3g})")
+
+
+def _run(scenario, step_size, stop_time, master, adaptive, set_, controller, out, quiet,
+         run_scenario, default_out, load_scenario):
+    if master is not None and master not in ("jacobi", "gauss-seidel"):
+        raise InputError(f"--master: expected jacobi or gauss-seidel, got {master!r}")
+    if controller is not None and controller not in ("fmu", "python"):
+        raise InputError(f"--controller: expected fmu or python, got {controller!r}")
+    if step_size is not None and not step_size > 0:
+        raise InputError(f"--step-size: must be positive, got {step_size!r}")
+    if out is None:
+        sc0 = load_scenario(scenario, list(set_ or []))
+        out = default_out(sc0.name, source=str(sc0.path or scenario))
+    ov = list(set_ or [])
+    prog_state = {}
+
+    def progress(t):
+        if "bar" not in prog_state:
+            from cosim.scenario.schema import load_scenario as _ls
+            sc = _ls(scenario, ov)
+            prog_state["bar"], prog_state["up"] = _progress_bar(
+                (stop_time or sc.experiment.stop_time) - sc.experiment.start_time,
+                sc.experiment.start_time, quiet)
+        if prog_state["up"] is not None:
+            prog_state["up"](t)
+
+    def started(m):
+        if not quiet:
+            mode = "adaptive" if m.adaptive is not None else f"{m.n_steps()} steps of {m.h:g} s"
+            typer.echo(f"running {scenario} ({m.scheme}, {mode}) -> {out}", err=True)
+
+    try:
+        res = run_scenario(scenario, ov, out, step_size=step_size, stop_time=stop_time,
+                           master=master, adaptive=True if adaptive else None,
+                           controller=controller, progress=None if quiet else progress,
+                           on_start=started)
+    finally:
+        bar = prog_state.get("bar")
+        if bar is not None:
+            bar.close()
+    if res.status != "ok":
+        raise SimulationFailed(f"{res.failed_component or 'run'} at t={res.failed_time_s:.9g} s: "
+                               f"{res.reason} (results so far in {out})")
+    typer.echo(f"{out}: {res.steps} steps, {res.sim_time_s:.6g} s simulated in "
+               f"{res.wall_time_s:.3f} s (realtime factor {res.realtime_factor:.3g})")

@@ -5,7 +5,7 @@ import sys
 from pathlib import Path
 from typing import Any, Callable
 
-from cosim.errors import InputError
+from cosim.errors import InputError, SimulationFailed
 from cosim.master.core import Master
 from cosim.master.result import RunResult
 from cosim.results.run_folder import checkpointing, clear_run_files, write_run
@@ -70,17 +70,47 @@ def run_scenario(path_or_name, overrides: dict | list | None = None, out_dir: Pa
     Raises :class:`InputError` on bad input; a failed run returns ``status == 'failed'``.
     """
     from cosim.scenario.schema import load_scenario
-    from cosim.system import build_system
 
     scenario = load_scenario(path_or_name, _overrides(overrides, step_size, stop_time, master, adaptive))
     _allow_local_plugins(scenario)
     prefer = None if controller is None else {"fmu": "fmu", "python": "block", "block": "block"}.get(controller)
     if controller is not None and prefer is None:
         raise InputError(f"--controller: expected fmu or python, got {controller!r}")
+    folder = None
+    if out_dir is not None:   # validated, locked and marked running before anything is built
+        from cosim.results.out_folder import RunFolder
+
+        folder = RunFolder.open(Path(out_dir))
+    try:
+        return _run(scenario, prefer, folder, progress, trace, write_report, on_start)
+    except KeyboardInterrupt as exc:   # set-up: the stepping loop turns it into a failed result
+        if folder is None:
+            raise
+        reason = f"{exc or 'interrupted (SIGINT)'} during set-up"
+        folder.mark_failed(reason)
+        if not folder.started:
+            raise
+        raise SimulationFailed(f"{reason} (nothing simulated; {folder.path})") from None
+    except BaseException as exc:
+        if folder is not None and not isinstance(exc, SimulationFailed) and folder.metrics is None:
+            folder.mark_failed(f"{type(exc).__name__}: {exc}".splitlines()[0])
+        raise
+    finally:
+        if folder is not None:
+            folder.release()
+
+
+def _run(scenario, prefer, folder, progress, trace, write_report, on_start) -> RunResult:
+    from cosim.system import build_system
+
     system = build_system(scenario, prefer=prefer)
-    if out_dir is not None:
-        clear_run_files(Path(out_dir))
-        progress = checkpointing(progress, Path(out_dir), scenario)
+    if folder is not None:
+        try:
+            folder.start(clear_run_files)
+        except BaseException:
+            system.terminate()
+            raise
+        progress = checkpointing(progress, folder.path, scenario)
     try:
         m = Master.from_scenario(scenario, system, progress=progress, trace=trace)
         progress_owner = getattr(progress, "bind", None)
@@ -96,7 +126,7 @@ def run_scenario(path_or_name, overrides: dict | list | None = None, out_dir: Pa
     if bad is not None:   # a block rejected its parameters while initialising: bad input, exit 2
         raise InputError(f"{scenario.path or scenario.name}: system.components.{result.failed_component}"
                          f".parameters: {bad}")
-    if out_dir is not None:
+    if folder is not None:
         fmus = {n: c.source for n, c in system.components.items() if c.kind == "fmu"}
-        write_run(result, scenario, Path(out_dir), write_report=write_report, fmus=fmus)
+        write_run(result, scenario, folder.path, write_report=write_report, fmus=fmus, folder=folder)
     return result

@@ -22,7 +22,7 @@ __all__ = ["RUN_FILES", "clear_run_files", "checkpointing", "write_run"]
 
 #: files of a previous run that a new run into the same folder removes first
 RUN_FILES = ("results.parquet", "results.partial.parquet", "metrics.json", "stats.json",
-             "resolved.yaml", "report.html")
+             "resolved.yaml", "report.html", "provenance.json")
 
 #: the master's own keys in metrics.json: kept as measured, never replaced by derived metrics
 _MASTER_KEYS = ("status", "master", "step_size_s", "sim_time_s", "wall_time_s", "realtime_factor",
@@ -95,33 +95,67 @@ def _metrics(result: "RunResult", scenario, stats: dict[str, Any]) -> dict[str, 
 
 
 def write_run(result: "RunResult", scenario, out: Path, write_report: bool = True,
-              fmus: dict[str, str] | None = None) -> None:
+              fmus: dict[str, str] | None = None, folder=None) -> None:
     """results.parquet, resolved.yaml, stats.json, metrics.json (cosim.results.metrics), provenance.json
-    (package versions, commit, the GUIDs of the FMUs ``fmus``: component -> path) and report.html."""
+    (package versions, commit, the GUIDs of the FMUs ``fmus``: component -> path) and report.html.
+
+    ``folder`` (:class:`~cosim.results.out_folder.RunFolder`) is the locked folder whose
+    ``metrics.json`` says ``running``. An interrupt or an I/O error (disk full) while writing keeps
+    every file already written, records the run as failed in ``metrics.json`` (if that write still
+    succeeds) and raises :class:`~cosim.errors.SimulationFailed` (exit 1).
+    """
+    from cosim.errors import SimulationFailed
+    from cosim.results.out_folder import RunFolder
+
+    if folder is None:
+        folder = RunFolder.open(out)
+        try:
+            folder.start()
+            return write_run(result, scenario, out, write_report, fmus, folder)
+        finally:
+            folder.release()
     import yaml
 
     from cosim.results.provenance import write_provenance
     from cosim.results.recorder import write_json_atomic
 
-    out.mkdir(parents=True, exist_ok=True)
     result.out_dir = out
     stats = result.stats()
-    if result.recorder is not None:
-        result.recorder.write_parquet(out / "results.parquet", {"cosim.stats": stats,
-                                                                "cosim.scenario.schema": scenario.name})
-    write_atomic(out / "resolved.yaml", yaml.safe_dump(scenario.to_dict(), sort_keys=False))
-    write_json_atomic(out / "stats.json", stats)
-    write_json_atomic(out / "metrics.json", _metrics(result, scenario, stats))
-    write_provenance(out, fmus=fmus or {}, command=sys.argv)
+    stage = "results.parquet"
     try:
-        (out / "results.partial.parquet").unlink()
-    except FileNotFoundError:
-        pass
-    if write_report:
-        from cosim.report import write_report as _write_report
-
+        if result.recorder is not None:
+            result.recorder.write_parquet(out / "results.parquet", {"cosim.stats": stats,
+                                                                    "cosim.scenario.schema": scenario.name})
+        stage = "resolved.yaml"
+        write_atomic(out / "resolved.yaml", yaml.safe_dump(scenario.to_dict(), sort_keys=False))
+        stage = "stats.json"
+        write_json_atomic(out / "stats.json", stats)
+        stage = "metrics.json"
+        metrics = _metrics(result, scenario, stats)
+        folder.metrics = metrics
+        folder.write_metrics(metrics)
+        stage = "provenance.json"
+        write_provenance(out, fmus=fmus or {}, command=sys.argv)
         try:
-            _write_report(out)
-        except Exception as exc:  # noqa: BLE001 - the report is derived from the files above
-            print(f"warning: cosim.report.write_report failed: {type(exc).__name__}: {exc}",
-                  file=sys.stderr)
+            (out / "results.partial.parquet").unlink()
+        except FileNotFoundError:
+            pass
+        if write_report:
+            from cosim.report import write_report as _write_report
+
+            stage = "report.html"
+            try:
+                _write_report(out)
+            except (OSError, KeyboardInterrupt):
+                raise
+            except Exception as exc:  # noqa: BLE001 - the report is derived from the files above
+                print(f"warning: cosim.report.write_report failed: {type(exc).__name__}: {exc}",
+                      file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        reason = f"{exc or 'interrupted (SIGINT)'} while writing {stage}"
+        folder.mark_failed(reason, stats)
+        raise SimulationFailed(f"{reason} (files written so far in {out})") from None
+    except OSError as exc:
+        reason = f"cannot write {stage}: {exc.strerror or exc}"
+        folder.mark_failed(reason, stats)
+        raise SimulationFailed(f"{reason} (files written so far in {out})") from None

@@ -1,0 +1,135 @@
+"""Interrupts outside the stepping loop (set-up, writing) never exit 0, and the run folder is either
+complete (metrics.json ok/failed, every file) or visibly incomplete (metrics.json running/failed)."""
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import cosim.results.provenance as provenance
+import cosim.system as system_mod
+from cosim.cli import main
+from support import TWO_MASS
+
+ROOT = Path(__file__).resolve().parents[1]
+SHORT = ["--stop-time", "0.05", "-q"]
+
+
+def metrics(out):
+    return json.loads((out / "metrics.json").read_text())
+
+
+def test_typer_interrupt_code_is_not_dropped(monkeypatch, capsys):
+    """A KeyboardInterrupt Typer catches (its exit 130) is a failed command: exit 1."""
+    import cosim.scenario.schema as schema
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(schema, "load_scenario", boom)
+    assert main(["run", TWO_MASS, "--out", "/nonexistent-never-used", "-q"]) == 1
+    assert "interrupted" in capsys.readouterr().err
+
+
+def test_interrupt_while_building_leaves_previous_run_and_exits_1(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    assert main(["run", TWO_MASS, "--out", str(out), *SHORT]) == 0
+    before = metrics(out)
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt("interrupted (SIGTERM)")
+
+    monkeypatch.setattr(system_mod, "build_system", boom)
+    assert main(["run", TWO_MASS, "--out", str(out), *SHORT]) == 1
+    assert metrics(out) == before and (out / "results.parquet").is_file()   # untouched, complete
+
+
+@pytest.mark.parametrize("stage", ["provenance", "report"])
+def test_interrupt_while_writing_marks_the_run_failed(tmp_path, monkeypatch, capsys, stage):
+    import cosim.report as report
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt("interrupted (SIGINT)")
+
+    if stage == "provenance":
+        monkeypatch.setattr(provenance, "write_provenance", boom)
+    else:
+        monkeypatch.setattr(report, "write_report", boom)
+    out = tmp_path / "out"
+    assert main(["run", TWO_MASS, "--out", str(out), *SHORT]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "interrupted (SIGINT) while writing" in err
+    m = metrics(out)
+    assert m["status"] == "failed" and "interrupted (SIGINT) while writing" in m["reason"]
+    assert m["steps"] == 50                               # what was computed is kept
+    assert (out / "results.parquet").is_file()
+    assert not [p for p in os.listdir(out) if p.endswith(".part")]
+
+
+def test_disk_full_while_writing_results_is_a_failed_run(tmp_path, monkeypatch, capsys):
+    import errno
+
+    import cosim.results.recorder as recorder
+
+    def full(self, path, meta=None):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(recorder.Recorder, "write_parquet", full)
+    out = tmp_path / "out"
+    assert main(["run", TWO_MASS, "--out", str(out), *SHORT]) == 1
+    assert "Traceback" not in capsys.readouterr().err
+    m = metrics(out)
+    assert m["status"] == "failed" and "No space left on device" in m["reason"]
+    assert "results.parquet" in m["reason"] and m["steps"] == 50
+
+
+def test_disk_full_while_writing_the_report_is_a_failed_run(tmp_path, monkeypatch):
+    import errno
+
+    import cosim.report.html as html
+
+    def full(path, text):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(html, "_write", full)
+    out = tmp_path / "out"
+    assert main(["run", TWO_MASS, "--out", str(out), *SHORT]) == 1
+    m = metrics(out)
+    assert m["status"] == "failed" and "report.html" in m["reason"]
+    assert (out / "results.parquet").is_file() and not (out / "report.html").exists()
+
+
+def test_signals_at_random_moments_never_exit_0(tmp_path):
+    """SIGINT/SIGTERM at random moments of set-up, stepping and writing of a short run: the exit is
+    never 0 unless the run finished first, never a crash by signal other than the one sent, and
+    metrics.json (if any) is ok only beside a complete folder."""
+    rng = random.Random(17)
+    outcomes = {}
+    for i in range(6):
+        sig = (signal.SIGINT, signal.SIGTERM)[i % 2]
+        out = tmp_path / f"o{i}"
+        p = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", TWO_MASS, "--stop-time", "0.5",
+                              "--out", str(out), "-q"], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+        time.sleep(rng.uniform(0.0, 3.0))
+        p.send_signal(sig)
+        _, err = p.communicate(timeout=120)
+        assert "Traceback" not in err, err
+        assert p.returncode in (0, 1, -sig), (p.returncode, err)
+        if (out / "metrics.json").is_file():
+            st = metrics(out)["status"]
+            assert st in ("ok", "failed", "running")
+            if st == "ok":      # finished before the signal (which may then land at shut-down)
+                assert (out / "report.html").is_file() and (out / "provenance.json").is_file()
+            if p.returncode == 0:
+                assert st == "ok"
+            if p.returncode == 1:
+                assert st == "failed"
+        outcomes[p.returncode] = outcomes.get(p.returncode, 0) + 1
+    assert sum(outcomes.values()) == 6
