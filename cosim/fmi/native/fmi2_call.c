@@ -19,8 +19,12 @@
 
 #include "fmi2Functions.h"
 
-/* -- logger: formats the FMU's printf-style message and hands it, with the instance's
- * componentEnvironment, to one Python dispatcher. fmpy's logger proxy keeps a single global
+/* -- logger: hands the FMU's message, with the instance's componentEnvironment, to one Python
+ * dispatcher. The message is never used as a format: an FMU (pythonfmu's binary among them) may
+ * pass text it did not write ("%s%n" in a string parameter) as the format, and formatting it would
+ * read arguments that were never passed. So the message is copied as text, with the one escape
+ * that needs no argument, "%%", read as "%" (the own runtime escapes every '%' so); conversions
+ * with arguments ("%g") are shown literally, as fmpy's own logger does. fmpy's logger proxy keeps a single global
  * target, so with several FMUs every message went to the last instance's logger (and to a freed
  * callback once that instance was gone). */
 static PyObject *dispatch = NULL;   /* callable(env: int, status: int, category: str, message: str) */
@@ -30,10 +34,14 @@ static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status
 {
     (void)instance;
     char buf[4096];
-    va_list ap;
-    va_start(ap, message);
-    vsnprintf(buf, sizeof buf, message ? message : "", ap);
-    va_end(ap);
+    size_t k = 0;
+    const char *src = message ? message : "";
+    for (size_t i = 0; src[i] != '\0' && k + 1 < sizeof buf; i++) {
+        buf[k++] = src[i];
+        if (src[i] == '%' && src[i + 1] == '%')
+            i++;
+    }
+    buf[k] = '\0';
     PyGILState_STATE gil = PyGILState_Ensure();
     if (dispatch != NULL) {
         PyObject *e = PyLong_FromVoidPtr(env);
