@@ -58,7 +58,9 @@ def register(app: typer.Typer) -> None:
                 typer.echo(f"ratio 2 workers / 1 worker  {x:5.2f}   goal >= 1.7  {'OK' if x >= 1.7 else 'MISS'}")
             return
         if out is None:
-            out = Path("sweeps") / (load_scenario(scenario).name or "sweep")
+            from cosim.results.out_folder import default_out
+            sc0 = load_scenario(scenario)
+            out = default_out(sc0.name or "sweep", "sweeps", source=str(sc0.path or scenario))
 
         def prog(rec):
             if not quiet:

@@ -76,9 +76,9 @@ class RunFolder:
         label = f"--out {str(path)!r}"
         if "\x00" in str(path):
             raise InputError(f"{label}: contains a NUL character")
-        if path.exists() and not path.is_dir():
-            raise InputError(f"{label}: exists and is not a folder")
         try:
+            if path.exists() and not path.is_dir():
+                raise InputError(f"{label}: exists and is not a folder")
             path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InputError(f"{label}: cannot create the folder ({_why(exc)})") from None
