@@ -379,6 +379,9 @@ class Master:
                 raise
         finally:
             self.system.terminate()
+        if status == "ok" and wd is not None and wd.fired is not None:
+            # a component caught the StepTimeout (``except Exception``) and went on: the verdict stands
+            status, reason, comp_failed, t_failed = "failed", self._timeout_reason(), wd.fired[0], wd.fired[1]
         return self._result(status, reason, comp_failed, t_failed, hmin, hmax,
                             _time.perf_counter() - wall0)
 

@@ -68,7 +68,8 @@ class Faulty(Block):
 
     ``fault`` (String): ``raise`` (do_step raises), ``nan`` / ``inf`` (output becomes NaN / inf),
     ``hang`` (do_step never returns: short sleeps in a loop), ``spin`` (busy loop), ``hang_init``
-    (initialisation never returns), ``none``.
+    (initialisation never returns), ``swallow`` (0.6 s of sleeps that swallow any Exception),
+    ``none``.
     """
 
     model_name = "Faulty"
@@ -109,4 +110,11 @@ class Faulty(Block):
             if f == "spin":
                 while True:
                     pass
+            if f == "swallow":                  # 0.6 s of sleeps, catching whatever interrupts them
+                end = time.perf_counter() + 0.6
+                while time.perf_counter() < end:
+                    try:
+                        time.sleep(0.002)
+                    except Exception:           # noqa: BLE001 - the careless block under test
+                        pass
         v[3] += h * v[2]
