@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import datetime as _dt
-import html
 import json
 import math
 import re
@@ -89,7 +88,7 @@ def _sections(builders, *args, prefix: str = "") -> list[dict[str, Any]]:
         try:
             fig, note = fn(*args)
         except Exception as exc:  # a plot must never break the report
-            fig, note = None, f"plot failed: {html.escape(type(exc).__name__)}: {html.escape(str(exc))}"
+            fig, note = None, f"plot failed: {type(exc).__name__}: {exc}"   # text: the template escapes it
         title = ((fig.layout.title.text if fig is not None else None) or plots.TITLES.get(key)
                  or key.replace("-", " "))
         if fig is not None:  # the section heading carries the title

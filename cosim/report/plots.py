@@ -11,6 +11,7 @@ import re
 from typing import Sequence
 
 import numpy as np
+from markupsafe import Markup
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
@@ -57,8 +58,12 @@ def _layout(fig: go.Figure, title: str, height: int = 420) -> go.Figure:
     return fig
 
 
-def _missing(*names: str) -> str:
-    return "not shown: missing column(s) " + ", ".join(f"<code>{n}</code>" for n in names)
+def _missing(*names: str) -> Markup:
+    """The note for a plot whose columns are missing. The names come from the scenario (a shared
+    run folder's ``resolved.yaml`` included), so each is escaped; the note is Markup, and every
+    other note is plain text that the template escapes."""
+    return Markup("not shown: missing column(s) ") + Markup(", ").join(
+        Markup("<code>%s</code>") % n for n in names)
 
 
 def _cfg(run: RunData) -> MetricsConfig:
