@@ -28,6 +28,9 @@ from cosim.system import System
 
 __all__ = ["Slot", "Bond", "Plan", "select_columns"]
 
+#: longest multi-rate pattern (base steps) the master tabulates
+MAX_PERIOD = 1_000_000
+
 
 def select_columns(system: System, patterns: Sequence[str], file: str = "") -> list[tuple[str, str]]:
     """(component, variable) pairs matching ``comp.var`` fnmatch patterns; empty = all outputs."""
@@ -181,6 +184,10 @@ class Plan:
         L = 1
         for m in system.multiples.values():
             L = L * m // gcd(L, m)
+        if L > MAX_PERIOD:   # the table below has L entries
+            raise InputError(f"system: the step multiples {dict(system.multiples)} repeat only every "
+                             f"{L} base steps (at most {MAX_PERIOD}); pick multiples with a smaller "
+                             f"common multiple")
         #: base steps after which the multi-rate pattern repeats
         self.period = L
         #: per residue k mod period: the components due at base step k, in step order

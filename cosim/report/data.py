@@ -130,11 +130,8 @@ def load_run(run_dir: Path | str) -> RunData:
             if p.suffix == ".json":
                 scenario = _read_json(p)
             else:
-                import yaml
-                try:
-                    scenario = yaml.safe_load(p.read_text())
-                except (OSError, yaml.YAMLError) as exc:
-                    raise InputError(f"{p}: cannot read YAML ({str(exc).splitlines()[0]})") from None
+                from cosim.scenario.typed import read_yaml_file
+                scenario = read_yaml_file(p, "resolved scenario")   # bounded: the folder may be shared
             break
     if scenario is not None and not isinstance(scenario, dict):
         notes.append("resolved scenario is not a mapping; shown as is")

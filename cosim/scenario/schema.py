@@ -79,12 +79,17 @@ from typing import Any, Literal
 import yaml
 
 from cosim.scenario.overrides import apply_overrides
-from cosim.scenario.typed import load_typed, load_yaml, to_plain
+from cosim.scenario.typed import check_range, load_typed, load_yaml, read_yaml_file, to_plain
 from cosim.errors import InputError
 
 __all__ = ["Scenario", "ComponentSpec", "ConnectionSpec", "BondSpec", "SystemSpec",
            "ExperimentSpec", "AdaptiveSpec", "load_scenario", "resolve_scenario_path",
            "register_section", "SECTIONS", "SCENARIO_DIR", "ROOT"]
+
+#: largest ``step_multiple`` of a component, and most base steps of one run: beyond them a run
+#: allocates without bound or never ends, so they are refused as bad input up front
+MAX_STEP_MULTIPLE = 100_000
+MAX_STEPS = 1e10
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 ROOT = Path(__file__).resolve().parents[2]
@@ -123,8 +128,8 @@ class ComponentSpec:
             raise InputError(f"{file}: {key}: needs 'fmu' or 'block'")
         if self.block is not None and ":" not in self.block:
             raise InputError(f"{file}: {key}.block: expected 'module:Class', got {self.block!r}")
-        if self.step_multiple < 1:
-            raise InputError(f"{file}: {key}.step_multiple: must be >= 1, got {self.step_multiple}")
+        check_range(file, f"{key}.step_multiple", self.step_multiple, ge=1, le=MAX_STEP_MULTIPLE)
+        check_range(file, f"{key}.step_size", self.step_size, gt=0)
         if self.use == "fmu" and self.fmu is None or self.use == "block" and self.block is None:
             raise InputError(f"{file}: {key}.use: {self.use!r} selected but no {self.use!r} source given")
 
@@ -177,9 +182,11 @@ class AdaptiveSpec:
 
     def validate(self, file, key):
         for n in ("tolerance", "h_min", "h_max", "h_initial", "energy_tolerance"):
-            v = getattr(self, n)
-            if v is not None and not v > 0:
-                raise InputError(f"{file}: {key}.{n}: must be positive, got {v!r}")
+            check_range(file, f"{key}.{n}", getattr(self, n), gt=0)
+        check_range(file, f"{key}.safety", self.safety, gt=0, le=1)
+        check_range(file, f"{key}.max_growth", self.max_growth, gt=1, le=100)
+        if self.h_min is not None and self.h_max is not None and self.h_max < self.h_min:
+            raise InputError(f"{file}: {key}.h_max: must be >= h_min ({self.h_min!r}), got {self.h_max!r}")
 
 
 @dataclass
@@ -209,8 +216,14 @@ class ExperimentSpec:
         if not self.stop_time > self.start_time:
             raise InputError(f"{file}: {k}stop_time: must exceed start_time ({self.start_time}), "
                              f"got {self.stop_time!r}")
-        if self.record_every < 1:
-            raise InputError(f"{file}: {k}record_every: must be >= 1")
+        span = self.stop_time - self.start_time
+        check_range(file, f"{k}step_size", self.step_size, gt=0, le=span,
+                    what=f"must be in (0, stop_time - start_time = {span:g} s]")
+        n = span / self.step_size
+        if not n <= MAX_STEPS:
+            raise InputError(f"{file}: {k}step_size: {self.step_size!r} s makes {n:.3g} steps from "
+                             f"{self.start_time:g} to {self.stop_time:g} s (at most {MAX_STEPS:.0e})")
+        check_range(file, f"{k}record_every", self.record_every, ge=1)
 
 
 @dataclass
@@ -253,10 +266,7 @@ def load_scenario(path_or_name: str | Path, overrides: dict[str, Any] | list[str
     """Load, override and type-check a scenario. Errors are :class:`InputError` naming file and key."""
     path = resolve_scenario_path(path_or_name)
     file = str(path)
-    try:
-        data = load_yaml(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise InputError(f"{file}: not valid YAML: {str(exc).splitlines()[0]}") from None
+    data = read_yaml_file(path, "scenario") or {}
     if not isinstance(data, dict):
         raise InputError(f"{file}: top level must be a mapping")
     data = apply_overrides(data, overrides, file)

@@ -11,13 +11,14 @@ Supported annotations: ``float`` (ints accepted), ``int``, ``bool``, ``str``, ``
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
 import types
 from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
 
 from cosim.errors import InputError
 
-__all__ = ["load_typed", "to_plain", "parse_scalar"]
+__all__ = ["load_typed", "to_plain", "parse_scalar", "load_yaml", "read_yaml_file", "check_range"]
 
 _HINTS: dict[type, dict[str, Any]] = {}
 
@@ -126,12 +127,39 @@ def load_typed(tp: Any, data: Any, file: str = "", key: str = "") -> Any:
     if tp is float:
         if isinstance(data, bool) or not isinstance(data, (int, float)):
             raise _fail(file, key, f"expected a number, got {data!r}")
-        return float(data)
+        try:
+            return float(data)
+        except OverflowError:      # an integer beyond the float range (hundreds of digits)
+            raise _fail(file, key, f"number out of range, got an integer of {len(str(abs(data)))} digits") from None
     if tp is str:
         if not isinstance(data, str):
             raise _fail(file, key, f"expected a string, got {data!r}")
         return data
     raise _fail(file, key, f"unsupported annotation {tp!r}")
+
+
+def check_range(file: str, key: str, value: Any, *, gt: float | None = None,
+                ge: float | None = None, lt: float | None = None, le: float | None = None,
+                finite: bool = True, what: str = "") -> None:
+    """The one range check of typed configuration: ``value`` (a number, or None = not given: no
+    check) must be finite (unless ``finite=False``; NaN never passes) and lie within the given
+    bounds; else InputError naming file, key and value, e.g. ``x.yaml: experiment.adaptive.safety:
+    must be in (0, 1], got -1.0``."""
+    if value is None:
+        return
+    v = float(value)
+    ok = v == v and (not finite or math.isfinite(v))
+    ok = ok and (gt is None or v > gt) and (ge is None or v >= ge)
+    ok = ok and (lt is None or v < lt) and (le is None or v <= le)
+    if not ok:
+        lo = f"({gt:g}" if gt is not None else f"[{ge:g}" if ge is not None else "(-inf"
+        hi = f"{lt:g})" if lt is not None else f"{le:g}]" if le is not None else "inf)"
+        rng = what or (f"must be > {gt:g}" if gt is not None and lt is None and le is None else
+                       f"must be >= {ge:g}" if ge is not None and lt is None and le is None else
+                       f"must be in {lo}, {hi}")
+        if finite and lt is None and le is None:
+            rng += " and finite"
+        raise _fail(file, key, f"{rng}, got {value!r}")
 
 
 def to_plain(obj: Any) -> Any:
@@ -147,14 +175,72 @@ def to_plain(obj: Any) -> Any:
     return obj
 
 
+#: limits of the YAML loader: nesting depth, and nodes after expanding aliases (a "billion laughs"
+#: document is a few lines that expand to 10^9 nodes); a scenario is far below both
+YAML_MAX_DEPTH = 64
+YAML_MAX_NODES = 200_000
+#: largest scenario file read (bytes)
+YAML_MAX_BYTES = 8 * 2**20
+
+
 def yaml_loader():
-    """A SafeLoader that also reads ``1e-3`` / ``5E+2`` as floats (YAML 1.2; PyYAML's 1.1 wants a dot)."""
+    """A SafeLoader that also reads ``1e-3`` / ``5E+2`` as floats (YAML 1.2; PyYAML's 1.1 wants a dot),
+    refuses duplicate keys, nesting deeper than :data:`YAML_MAX_DEPTH` and documents that expand
+    (aliases followed) to more than :data:`YAML_MAX_NODES` nodes; each refusal is a
+    ``yaml.YAMLError`` with the position."""
     import re
 
     import yaml
+    from yaml.constructor import ConstructorError
+    from yaml.composer import ComposerError
 
     class Loader(yaml.SafeLoader):
-        pass
+        _depth = 0
+
+        def compose_node(self, parent, index):
+            self._depth += 1
+            try:
+                if self._depth > YAML_MAX_DEPTH:
+                    raise ComposerError(None, None, f"nested deeper than {YAML_MAX_DEPTH} levels",
+                                        self.peek_event().start_mark)
+                return super().compose_node(parent, index)
+            finally:
+                self._depth -= 1
+
+        def construct_document(self, node):
+            _check_size(node)
+            return super().construct_document(node)
+
+        def construct_mapping(self, node, deep=False):
+            if isinstance(node, yaml.MappingNode):   # explicit keys only: a merge (<<) may be overridden
+                seen = set()
+                for k, _ in node.value:
+                    key = k.value if isinstance(k, yaml.ScalarNode) else None
+                    if k.tag == "tag:yaml.org,2002:merge":
+                        continue
+                    if key is not None and (k.tag, key) in seen:
+                        raise ConstructorError(None, None, f"duplicate key {key!r}", k.start_mark)
+                    seen.add((k.tag, key))
+            return super().construct_mapping(node, deep=deep)
+
+    def _check_size(root):
+        sizes: dict[int, int] = {}
+        stack = [(root, False)]
+        while stack:                        # post-order, iterative, shared nodes counted per use
+            node, done = stack.pop()
+            if id(node) in sizes and not done:
+                continue
+            kids = ([n for kv in node.value for n in kv] if isinstance(node, yaml.MappingNode)
+                    else list(node.value) if isinstance(node, yaml.SequenceNode) else [])
+            if done:
+                n = 1 + sum(sizes.get(id(c), 0) for c in kids)
+                sizes[id(node)] = n
+                if n > YAML_MAX_NODES:
+                    raise ConstructorError(None, None, f"expands to more than {YAML_MAX_NODES} "
+                                           "nodes (aliases followed)", node.start_mark)
+                continue
+            stack.append((node, True))
+            stack.extend((c, False) for c in kids if id(c) not in sizes)
 
     Loader.add_implicit_resolver(
         "tag:yaml.org,2002:float",
@@ -167,10 +253,42 @@ def yaml_loader():
     return Loader
 
 
+_LOADER = None
+
+
 def load_yaml(text: str) -> Any:
+    global _LOADER
     import yaml
 
-    return yaml.load(text, Loader=yaml_loader())
+    if _LOADER is None:
+        _LOADER = yaml_loader()
+    return yaml.load(text, Loader=_LOADER)
+
+
+def read_yaml_file(path, what: str = "") -> Any:
+    """Read and parse a YAML file with :func:`load_yaml`. Anything unreadable (missing, too large,
+    not UTF-8 text, invalid or refused YAML) is an :class:`InputError` naming the file."""
+    import yaml
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            raw = f.read(YAML_MAX_BYTES + 1)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    if len(raw) > YAML_MAX_BYTES:
+        raise InputError(f"{path}: larger than {YAML_MAX_BYTES // 2**20} MiB; not a {what or 'YAML file'}")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+    try:
+        return load_yaml(text)
+    except yaml.YAMLError as exc:
+        raise InputError(f"{path}: not valid YAML: {' '.join(str(exc).split())}") from None
+    except RecursionError:
+        raise InputError(f"{path}: not valid YAML: nested too deeply") from None
 
 
 def __getattr__(name: str) -> Any:
