@@ -133,3 +133,27 @@ def test_signals_at_random_moments_never_exit_0(tmp_path):
                 assert st == "failed"
         outcomes[p.returncode] = outcomes.get(p.returncode, 0) + 1
     assert sum(outcomes.values()) == 6
+
+
+def test_disk_full_during_checkpoints_keeps_the_run_going(tmp_path, monkeypatch, capsys):
+    import errno
+
+    import cosim.results.recorder as recorder
+
+    real = recorder.Recorder.write_parquet
+    tried = []
+
+    def full_for_partials(self, path, meta=None):
+        if Path(path).name == "results.partial.parquet":
+            tried.append(path)
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(self, path, meta)
+
+    monkeypatch.setattr(recorder.Recorder, "write_parquet", full_for_partials)
+    out = tmp_path / "out"
+    assert main(["run", TWO_MASS, "--out", str(out), "--stop-time", "0.3", "-q",
+                 "--set", "experiment.checkpoint_s=1e-9"]) == 0
+    err = capsys.readouterr().err
+    assert len(tried) > 1 and err.count("warning: checkpoint") == 1 and "Traceback" not in err
+    m = metrics(out)
+    assert m["status"] == "ok" and m["steps"] == 300 and (out / "results.parquet").is_file()

@@ -58,10 +58,15 @@ def checkpointing(progress, out: Path, scenario):
         now = _time.perf_counter()
         m = state["m"]
         if now >= state["next"] and m is not None:
-            out.mkdir(parents=True, exist_ok=True)
-            m.recorder.write_parquet(out / "results.partial.parquet",
-                                     {"cosim.incomplete": True, "cosim.scenario.schema": scenario.name,
-                                      "cosim.sim_time_s": m.t - m.t0})
+            try:
+                m.recorder.write_parquet(out / "results.partial.parquet",
+                                         {"cosim.incomplete": True, "cosim.scenario.schema": scenario.name,
+                                          "cosim.sim_time_s": m.t - m.t0})
+            except OSError as exc:   # disk full: the run goes on (its rows are in memory); said once
+                if not state.get("warned"):
+                    print(f"warning: checkpoint {out / 'results.partial.parquet'} not written "
+                          f"({exc.strerror or exc}); the run goes on", file=sys.stderr)
+                    state["warned"] = True
             state["next"] = _time.perf_counter() + every
 
     tick.bind = lambda m: state.__setitem__("m", m)
