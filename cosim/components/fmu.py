@@ -25,8 +25,9 @@ _EXTRACTED: dict[tuple[str, float], str] = {}
 _MODEL_DESC: dict[str, Any] = {}
 
 
-def extracted_fmu(path: Path) -> tuple[str, Any]:
-    """``(unzip_dir, model_description)``: each FMU file is extracted once per process.
+def extracted_fmu(path: Path, label: str = "") -> tuple[str, Any]:
+    """``(unzip_dir, model_description)``: each FMU file is extracted once per process, checked
+    (:mod:`cosim.fmi.archive`; InputError naming ``label``) and removed when the process ends.
 
     pythonfmu FMUs run in the host interpreter, so every instance of one FMU file must share
     one extraction (the cache key is the resolved path and its modification time).
@@ -37,9 +38,18 @@ def extracted_fmu(path: Path) -> tuple[str, Any]:
     key = (p, os.path.getmtime(p))
     d = _EXTRACTED.get(key)
     if d is None:
+        from cosim.fmi.archive import check_extracted
+
         d = extract(p)
+        fmu_runtime.remove_at_exit(d)        # the extracted copy goes when the process ends
+        try:
+            md = read_model_description(p)
+            check_extracted(d, md, label or p)   # before any of its code is loaded
+        except BaseException:
+            fmu_runtime.remove_now(d)
+            raise
         _EXTRACTED[key] = d
-        _MODEL_DESC[d] = read_model_description(p)
+        _MODEL_DESC[d] = md
         fmu_runtime.note_fmu_opened()
     return d, _MODEL_DESC[d]
 
@@ -106,7 +116,9 @@ class FMUComponent(Component):
             raise InputError(f"{key or name}.fmu: FMU file {str(path)!r} not found "
                              f"(build it with `cosim build`)")
         try:
-            unzip, md = extracted_fmu(path)
+            unzip, md = extracted_fmu(path, f"{key or name}.fmu: {str(path)!r}")
+        except InputError:
+            raise
         except Exception as exc:  # noqa: BLE001 - corrupt file
             raise InputError(f"{key or name}.fmu: cannot read {str(path)!r}: {exc}") from None
         if md.coSimulation is None:

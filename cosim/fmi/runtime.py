@@ -129,6 +129,33 @@ def note_fmu_opened() -> None:
     _fmu_opened = True
 
 
+_REMOVE_AT_EXIT: list[str] = []
+
+
+def remove_at_exit(folder: str) -> None:
+    """Remove ``folder`` (an extracted FMU) when the process ends: :func:`exit_process`, or the
+    interpreter's exit for library use."""
+    if not _REMOVE_AT_EXIT:
+        import atexit
+
+        atexit.register(_remove_all)
+    _REMOVE_AT_EXIT.append(folder)
+
+
+def remove_now(folder: str) -> None:
+    import shutil
+
+    shutil.rmtree(folder, ignore_errors=True)
+    if folder in _REMOVE_AT_EXIT:
+        _REMOVE_AT_EXIT.remove(folder)
+
+
+def _remove_all() -> None:
+    # a loaded library stays mapped after its file is removed (Linux), so this is safe at exit
+    while _REMOVE_AT_EXIT:
+        remove_now(_REMOVE_AT_EXIT[-1])
+
+
 def exit_process(code: int) -> None:
     """End a command-line process with ``code``.
 
@@ -137,6 +164,7 @@ def exit_process(code: int) -> None:
     finished run's exit code into -6. Every result file is already written atomically at this
     point, so the process flushes its streams and leaves without finalisation.
     """
+    _remove_all()
     if _fmu_opened:
         sys.stdout.flush()
         sys.stderr.flush()
