@@ -123,6 +123,10 @@ class Block:
             raise BlockError(f"{self.model_name}: duplicate variable names {sorted(dup)}")
         self.vr: dict[str, int] = {n: i for i, n in enumerate(names)}
         self.values: list[Any] = [v.start for v in self.variables]
+        #: per value reference, 1 if set_real may write it (a Real that is not an output): FMI
+        #: setters write inputs and parameters only (the native runtime reads this too)
+        self.settable_real = bytes(int(v.type == "Real" and v.causality != "output")
+                                   for v in self.variables)
         self.time = 0.0
         self.initialized = False
 
@@ -153,12 +157,21 @@ class Block:
         return [v[i] for i in vrs]
 
     def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None:
-        v = self.values
+        v, ok = self.values, self.settable_real
         for i, x in zip(vrs, values):
+            if not (0 <= i < len(ok) and ok[i]):
+                raise BlockError(self._not_settable(i, "Real"))
             x = float(x)
             if math.isnan(x):
                 raise BlockError(f"{self.model_name}: NaN given for {self.variables[i].name!r}")
             v[i] = x
+
+    def _not_settable(self, i, typ: str) -> str:
+        if not (isinstance(i, int) and 0 <= i < len(self.variables)):
+            return f"{self.model_name}: no variable with value reference {i!r}"
+        var = self.variables[i]
+        return (f"{self.model_name}: {var.name!r} is a {var.type} {var.causality}; "
+                f"set{typ} writes {typ} inputs and parameters only")
 
     get_integer = get_boolean = get_string = get_real
 

@@ -133,11 +133,10 @@ def test_bad_references_and_unsupported_calls_are_errors_with_a_reason(probe_fmu
     with pytest.raises(Exception, match="fmi2Reset"):
         s.reset()
     assert any("fmi2Reset is not supported" in m for _, _, m in log), log
-    # a bad reference in setReal is the shell's deferred error, as a NaN is: the next doStep fails
-    s.setReal([9999], [1.0])
-    with pytest.raises(Exception, match="fmi2DoStep"):
-        s.doStep(0.0, H)
-    assert any(st == 3 and "IndexError" in m for st, _, m in log), log
+    # a bad reference in setReal is refused at once (nothing is stored), as an output is
+    with pytest.raises(Exception, match="fmi2SetReal"):
+        s.setReal([9999], [1.0])
+    assert any(st == 3 and "value reference 9999 is not a Real input" in m for st, _, m in log), log
     assert math.isfinite(s.getReal([vr["probe.position[3]"]])[0])   # still answers
     s.freeInstance()
 

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import importlib
 import inspect
-import pickle
 import shutil
 import tempfile
 import uuid
@@ -130,13 +129,16 @@ class BlockSlave(Fmi2Slave):
     def _set_fmu_state(self, state):
         self.block.set_state(state["block"])
 
+    # Data only, with a version header (cosim.fmi.state_codec): a saved state is never code.
     @staticmethod
     def _fmu_state_to_bytes(state) -> bytes:
-        return pickle.dumps(state)
+        from cosim.fmi.state_codec import encode_state
+        return encode_state(state)
 
     @staticmethod
     def _fmu_state_from_bytes(data: bytes):
-        return pickle.loads(data)
+        from cosim.fmi.state_codec import decode_state
+        return decode_state(data)
 
 
 # --------------------------------------------------------------------------------------------
@@ -211,7 +213,6 @@ def _fmt(x: Any, typ: str) -> str:
 
 _SHELL_HEADER = '''"""Generated FMU entry point: a thin shell over {block_path}."""
 import importlib
-import pickle
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability

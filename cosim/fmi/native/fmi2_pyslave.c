@@ -34,6 +34,8 @@ typedef struct {
     PyObject *ser_state;    /* state last serialised (a reference held, so its address stays unique) */
     PyObject *ser_bytes;
     PyObject *strings;      /* the last fmi2GetString's values: valid until the next call */
+    PyObject *settable;     /* block.settable_real: per value reference, may fmi2SetReal write it */
+    PyObject *states;       /* addresses of the FMU states this instance issued and not yet freed */
     fmi2CallbackFunctions cb;
     char *name;
     int logging_on;
@@ -123,9 +125,47 @@ static fmi2Status result_status(Instance *in, PyObject *r, const char *call)
     return (st == fmi2OK && lg == fmi2Warning) ? fmi2Warning : st;
 }
 
+/* Handles are checked before use: an instance pointer must be one fmi2Instantiate returned and
+ * fmi2FreeInstance has not freed, a state pointer one this instance issued (a foreign or stale
+ * pointer is refused with fmi2Error instead of being dereferenced). */
+static PyObject *live = NULL;       /* set of the addresses of live instances */
+
+static int in_set(PyObject *set, void *p)
+{
+    if (set == NULL || p == NULL)
+        return 0;
+    PyObject *k = PyLong_FromVoidPtr(p);
+    int r = k ? PySet_Contains(set, k) : -1;
+    Py_XDECREF(k);
+    if (r < 0)
+        PyErr_Clear();
+    return r == 1;
+}
+
+static int set_add(PyObject **set, void *p)
+{
+    if (*set == NULL && (*set = PySet_New(NULL)) == NULL)
+        return -1;
+    PyObject *k = PyLong_FromVoidPtr(p);
+    int r = k ? PySet_Add(*set, k) : -1;
+    Py_XDECREF(k);
+    return r;
+}
+
+static void set_discard(PyObject *set, void *p)
+{
+    if (set == NULL)
+        return;
+    PyObject *k = PyLong_FromVoidPtr(p);
+    if (k == NULL || PySet_Discard(set, k) < 0)
+        PyErr_Clear();
+    Py_XDECREF(k);
+}
+
 #define ENTER(c) Instance *in = (Instance *)(c); \
     if (in == NULL) return fmi2Error; \
-    PyGILState_STATE gil_ = PyGILState_Ensure()
+    PyGILState_STATE gil_ = PyGILState_Ensure(); \
+    if (!in_set(live, in)) { PyGILState_Release(gil_); return fmi2Error; }
 #define LEAVE(st) do { fmi2Status st_ = (st); PyGILState_Release(gil_); return st_; } while (0)
 
 /* -- instantiation ------------------------------------------------------------------------ */
@@ -179,6 +219,8 @@ static int read_module_name(const char *resources, char *name, size_t size)
 
 static void free_instance(Instance *in)
 {
+    set_discard(live, in);
+    Py_XDECREF(in->settable); Py_XDECREF(in->states);
     Py_XDECREF(in->slave); Py_XDECREF(in->block); Py_XDECREF(in->log_queue);
     Py_XDECREF(in->do_step); Py_XDECREF(in->set_real);
     Py_XDECREF(in->ser_state); Py_XDECREF(in->ser_bytes); Py_XDECREF(in->strings);
@@ -249,6 +291,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     in->do_step = PyObject_GetAttrString(in->slave, "do_step");
     in->set_real = PyObject_GetAttrString(in->slave, "set_real");
     ok = in->block && in->log_queue && in->do_step && in->set_real;
+    if (ok) {
+        in->settable = PyObject_GetAttrString(in->block, "settable_real");
+        ok = in->settable != NULL && PyBytes_Check(in->settable) && set_add(&live, in) == 0;
+    }
 done:
     if (!ok)
         py_error(in, "fmi2Instantiate");
@@ -269,7 +315,8 @@ void fmi2FreeInstance(fmi2Component c)
     if (c == NULL)
         return;
     PyGILState_STATE gil = PyGILState_Ensure();
-    free_instance((Instance *)c);
+    if (in_set(live, c))              /* a foreign or already freed pointer is left alone */
+        free_instance((Instance *)c);
     PyGILState_Release(gil);
 }
 
@@ -281,11 +328,9 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n,
                                const fmi2String categories[])
 {
     (void)n; (void)categories;
-    Instance *in = (Instance *)c;
-    if (in == NULL)
-        return fmi2Error;
+    ENTER(c);
     in->logging_on = loggingOn ? 1 : 0;
-    return fmi2OK;
+    LEAVE(fmi2OK);
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
@@ -372,6 +417,18 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     int slow = (values == NULL || !PyList_Check(values));
     PyErr_Clear();
     Py_ssize_t n = slow ? 0 : PyList_GET_SIZE(values);
+    const char *ok = PyBytes_AS_STRING(in->settable);
+    Py_ssize_t nok = PyBytes_GET_SIZE(in->settable);
+    for (size_t i = 0; i < nvr; i++) {
+        if ((Py_ssize_t)vr[i] >= nok || !ok[vr[i]]) {   /* an output, a non-Real, no such reference */
+            Py_XDECREF(values);
+            char msg[160];
+            snprintf(msg, sizeof msg, "fmi2SetReal: value reference %u is not a Real input or parameter",
+                     (unsigned)vr[i]);
+            emit(in, fmi2Error, "logStatusError", msg);
+            LEAVE(fmi2Error);
+        }
+    }
     for (size_t i = 0; i < nvr && !slow; i++)
         slow = ((Py_ssize_t)vr[i] >= n) || isnan(value[i]);
     if (!slow) {
@@ -579,13 +636,40 @@ UNSUPPORTED_STATUS(fmi2GetBooleanStatus, fmi2Boolean)
 UNSUPPORTED_STATUS(fmi2GetStringStatus, fmi2String)
 
 /* -- FMU state: the shell's own snapshot object (Exudyn coordinates, learned weights) ------- */
+static fmi2Status bad_state(Instance *in, const char *call)
+{
+    char msg[160];
+    snprintf(msg, sizeof msg, "%s: not an FMU state of this instance (foreign or already freed)", call);
+    emit(in, fmi2Error, "logStatusError", msg);
+    return fmi2Error;
+}
+
+/* Drop one issued state (NULL: none): forget its address, release its reference. */
+static void release_state(Instance *in, fmi2FMUstate st)
+{
+    if (st == NULL)
+        return;
+    if ((PyObject *)st == in->ser_state) {
+        Py_CLEAR(in->ser_state);
+        Py_CLEAR(in->ser_bytes);
+    }
+    set_discard(in->states, st);
+    Py_DECREF((PyObject *)st);
+}
+
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     ENTER(c);
+    if (FMUstate == NULL || (*FMUstate != NULL && !in_set(in->states, *FMUstate)))
+        LEAVE(bad_state(in, "fmi2GetFMUstate"));
     PyObject *s = PyObject_CallMethod(in->slave, "_get_fmu_state", NULL);
     if (s == NULL)
         LEAVE(py_error(in, "fmi2GetFMUstate"));
-    Py_XDECREF((PyObject *)*FMUstate);      /* an existing state is overwritten (FMI 2.0, 2.1.8) */
+    if (set_add(&in->states, s) != 0) {
+        Py_DECREF(s);
+        LEAVE(py_error(in, "fmi2GetFMUstate"));
+    }
+    release_state(in, *FMUstate);           /* an existing state is overwritten (FMI 2.0, 2.1.8) */
     *FMUstate = (fmi2FMUstate)s;
     LEAVE(flush_log(in) >= fmi2Error ? fmi2Error : fmi2OK);
 }
@@ -597,6 +681,8 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
         emit(in, fmi2Error, "logStatusError", "fmi2SetFMUstate: no state given");
         LEAVE(fmi2Error);
     }
+    if (!in_set(in->states, FMUstate))
+        LEAVE(bad_state(in, "fmi2SetFMUstate"));
     PyObject *r = PyObject_CallMethod(in->slave, "_set_fmu_state", "(O)", (PyObject *)FMUstate);
     if (r == NULL)
         LEAVE(py_error(in, "fmi2SetFMUstate"));
@@ -608,11 +694,9 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     ENTER(c);
     if (FMUstate != NULL && *FMUstate != NULL) {
-        if ((PyObject *)*FMUstate == in->ser_state) {
-            Py_CLEAR(in->ser_state);
-            Py_CLEAR(in->ser_bytes);
-        }
-        Py_DECREF((PyObject *)*FMUstate);
+        if (!in_set(in->states, *FMUstate))
+            LEAVE(bad_state(in, "fmi2FreeFMUstate"));
+        release_state(in, *FMUstate);
         *FMUstate = NULL;
     }
     LEAVE(fmi2OK);
@@ -640,6 +724,8 @@ static PyObject *state_bytes(Instance *in, PyObject *state)
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
     ENTER(c);
+    if (FMUstate != NULL && !in_set(in->states, FMUstate))
+        LEAVE(bad_state(in, "fmi2SerializedFMUstateSize"));
     PyObject *b = FMUstate ? state_bytes(in, (PyObject *)FMUstate) : NULL;
     if (b == NULL) {
         if (!PyErr_Occurred())
@@ -654,6 +740,8 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
                                  size_t size)
 {
     ENTER(c);
+    if (FMUstate != NULL && !in_set(in->states, FMUstate))
+        LEAVE(bad_state(in, "fmi2SerializeFMUstate"));
     PyObject *b = FMUstate ? state_bytes(in, (PyObject *)FMUstate) : NULL;
     if (b == NULL) {
         if (!PyErr_Occurred())
@@ -672,12 +760,22 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
                                    fmi2FMUstate *FMUstate)
 {
     ENTER(c);
+    if (FMUstate == NULL || (*FMUstate != NULL && !in_set(in->states, *FMUstate)))
+        LEAVE(bad_state(in, "fmi2DeSerializeFMUstate"));
+    if (serializedState == NULL && size > 0) {
+        emit(in, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate: no bytes given");
+        LEAVE(fmi2Error);
+    }
     PyObject *b = PyBytes_FromStringAndSize((const char *)serializedState, (Py_ssize_t)size);
     PyObject *s = b ? PyObject_CallMethod(in->slave, "_fmu_state_from_bytes", "(O)", b) : NULL;
     Py_XDECREF(b);
     if (s == NULL)
         LEAVE(py_error(in, "fmi2DeSerializeFMUstate"));
-    Py_XDECREF((PyObject *)*FMUstate);
+    if (set_add(&in->states, s) != 0) {
+        Py_DECREF(s);
+        LEAVE(py_error(in, "fmi2DeSerializeFMUstate"));
+    }
+    release_state(in, *FMUstate);
     *FMUstate = (fmi2FMUstate)s;
     LEAVE(fmi2OK);
 }
