@@ -4,7 +4,9 @@ A law written on :mod:`cosim.ops` becomes a ``casadi.Function`` (:func:`casadi_f
 :func:`flat_function`), whose generated C is compiled once and evaluated on NumPy buffers
 (:class:`FastFunction`, :func:`fast_function`). :func:`compile_cached` compiles any one C file into
 a shared library, cached by a hash of source, compiler and flags, in :func:`cache_dir` (also the
-home of the FMI runtime's compiled pieces, :mod:`cosim.fmi.runtime`).
+home of the FMI runtime's compiled pieces, :mod:`cosim.fmi.runtime`). Each library's SHA-256 is
+recorded beside it when built and checked before it is loaded (:func:`verify_cached`); an entry
+that does not match is rebuilt.
 """
 from __future__ import annotations
 
@@ -21,7 +23,7 @@ import numpy as np
 
 from cosim.results.atomic import atomic_path, write_atomic
 
-__all__ = ["CompileError", "find_compiler", "compile_cached", "cache_dir", "casadi_function",
+__all__ = ["CompileError", "find_compiler", "compile_cached", "verify_cached", "cache_dir", "casadi_function",
            "flat_function", "FastFunction", "fast_function"]
 
 _CA_TYPES = (ca.SX, ca.MX, ca.DM)
@@ -47,8 +49,10 @@ def compile_cached(src: Path, out_dir: Path, stem: str, *, cc: str, flags: Seque
     src = Path(src)
     key = hashlib.sha1(src.read_bytes() + " ".join([cc, *flags, key_extra]).encode()).hexdigest()[:16]
     out = Path(out_dir) / f"{stem}_{key}{suffix}"
-    if out.is_file():
+    if out.is_file() and verify_cached(out):
         return out
+    # missing, or not the bytes that were built (truncated, patched, no record): built again and
+    # renamed over the old file, so a process that already loaded or is loading it keeps a whole one
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         with atomic_path(out) as tmp:
@@ -57,9 +61,36 @@ def compile_cached(src: Path, out_dir: Path, stem: str, *, cc: str, flags: Seque
             if r.returncode != 0:
                 raise CompileError(f"{cc} failed on {src.name}: "
                                    f"{(r.stderr.strip().splitlines() or ['?'])[-1]}")
+            write_atomic(_digest_path(out), _sha256(tmp) + "\n")
     except (OSError, subprocess.SubprocessError) as exc:
         raise CompileError(f"cannot build {src.name} in {out.parent}: {exc}") from None
     return out
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _digest_path(lib: Path) -> Path:
+    return lib.with_name(lib.name + ".sha256")
+
+
+def verify_cached(lib: Path | str, root: Path | str | None = None) -> bool:
+    """True if ``lib`` is a cache entry as built: its SHA-256 equals the one recorded beside it
+    (``<lib>.sha256``, written when it was compiled) and, with ``root``, it lies inside ``root``.
+    Checked before every load, so a truncated, garbage or patched library is rebuilt, never loaded."""
+    lib = Path(lib)
+    try:
+        if root is not None and Path(root).resolve() not in lib.resolve().parents:
+            return False
+        want = _digest_path(lib).read_text().strip()
+        return lib.is_file() and want == _sha256(lib)
+    except (OSError, ValueError):
+        return False
 
 
 def casadi_function(name: str, law: Callable, shapes: Sequence[tuple[int, int] | None],
@@ -281,7 +312,8 @@ def fast_function(key: Any, build: Callable[[], ca.Function], compile_c: bool = 
         try:
             with open(idx) as fh:
                 e = json.load(fh)
-            if os.path.exists(e["library"]):
+            # the index names a library of this cache, with the bytes recorded when it was built
+            if isinstance(e["library"], str) and verify_cached(e["library"], cache_dir("casadi")):
                 ff = FastFunction(None, True, e["library"], build=build, name=e["name"],
                                   sizes=(int(e["n_in"]), int(e["n_out"])))
                 if ff.backend == "c":
