@@ -183,15 +183,60 @@ def _error_line(stderr: str) -> str | None:
 SCHEDULER_TIMEOUT_S = 10.0     # s, to connect to an existing scheduler
 
 
+#: environment variables a run reads besides PYTHONPATH (passed to the worker's run; nothing else
+#: of the submitting process's environment travels with a task)
+TASK_ENV_PREFIXES = ("COSIM_",)
+TASK_ENV_NAMES = ("PYTHONPATH", "XDG_CACHE_HOME", "OMP_NUM_THREADS")
+
+
+def task_env() -> dict[str, str]:
+    """What a sweep task sends to its worker: PYTHONPATH (the project first) and the variables the
+    run reads (:data:`TASK_ENV_PREFIXES`, :data:`TASK_ENV_NAMES`), not the whole environment
+    (tokens and keys of the submitting shell stay on its machine)."""
+    env = {k: v for k, v in os.environ.items()
+           if k in TASK_ENV_NAMES or k.startswith(TASK_ENV_PREFIXES)}
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    return env
+
+
+def run_task(cmd: list[str], cwd: str, env: dict[str, str], timeout: float | None) -> dict:
+    """One sweep run on a worker: ``cmd`` in a child process whose environment is the worker's own
+    with ``env`` laid over it. Returns plain data (exit code, stderr, the command, the timeout if
+    it struck), so the client reads back strings and numbers only."""
+    full = dict(os.environ)
+    full.update(env)
+    try:
+        cp = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, env=full, timeout=timeout)
+    except subprocess.TimeoutExpired as exc:
+        return {"returncode": None, "stderr": "", "args": list(cmd), "timeout": exc.timeout}
+    return {"returncode": cp.returncode, "stderr": (cp.stderr or "")[-20000:], "args": list(cmd),
+            "timeout": None}
+
+
+def _checked_task_result(r) -> dict:
+    """A task result as :func:`run_task` makes it, else ValueError (a worker or scheduler that
+    answers something else)."""
+    ok = (isinstance(r, dict) and set(r) == {"returncode", "stderr", "args", "timeout"}
+          and (r["returncode"] is None or isinstance(r["returncode"], int))
+          and isinstance(r["stderr"], str) and isinstance(r["args"], list)
+          and all(isinstance(a, str) for a in r["args"])
+          and (r["timeout"] is None or isinstance(r["timeout"], (int, float))))
+    if not ok:
+        raise ValueError(f"unexpected task result of type {type(r).__name__}")
+    return r
+
+
 def _client(scheduler: str | None, workers: int):
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
         try:
             return Client(scheduler, timeout=SCHEDULER_TIMEOUT_S), None
-        except (OSError, ValueError, TypeError) as exc:   # unreachable, or not an address
-            raise InputError(f"--scheduler {scheduler!r}: cannot connect "
-                             f"({type(exc).__name__}: {exc})") from None
+        except Exception as exc:  # noqa: BLE001 - unreachable, not an address, or not a Dask
+            # scheduler at all (an HTTP server's reply read as a frame length: MemoryError)
+            msg = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
+            raise InputError(f"--scheduler {scheduler!r}: cannot connect to a Dask scheduler "
+                             f"({msg})") from None
     if workers < 1:
         raise InputError(f"--workers: must be >= 1, got {workers}")
     cluster = LocalCluster(processes=True, n_workers=workers, threads_per_worker=1,
@@ -237,8 +282,7 @@ def run_sweep(scenario: str, grid: Sequence[str], *, out: Path | str, samples: i
     write_json_atomic(out / "sweep.json", index)
 
     todo = [r for r in runs if _complete_metrics(out / "runs" / r["id"]) is None]
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    env = task_env()
     t0 = time.perf_counter()
     executed = 0
     if todo:
@@ -255,22 +299,23 @@ def run_sweep(scenario: str, grid: Sequence[str], *, out: Path | str, samples: i
                 rd.mkdir(parents=True, exist_ok=True)
                 (rd / "metrics.json").unlink(missing_ok=True)
                 cmd = _command(scen, rd, r["set"], extra, report)
-                f = client.submit(subprocess.run, cmd, capture_output=True, text=True, cwd=str(ROOT),
-                                  env=env, timeout=timeout, key=f"run-{r['id']}-{time.time_ns()}",
-                                  pure=False)
+                f = client.submit(run_task, cmd, str(ROOT), env, timeout,
+                                  key=f"run-{r['id']}-{time.time_ns()}", pure=False)
                 futs[f] = (r, time.perf_counter())
             for f in as_completed(list(futs)):
                 r, ts = futs[f]
                 rd = out / "runs" / r["id"]
                 rec = {"id": r["id"], "set": r["set"], "values": r["values"], "command": None}
                 try:
-                    cp = f.result()
-                    rec.update(exit_code=cp.returncode,
-                               status=STATUS_BY_EXIT.get(cp.returncode, "error"),
-                               error=None if cp.returncode == 0 else (_error_line(cp.stderr)
-                                                                       or f"exit code {cp.returncode}"),
-                               stderr_tail=(cp.stderr or "")[-2000:])
-                    rec["command"] = cp.args
+                    cp = _checked_task_result(f.result())
+                    if cp["timeout"] is not None:
+                        raise subprocess.TimeoutExpired(cp["args"], cp["timeout"])
+                    rec.update(exit_code=cp["returncode"],
+                               status=STATUS_BY_EXIT.get(cp["returncode"], "error"),
+                               error=None if cp["returncode"] == 0 else (_error_line(cp["stderr"])
+                                                                          or f"exit code {cp['returncode']}"),
+                               stderr_tail=cp["stderr"][-2000:])
+                    rec["command"] = cp["args"]
                 except subprocess.TimeoutExpired as exc:
                     rec.update(exit_code=None, status="error", error=f"timeout after {exc.timeout} s")
                 except Exception as exc:  # noqa: BLE001 - a lost worker, a crash: recorded

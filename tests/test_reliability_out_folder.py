@@ -124,3 +124,17 @@ def test_scenario_name_cannot_leave_the_sweeps_folder(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(["sweep", str(p), "--grid", "experiment.stop_time=0.01,0.02"]) == 2
     assert not (tmp_path.parent / "escaped").exists()
+
+
+def test_rerun_clears_debris_and_the_previous_provenance(tmp_path, monkeypatch):
+    import cosim.results.provenance as provenance
+
+    out = tmp_path / "out"
+    assert main(["run", TWO_MASS, "--out", str(out), *SHORT]) == 0
+    assert (out / "provenance.json").is_file()
+    (out / ".results.parquet.123.abc.part").write_text("half")     # a killed writer's debris
+    (out / "results.parquet.part").write_text("half")
+    monkeypatch.setattr(provenance, "write_provenance", lambda *a, **k: None)
+    assert main(["run", TWO_MASS, "--out", str(out), *SHORT]) == 0
+    assert not (out / "provenance.json").exists()                   # not the previous run's
+    assert not [p for p in os.listdir(out) if p.endswith(".part")]

@@ -157,7 +157,7 @@ def _read_pid(fd: int) -> str:
 def _remove_debris(path: Path) -> None:
     """Remove temporary files (``.<name>.<pid>.<random>.part``) that a killed writer left behind;
     the lock guarantees no live writer owns them."""
-    for p in path.glob(".*.part"):
+    for p in path.glob("*.part"):          # (pathlib's * matches hidden names too)
         try:
             p.unlink()
         except OSError:
