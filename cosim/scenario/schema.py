@@ -217,7 +217,9 @@ class ExperimentSpec:
             raise InputError(f"{file}: {k}stop_time: must exceed start_time ({self.start_time}), "
                              f"got {self.stop_time!r}")
         span = self.stop_time - self.start_time
-        check_range(file, f"{k}step_size", self.step_size, gt=0, le=span,
+        # one step must fit (within the master's relative tolerance of 1e-9 steps: the span of
+        # t0 + n h - t0 rounds)
+        check_range(file, f"{k}step_size", self.step_size, gt=0, le=span + 1e-9 * self.step_size,
                     what=f"must be in (0, stop_time - start_time = {span:g} s]")
         n = span / self.step_size
         if not n <= MAX_STEPS:
