@@ -95,14 +95,9 @@ def register(app: typer.Typer) -> None:
             out: Optional[Path] = typer.Option(None, "--out", help="output folder (default runs/<name>)"),
             quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar")):
         """Run a scenario: results.parquet, resolved.yaml, stats.json, metrics.json, report.html."""
-        from cosim.master import run_scenario
-        from cosim.results.out_folder import default_out
-        from cosim.scenario.schema import load_scenario
-
         old_handlers = _install_signal_handlers()   # from here on an interrupt fails the run (exit 1)
         try:
-            _run(scenario, step_size, stop_time, master, adaptive, set_, controller, out, quiet,
-                 run_scenario, default_out, load_scenario)
+            _run(scenario, step_size, stop_time, master, adaptive, set_, controller, out, quiet)
         finally:
             import signal
             for sig, h in old_handlers.items():
@@ -110,8 +105,11 @@ def register(app: typer.Typer) -> None:
                     signal.signal(sig, h)
 
 
-def _run(scenario, step_size, stop_time, master, adaptive, set_, controller, out, quiet,
-         run_scenario, default_out, load_scenario):
+def _run(scenario, step_size, stop_time, master, adaptive, set_, controller, out, quiet):
+    from cosim.master import run_scenario
+    from cosim.results.out_folder import default_out
+    from cosim.scenario.schema import load_scenario
+
     if master is not None and master not in ("jacobi", "gauss-seidel"):
         raise InputError(f"--master: expected jacobi or gauss-seidel, got {master!r}")
     if controller is not None and controller not in ("fmu", "python"):
