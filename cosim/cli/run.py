@@ -85,7 +85,7 @@ def _install_signal_handlers() -> dict:
 
 def register(app: typer.Typer) -> None:
     @app.command("run")
-    def run(scenario: str = typer.Argument(..., help="scenario YAML path or name in cosim/scenarios/"),
+    def run(scenario: str = typer.Argument(..., help="scenario YAML/SSP path or name in cosim/scenarios/"),
             step_size: Optional[float] = typer.Option(None, "--step-size", help="base communication step (s)"),
             stop_time: Optional[float] = typer.Option(None, "--stop-time", help="stop time (s)"),
             master: Optional[str] = typer.Option(None, "--master", help="jacobi | gauss-seidel"),
@@ -103,60 +103,66 @@ def register(app: typer.Typer) -> None:
 
         Exit codes: 0 done (criteria pass or none), 1 failed or interrupted, 2 bad input, 3 the
         run completed but fails its scenario's acceptance criteria."""
-        from cosim import api
-        from cosim.scenario.schema import load_scenario
-
-        if master is not None and master not in ("jacobi", "gauss-seidel"):
-            raise InputError(f"--master: expected jacobi or gauss-seidel, got {master!r}")
-        from cosim.cli.conventions import component_source, default_out, run_summary
-
-        source = component_source(use, controller)
-        if step_size is not None and not step_size > 0:
-            raise InputError(f"--step-size: must be positive, got {step_size!r}")
-        if out is None:
-            name = load_scenario(scenario, list(set_ or [])).name or "run"
-            out = default_out(name)
-        ov = list(set_ or [])
-        prog_state = {}
-
-        def progress(t):
-            if "bar" not in prog_state:
-                from cosim.scenario.schema import load_scenario as _ls
-                sc = _ls(scenario, ov)
-                prog_state["bar"], prog_state["up"] = _progress_bar(
-                    (stop_time or sc.experiment.stop_time) - sc.experiment.start_time,
-                    sc.experiment.start_time, quiet)
-            if prog_state["up"] is not None:
-                prog_state["up"](t)
-
-        def started(m):
-            if not quiet:
-                mode = "adaptive" if m.adaptive is not None else f"{m.n_steps()} steps of {m.h:g} s"
-                typer.echo(f"running {scenario} ({m.scheme}, {mode}) -> {out}", err=True)
-
-        old_handlers = _install_signal_handlers()
+        old_handlers = _install_signal_handlers()   # from here on an interrupt fails the run (exit 1)
         try:
-            run = api.run(scenario, ov, step_size=step_size, stop_time=stop_time, master=master,
-                          adaptive=True if adaptive else None, use=source, out=out, check=False, criteria=not no_criteria,
-                          progress=None if quiet else progress, on_start=started)
-            res = run._result
+            _run(scenario, step_size, stop_time, master, adaptive, set_, use, controller, out, quiet,
+                 not no_criteria)
         finally:
             import signal
             for sig, h in old_handlers.items():
                 if h is not None:
                     signal.signal(sig, h)
-            bar = prog_state.get("bar")
-            if bar is not None:
-                bar.close()
-        if res.status != "ok":
-            raise SimulationFailed(f"{res.failed_component or 'run'} at t={res.failed_time_s:.9g} s: "
-                                   f"{res.reason} (results so far in {out})")
-        typer.echo(f"{out}: {res.steps} steps, {res.sim_time_s:.6g} s simulated in "
-                   f"{res.wall_time_s:.3f} s (realtime factor {res.realtime_factor:.3g} sim s / wall s)")
-        from cosim.results.criteria import report_verdict
 
-        verdict = report_verdict(out)
-        for line in run_summary(out, res.status, criteria=not no_criteria):
-            typer.echo(line)
-        if verdict == "fail":
-            raise typer.Exit(3)
+
+def _run(scenario, step_size, stop_time, master, adaptive, set_, use, controller, out, quiet, criteria):
+    from cosim import api
+    from cosim.cli.conventions import component_source, run_summary
+    from cosim.results.criteria import report_verdict
+    from cosim.results.out_folder import default_out
+    from cosim.scenario.schema import load_scenario
+
+    if master is not None and master not in ("jacobi", "gauss-seidel"):
+        raise InputError(f"--master: expected jacobi or gauss-seidel, got {master!r}")
+    source = component_source(use, controller)
+    if step_size is not None and not step_size > 0:
+        raise InputError(f"--step-size: must be positive, got {step_size!r}")
+    if out is None:
+        sc0 = load_scenario(scenario, list(set_ or []))
+        out = default_out(sc0.name, source=str(sc0.path or scenario))
+    ov = list(set_ or [])
+    prog_state = {}
+
+    def progress(t):
+        if "bar" not in prog_state:
+            from cosim.scenario.schema import load_scenario as _ls
+            sc = _ls(scenario, ov)
+            prog_state["bar"], prog_state["up"] = _progress_bar(
+                (stop_time or sc.experiment.stop_time) - sc.experiment.start_time,
+                sc.experiment.start_time, quiet)
+        if prog_state["up"] is not None:
+            prog_state["up"](t)
+
+    def started(m):
+        if not quiet:
+            mode = "adaptive" if m.adaptive is not None else f"{m.n_steps()} steps of {m.h:g} s"
+            typer.echo(f"running {scenario} ({m.scheme}, {mode}) -> {out}", err=True)
+
+    try:
+        run = api.run(scenario, ov, step_size=step_size, stop_time=stop_time, master=master,
+                      adaptive=True if adaptive else None, use=source, out=out, check=False,
+                      criteria=criteria, progress=None if quiet else progress, on_start=started)
+        res = run._result
+    finally:
+        bar = prog_state.get("bar")
+        if bar is not None:
+            bar.close()
+    if res.status != "ok":
+        raise SimulationFailed(f"{res.failed_component or 'run'} at t={res.failed_time_s:.9g} s: "
+                               f"{res.reason} (results so far in {out})")
+    typer.echo(f"{out}: {res.steps} steps, {res.sim_time_s:.6g} s simulated in "
+               f"{res.wall_time_s:.3f} s (realtime factor {res.realtime_factor:.3g} sim s / wall s)")
+    verdict = report_verdict(out)
+    for line in run_summary(out, res.status, criteria=criteria):
+        typer.echo(line)
+    if verdict == "fail":
+        raise typer.Exit(3)
