@@ -76,7 +76,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-
 from cosim.scenario.overrides import apply_overrides
 from cosim.scenario.typed import check_range, load_typed, read_yaml_file, to_plain
 from cosim.errors import InputError

@@ -108,7 +108,7 @@ SCRIPT = textwrap.dedent("""
 def test_fmi_state_and_handles(tmp_path):
     from cosim.fmi.export import build_fmu
 
-    fmu = build_fmu("Faulty", "support.blocks:Faulty", {}, tmp_path)
+    fmu = build_fmu("Faulty", "tests.support.blocks:Faulty", {}, tmp_path)
     marker = tmp_path / "pwned"
     p = subprocess.run([sys.executable, "-c", SCRIPT, str(fmu), str(marker)], capture_output=True,
                        text=True, timeout=120)
@@ -120,7 +120,7 @@ def test_fmi_state_and_handles(tmp_path):
 
 def test_in_process_block_refuses_outputs_and_non_reals():
     from cosim.block import BlockError
-    from support.blocks import Faulty
+    from tests.support.blocks import Faulty
 
     b = Faulty()
     with pytest.raises(BlockError, match="'y' is a Real output"):

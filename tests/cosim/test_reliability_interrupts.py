@@ -16,9 +16,9 @@ import pytest
 import cosim.results.provenance as provenance
 import cosim.system as system_mod
 from cosim.cli import main
-from support import TWO_MASS
+from tests.support import TWO_MASS
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SHORT = ["--stop-time", "0.05", "-q"]
 
 

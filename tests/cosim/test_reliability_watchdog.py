@@ -11,7 +11,7 @@ from cosim.cli import main
 
 
 def scenario(tmp_path, fault, timeout):
-    d = {"system": {"components": {"a": {"block": "support.blocks:Faulty",
+    d = {"system": {"components": {"a": {"block": "tests.support.blocks:Faulty",
                                          "parameters": {"fault": fault, "fail_at": 0.05}},
                                    "b": {"block": "benchmarks.trivial:Integrator"}},
                     "connections": [{"from": "a.y", "to": "b.u"}, {"from": "b.y", "to": "a.u"}]},

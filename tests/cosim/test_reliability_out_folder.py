@@ -17,9 +17,9 @@ import cosim.system as system_mod
 from cosim.cli import main
 from cosim.errors import InputError
 from cosim.results.out_folder import LOCK_NAME, RunFolder, default_out
-from support import TWO_MASS
+from tests.support import TWO_MASS
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SHORT = ["--stop-time", "0.05", "-q"]
 
 

@@ -13,14 +13,14 @@ from pathlib import Path
 import pytest
 import yaml
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
 def good_fmu(tmp_path_factory):
     from cosim.fmi.export import build_fmu
 
-    return build_fmu("Faulty", "support.blocks:Faulty", {}, tmp_path_factory.mktemp("arch"))
+    return build_fmu("Faulty", "tests.support.blocks:Faulty", {}, tmp_path_factory.mktemp("arch"))
 
 
 def rewrite(src: Path, dst: Path, edit):

@@ -10,9 +10,9 @@ import threading
 
 import pytest
 
-from cosim import sweep
+from cosim import sweeps as sweep
 from cosim.cli import main
-from support import TWO_MASS
+from tests.support import TWO_MASS
 
 
 @pytest.fixture

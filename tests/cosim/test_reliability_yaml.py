@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from cosim.cli import main
 from cosim.scenario.typed import YAML_MAX_BYTES, load_yaml
-from support import TWO_MASS
+from tests.support import TWO_MASS
 
 N = int(os.environ.get("FUZZ_EXAMPLES", "100"))
 COUNTS: collections.Counter = collections.Counter()

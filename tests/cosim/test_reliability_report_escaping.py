@@ -7,7 +7,7 @@ from pathlib import Path
 import yaml
 
 from cosim.cli import main
-from support import TWO_MASS
+from tests.support import TWO_MASS
 
 EVIL = '<script>alert(1)</script><img src=x onerror=alert(2)>'
 

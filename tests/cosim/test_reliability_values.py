@@ -9,7 +9,7 @@ import yaml
 
 from cosim.cli import main
 from cosim.scenario.schema import load_scenario
-from support import MULTIRATE, TWO_MASS
+from tests.support import MULTIRATE, TWO_MASS
 
 BIG = int("9" * 400)
 BAD = [  # (scenario, dotted key, value, words in the message)
