@@ -75,13 +75,6 @@ def component_source(use: str | None, controller: str | None) -> str | None:
     return use
 
 
-def default_out(name: str):
-    """Where ``cosim run NAME`` writes without ``--out``: ``reports/NAME`` in the working folder."""
-    from pathlib import Path
-
-    return Path("reports") / name
-
-
 def run_summary(out, status: str, criteria: bool = True) -> list[str]:
     """The closing lines of ``cosim run``: the status and verdict, then the report's path.
 
