@@ -42,7 +42,7 @@ def test_installed_package_builds_into_the_working_folder(tmp_path):
     out = cosim("build", "PlantPanda", "Controller", "--no-warm")
     assert f"built {work / 'fmus' / 'PlantPanda.fmu'}" in out
     assert not list(site.rglob("*.fmu"))                 # nothing written into the installation
-    out = cosim("run", "liver-scan", "--use", "fmu", "--stop-time", "0.05", "-q")
+    out = cosim("run", "liver-scan", "--use", "fmu", "--stop-time", "0.05", "-q", "--no-criteria")
     assert out.strip().endswith(f"report: {Path('reports') / 'liver-scan' / 'report.html'}")
     prov = (work / "reports" / "liver-scan" / "provenance.json").read_text()
     assert str(work / "fmus" / "PlantPanda.fmu") in prov

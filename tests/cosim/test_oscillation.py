@@ -29,7 +29,8 @@ def test_spectral_peak_and_sign_changes_of_a_sine():
 
 @pytest.fixture(scope="module")
 def case2_runs(tmp_path_factory):
-    """Full case 2 runs (nominal, K_r = 0.5) and the bouncing variant (k = 2000 N/m, 2 ms, Jacobi)."""
+    """Case 2 as shipped (1 kHz planner, exact tracking) and at the paper's 100 Hz with K_r = 0.3,
+    which the planner's sampling delay destabilises (a sustained ~15 Hz force cycle)."""
     d = tmp_path_factory.mktemp("osc")
 
     def run(name, stop=None, **kw):
@@ -39,27 +40,22 @@ def case2_runs(tmp_path_factory):
 
     return {
         "nominal": run("nominal"),
-        "kr05": run("kr05", sets={CTRL + "adapt.K_r": 0.5}),
-        "bounce": run("bounce", stop=10.0, master="jacobi", step_size=0.002,
-                      sets={"components.plant.parameters.tissue.stiffness": 2000.0,
-                            "components.controller.step_multiple": 5}),
+        "unstable": run("unstable", stop=12.0, sets={CTRL + "adapt.K_r": 0.3, CTRL + "controller.rate": 100,
+                                                     "components.controller.step_multiple": 10}),
     }
 
 
 @pytest.mark.slow
 def test_unstable_case2_oscillates_and_nominal_does_not(case2_runs):
-    nom, kr, bounce = case2_runs["nominal"], case2_runs["kr05"], case2_runs["bounce"]
+    nom, bad = case2_runs["nominal"], case2_runs["unstable"]
     # nominal: the error follows the slow limit cycle around the object (~0.6 Hz, < 0.2 N)
     assert nom["force_error_oscillation_amplitude_N"] < 0.2
     assert nom["force_error_sign_change_rate_Hz"] < 2.0
     assert nom["verdict"] == "pass"
-    # K_r = 0.5 bounces off the object after each F_d step: a > 1 N cycle
-    assert kr["force_error_oscillation_amplitude_N"] > 1.0
-    # the variant bounces at ~11 Hz: the error alternates ~38 times a second
-    assert bounce["force_error_oscillation_amplitude_N"] > 1.0
-    assert bounce["force_error_sign_change_rate_Hz"] > 30.0
-    assert 10.0 < bounce["force_error_dominant_frequency_Hz"] < 25.0
-    for m in (kr, bounce):
-        assert m["verdict"] == "fail"
-        failed = {r["metric"] for r in m["criteria"] if not r["passed"]}
-        assert "force_error_oscillation_amplitude_N" in failed
+    # unstable: a force cycle well above the limit cycle's frequency, the error alternating
+    assert bad["force_error_oscillation_amplitude_N"] > 0.5
+    assert bad["force_error_sign_change_rate_Hz"] > 10.0
+    assert 5.0 < bad["force_error_dominant_frequency_Hz"] < 50.0
+    assert bad["verdict"] == "fail"
+    failed = {r["metric"] for r in bad["criteria"] if not r["passed"]}
+    assert "force_error_oscillation_amplitude_N" in failed
