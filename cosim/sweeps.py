@@ -171,7 +171,7 @@ def _complete_metrics(run_dir: Path) -> dict | None:
         d = json.loads(p.read_text())
     except (OSError, ValueError):
         return None
-    # "running": the run was killed before it finished writing; it is redone
+    # "running": the process died before it finished writing; the run is redone
     return d if isinstance(d, dict) and d.get("status") not in (None, "running") else None
 
 
