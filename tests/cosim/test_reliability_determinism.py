@@ -64,8 +64,9 @@ def test_across_processes_is_bitwise_identical(tmp_path):
 def test_controller_fmu_and_block_agree_bitwise(tmp_path):
     from cosim.cli.build import build_all
 
-    [fmu] = build_all(["Controller"], tmp_path / "fmus")
-    ov = [f"components.controller.fmu={fmu}"]
+    # --use fmu takes every component that names an FMU from its FMU: build both into tmp_path
+    plant, ctrl = build_all(["PlantProbe", "Controller"], tmp_path / "fmus")
+    ov = [f"components.plant.fmu={plant}", f"components.controller.fmu={ctrl}"]
     rp = run_scenario("case2", ov, tmp_path / "py", stop_time=1, controller="python", write_report=False)
     rf = run_scenario("case2", ov, tmp_path / "fmu", stop_time=1, controller="fmu", write_report=False)
     assert rp.status == rf.status == "ok"
