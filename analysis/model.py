@@ -66,7 +66,7 @@ def contact_force(p, v, k, n, c):
 
     ``F_n = k d^n (1 + c d_dot)`` clamped at 0 (plant/tissue.py; c in s/m), d = -z, d_dot = -v_z.
     NumPy path: the plant's own :func:`plant.tissue.hunt_crossley`; CasADi path: the same formula
-    (the plant's function is float-only by design), equality tested in tests/test_stability_model.py.
+    (the plant's function is float-only by design), equality tested in tests/analysis/test_stability_model.py.
     """
     if isinstance(p, (ca.SX, ca.MX)):
         d = -p[1]

@@ -16,7 +16,7 @@ zero gain at the equilibrium, so nu of the 2x2 port is 0 at best; ``nu_normal`` 
 As an independent check, ``control.ispassive`` (the KYP lemma LMI, solved with cvxopt) is reported as
 ``ispassive_kyp``; it is ``null`` when the LMI is ill conditioned (python-control raises ValueError,
 e.g. case 1 sampled under Gauss-Seidel) or cvxopt is missing. Where both exist they agree on the
-project's scenarios (tests/test_stability_passivity.py).
+project's scenarios (tests/analysis/test_stability_passivity.py).
 """
 from __future__ import annotations
 

@@ -32,7 +32,7 @@ terms of the Panda (gravity; no stiff element, the contact enters as an explicit
 ~1e-3 of M, so Newton contracts by ~1e-3 per iteration. Should contraction fall short
 (> ``modifiedNewtonContractivity``), Exudyn computes the full Jacobian itself within the same step.
 The iteration matrix is thus a function of the step's start state only, so rollback stays bitwise,
-and results agree with per-step Jacobians to Newton tolerance (tests/test_plant_kinematics.py). On
+and results agree with per-step Jacobians to Newton tolerance (tests/plant/test_plant_kinematics.py). On
 liver-scan: 2.4 Newton iterations and no Jacobian per step, against 1.2 iterations and a numerical
 Jacobian (7 right-hand sides) per step; the mass-matrix iteration is the cheaper step.
 ``newton="jacobian"`` (the probe plant, whose 10 kN/m servo makes K matter) keeps Exudyn's Jacobian

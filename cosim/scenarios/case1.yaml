@@ -13,7 +13,7 @@
 # in the paper. Full 10 s runs (RMS force error from first contact, settle time into 1 N):
 #   DS1 (0.15, 0.08) 0.935 N, 0.42 s | (0.5, 0.5) 0.628 N, 0.14 s | (0.6, 1.1) 0.601 N, 0.12 s
 #   DS2 (0.15, 0.08) 0.884 N, 0.34 s | (0.5, 0.5) 0.614 N, 0.12 s | (0.6, 1.1) 0.591 N, 0.11 s
-# all stable, the small set with the larger error (as Fig. 4); tests/test_paper_cases.py.
+# all stable, the small set with the larger error (as Fig. 4); tests/scenarios/test_paper_cases.py.
 name: case1
 description: "Paper case 1: DS1/DS2 through a bounded force field, F_d = 8 N, gain sets small/medium/large (ideal tracking)."
 system:

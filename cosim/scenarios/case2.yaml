@@ -23,7 +23,7 @@
 # Full 40 s run: overshoot 6.9 / 7.1 / 7.2 % of the 4 N steps at 10 / 20 / 30 s, no sign-alternating
 # ringing, within 1 N 5-8 ms after each change; from 1 s after a change to the next the error stays
 # within 0.28 / 0.28 / 0.29 N (RMS over the run 0.18 N); the paper asks for 1 N.
-# tests/test_paper_cases.py and tests/test_case2_damping.py (short: 22 s).
+# tests/scenarios/test_paper_cases.py and tests/scenarios/test_case2_damping.py (short: 22 s).
 name: case2
 description: "Paper case 2: limit-cycle DS around an irregular object, F_d 5 -> 9 -> 13 -> 17 N every 10 s (exact ideal tracking, planner 1 kHz)."
 system:

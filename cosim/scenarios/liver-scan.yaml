@@ -45,7 +45,7 @@
 # 0.069 N; slid 15.7 / 15.9 / 16.1 cm at 21 mm/s mean, 24 mm/s max, no contact loss; first-contact
 # peak 3.20 / 5.37 / 7.53 N; |e_1| <= 0.9 mm; max utilisation torque 0.57 (joint 2), velocity 0.17
 # (joint 6).
-# tests/test_liver_scan.py (shortened runs).
+# tests/scenarios/test_liver_scan.py (shortened runs).
 name: liver-scan
 description: "Panda scans a curved abdomen within its limits: approach at 4 cm/s, press F_d = 5 N (3 or 7 N by --set), slide 15 cm at ~21 mm/s, lift off."
 system:

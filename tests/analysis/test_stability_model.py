@@ -12,7 +12,7 @@ from analysis import model
 from analysis.maps import critical_value, radius
 from tests.support.stability import controller_ss
 
-# the unfiltered reduced loop (cutoff = 0); the scenario's F/T low-pass: tests/test_stability_filter.py
+# the unfiltered reduced loop (cutoff = 0); the scenario's F/T low-pass: tests/analysis/test_stability_filter.py
 SERVO = config.load("liver-scan").with_(exponent=1.5, stiffness=2.0e4, damping=2.0, step_size=0.005, cutoff=0.0)
 
 

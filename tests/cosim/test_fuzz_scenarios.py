@@ -7,7 +7,7 @@ wrong types, NaN/inf/negative/huge numbers, wrong strings, malformed YAML text, 
 names, bad step sizes, bad plant/controller parameter names and values; and random ``--set``
 overrides. Runs are tiny (the stop time is cut to 0.005 s when an input would run long).
 
-Counts: ``FUZZ_EXAMPLES=2000 .venv/bin/python -m pytest -q -s tests/test_fuzz_scenarios.py``
+Counts: ``FUZZ_EXAMPLES=2000 .venv/bin/python -m pytest -q -s tests/cosim/test_fuzz_scenarios.py``
 prints the number of inputs tried per outcome (default 100 examples per test).
 """
 from __future__ import annotations

@@ -8,7 +8,7 @@ checks ``metrics.json`` and ``results.parquet``. Full-length numbers are in the 
   vs F_d) < 0.3 N, max abs error < 1 N (computed here from the table), ``|e_1| < gamma = 0.05 m``
   over the whole run, every joint's torque and velocity utilisation <= 0.8.
   Stop time 6 s (full run 9 s): first contact at ~4.16 s (approach bounded to 0.05 m/s), so 1.8 s
-  of contact and 0.8 s of evaluation. The clinical scan (liver-scan) is tests/test_liver_scan.py.
+  of contact and 0.8 s of evaluation. The clinical scan (liver-scan) is tests/scenarios/test_liver_scan.py.
 * case 2: two setpoint changes (5 -> 9 -> 13 N, stop 22 s): each change settles back within 1 N in
   under 1 s and the error stays within 0.5 N from 0.5 s after the change until the next one (or the end).
 * case 1: DS1 and DS2 x the three gain sets: every run bounded and converging (|F| error and the
