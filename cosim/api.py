@@ -16,6 +16,7 @@ completed but failed its scenario's acceptance criteria, exit 3; ``exc.run`` hol
 """
 from __future__ import annotations
 
+import functools
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -78,10 +79,10 @@ class Run:
     def variables(self) -> list[str]:
         return [c for c in self.columns if c != "time"]
 
-    @property
+    @functools.cached_property
     def results(self):
         """The results table as a pandas DataFrame indexed by ``time`` (s); units in
-        ``df.attrs["units"]`` (and in :attr:`units`)."""
+        ``df.attrs["units"]`` (and in :attr:`units`). Built once per run."""
         import pandas as pd
 
         df = pd.DataFrame({k: v for k, v in self.columns.items() if k != "time"},

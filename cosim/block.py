@@ -24,7 +24,8 @@ import math
 from dataclasses import dataclass
 from typing import Any, ClassVar, Container, Iterable, Sequence
 
-__all__ = ["Variable", "Block", "BlockError", "real_vector", "vector_base", "vector_elements"]
+__all__ = ["Variable", "Block", "BlockError", "real_vector", "vector_base", "vector_elements",
+           "safety_message"]
 
 
 class BlockError(ValueError):
@@ -106,6 +107,14 @@ def vector_elements(prefix: str, names: Container[str]) -> list[str]:
     while f"{prefix}[{len(out) + 1}]" in names:
         out.append(f"{prefix}[{len(out) + 1}]")
     return out
+
+
+def safety_message(signal: str, value: float, bound: float, t: float) -> str:
+    """``safety: <signal> = <value> > max <bound> at t=<t> s`` (``< min`` when ``value < bound``):
+    the form of the master's safety stops, which a block that stops itself (a robot's reflex)
+    raises too, so that the master records it as a safety event."""
+    op, kind = (">", "max") if value > bound else ("<", "min")
+    return f"safety: {signal} = {value:.6g} {op} {kind} {bound:g} at t={t:.9g} s"
 
 
 class Block:

@@ -29,16 +29,14 @@ import math
 import operator
 
 from cosim.block import Block, BlockError, Variable, real_vector
-from robots.panda import LIMITS
 
+from plant.limits import MODES, QD_MAX, TAU_MAX, LimitGuard, Reflex
 from plant.tissue import ENVIRONMENTS, TissueParams, contact, load_geometry, stored_energy
 from plant.sensor import FTSensor
 from plant.solver import IncrementalSolver
 
 __all__ = ["ProbePlant", "PandaPlant"]
 
-_TAU_MAX = tuple(float(x) for x in LIMITS["tau_max"])
-_QD_MAX = tuple(float(x) for x in LIMITS["qd_max"])
 
 
 def _parameter(name, start, unit, desc, type_="Real"):
@@ -398,8 +396,6 @@ class PandaPlant(_PlantBlock):
     def initialize(self, t0):
         from plant.robot import PandaModel
 
-        from plant.limits import MODES, LimitGuard
-
         self._common_setup()
         q0 = self._vec("robot.q_start", 7)
         length = self._real("probe.length", 0.0)
@@ -419,8 +415,6 @@ class PandaPlant(_PlantBlock):
     def apply_inputs(self, t: float = 0.0, h: float = 0.0) -> None:
         """Hand the current joint torques to the Exudyn model, held over the coming step
         ``[t, t + h]`` (clipped in saturate mode; a breach in reflex mode raises BlockError)."""
-        from plant.limits import Reflex
-
         tau = self._get_tau(self.values)
         try:
             applied = self.guard.torques(tau, t, h)
@@ -431,7 +425,7 @@ class PandaPlant(_PlantBlock):
         ita, itu = self._i_ta, self._i_tu
         for j in range(7):
             v[ita[j]] = applied[j]
-            v[itu[j]] = abs(tau[j]) / _TAU_MAX[j]
+            v[itu[j]] = abs(tau[j]) / TAU_MAX[j]
         i = self._i_lim
         v[i[0]] = 1.0 if g.saturated else 0.0
         v[i[1]] = g.time_saturated
@@ -458,7 +452,7 @@ class PandaPlant(_PlantBlock):
         v[iqd[0]], v[iqd[1]], v[iqd[2]], v[iqd[3]], v[iqd[4]], v[iqd[5]], v[iqd[6]] = qd.tolist()
         iqu = self._i_qu
         for j in range(7):
-            v[iqu[j]] = abs(v[iqd[j]]) / _QD_MAX[j]
+            v[iqu[j]] = abs(v[iqd[j]]) / QD_MAX[j]
 
     def step(self, t, h):
         self._check_inputs()
@@ -476,8 +470,6 @@ class PandaPlant(_PlantBlock):
         self._check_state(t + h, h)
 
     def _check_state(self, t, h):
-        from plant.limits import Reflex
-
         v = self.values
         try:
             self.guard.state([v[i] for i in self._i_q], [v[i] for i in self._i_qd],

@@ -21,22 +21,24 @@ Checked on every communication step of :class:`plant.block.PandaPlant`:
   not have, so position, velocity and Cartesian-speed breaches are counted in
   ``limits.time_beyond`` (s) and the run continues.
 
-Utilisation outputs (``limits.tau_utilisation[j] = |tau_j| / tau_max_j`` of the commanded torque,
-``limits.qd_utilisation[j] = |qd_j| / qd_max_j``) give the margins the report shows.
+Utilisation outputs (``limits.tau_utilisation[j] = |tau_j| / TAU_MAX[j]`` of the commanded
+torque, ``limits.qd_utilisation[j] = |qd_j| / QD_MAX[j]``, written by the plant block) give the
+margins the report shows.
 """
 from __future__ import annotations
 
 import math
 
+from cosim.block import safety_message
 from robots.panda import LIMITS
 
-__all__ = ["MODES", "LimitGuard"]
+__all__ = ["MODES", "LimitGuard", "Reflex", "TAU_MAX", "QD_MAX"]
 
 MODES = ("reflex", "saturate")
 
-_TAU_MAX = tuple(float(x) for x in LIMITS["tau_max"])
+TAU_MAX = tuple(float(x) for x in LIMITS["tau_max"])
 _RATE_MAX = tuple(float(x) for x in LIMITS["tau_rate_max"])
-_QD_MAX = tuple(float(x) for x in LIMITS["qd_max"])
+QD_MAX = tuple(float(x) for x in LIMITS["qd_max"])
 _Q_MIN = tuple(float(x) for x in LIMITS["q_min"])
 _Q_MAX = tuple(float(x) for x in LIMITS["q_max"])
 _V_MAX = float(LIMITS["cartesian_speed_max"])
@@ -47,9 +49,7 @@ class Reflex(Exception):
 
 
 def _event(signal, value, bound, t, what):
-    op, kind = (">", "max") if value > bound else ("<", "min")
-    return (f"safety: {signal} = {value:.6g} {op} {kind} {bound:g} at t={t:.9g} s; reflex: {what}, "
-            "the arm is stopped")
+    return f"{safety_message(signal, value, bound, t)}; reflex: {what}, the arm is stopped"
 
 
 class LimitGuard:
@@ -76,15 +76,15 @@ class LimitGuard:
         if h <= 0:
             if self.mode == "reflex":
                 return tuple(tau)
-            return tuple(min(m, max(-m, x)) for x, m in zip(tau, _TAU_MAX))
+            return tuple(min(m, max(-m, x)) for x, m in zip(tau, TAU_MAX))
         if self.mode == "reflex":
             for j in range(7):
                 x = tau[j]
-                if abs(x) > _TAU_MAX[j]:
-                    b = math.copysign(_TAU_MAX[j], x)
+                if abs(x) > TAU_MAX[j]:
+                    b = math.copysign(TAU_MAX[j], x)
                     raise Reflex(_event(f"robot.tau[{j + 1}]", x, b, t,
                                         f"joint {j + 1} torque {x:.4g} N.m beyond its limit "
-                                        f"{_TAU_MAX[j]:g} N.m"))
+                                        f"{TAU_MAX[j]:g} N.m"))
                 if prev is not None:
                     r = (x - prev[j]) / h
                     if abs(r) > _RATE_MAX[j]:
@@ -97,7 +97,7 @@ class LimitGuard:
         clipped = False
         for j in range(7):
             x = tau[j]
-            lim = _TAU_MAX[j]
+            lim = TAU_MAX[j]
             y = min(lim, max(-lim, x))
             if prev is not None:
                 d = _RATE_MAX[j] * h
@@ -121,9 +121,9 @@ class LimitGuard:
                 bad = (f"robot.q[{j + 1}]", q[j], b, f"joint {j + 1} position {q[j]:.4g} rad beyond its "
                        f"range [{_Q_MIN[j]:g}, {_Q_MAX[j]:g}] rad")
                 break
-            if abs(qd[j]) > _QD_MAX[j]:
-                bad = (f"robot.qd[{j + 1}]", qd[j], math.copysign(_QD_MAX[j], qd[j]),
-                       f"joint {j + 1} velocity {qd[j]:.4g} rad/s beyond its limit {_QD_MAX[j]:g} rad/s")
+            if abs(qd[j]) > QD_MAX[j]:
+                bad = (f"robot.qd[{j + 1}]", qd[j], math.copysign(QD_MAX[j], qd[j]),
+                       f"joint {j + 1} velocity {qd[j]:.4g} rad/s beyond its limit {QD_MAX[j]:g} rad/s")
                 break
         if bad is None:
             s = math.sqrt(v_tip[0] ** 2 + v_tip[1] ** 2 + v_tip[2] ** 2)
@@ -135,9 +135,3 @@ class LimitGuard:
         if self.mode == "reflex":
             raise Reflex(_event(bad[0], bad[1], bad[2], t, bad[3]))
         self.time_beyond += h
-
-    @staticmethod
-    def utilisation(tau, qd) -> tuple[list, list]:
-        """``|tau_j| / tau_max_j`` and ``|qd_j| / qd_max_j`` (1)."""
-        return ([abs(tau[j]) / _TAU_MAX[j] for j in range(7)],
-                [abs(qd[j]) / _QD_MAX[j] for j in range(7)])

@@ -38,6 +38,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Literal
 
+from cosim.block import safety_message
 from cosim.errors import InputError
 
 __all__ = ["LimitSpec", "SafetySpec", "SafetyStop", "SafetyMonitor", "resolved_limits",
@@ -202,7 +203,7 @@ class SafetyMonitor:
                 kind, bound = ("max", hi) if hi is not None and x > hi else ("min", lo)
                 self.events.append(dict(time_s=t, signal=sig, value=x, limit=kind,
                                         bound=bound, action=sf.action))
-                msg = f"safety: {sig} = {x:.6g} {'>' if kind == 'max' else '<'} {kind} {bound:g} at t={t:.9g} s"
+                msg = safety_message(sig, x, bound, t)
                 if sf.action == "stop":
                     self.breach_t = t
                     raise SafetyStop(comp, msg)

@@ -117,9 +117,8 @@ class MetricsConfig:
     time_saturated: str = "plant.limits.time_saturated"
 
 
-_STR_KEYS = {"force_measured", "force_desired", "e1_prefix", "margin", "po_power", "po_energy",
-             "contact_force_prefix", "sliding_signal", "velocity_prefix", "contact_normal_prefix",
-             "torque_utilisation_prefix", "velocity_utilisation_prefix", "time_saturated"}
+#: the keys that name columns (the str-typed fields)
+_STR_KEYS = {f.name for f in fields(MetricsConfig) if f.type in (str, "str")}
 
 
 def load_config(section: Mapping[str, Any] | None, source: str = "scenario") -> MetricsConfig:
