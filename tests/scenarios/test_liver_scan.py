@@ -3,31 +3,20 @@ speed pressing F_d, lift off. Targets at 3, 5 and 7 N on shortened runs (6.5 s: 
 sliding segment from 3.56 s), the >= 15 cm slide and the lift-off on one full run (12 s)."""
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.support.runs import run_cli
+
 CP = "components.controller.parameters"
 GAMMA = 0.05          # Table I, m
 
 
 def _run(out: Path, stop: float | None, *sets: str):
-    args = [sys.executable, "-m", "cosim.cli", "run", "liver-scan", "-q", "--out", str(out)]
-    if stop is not None:
-        args += ["--stop-time", str(stop), "--no-criteria"]   # a shortened scan is not judged
-    for s in sets:
-        args += ["--set", s]
-    r = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, f"exit {r.returncode}\n{r.stdout}\n{r.stderr}"
-    m = json.loads((out / "metrics.json").read_text())
-    tab = pq.read_table(out / "results.parquet")
-    return m, {n: tab.column(n).to_numpy() for n in tab.column_names}
+    # a shortened scan is not judged by the criteria of the full one
+    return run_cli("liver-scan", out, stop, *sets, criteria=stop is None)
 
 
 def _contact_index(c) -> int:

@@ -17,15 +17,13 @@ checks ``metrics.json`` and ``results.parquet``. Full-length numbers are in the 
 """
 from __future__ import annotations
 
-import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
 import pytest
+
+from tests.support.runs import run_cli
 
 ROOT = Path(__file__).resolve().parents[2]
 CP = "components.controller.parameters"
@@ -34,15 +32,7 @@ CONTACT_N = 0.1       # metrics default contact threshold (N) on |plant.contact.
 
 
 def _run(scenario: str, out: Path, stop: float, *sets: str) -> tuple[dict, dict[str, np.ndarray]]:
-    args = [sys.executable, "-m", "cosim.cli", "run", scenario, "--stop-time", str(stop), "--out", str(out)]
-    for s in sets:
-        args += ["--set", s]
-    r = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, f"{scenario} {sets}: exit {r.returncode}\n{r.stdout}\n{r.stderr}"
-    metrics = json.loads((out / "metrics.json").read_text())
-    tab = pq.read_table(out / "results.parquet")
-    cols = {n: tab.column(n).to_numpy(zero_copy_only=False) for n in tab.column_names}
-    return metrics, cols
+    return run_cli(scenario, out, stop, *sets)
 
 
 def _force_error(cols):
