@@ -27,6 +27,9 @@ def register(app: typer.Typer) -> None:
         pj, ph = report.write(res, out)
         typer.echo(f"{pj}\n{ph}")
         typer.echo(f"F/T low-pass: {res['model']['sensor_filter']}")
+        typer.echo(f"schedule: {res['model']['schedule']}")
+        for line in res["model"]["working_point"]:
+            typer.echo(f"working point: {line}")
         for m in ("gauss-seidel", "jacobi"):
             kc, hc = res['critical']['K_r'][m], res['critical']['step_size_s'][m]
             typer.echo(f"{m}: spectral radius {res['spectral_radius'][m]:.4f} (dimensionless; "

@@ -49,6 +49,10 @@ class StabilityConfig:
     master: str = "gauss-seidel"
     ds_input: str = "reference"       # f evaluated at xi_a (controller/block.py) or "measured" position
     gain_sets: tuple = field(default=CASE1_GAINS)
+    base_step: float = 0.0            # s, the master's base step; > 0: the loop as scheduled (analysis/sampled.py)
+    mass_matrix: tuple = ()           # kg, (m_tt, m_tn, m_nn) task inertia of the torque plant; () = mass
+    blf: tuple = ()                   # (gamma_t, gamma_n, delta1_t, delta1_n, delta_p_t, delta_p_n, delta_r_t, delta_r_n, eps); () = Table I
+    working_point: tuple = ()         # how the scenario's geometry was reduced (text lines)
 
     def with_(self, **kw) -> "StabilityConfig":
         return replace(self, **kw)
@@ -92,18 +96,28 @@ def _vec(d: dict, key: str, default):
     return out
 
 
-def from_scenario(data: dict, file: str) -> StabilityConfig:
-    """Read only what the reduced model needs from a scenario file (cosim/scenarios/*.yaml layout:
-    ``system.components.{plant,controller}.parameters`` and ``experiment``).
+def _is_panda(comp: dict) -> bool:
+    return any("Panda" in str(comp.get(k, "")) for k in ("block", "fmu"))
 
-    Tissue: ``force_field`` -> Hunt-Crossley k = K_e, n = 2, c = 0, attractor depth R_0 (the field
-    centre); otherwise ``tissue.stiffness/exponent/damping``, depth = surface height - goal z.
-    F_d: the first entry of ``force.setpoints``. H: 1/``controller.rate`` (else the experiment step
-    times the controller's ``step_multiple``). F/T low-pass: ``sensor.cutoff`` (Hz, 0 = off), updated
-    per plant step ``experiment.step_size`` x plant ``step_multiple`` (``sensor_step``). The probe servo is modelled
-    unless the plant tracks exactly (``probe.tracking: exact``: the kinematic plant);
-    ``controller.mode: torque`` is analysed in the same servo form.
+
+def from_scenario(data: dict, file: str) -> StabilityConfig:
+    """The reduced loop of a scenario file (cosim/scenarios/*.yaml layout:
+    ``system.components.{plant,controller}`` and ``experiment``), as the run schedules it.
+
+    * Working point (:mod:`analysis.workpoint`): the scenario's own tissue and DS at the contact
+      point the DS presses into, for each force setpoint; the most demanding one is analysed
+      (``working_point`` records it). Contact law there: Hunt-Crossley ``tissue.*`` with the local
+      stiffness (``force_field``: ``k = K_e``, ``n = 2``, ``c = 0``).
+    * Timing: H = 1/``controller.rate`` (else the experiment step times the controller's
+      ``step_multiple``); the base step ``h`` = the experiment step times the plant's
+      ``step_multiple``; the master (Jacobi delays the controller's output one base step).
+    * Plant: exact tracking (``probe.tracking: exact``) is the kinematic plant; ``controller.mode:
+      torque`` on the Panda is the torque plant (tan-BLF at the inner rate on the Panda's task
+      inertia at the working point, ``controller.blf.*`` gains); otherwise the probe's PD servo.
+    * F/T low-pass ``sensor.cutoff`` (Hz, 0 = off), updated once per plant step.
     """
+    from analysis import workpoint
+
     try:
         comps = data["system"]["components"]
         P = comps["plant"].get("parameters", {}) or {}
@@ -114,14 +128,6 @@ def from_scenario(data: dict, file: str) -> StabilityConfig:
     base = StabilityConfig(name=str(data.get("name", Path(file).stem)))
     kw = {}
     try:
-        env = str(_get(P, "tissue.environment", "flat"))
-        if env == "force_field":
-            kw.update(stiffness=float(_get(P, "tissue.field_gain", 8.0)), exponent=2.0, damping=0.0,
-                      target_depth=float(_get(P, "tissue.field_radius", 2.0)))
-        else:
-            kw.update(stiffness=float(_get(P, "tissue.stiffness", base.stiffness)),
-                      exponent=float(_get(P, "tissue.exponent", base.exponent)),
-                      damping=float(_get(P, "tissue.damping", base.damping)))
         kw.update(mass=float(_get(P, "probe.mass", base.mass)),
                   servo_stiffness=float(_get(P, "servo.stiffness", base.servo_stiffness)),
                   servo_damping=float(_get(P, "servo.damping", base.servo_damping)),
@@ -129,36 +135,47 @@ def from_scenario(data: dict, file: str) -> StabilityConfig:
                   cutoff=float(_get(P, "sensor.cutoff", base.cutoff)))
         if kw["cutoff"] < 0:
             raise InputError(f"{file}: sensor.cutoff {kw['cutoff']} must be >= 0 (0 = off)")
-        sp = str(_get(C, "force.setpoints", base.F_d)).split(",")[0]
-        kw["F_d"] = float(sp)
-        kind = str(_get(C, "ds.kind", "line"))
-        if kind in ("ds1", "ds2"):
-            kw["Q"] = 1.0
-        elif kind == "limit_cycle":
-            kw["Q"] = float(_get(C, "ds.K_a", 4.0))
-            kw["target_depth"] = float(_get(C, "ds.r0", 0.25))
-        else:
-            kw["Q"] = _vec(C, "ds.Q", [3.0, 3.0, 3.0])[2]
-            if env != "force_field":
-                goal = _vec(C, "ds.goal", [0.75, 0.16, 0.05])
-                depth = float(_get(P, "tissue.surface_height", 0.0)) - goal[2]
-                if depth > 0:
-                    kw["target_depth"] = depth
-        rate = _get(C, "controller.rate")
+        setpoints = [float(x) for x in str(_get(C, "force.setpoints", base.F_d)).split(",") if x.strip()]
+        if not setpoints or min(setpoints) <= 0:
+            raise InputError(f"{file}: force.setpoints {_get(C, 'force.setpoints', '')!r}: the analysis needs F_d > 0")
+        try:
+            wps = [workpoint.working_point(data, file, F, kw["K_r"]) for F in setpoints]
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+        wp = max(wps, key=lambda w: w.loop_gain(kw["K_r"]))
+        kw.update(stiffness=wp.stiffness, exponent=wp.exponent, damping=wp.damping, F_d=wp.F_d,
+                  Q=wp.Q, target_depth=wp.target_depth)
+        lines = [f"F_d = {wp.F_d:g} N (the most demanding of the setpoints {', '.join(f'{F:g}' for F in setpoints)} N)"]
+        lines += wp.describe
+        rate = _get(C, "controller.rate", None)
+        step = float(exp["step_size"]) if "step_size" in exp else None
         if rate:
             kw["step_size"] = 1.0 / float(rate)
-        elif "step_size" in exp:
-            kw["step_size"] = float(exp["step_size"]) * float(comps["controller"].get("step_multiple", 1))
-        if kw["cutoff"] > 0 and "step_size" in exp:
-            # the plant's sensor filters once per plant communication step (plant/sensor.py)
-            kw["sensor_step"] = float(exp["step_size"]) * float(comps["plant"].get("step_multiple", 1))
+        elif step is not None:
+            kw["step_size"] = step * float(comps["controller"].get("step_multiple", 1))
+        if step is not None:
+            h_plant = step * float(comps["plant"].get("step_multiple", 1))
+            kw["base_step"] = h_plant
+            if kw["cutoff"] > 0:
+                kw["sensor_step"] = h_plant      # plant/sensor.py filters once per plant step
         m = str(exp.get("master", base.master))
         if m in ("jacobi", "gauss-seidel"):
             kw["master"] = m
+        plant = "kinematic" if str(P.get("probe.tracking", "servo")) == "exact" else "servo"
+        if str(_get(C, "controller.mode", "ideal")) == "torque" and _is_panda(comps["plant"]):
+            plant = "torque"
+            t = workpoint.tangent_of(wp.normal)
+            kw["mass_matrix"] = workpoint.panda_inertia_2d(C, P, wp, t)
+            kw["blf"] = workpoint.blf_2d(C, wp, t)
+            inner = float(_get(C, "controller.inner_rate", 1000.0))
+            if "base_step" in kw and abs(inner * kw["base_step"] - 1.0) > 1e-9:
+                raise InputError(f"{file}: controller.inner_rate {inner:g} Hz: the analysis models the torque "
+                                 f"loop at the base step ({1.0 / kw['base_step']:g} Hz)")
+            lines.append("Panda task inertia in (tangent, normal) at the working point: "
+                         f"{kw['mass_matrix'][0]:.3g}, {kw['mass_matrix'][1]:.3g}, {kw['mass_matrix'][2]:.3g} kg")
+        kw["working_point"] = tuple(lines)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{file}: a parameter the stability analysis needs is not numeric ({exc})")
-    # exact tracking (probe.tracking: exact) is the kinematic plant; everything else the servo
-    plant = "kinematic" if str(P.get("probe.tracking", "servo")) == "exact" else "servo"
     return base.with_(plant=plant, **kw)
 
 

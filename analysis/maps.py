@@ -23,31 +23,47 @@ def radius(cfg: StabilityConfig, master: str | None = None) -> float:
 
 def critical_value(cfg: StabilityConfig, name: str, master: str | None = None, lo: float = 0.0,
                    hi: float = 1e3, n_scan: int = 40, rtol: float = 1e-3) -> float | None:
-    """Smallest value of parameter ``name`` in (lo, hi] at which the loop loses stability.
+    """The boundary of the working point along parameter ``name``: the value nearest the
+    configured one at which the loop's stability changes.
 
-    Scans a geometric grid from the current stable point upward for the first unstable point, then
-    bisects. Returns None if no loss of stability is found up to ``hi``; returns ``lo`` if the loop
-    is already unstable at ``lo``.
+    Stable at the configured value: the smallest larger value in ``(value, hi]`` at which it loses
+    stability (None if it does not up to ``hi``). Unstable there: the largest smaller value in
+    ``[lo, value)`` at which it is stable (``lo`` if none). Either side is found on a geometric
+    grid, then bisected. Starting from the configured point (not from ``lo``) keeps a mode that is
+    only marginal in the limit ``value -> 0`` (e.g. the force loop's integrator at K_r = 0) from
+    being taken for the boundary.
     """
     field = AXES.get(name, name)
+    v0 = float(getattr(cfg, field))
 
     def unstable(v):
         return radius(cfg.with_(**{field: v}), master) >= 1.0
 
-    start = lo if lo > 0 else hi * 1e-6
-    if unstable(start):
-        return lo
-    grid = np.geomspace(start, hi, n_scan)
-    prev = start
-    for v in grid[1:]:
-        if unstable(v):
-            a, b = prev, v
-            while (b - a) > rtol * b:
-                mid = 0.5 * (a + b)
-                a, b = (a, mid) if unstable(mid) else (mid, b)
-            return 0.5 * (a + b)
+    def bisect(a, b, ua):
+        while (b - a) > rtol * b:
+            mid = 0.5 * (a + b)
+            if unstable(mid) == ua:
+                a = mid
+            else:
+                b = mid
+        return 0.5 * (a + b)
+
+    if not v0 > 0:
+        v0 = hi * 1e-6
+    if not unstable(v0):
+        prev = v0
+        for v in np.geomspace(v0, hi, n_scan)[1:]:
+            if unstable(v):
+                return bisect(prev, v, False)
+            prev = v
+        return None
+    floor = lo if lo > 0 else v0 * 1e-6
+    prev = v0
+    for v in np.geomspace(v0, floor, n_scan)[1:]:
+        if not unstable(v):
+            return bisect(v, prev, False)
         prev = v
-    return None
+    return lo
 
 
 def grid_map(cfg: StabilityConfig, xname: str, xs, yname: str, ys, master: str | None = None):

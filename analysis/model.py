@@ -475,6 +475,14 @@ def discrete_loop(lin: Linearisation, H: float | None = None, master: str | None
     cfg = lin.cfg
     H = cfg.step_size if H is None else H
     master = cfg.master if master is None else master
+    if master == "gs":
+        master = "gauss-seidel"
+    if cfg.base_step > 0:
+        # the loop as the master schedules it: base steps, inner torque loop (analysis/sampled.py)
+        from analysis.sampled import loop_matrix
+        if master not in ("jacobi", "gauss-seidel"):
+            raise ValueError(f"master {master!r}: expected 'jacobi' or 'gauss-seidel'")
+        return loop_matrix(lin, H, master)
     Ad, Bd = plant_map(lin, H)
     C = lin.C
     Ac, Bc, Cc, Dc = lin.controller_matrices(H)

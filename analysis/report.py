@@ -133,7 +133,12 @@ def run_study(cfg: StabilityConfig, grids: list[GridSpec] | None = None, master:
                   + (["u_hold"] if master == "jacobi" else []),
                   "inputs": ["p_cmd_x", "p_cmd_z", "v_cmd_x", "v_cmd_z"] if cfg.plant != "torque" else ["F_c_x", "F_c_z"],
                   "outputs": (["F_f_x", "F_f_z"] if filt else ["F_e_x", "F_e_z"]) + ["p_x", "p_z", "v_x", "v_z"],
-                  "sensor_filter": filt_text},
+                  "sensor_filter": filt_text,
+                  "schedule": (f"planner every {cfg.step_size:g} s, {round(cfg.step_size / cfg.base_step)} base steps of "
+                               f"{cfg.base_step:g} s; Jacobi delays the controller's output one base step"
+                               if cfg.base_step > 0 else
+                               f"one step of {cfg.step_size:g} s; Jacobi delays the controller's output one step"),
+                  "working_point": list(cfg.working_point)},
         "equilibrium": base["equilibrium"],
         "continuous_eigenvalues": base["continuous_eigenvalues"],
         "continuous_stable": base["continuous_stable"],
@@ -144,8 +149,8 @@ def run_study(cfg: StabilityConfig, grids: list[GridSpec] | None = None, master:
         "passivity": ports,
         "maps": maps,
         "notes": {
-            "critical": "smallest value at which the sampled loop loses stability (spectral radius >= 1), "
-                        "scanning upward from ~0; 0.0 = unstable already at ~0, null = stable up to the scan limit",
+            "critical": "the working point's boundary: from the configured value, the nearest value at which the "
+                        "sampled loop's stability changes (spectral radius crosses 1); null = stable up to the scan limit",
             "spectral_radius": "of the sampled closed loop at the scenario's step; includes the tangential DS mode "
                                "1 - 2 Q H (ideal) which bounds it below 1 even far from the boundary",
             "passivity": "nu = min over omega of lambda_min((G + G^H)/2), input F_e (N), output the conjugate velocity (m/s); "

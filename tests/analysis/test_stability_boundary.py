@@ -8,7 +8,7 @@ from analysis.maps import critical_value
 from tests.support.stability import EPS, assert_kr_boundary
 
 # the unfiltered reduced loop (cutoff = 0); the scenario's F/T low-pass: tests/analysis/test_stability_filter.py
-SERVO = config.load("liver-scan").with_(exponent=1.5, damping=0.0, cutoff=0.0)
+SERVO = config.BUILTIN["liver-scan"].with_(exponent=1.5, damping=0.0, cutoff=0.0)
 CASES = [(k, H, m) for k in (2.0e4, 5.0e4) for H in (0.002, 0.005) for m in ("gauss-seidel", "jacobi")]
 
 

@@ -12,7 +12,8 @@ from analysis import nonlinear
 from analysis.maps import critical_value, radius
 from tests.support.stability import EPS, assert_kr_boundary, controller_ss
 
-LIVER = config.load("liver-scan")          # servo plant, 100 Hz planner, 4 Hz filter per 1 ms plant step
+# the flat servo model of the liver scan at its 100 Hz planner with the 4 Hz filter per 1 ms plant step
+LIVER = config.BUILTIN["liver-scan"].with_(cutoff=4.0, sensor_step=0.001)
 MASTERS = ("gauss-seidel", "jacobi")
 
 

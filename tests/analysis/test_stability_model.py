@@ -13,7 +13,7 @@ from analysis.maps import critical_value, radius
 from tests.support.stability import controller_ss
 
 # the unfiltered reduced loop (cutoff = 0); the scenario's F/T low-pass: tests/analysis/test_stability_filter.py
-SERVO = config.load("liver-scan").with_(exponent=1.5, stiffness=2.0e4, damping=2.0, step_size=0.005, cutoff=0.0)
+SERVO = config.BUILTIN["liver-scan"].with_(exponent=1.5, stiffness=2.0e4, damping=2.0, step_size=0.005, cutoff=0.0)
 
 
 def test_equilibrium_is_the_contact_equilibrium():
@@ -107,7 +107,7 @@ def test_case1_gain_sets_are_stable(master):
                                                          (1.5, 2.0e4, 0.0), (1.5, 6000.0, 5.0)])
 def test_exudyn_linearisation_agrees(exponent, stiffness, damping):
     from analysis.exudyn_check import exudyn_linearisation
-    cfg = config.load("liver-scan").with_(exponent=exponent, stiffness=stiffness, damping=damping)
+    cfg = config.BUILTIN["liver-scan"].with_(exponent=exponent, stiffness=stiffness, damping=damping)
     r = exudyn_linearisation(cfg)
     np.testing.assert_allclose(r["A_exudyn"], r["A_reduced"], rtol=1e-5, atol=1e-6 * np.abs(r["A_reduced"]).max())
     assert r["K"][1, 1] == pytest.approx(cfg.servo_stiffness + r["k_eff"], rel=1e-6)
@@ -118,7 +118,7 @@ def test_exudyn_linearisation_agrees(exponent, stiffness, damping):
 def test_plant_probe_model_linearisation_agrees(exponent, stiffness, damping):
     """The plant's probe model (plant/probe.py ProbeModel, flat tissue) linearised by Exudyn."""
     from analysis.exudyn_check import plant_linearisation
-    cfg = config.load("liver-scan").with_(exponent=exponent, stiffness=stiffness, damping=damping)
+    cfg = config.BUILTIN["liver-scan"].with_(exponent=exponent, stiffness=stiffness, damping=damping)
     r = plant_linearisation(cfg)
     np.testing.assert_allclose(r["A_exudyn"], r["A_reduced"], rtol=1e-5, atol=1e-6 * np.abs(r["A_reduced"]).max())
 

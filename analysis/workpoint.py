@@ -1,0 +1,262 @@
+"""The contact working point of a scenario, in the frame the reduced model uses.
+
+The reduced loop (:mod:`analysis.model`) is a flat patch: x tangential, z along the outward normal,
+the nominal DS a straight line ``f = Q (xi_g - xi)`` with ``xi_g = (0, -target_depth)``. What makes
+it describe a scenario as it runs is what it is given at the working point, where the probe presses
+``F_d`` into the scenario's own tissue while following the scenario's own DS:
+
+* the contact law there (Hunt-Crossley ``k, n, c`` with the local stiffness; the force field as
+  ``k = K_e``, ``n = 2``, ``c = 0``);
+* the DS's inward normal speed ``f_n = -n . f(xi*)`` (after the scenario's speed bound in contact)
+  and its normal gradient ``Q = -n^T (df/dxi) n`` (1/s), evaluated with ``controller.ds`` (the
+  field the controller runs) at ``xi* = surface point - d* n``. The straight line reproduces both:
+  ``Q_eff = Q``, ``target_depth = d* + f_n / Q``;
+* the point itself (for the Panda's task inertia there).
+
+The DS's tangential part does not enter the normal loop at first order on a flat frictionless patch
+(the modulation is diagonal in the normal/tangent basis while the force stays normal), so the
+reduced model holds the tangential position still. Where the working point varies along the run
+(case 2's superellipse, the abdomen's stiffness along x), the one with the largest sampled loop
+gain ``k_eff (K_r + f_n / F_d)`` is taken: the boundary of the whole run is the boundary there.
+Every choice is recorded in ``describe`` (docs/design.md, "Stability analysis of a scenario").
+"""
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controller import ds as _ds
+from controller.parameters import PARAMETERS
+from plant.tissue import TissueParams, abdomen_stiffness, superellipse_radius
+
+_CDEF = {p.name: p.default for p in PARAMETERS}
+_TDEF = TissueParams()
+#: numerical step of the DS gradient (m)
+_DX = 1e-6
+#: smallest normal gradient used for the equivalent straight line (1/s)
+_Q_MIN = 1e-3
+
+
+@dataclass
+class WorkingPoint:
+    """The contact working point (SI units; vectors in W)."""
+
+    point: np.ndarray             # xi* (m): the probe pressing F_d
+    normal: np.ndarray            # outward surface normal at xi*
+    stiffness: float              # Hunt-Crossley k (N/m^n)
+    exponent: float               # n
+    damping: float                # c (s/m)
+    F_d: float                    # N
+    penetration: float            # d* (m), k d*^n = F_d
+    f_normal: float               # inward normal speed of the nominal DS there (m/s)
+    Q: float                      # normal gradient of the nominal DS (1/s)
+    describe: list = field(default_factory=list)
+
+    @property
+    def target_depth(self) -> float:
+        """Depth (m) below the surface of the equivalent straight-line attractor."""
+        return self.penetration + self.f_normal / self.Q
+
+    def loop_gain(self, K_r: float) -> float:
+        """``k_eff (K_r + f_n / F_d)`` (1/s): the sampled force loop's gain per unit step."""
+        k_eff = self.exponent * self.stiffness * self.penetration ** (self.exponent - 1.0)
+        return k_eff * (K_r + self.f_normal / self.F_d)
+
+
+def _get(d: dict, key: str, default):
+    return d.get(key, default)
+
+
+def _vec(d: dict, key: str, default) -> list[float]:
+    if key in d and isinstance(d[key], (list, tuple)):
+        return [float(v) for v in d[key]]
+    out = [float(v) for v in default]
+    for i in range(len(out)):
+        if f"{key}[{i + 1}]" in d:
+            out[i] = float(d[f"{key}[{i + 1}]"])
+    return out
+
+
+def field_of(C: dict):
+    """The controller's nominal DS ``f(xi)`` (m/s, W) with the scenario's ``ds.*`` parameters."""
+    return _ds.make_field(str(_get(C, "ds.kind", _CDEF["ds.kind"])), dict(
+        plane=str(_get(C, "ds.plane", _CDEF["ds.plane"])), goal=_vec(C, "ds.goal", _CDEF["ds.goal"]),
+        Q=_vec(C, "ds.Q", _CDEF["ds.Q"]), center=_vec(C, "ds.center", _CDEF["ds.center"]),
+        K_a=float(_get(C, "ds.K_a", _CDEF["ds.K_a"])), r0=float(_get(C, "ds.r0", _CDEF["ds.r0"])),
+        theta_dot=float(_get(C, "ds.theta_dot", _CDEF["ds.theta_dot"]))))
+
+
+def _bounded(f, v_max: float):
+    """The nominal DS norm-bounded as the controller bounds it in contact (``ds.scan_speed``)."""
+    if not v_max > 0:
+        return lambda xi: np.asarray(f(xi), float).reshape(3)
+
+    def g(xi):
+        v = np.asarray(f(xi), float).reshape(3)
+        n = float(np.linalg.norm(v))
+        return v if n <= v_max else v * (v_max / n)
+    return g
+
+
+def _normal_terms(f, xi: np.ndarray, n: np.ndarray) -> tuple[float, float]:
+    """``(f_n, Q)``: inward normal speed (m/s) and normal gradient (1/s) of f at xi."""
+    f0 = f(xi)
+    fp, fm = f(xi + _DX * n), f(xi - _DX * n)
+    return float(-n @ f0), float(-n @ (fp - fm) / (2.0 * _DX))
+
+
+def _penetration(F_d: float, k: float, n: float) -> float:
+    return (F_d / k) ** (1.0 / n)
+
+
+def _candidates(P: dict, C: dict, F_d: float, file: str):
+    """(point, normal, k, n, c, label) along the scenario's contact path."""
+    env = str(_get(P, "tissue.environment", "flat"))
+    k = float(_get(P, "tissue.stiffness", _TDEF.stiffness))
+    n = float(_get(P, "tissue.exponent", _TDEF.exponent))
+    c = float(_get(P, "tissue.damping", _TDEF.damping))
+    if env == "force_field":
+        K_e = float(_get(P, "tissue.field_gain", _TDEF.field_gain))
+        R0 = float(_get(P, "tissue.field_radius", _TDEF.field_radius))
+        cx, cy = _vec(P, "tissue.field_center", _TDEF.field_center)
+        start = _vec(P, "probe.position_start", (R0 + 1.0, 0.0, 0.0))
+        e = np.array([start[0] - cx, start[1] - cy, 0.0])
+        e = e / np.linalg.norm(e) if np.linalg.norm(e) > 0 else np.array([1.0, 0.0, 0.0])
+        d = _penetration(F_d, K_e, 2.0)
+        p = np.array([cx, cy, 0.0]) + (R0 - d) * e
+        yield p + d * e, e, K_e, 2.0, 0.0, f"force field, entered from the start position at r = {R0 - d:.4g} m"
+    elif env == "irregular":
+        a, b = _vec(P, "tissue.object_axes", _TDEF.object_axes)
+        m = float(_get(P, "tissue.object_exponent", _TDEF.object_exponent))
+        cx, cy = _vec(P, "tissue.object_center", _TDEF.object_center)
+        for nu in np.linspace(0.0, 2.0 * math.pi, 73)[:-1]:
+            e = np.array([math.cos(nu), math.sin(nu), 0.0])
+            R = superellipse_radius(nu, a, b, m)
+            yield (np.array([cx, cy, 0.0]) + R * e, e, k, n, c,
+                   f"superellipse boundary at polar angle {math.degrees(nu):.0f} deg (R = {R:.4g} m)")
+    elif env == "abdomen":
+        cx, _, cz = _vec(P, "tissue.abdomen_center", _TDEF.abdomen_center)
+        R = float(_get(P, "tissue.abdomen_radius", _TDEF.abdomen_radius))
+        var = float(_get(P, "tissue.stiffness_variation", _TDEF.stiffness_variation))
+        lam = float(_get(P, "tissue.stiffness_wavelength", _TDEF.stiffness_wavelength))
+        tp = TissueParams(stiffness=k, abdomen_center=(cx, 0.0, cz), stiffness_variation=var,
+                          stiffness_wavelength=lam)
+        goal = _vec(C, "ds.goal", _CDEF["ds.goal"])
+        y = goal[1]
+        # the scanned top of the body: from its crest to where the DS goal lies beyond it
+        x_end = min(max(goal[0], cx), cx + 0.8 * R)
+        for x in np.linspace(cx - 0.5 * R, x_end, 41):
+            s = (x - cx) / R
+            e = np.array([s, 0.0, math.sqrt(max(1.0 - s * s, 0.0))])
+            pt = np.array([cx, y, cz]) + R * e
+            yield (pt, e, abdomen_stiffness(float(x), tp), n, c,
+                   f"abdomen surface at x = {x:.3f} m (k = {abdomen_stiffness(float(x), tp):.4g} N/m^{n:g})")
+    elif env in ("flat", "none"):
+        h = float(_get(P, "tissue.surface_height", _TDEF.surface_height))
+        goal = _vec(C, "ds.goal", _CDEF["ds.goal"])
+        yield (np.array([goal[0], goal[1], h]), np.array([0.0, 0.0, 1.0]), k, n, c,
+               f"flat surface z = {h:g} m below the DS goal")
+    else:
+        raise ValueError(f"{file}: tissue.environment {env!r} has no working point for the analysis")
+
+
+def working_point(data: dict, file: str, F_d: float, K_r: float) -> WorkingPoint:
+    """The working point of the scenario ``data`` at force ``F_d`` (N) with gain ``K_r`` (m/(N s)).
+
+    Among the contact path's candidates the one with the largest ``k_eff (K_r + f_n / F_d)`` (the
+    most demanding for the sampled force loop) is returned; candidates the DS pushes away from
+    the surface (``f_n <= 0``: no pressing contact there) are skipped.
+    """
+    comps = data["system"]["components"]
+    P = comps["plant"].get("parameters", {}) or {}
+    C = comps["controller"].get("parameters", {}) or {}
+    f = _bounded(field_of(C), float(_get(C, "ds.scan_speed", _CDEF["ds.scan_speed"])))
+    best, n_cand = None, 0
+    for surface, nrm, k, n, c, label in _candidates(P, C, F_d, file):
+        n_cand += 1
+        d = _penetration(F_d, k, n)
+        xi = surface - d * nrm
+        fn, Q = _normal_terms(f, xi, nrm)
+        if not fn > 0:
+            continue
+        wp = WorkingPoint(xi, nrm, k, n, c, F_d, d, fn, max(Q, _Q_MIN), [label])
+        if best is None or wp.loop_gain(K_r) > best.loop_gain(K_r):
+            best = wp
+    if best is None:
+        raise ValueError(f"{file}: the nominal DS presses nowhere into the tissue (no working point)")
+    best.describe.append(
+        f"worst of {n_cand} points of the contact path: k_eff (K_r + f_n/F_d) = {best.loop_gain(K_r):.4g} 1/s; "
+        f"f_n = {best.f_normal:.4g} m/s, DS normal gradient {best.Q:.4g} 1/s, d* = {best.penetration:.4g} m")
+    return best
+
+
+def tangent_of(normal: np.ndarray) -> np.ndarray:
+    """Unit tangent perpendicular to the normal in the plane of the motion (the reduced x axis):
+    the x-y plane for a horizontal normal (planar fields), else the x-z plane."""
+    n = np.asarray(normal, float)
+    t = np.array([-n[1], n[0], 0.0]) if abs(n[2]) < 1e-9 else np.array([n[2], 0.0, -n[0]])
+    return t / np.linalg.norm(t)
+
+
+@lru_cache(maxsize=32)
+def _panda_inertia(point: tuple, q_start: tuple, tool: tuple) -> tuple:
+    """Translational task inertia (kg, W) of the Panda with the tip at ``point`` (m, W), the probe
+    held in the start orientation: ``(J_v M^-1 J_v^T)^-1`` at the joints that put it there (the
+    orientation hold is soft, so the tip feels the arm with its rotation free). M(q) is the
+    plant's own Exudyn kinematic tree (plant/robot.py)."""
+    import exudyn as exu
+    from scipy.optimize import least_squares
+
+    from plant.robot import PandaModel
+    from robots import panda as rp
+
+    q0 = np.array(q_start, float)
+    tool_v = np.array(tool, float)
+    R0 = np.array(rp.forward_kinematics(q0, tool_v)[1], float)
+    target = np.array(point, float)
+
+    def res(q):
+        p, R = rp.forward_kinematics(q, tool_v)
+        return np.concatenate([10.0 * (np.asarray(p, float) - target),
+                               (np.asarray(R, float) - R0).ravel(), 1e-3 * (q - q0)])
+
+    q = least_squares(res, q0, xtol=1e-14, ftol=1e-14, gtol=1e-14).x
+    m = PandaModel(TissueParams(environment="none"), q, probe_length=float(tool_v[2]))
+    sims = exu.SimulationSettings()
+    sims.staticSolver.verboseMode = 0
+    s = exu.MainSolverStatic()
+    exu.config.printToConsole = False      # the solver announces itself on stdout
+    try:
+        s.InitializeSolver(m.mbs, sims)
+        s.ComputeMassMatrix(m.mbs)
+    finally:
+        exu.config.printToConsole = True
+    M = np.array(s.GetSystemMassMatrix(), float)
+    Jv = np.array(rp.jacobian(q, tool_v), float)[0:3]
+    Lam = np.linalg.inv(Jv @ np.linalg.solve(M, Jv.T))
+    return tuple(Lam.ravel().tolist())
+
+
+def panda_inertia_2d(C: dict, P: dict, wp: WorkingPoint, t: np.ndarray) -> tuple:
+    """``(m_tt, m_tn, m_nn)`` (kg): the task inertia in the reduced (tangent, normal) plane, the
+    motion out of the plane left free (the inverse inertia projected, then inverted)."""
+    q = tuple(_vec(C, "robot.q_start", _vec(P, "robot.q_start", _CDEF["robot.q_start"])))
+    tool = tuple(_vec(C, "robot.tool_offset", _CDEF["robot.tool_offset"]))
+    Lam = np.array(_panda_inertia(tuple(float(x) for x in wp.point), q, tool)).reshape(3, 3)
+    B = np.column_stack([t, wp.normal])
+    M2 = np.linalg.inv(B.T @ np.linalg.inv(Lam) @ B)
+    return float(M2[0, 0]), float(0.5 * (M2[0, 1] + M2[1, 0])), float(M2[1, 1])
+
+
+def blf_2d(C: dict, wp: WorkingPoint, t: np.ndarray) -> tuple:
+    """The tan-BLF gains (per W axis, controller parameters) on the reduced axes: each reduced axis
+    takes the gains of the W axis it lies closest to."""
+    it, inn = int(np.argmax(np.abs(t))), int(np.argmax(np.abs(wp.normal)))
+    out = []
+    for key in ("blf.gamma", "blf.delta1", "blf.delta_p", "blf.delta_r"):
+        g = _vec(C, key, _CDEF[key])
+        out += [g[it], g[inn]]
+    return tuple(out) + (float(_get(C, "blf.boundary_layer", _CDEF["blf.boundary_layer"])),)
