@@ -1,5 +1,6 @@
 """SHA-256 of ``results.parquet``'s data columns for short runs of the named scenarios and the
-examples, with in-process blocks and with every component as its FMU.
+examples, with in-process blocks and with every component as its FMU (acceptance criteria off: a short run
+of a named scenario fails them, and its digest is what matters here).
 
 A change that must leave behaviour unchanged prints the same lines before and after::
 
@@ -19,10 +20,10 @@ import pyarrow.parquet as pq
 ROOT = Path(__file__).resolve().parents[1]
 COSIM = str(Path(sys.executable).with_name("cosim"))
 #: (scenario, stop time in s, component sources)
-RUNS = [("case1", 2.0, ("python", "fmu")), ("case2", 3.0, ("python", "fmu")),
-        ("liver-scan", 1.5, ("python", "fmu")),
-        (str(ROOT / "examples" / "two-mass.yaml"), 2.0, ("python",)),
-        (str(ROOT / "examples" / "multirate-demo.yaml"), 2.0, ("python",))]
+RUNS = [("case1", 2.0, ("block", "fmu")), ("case2", 3.0, ("block", "fmu")),
+        ("liver-scan", 1.5, ("block", "fmu")),
+        (str(ROOT / "examples" / "two-mass.yaml"), 2.0, ("block",)),
+        (str(ROOT / "examples" / "multirate-demo.yaml"), 2.0, ("block",))]
 
 
 def data_hash(results: Path) -> tuple[int, int, str]:
@@ -42,8 +43,8 @@ def main() -> int:
             label = Path(scenario).stem
             for use in uses:
                 out = Path(tmp) / f"{label}-{use}"
-                r = subprocess.run([COSIM, "run", scenario, "--stop-time", str(stop), "--controller", use,
-                                    "--out", str(out), "-q"], capture_output=True, text=True)
+                r = subprocess.run([COSIM, "run", scenario, "--stop-time", str(stop), "--use", use,
+                                    "--no-criteria", "--out", str(out), "-q"], capture_output=True, text=True)
                 if r.returncode != 0:
                     bad += 1
                     print(f"{label:16s} {use:6s} exit {r.returncode}: {r.stderr.strip()[-200:]}")
