@@ -10,6 +10,7 @@ Lifecycle, mirroring FMI 2.0 CS::
     blk.set_real / set_string ...      # parameters, initial inputs
     blk.setup_experiment(t0)           # fmi2SetupExperiment
     blk.enter_initialization_mode()
+    blk.initial_outputs()              # optional: outputs at t0 read in Initialization Mode
     blk.exit_initialization_mode()     # -> blk.initialize(t0): build the model from parameters
     blk.do_step(t, h)                  # fmi2DoStep, repeatedly
     s = blk.get_state(); blk.set_state(s)
@@ -138,6 +139,9 @@ class Block:
                                    for v in self.variables)
         self.time = 0.0
         self.initialized = False
+        self.in_initialization = False
+        self._settable = [i for i, v in enumerate(self.variables) if v.causality in ("parameter", "input")]
+        self._initialized_from = None   # (t0, inputs and parameters) of the last initialize
 
     # -- naming helpers used by subclasses --------------------------------------------------
     def vrs(self, *names: str) -> list[int]:
@@ -211,10 +215,26 @@ class Block:
         self.time = float(start_time)
 
     def enter_initialization_mode(self) -> None:
-        pass
+        self.in_initialization = True
+
+    def initial_outputs(self) -> None:
+        """Make the outputs at the start time those of the current inputs and parameters.
+
+        FMI 2.0 lets a master read outputs in Initialization Mode and propagate them before
+        fmi2ExitInitializationMode (libcosim does); they must be the values the FMU starts from.
+        ``initialize`` runs again only when an input, a parameter or the start time changed since
+        it last ran, so a master that reads nothing before exiting runs it exactly once.
+        """
+        v = self.values
+        key = (self.time, [v[i] for i in self._settable])
+        if key != self._initialized_from:
+            self.initialize(self.time)
+            self._initialized_from = key
 
     def exit_initialization_mode(self) -> None:
-        self.initialize(self.time)
+        self.initial_outputs()
+        self.in_initialization = False
+        self._initialized_from = None
         self.initialized = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:

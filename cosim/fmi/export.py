@@ -70,29 +70,47 @@ class BlockSlave(Fmi2Slave):
             self.register_variable(var, nested=False)
 
     # Fast paths: straight to the block's value list (and its NaN check), no per-variable lambdas.
+    # In Initialization Mode a getter first brings the outputs to the current inputs (the native
+    # runtime calls get_real instead of reading ``values`` then).
     def get_real(self, vrs):
+        if self.block.in_initialization:
+            self._initial_outputs()
         return self.block.get_real(vrs)
 
     def set_real(self, vrs, values):
         self._guard(self.block.set_real, vrs, values)
 
     def get_integer(self, vrs):
+        if self.block.in_initialization:
+            self._initial_outputs()
         return self.block.get_integer(vrs)
 
     def set_integer(self, vrs, values):
         self._guard(self.block.set_integer, vrs, values)
 
     def get_boolean(self, vrs):
+        if self.block.in_initialization:
+            self._initial_outputs()
         return self.block.get_boolean(vrs)
 
     def set_boolean(self, vrs, values):
         self._guard(self.block.set_boolean, vrs, values)
 
     def get_string(self, vrs):
+        if self.block.in_initialization:
+            self._initial_outputs()
         return self.block.get_string(vrs)
 
     def set_string(self, vrs, values):
         self._guard(self.block.set_string, vrs, values)
+
+    def _initial_outputs(self):
+        """The block's outputs in Initialization Mode; a failure is logged (the getter returns
+        fmi2Error) and fails fmi2ExitInitializationMode."""
+        if self.pending_error is None:
+            self._guard(self.block.initial_outputs)
+        else:
+            self.log(self.pending_error, Fmi2Status.error)
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.block.setup_experiment(start_time, stop_time, tolerance)

@@ -42,6 +42,7 @@ typedef struct {
     fmi2CallbackFunctions cb;
     char *name;
     int logging_on;
+    int init_mode;          /* between fmi2EnterInitializationMode and fmi2ExitInitializationMode */
 } Instance;
 
 static PyObject *s_values = NULL;   /* interned "values" */
@@ -362,12 +363,19 @@ static fmi2Status call0(fmi2Component c, const char *method, const char *call)
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
-    return call0(c, "enter_initialization_mode", "fmi2EnterInitializationMode");
+    ENTER(c);
+    PyObject *r = PyObject_CallMethod(in->slave, "enter_initialization_mode", NULL);
+    fmi2Status st = result_status(in, r, "fmi2EnterInitializationMode");
+    in->init_mode = st < fmi2Error;
+    LEAVE(st);
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
-    return call0(c, "exit_initialization_mode", "fmi2ExitInitializationMode");
+    ENTER(c);
+    in->init_mode = 0;
+    PyObject *r = PyObject_CallMethod(in->slave, "exit_initialization_mode", NULL);
+    LEAVE(result_status(in, r, "fmi2ExitInitializationMode"));
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) { return call0(c, "terminate", "fmi2Terminate"); }
@@ -384,10 +392,25 @@ static fmi2Status unsupported(fmi2Component c, const char *call)
 fmi2Status fmi2Reset(fmi2Component c) { return unsupported(c, "fmi2Reset"); }
 
 /* -- values ------------------------------------------------------------------------------- */
+static PyObject *get_list(Instance *in, const char *method, const fmi2ValueReference vr[], size_t nvr);
+
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
     ENTER(c);
     fmi2Status st = fmi2OK;
+    if (in->init_mode) {
+        /* Initialization Mode: the shell's get_real first computes the outputs from the inputs
+           set so far (the block's values hold them only once it has) */
+        PyObject *r = get_list(in, "get_real", vr, nvr);
+        if (r == NULL)
+            LEAVE(py_error(in, "fmi2GetReal"));
+        for (size_t i = 0; i < nvr; i++)
+            value[i] = PyFloat_AsDouble(PyList_GET_ITEM(r, i));
+        Py_DECREF(r);
+        if (PyErr_Occurred())
+            LEAVE(py_error(in, "fmi2GetReal"));
+        LEAVE(flush_log(in) >= fmi2Error ? fmi2Error : fmi2OK);
+    }
     PyObject *values = PyObject_GetAttr(in->block, s_values);
     if (values == NULL || !PyList_Check(values)) {
         Py_XDECREF(values);
