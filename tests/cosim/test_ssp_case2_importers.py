@@ -1,10 +1,12 @@
-"""libcosim runs the exported case-2 archive (the paper's vector-port system) with the numbers of
-`cosim run case2 --master jacobi --use fmu`.
+"""libcosim and fmpy's SSP simulator run the exported case-2 archive (the paper's vector-port
+system) with the numbers of `cosim run case2 --master jacobi --use fmu`.
 
 libcosim's fixed-step algorithm initialises every FMU, reads and propagates outputs in
 Initialization Mode (each FMU computes them from the inputs set so far), then steps all FMUs on
 the outputs of the previous communication point: cosim's Jacobi scheme with its initialisation in
 ``init_order``, which the archive's start values reproduce (docs/design.md, SSP exchange).
+fmpy's simulator steps the same way once :func:`cosim.scenario.ssp_fmpy.simulate_ssp` gives it
+the archive's parameter values, String ones included, and the start values of the connectors.
 """
 import numpy as np
 import pyarrow.parquet as pq
@@ -84,3 +86,37 @@ def test_the_comparison_fails_against_the_gauss_seidel_run(case2, libcosim_run):
     gs = case2[1]["gauss-seidel"]
     x = libcosim_run["plant.probe.position[1]"]
     assert np.max(np.abs(x - np.asarray(gs["plant.probe.position[1]"][1:STEPS + 1]))) > 1e-5
+
+
+def test_fmpys_own_simulator_cannot_set_case2s_string_parameters(case2):
+    from fmpy.ssp.simulation import simulate_ssp
+
+    from cosim.scenario.ssp_fmpy import parameter_set
+
+    ps = parameter_set(case2[0])
+    by_name = {p.name: p for p in ps.parameters}
+    assert by_name["plant.tissue.environment"].value == "irregular"
+    assert by_name["controller.force.schedule_from_contact"].value == 0.0   # SSV "false"
+    with pytest.raises(Exception, match="Unsupported type: String"):
+        simulate_ssp(str(case2[0]), stop_time=0.002, step_size=0.001, parameter_set=ps)
+
+
+def test_fmpys_simulator_agrees_with_cosims_jacobi_run_on_case2(case2):
+    import fmpy.ssp.simulation as sim
+
+    from cosim.scenario.ssp_fmpy import simulate_ssp
+
+    own = sim.set_value, sim.instantiate_fmu
+    r = simulate_ssp(case2[0], stop_time=STEPS * 1e-3, step_size=1e-3)
+    assert (sim.set_value, sim.instantiate_fmu) == own          # fmpy's module as it was
+    ref = case2[1]["jacobi"]
+    common = [n for n in r.dtype.names if n in ref and n != "time"]
+    assert len(r) >= STEPS and len(common) >= 60
+    # fmpy's row k holds the values after the step from t_k: cosim's row k + 1. fmpy adds the step
+    # to its time each step (t_k off from k h in the last bits): round-off near 1e-13, as libcosim's
+    for n in common:
+        np.testing.assert_allclose(r[n][:STEPS], np.asarray(ref[n][1:STEPS + 1]), rtol=0, atol=1e-10, err_msg=n)
+    gs = case2[1]["gauss-seidel"]
+    x = r["plant.probe.position[1]"][:STEPS]
+    assert np.max(np.abs(x - np.asarray(gs["plant.probe.position[1]"][1:STEPS + 1]))) > 1e-5
+    assert np.max(np.abs(r["plant.sensor.force[1]"])) > 1.0
