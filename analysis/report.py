@@ -157,13 +157,39 @@ def run_study(cfg: StabilityConfig, grids: list[GridSpec] | None = None, master:
     return _clean(out)
 
 
-def _figure(mp: dict, gains: list[dict], cfg: dict):
+# -- the page (report only) -------------------------------------------------------------------
+#: unit of each map axis (analysis.config.StabilityConfig); the stiffness's depends on n
+_AXIS_UNITS = {"K_r": "m/(N s)", "K_u": "m s/N", "H": "s", "damping": "s/m", "F_d": "N", "cutoff": "Hz"}
+
+
+def axis_unit(name: str, cfg: dict) -> str:
+    """Unit of a map axis or gain; the Hunt-Crossley stiffness's for the scenario's exponent n."""
+    if name == "stiffness":
+        n = float(cfg.get("exponent", 1.0))
+        return "N/m" if n == 1.0 else f"N/m^{n:g}"
+    return _AXIS_UNITS[name]
+
+
+def with_unit(name: str, cfg: dict) -> str:
+    return f"{name} ({axis_unit(name, cfg)})"
+
+
+def shows_gain_sets(result: dict) -> bool:
+    """The paper's case-1 gain sets (Fig. 4) belong on case 1's page, or on a page whose
+    configuration names gain sets of its own; every other scenario gets its own (K_r, K_u)."""
+    from analysis.config import CASE1_GAINS
+
+    own = [list(g) for g in result["config"].get("gain_sets", [])] != [list(g) for g in CASE1_GAINS]
+    return result["scenario"] == "case1" or own
+
+
+def _figure(mp: dict, gains: list[dict], cfg: dict, show_gains: bool = True):
     import plotly.graph_objects as go
     xs, ys = mp["x"]["values"], mp["y"]["values"]
     R = np.array([[np.nan if v is None else v for v in row] for row in mp["spectral_radius"]], float)
     Rc = np.clip(R, 0, 2)
     fig = go.Figure(go.Heatmap(x=xs, y=ys, z=Rc, zmin=0, zmax=2, colorscale="RdBu_r", zmid=1.0,
-                               colorbar={"title": "spectral radius"}, name="rho"))
+                               colorbar={"title": "spectral radius (1)"}, name="rho"))
     for m, dash, col in (("gauss-seidel", "solid", "black"), ("jacobi", "dash", "magenta")):
         b = mp["boundary"][m]
         pts = [(c, y) for c, y in zip(b, ys) if c is not None]
@@ -171,12 +197,12 @@ def _figure(mp: dict, gains: list[dict], cfg: dict):
             fig.add_trace(go.Scatter(x=[p[0] for p in pts], y=[p[1] for p in pts], mode="lines+markers",
                                      line={"dash": dash, "color": col}, name=f"boundary ({m})"))
     xn, yn = mp["x"]["name"], mp["y"]["name"]
-    if (xn, yn) == ("K_r", "K_u"):
+    if (xn, yn) == ("K_r", "K_u") and show_gains:
         fig.add_trace(go.Scatter(
             x=[g["K_r"] for g in gains], y=[g["K_u"] for g in gains], mode="markers+text",
             marker={"size": 12, "symbol": "star", "color": ["lime" if g[f"stable_{mp['master']}"] else "red"
                                                             for g in gains], "line": {"width": 1}},
-            text=[f"({g['K_r']}, {g['K_u']})" for g in gains], textposition="top center",
+            text=[f"({g['K_r']} m/(N s), {g['K_u']} m s/N)" for g in gains], textposition="top center",
             name="paper case-1 gain sets"))
     else:
         xv = {"H": cfg["step_size"], "K_r": cfg["K_r"]}.get(xn)
@@ -185,13 +211,19 @@ def _figure(mp: dict, gains: list[dict], cfg: dict):
         if xv is not None and yv is not None:
             fig.add_trace(go.Scatter(x=[xv], y=[yv], mode="markers", marker={"size": 12, "symbol": "x"},
                                      name="scenario"))
-    fig.update_layout(title=f"{mp['name']} (heatmap: {mp['master']})", xaxis_title=xn, yaxis_title=yn,
+    fig.update_layout(title=f"spectral radius over {xn} and {yn} ({mp['master']} master)",
+                      xaxis_title=with_unit(xn, cfg), yaxis_title=with_unit(yn, cfg),
                       height=560, legend={"orientation": "h", "y": -0.22})
     if mp["x"]["log"]:
         fig.update_xaxes(type="log")
     if mp["y"]["log"]:
         fig.update_yaxes(type="log")
     return fig
+
+
+def _quantity(x, unit: str) -> str:
+    """A critical value with its unit; ``None``: stable up to the scan limit."""
+    return "none up to the scan limit" if x is None else f"{x:.4g} {unit}"
 
 
 def write(result: dict, out: Path) -> tuple[Path, Path]:
@@ -201,18 +233,23 @@ def write(result: dict, out: Path) -> tuple[Path, Path]:
     pj.write_text(json.dumps(result, indent=1))
     from cosim.report.html import render_page
 
-    figs = [_figure(mp, result["gain_sets"], result["config"]).to_html(full_html=False, include_plotlyjs=False)
-            for mp in result["maps"]]
+    show_gains = shows_gain_sets(result)
+    figs = [_figure(mp, result["gain_sets"], result["config"], show_gains).to_html(
+        full_html=False, include_plotlyjs=False) for mp in result["maps"]]
     crit = result["critical"]
-    sampled = [(m, f"{result['spectral_radius'][m]:.4f}", crit["K_r"][m], crit["step_size_s"][m]) for m in MASTERS]
-    gains = [[g["K_r"], g["K_u"]] + [f"{g[f'spectral_radius_{m}']:.4f} ({'stable' if g[f'stable_{m}'] else 'UNSTABLE'}; "
-                                     f"critical K_r {g[f'critical_K_r_{m}']})" for m in MASTERS]
-             for g in result["gain_sets"]]
+    sampled = [(m, f"{result['spectral_radius'][m]:.4f}", _quantity(crit["K_r"][m], "m/(N s)"),
+                _quantity(crit["step_size_s"][m], "s")) for m in MASTERS]
+    gains = [[f"{g['K_r']:g} m/(N s)", f"{g['K_u']:g} m s/N"]
+             + [f"{g[f'spectral_radius_{m}']:.4f} ({'stable' if g[f'stable_{m}'] else 'UNSTABLE'}; "
+                f"critical K_r {_quantity(g[f'critical_K_r_{m}'], 'm/(N s)')})" for m in MASTERS]
+             for g in result["gain_sets"]] if show_gains else []
     ports = [(m, p, f"{v['nu']:.4g}", f"{v['nu_normal']:.4g}", v["passive"])
              for m in MASTERS for p, v in result["passivity"][m].items()]
+    cfg = result["config"]
     doc = render_page("stability.html.j2", f"Stability: {result['scenario']}", r=result,
                       sensor_filter=str(result["model"].get("sensor_filter")), masters=MASTERS,
-                      sampled=sampled, gains=gains, ports=ports, figures=figs)
+                      sampled=sampled, gains=gains, ports=ports, figures=figs,
+                      gains_own=f"K_r = {cfg['K_r']:g} m/(N s), K_u = {cfg['K_u']:g} m s/N")
     ph = out / "stability.html"
     ph.write_text(doc, encoding="utf-8")
     return pj, ph

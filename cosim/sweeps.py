@@ -429,6 +429,14 @@ def _numeric(vals):
     return out
 
 
+def _colour_range(metric: str) -> dict:
+    """A fraction (``*_fraction``) or a utilisation is coloured on the fixed range [0, 1], so
+    that 0.9 looks the same on every page; other metrics on their own range."""
+    if metric.endswith("_fraction") or "utilisation" in metric:
+        return {"zmin": 0.0, "zmax": 1.0}
+    return {}
+
+
 def write_report(out: Path, data: dict, index: dict) -> Path:
     """``<out>/sweep.html`` on the report page shell: self-contained (plotly.js inline once)."""
     import plotly.graph_objects as go
@@ -455,8 +463,10 @@ def write_report(out: Path, data: dict, index: dict) -> Path:
                 z[yi][xi] = y[i]
                 text[yi][xi] = data["status"][i] + ("" if data["error"][i] is None else f": {data['error'][i]}")
             fig = go.Figure(go.Heatmap(x=[str(v) for v in xs], y=[str(v) for v in ys], z=z, text=text,
+                                       texttemplate="%{z:.3g}",       # the value in each cell
                                        hovertemplate=f"{px}=%{{x}}<br>{py}=%{{y}}<br>{mk}=%{{z}}<br>%{{text}}"
-                                                     "<extra></extra>", colorbar={"title": mk}))
+                                                     "<extra></extra>", colorbar={"title": mk},
+                                       **_colour_range(mk)))
             fig.update_xaxes(title=px, type="category")
             fig.update_yaxes(title=py, type="category")
         elif grid1:
