@@ -1,5 +1,6 @@
-"""A non-editable install: metadata matching the pins, `cosim build` writing FMUs into the working
-folder's fmus/ (never into site-packages), and `cosim run liver-scan --use fmu` finding them."""
+"""A non-editable install: metadata matching the pins and carrying the licence, `cosim build`
+writing FMUs into the working folder's fmus/ (never into site-packages), and
+`cosim run liver-scan --use fmu` finding them; the sdist carries the licence too."""
 import os
 import subprocess
 import sys
@@ -17,6 +18,19 @@ def test_metadata_matches_the_pins():
     assert meta["readme"] == "README.md" and (ROOT / "README.md").is_file()
     assert meta["authors"]
     assert sys.version_info >= (3, 11)
+    assert meta["license"] == "BSD-3-Clause" and meta["license-files"] == ["LICENSE"]
+    assert "urls" not in meta                        # no public hosting yet
+    text = (ROOT / "LICENSE").read_text()
+    assert text.startswith("BSD 3-Clause License") and "Copyright (c) 2026, cosim-tissue maintainers" in text
+    build = tomllib.loads((ROOT / "pyproject.toml").read_text())["build-system"]["requires"]
+    assert "setuptools>=77" in build                 # the first with PEP 639's license fields
+
+
+def _licence_in(metadata: str):
+    """The built metadata names the licence (SPDX) and ships its file."""
+    lines = metadata.splitlines()
+    assert "License-Expression: BSD-3-Clause" in lines
+    assert "License-File: LICENSE" in lines
 
 
 @pytest.mark.slow
@@ -39,6 +53,9 @@ def test_installed_package_builds_into_the_working_folder(tmp_path):
     where = subprocess.run([sys.executable, "-c", "import cosim; print(cosim.__file__)"], env=env,
                            cwd=work, capture_output=True, text=True).stdout.strip()
     assert where.startswith(str(site)), where
+    info = next(site.glob("cosim_tissue-*.dist-info"))
+    _licence_in((info / "METADATA").read_text())
+    assert (info / "licenses" / "LICENSE").read_bytes() == (ROOT / "LICENSE").read_bytes()
     out = cosim("build", "PlantPanda", "Controller", "--no-warm")
     assert f"built {work / 'fmus' / 'PlantPanda.fmu'}" in out
     assert not list(site.rglob("*.fmu"))                 # nothing written into the installation
@@ -46,3 +63,27 @@ def test_installed_package_builds_into_the_working_folder(tmp_path):
     assert out.strip().endswith(f"report: {Path('reports') / 'liver-scan' / 'report.html'}")
     prov = (work / "reports" / "liver-scan" / "provenance.json").read_text()
     assert str(work / "fmus" / "PlantPanda.fmu") in prov
+
+
+@pytest.mark.slow
+def test_sdist_carries_the_licence(tmp_path):
+    import tarfile
+
+    # the backend the build-system table asks for, called through its PEP 517 hook
+    tools = tmp_path / "tools"
+    p = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--target", str(tools),
+                        *tomllib.loads((ROOT / "pyproject.toml").read_text())["build-system"]["requires"]],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    out = tmp_path / "dist"
+    out.mkdir()
+    p = subprocess.run([sys.executable, "-c", "import sys, setuptools.build_meta as b; "
+                        "print(b.build_sdist(sys.argv[1]))", str(out)], cwd=ROOT, capture_output=True,
+                       text=True, timeout=300, env=dict(os.environ, PYTHONPATH=str(tools)))
+    assert p.returncode == 0, p.stderr[-2000:]
+    sdist = out / p.stdout.strip().splitlines()[-1]
+    with tarfile.open(sdist) as tar:
+        top = sdist.name[:-len(".tar.gz")]
+        names = tar.getnames()
+        assert f"{top}/LICENSE" in names
+        _licence_in(tar.extractfile(f"{top}/PKG-INFO").read().decode())
