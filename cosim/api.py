@@ -145,16 +145,19 @@ def _units(result) -> tuple[dict[str, str], dict[str, str]]:
 def run(scenario: str | Path, set: Mapping[str, Any] | Sequence[str] | None = None, *,
         step_size: float | None = None, stop_time: float | None = None, master: str | None = None,
         adaptive: bool | None = None, use: str | None = None, out: Path | str | None = None,
-        criteria: bool = True, check: bool = True,
+        criteria: bool = True, check: bool = True, prediction: bool = True,
         progress: Callable[[float], None] | None = None,
-        on_start: Callable[[Any], None] | None = None) -> Run:
+        on_start: Callable[[Any], None] | None = None,
+        on_prediction: Callable[[dict], None] | None = None) -> Run:
     """Run a scenario (a name from :func:`scenarios` or a YAML path).
 
     ``set``: overrides as a mapping of dotted keys or ``key=value`` strings (as ``--set``);
     ``step_size`` / ``stop_time`` (s), ``master`` (``jacobi`` | ``gauss-seidel``), ``adaptive``
     override the experiment; ``use`` (``fmu`` | ``block``) picks the source of every component that
     has both; ``out``: also write the run folder there (results, metrics, resolved scenario,
-    report). ``criteria=False`` skips the scenario's acceptance criteria (verdict None). With
+    report). ``criteria=False`` skips the scenario's acceptance criteria (verdict None).
+    ``prediction=False`` skips the stability prediction made before the run (``metrics["prediction"]``,
+    :mod:`cosim.prediction`; ``on_prediction`` receives it). With
     ``check`` a failed run raises
     :class:`RunFailed` and a failed verdict :class:`CriteriaFailed`; without, the run is returned.
     """
@@ -167,7 +170,8 @@ def run(scenario: str | Path, set: Mapping[str, Any] | Sequence[str] | None = No
     res = run_scenario(scenario, overrides, out, step_size=step_size, stop_time=stop_time,
                        master=master, adaptive=adaptive,
                        controller=None if use is None else {"fmu": "fmu", "block": "python"}[use],
-                       progress=progress, on_start=on_start, criteria=criteria)
+                       progress=progress, on_start=on_start, criteria=criteria,
+                       prediction=prediction, on_prediction=on_prediction)
     sc = res.scenario
     if out is not None:
         r = load_run(out)

@@ -83,6 +83,14 @@ def _install_signal_handlers() -> dict:
     return old
 
 
+def _print_prediction(pred: dict) -> None:
+    from cosim.prediction import line
+
+    text = line(pred)
+    if text is not None:
+        typer.echo(text)
+
+
 def register(app: typer.Typer) -> None:
     @app.command("run")
     def run(scenario: str = typer.Argument(..., help="scenario YAML/SSP path or name in cosim/scenarios/"),
@@ -98,7 +106,9 @@ def register(app: typer.Typer) -> None:
             out: Optional[Path] = typer.Option(None, "--out", help="output folder (default reports/<name>)"),
             quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
             no_criteria: bool = typer.Option(False, "--no-criteria",
-                                             help="skip the scenario's acceptance criteria")):
+                                             help="skip the scenario's acceptance criteria"),
+            no_prediction: bool = typer.Option(False, "--no-prediction",
+                                               help="skip the stability prediction before the run")):
         """Run a scenario: results.parquet, resolved.yaml, stats.json, metrics.json, report.html.
 
         Exit codes: 0 done (criteria pass or none), 1 failed or interrupted, 2 bad input, 3 the
@@ -106,7 +116,7 @@ def register(app: typer.Typer) -> None:
         old_handlers = _install_signal_handlers()   # from here on an interrupt fails the run (exit 1)
         try:
             _run(scenario, step_size, stop_time, master, adaptive, set_, use, controller, out, quiet,
-                 not no_criteria)
+                 not no_criteria, not no_prediction)
         finally:
             import signal
             for sig, h in old_handlers.items():
@@ -114,7 +124,8 @@ def register(app: typer.Typer) -> None:
                     signal.signal(sig, h)
 
 
-def _run(scenario, step_size, stop_time, master, adaptive, set_, use, controller, out, quiet, criteria):
+def _run(scenario, step_size, stop_time, master, adaptive, set_, use, controller, out, quiet, criteria,
+         prediction=True):
     from cosim import api
     from cosim.cli.conventions import component_source, run_summary
     from cosim.results.criteria import report_verdict
@@ -150,7 +161,8 @@ def _run(scenario, step_size, stop_time, master, adaptive, set_, use, controller
     try:
         run = api.run(scenario, ov, step_size=step_size, stop_time=stop_time, master=master,
                       adaptive=True if adaptive else None, use=source, out=out, check=False,
-                      criteria=criteria, progress=None if quiet else progress, on_start=started)
+                      criteria=criteria, progress=None if quiet else progress, on_start=started,
+                      prediction=prediction, on_prediction=_print_prediction)
         res = run._result
     finally:
         bar = prog_state.get("bar")

@@ -61,7 +61,8 @@ def run_scenario(path_or_name, overrides: dict | list | None = None, out_dir: Pa
                  controller: str | None = None, progress: Callable[[float], None] | None = None,
                  trace: list | None = None, write_report: bool = True,
                  on_start: Callable[["Master"], None] | None = None,
-                 criteria: bool = True) -> RunResult:
+                 criteria: bool = True, prediction: bool = True,
+                 on_prediction: Callable[[dict], None] | None = None) -> RunResult:
     """Load a scenario (path or name), apply overrides, run it, write the run folder.
 
     ``overrides`` are dotted keys (``{"components.plant.parameters.tissue.stiffness": 900}``) or
@@ -71,6 +72,9 @@ def run_scenario(path_or_name, overrides: dict | list | None = None, out_dir: Pa
     ``metrics.json`` and (if :mod:`cosim.report` exists) ``report.html``
     (:mod:`cosim.results.run_folder`).
     ``criteria=False`` skips the scenario's acceptance criteria (``verdict`` null in metrics.json).
+    ``prediction`` (default on) asks the ``cosim.predictors`` (:mod:`cosim.prediction`) about the
+    resolved scenario before the system is built; the answer goes to ``on_prediction``, to stderr as
+    a warning when it predicts instability, and to metrics.json under ``prediction``.
     Raises :class:`InputError` on bad input; a failed run returns ``status == 'failed'``.
     """
     from cosim.scenario.schema import load_scenario
@@ -86,7 +90,8 @@ def run_scenario(path_or_name, overrides: dict | list | None = None, out_dir: Pa
 
         folder = RunFolder.open(Path(out_dir))
     try:
-        return _run(scenario, prefer, folder, progress, trace, write_report, on_start, criteria)
+        return _run(scenario, prefer, folder, progress, trace, write_report, on_start, criteria,
+                    prediction, on_prediction)
     except KeyboardInterrupt as exc:   # set-up: the stepping loop turns it into a failed result
         if folder is None:
             raise
@@ -104,9 +109,21 @@ def run_scenario(path_or_name, overrides: dict | list | None = None, out_dir: Pa
             folder.release()
 
 
-def _run(scenario, prefer, folder, progress, trace, write_report, on_start, criteria) -> RunResult:
+def _predict(scenario, on_prediction) -> dict:
+    from cosim import prediction as P
+
+    pred = P.predict(scenario.to_dict(), str(scenario.path or scenario.name))
+    if on_prediction is not None:
+        on_prediction(pred)
+    P.warn_if_unstable(pred)
+    return pred
+
+
+def _run(scenario, prefer, folder, progress, trace, write_report, on_start, criteria,
+         prediction=True, on_prediction=None) -> RunResult:
     from cosim.system import build_system
 
+    pred = _predict(scenario, on_prediction) if prediction else None   # before anything is built
     system = build_system(scenario, prefer=prefer)
     if folder is not None:
         try:
@@ -127,6 +144,7 @@ def _run(scenario, prefer, folder, progress, trace, write_report, on_start, crit
         on_start(m)
     result = m.run()
     result.scenario = scenario
+    result.prediction = pred
     result.fmus = {n: c.source for n, c in system.components.items() if c.kind == "fmu"}
     bad = _bad_parameter(result)
     if bad is not None:   # a block rejected its parameters while initialising: bad input, exit 2

@@ -86,6 +86,8 @@ def run_metrics(result: "RunResult", scenario, stats: dict[str, Any], criteria: 
         metrics.update(failed_time_s=result.failed_time_s, failed_component=result.failed_component,
                        reason=result.reason)
     metrics["safety_events"] = list(result.safety_events)
+    if getattr(result, "prediction", None) is not None:   # made before the run (cosim.prediction)
+        metrics["prediction"] = result.prediction
     extra: dict[str, Any] = {}
     try:
         sc = scenario.to_dict()

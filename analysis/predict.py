@@ -1,0 +1,130 @@
+"""The prediction ``cosim run`` makes before the master starts (entry-point group
+``cosim.predictors``; docs/design.md, Predicted before the run).
+
+:func:`predict` takes the resolved scenario as plain data, reads the reduced loop from it
+(:func:`analysis.config.from_scenario`: step size, master, gains, F/T filter, tissue at F_d,
+contact geometry), linearises it once and returns plain JSON data:
+
+``spectral_radius``
+    of the sampled closed loop for the run's master at the controller's period (1 = boundary).
+``stable``
+    ``spectral_radius < 1``.
+``gain_margin``
+    :func:`analysis.margins.gain_margin`: the factor on the controller's sampled-force input at
+    which the spectral radius reaches 1 (> 1 stable, < 1 unstable; null: above ``gain_margin_max``).
+``critical_K_r_m_per_Ns``, ``K_r_margin``
+    :func:`analysis.maps.critical_value` on K_r (m/(N s)) and its ratio to the run's K_r (null: no
+    loss of stability up to ``K_r_search_max_m_per_Ns``).
+
+A scenario whose components are not the project's plant and controller blocks gets
+``{"applicable": false, "reason": ...}``. Results are cached per reduced configuration, so the runs
+of a sweep that share it linearise once per worker process.
+"""
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from cosim.errors import InputError
+
+__all__ = ["predict", "predict_config", "GAIN_MARGIN_MAX", "K_R_SEARCH_FACTOR"]
+
+#: largest force-gain factor searched; a margin beyond it is recorded as null
+GAIN_MARGIN_MAX = 1e3
+#: critical K_r is searched up to this multiple of the run's K_r
+K_R_SEARCH_FACTOR = 1e3
+
+_PLANT_BLOCKS = ("plant.block:ProbePlant", "plant.block:PandaPlant")
+_PLANT_FMUS = ("PlantProbe", "PlantPanda")
+_CONTROLLER_BLOCKS = ("controller.block:ControllerBlock",)
+_CONTROLLER_FMUS = ("Controller",)
+
+
+def _is(comp: Any, blocks: tuple, fmus: tuple) -> bool:
+    if not isinstance(comp, dict):
+        return False
+    if comp.get("block") in blocks:
+        return True
+    fmu = comp.get("fmu")
+    return isinstance(fmu, str) and Path(fmu).stem in fmus
+
+
+def not_modelled(data: dict) -> str | None:
+    """Why the reduced loop does not describe this scenario, or None if it does."""
+    comps = ((data.get("system") or {}).get("components") or {}) if isinstance(data, dict) else {}
+    if not isinstance(comps, dict):
+        return "no system.components"
+    if _is(comps.get("plant"), _PLANT_BLOCKS, _PLANT_FMUS) and \
+            _is(comps.get("controller"), _CONTROLLER_BLOCKS, _CONTROLLER_FMUS):
+        return None
+    names = ", ".join(sorted(map(str, comps))) or "none"
+    return ("the stability analysis models the project's probe/Panda plant as component 'plant' and "
+            f"its controller as 'controller'; this system has {names}")
+
+
+def _num(v):
+    return None if v is None or not math.isfinite(v) else float(v)
+
+
+def _summary(p: dict) -> str:
+    def g(v, unit=""):
+        return "n/a" if v is None else f"{v:.4g}{unit}"
+
+    gm = g(p["gain_margin"]) if p["gain_margin"] is not None else f"> {GAIN_MARGIN_MAX:g}"
+    kc = (g(p["critical_K_r_m_per_Ns"], " m/(N s)") if p["critical_K_r_m_per_Ns"] is not None
+          else f"> {p['K_r_search_max_m_per_Ns']:.4g} m/(N s)")
+    km = f", K_r margin {g(p['K_r_margin'])}" if p["K_r_margin"] is not None else ""
+    return (f"{p['master']}, H = {p['step_size_s']:g} s: spectral radius {p['spectral_radius']:.6f} "
+            f"({'stable' if p['stable'] else 'UNSTABLE'}), gain margin {gm}, critical K_r {kc} "
+            f"(K_r = {p['K_r_m_per_Ns']:g} m/(N s){km})")
+
+
+@lru_cache(maxsize=256)
+def predict_config(cfg) -> dict:
+    """The prediction at the reduced configuration ``cfg`` (:class:`analysis.config.StabilityConfig`)."""
+    from analysis.maps import critical_value
+    from analysis.margins import gain_margin
+    from analysis.model import discrete_loop, linearise, spectral_radius
+
+    try:
+        lin = linearise(cfg)
+    except RuntimeError as exc:
+        return {"applicable": False, "reason": f"no contact equilibrium of the reduced loop: {exc}"}
+    rho = spectral_radius(discrete_loop(lin, master=cfg.master))
+    gm = gain_margin(lin, master=cfg.master, hi=GAIN_MARGIN_MAX)
+    k_hi = K_R_SEARCH_FACTOR * cfg.K_r if cfg.K_r > 0 else K_R_SEARCH_FACTOR
+    kc = critical_value(cfg, "K_r", cfg.master, hi=k_hi)
+    p = {"applicable": True, "model": cfg.plant, "master": cfg.master,
+         "step_size_s": float(cfg.step_size), "spectral_radius": _num(rho), "stable": bool(rho < 1.0),
+         "gain_margin": None if gm is None else float(gm),
+         "K_r_m_per_Ns": float(cfg.K_r),
+         "critical_K_r_m_per_Ns": None if kc is None else float(kc),
+         "K_r_margin": None if kc is None or cfg.K_r <= 0 else float(kc) / float(cfg.K_r),
+         "K_r_search_max_m_per_Ns": float(k_hi),
+         "F_d_N": float(cfg.F_d), "penetration_m": float(lin.d_eq), "k_eff_N_per_m": float(lin.k_eff),
+         "F_T_cutoff_Hz": float(cfg.cutoff)}
+    if p["spectral_radius"] is None:
+        p["spectral_radius"], p["stable"] = None, False
+        p["summary"] = f"{cfg.master}, H = {cfg.step_size:g} s: spectral radius not finite (UNSTABLE)"
+        return p
+    p["summary"] = _summary(p)
+    return p
+
+
+def predict(data: dict, file: str) -> dict:
+    """The ``cosim.predictors`` entry point: the resolved scenario ``data`` read from ``file``."""
+    reason = not_modelled(data)
+    if reason is not None:
+        return {"applicable": False, "reason": reason}
+    from analysis.config import from_scenario
+
+    try:
+        cfg = from_scenario(data, file)
+    except InputError as exc:
+        return {"applicable": False, "reason": str(exc)}
+    p = dict(predict_config(cfg))
+    if p.get("applicable") and ((data.get("experiment") or {}).get("adaptive") or {}).get("enabled"):
+        p["note"] = "adaptive communication step: predicted at the nominal step"
+    return p
