@@ -16,6 +16,7 @@ from cosim.results.metrics import METRIC_KEYS, flatten
 from cosim.results.atomic import write_atomic
 from cosim.report import plots
 from cosim.report.data import RunData, load_run
+from cosim.report.prediction import panel as prediction_panel
 
 TEMPLATE_DIR = Path(__file__).resolve().parents[1] / "templates"
 
@@ -138,7 +139,7 @@ def _sections(builders, *args, prefix: str = "") -> list[dict[str, Any]]:
 
 def _metric_rows(metrics: dict[str, Any] | None) -> list[dict[str, str]]:
     metrics = metrics or {}
-    keys = list(METRIC_KEYS) + [k for k in metrics if k not in METRIC_KEYS]
+    keys = list(METRIC_KEYS) + [k for k in metrics if k not in METRIC_KEYS and k != "prediction"]
     def value(k):
         if k not in metrics:
             return "missing"
@@ -301,6 +302,7 @@ def write_report(run_dir: Path | str, out: Path | str | None = None) -> Path:
         banner=_banner(run),
         safety_lines=_safety_lines(run),
         verdict=_verdict(run),
+        prediction=prediction_panel(run.metrics, run.scenario),
         metrics=_metric_rows(run.metrics),
         window_info=_window_info(run),
         metrics_note=("metrics.json not recorded; computed from the results at report time"

@@ -1,0 +1,87 @@
+"""The report's "predicted beside observed" panel (docs/design.md, Predicted before the run).
+
+Predicted: the ``prediction`` of metrics.json (:mod:`cosim.prediction`), made before the run.
+Observed: the run's oscillation metrics over its evaluation window
+(:mod:`cosim.results.oscillation`) and a verdict on them: the run *oscillates* when the force error's
+spectral amplitude or its sign-change rate exceeds its threshold. The thresholds are the ``max`` of
+the scenario's criteria on those metrics, else :data:`DEFAULT_LIMITS` (the values the named
+scenarios ship). When the two verdicts differ the panel says so.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["DEFAULT_LIMITS", "observed_verdict", "panel"]
+
+AMPLITUDE, RATE = "force_error_oscillation_amplitude_N", "force_error_sign_change_rate_Hz"
+#: N and 1/s: the thresholds of a sustained oscillation without the scenario's own criteria
+DEFAULT_LIMITS = {AMPLITUDE: 0.5, RATE: 5.0}
+
+
+def _limits(scenario: dict | None) -> dict[str, float]:
+    lim = dict(DEFAULT_LIMITS)
+    for c in (scenario or {}).get("criteria") or []:
+        if isinstance(c, dict) and c.get("metric") in lim and isinstance(c.get("max"), (int, float)):
+            lim[c["metric"]] = float(c["max"])
+    return lim
+
+
+def observed_verdict(metrics: dict, scenario: dict | None = None) -> tuple[str | None, list[str]]:
+    """``("oscillates" | "no sustained oscillation" | None, [the reasons])``; None when the window
+    gave no oscillation metrics (a short run, no contact)."""
+    lim = _limits(scenario)
+    vals = {k: metrics.get(k) for k in lim}
+    known = {k: v for k, v in vals.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
+    if not known:
+        return None, []
+    over = [f"{k} = {v:.4g} > {lim[k]:g}" for k, v in known.items() if v > lim[k]]
+    return ("oscillates" if over else "no sustained oscillation"), over
+
+
+def _g(v: Any, unit: str = "") -> str:
+    if v is None:
+        return "n/a"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, (int, float)):
+        return f"{v:.4g}{(' ' + unit) if unit else ''}"
+    return str(v)
+
+
+def panel(metrics: dict | None, scenario: dict | None = None) -> dict[str, Any] | None:
+    """Rows of the predicted and observed columns and the disagreement note; None when the run
+    recorded no prediction (``--no-prediction``, or a run folder older than the prediction)."""
+    m = metrics or {}
+    pred = m.get("prediction")
+    if not isinstance(pred, dict):
+        return None
+    obs, over = observed_verdict(m, scenario)
+    observed = [("force error oscillation amplitude", _g(m.get(AMPLITUDE), "N")),
+                ("force error sign-change rate", _g(m.get(RATE), "1/s")),
+                ("verdict", obs or "not evaluated (no oscillation metrics in the window)")]
+    if not pred.get("applicable"):
+        return {"applicable": False, "reason": str(pred.get("reason", "")), "predicted": [],
+                "observed": observed, "agree": None, "note": None}
+    stable = bool(pred.get("stable"))
+    gm = pred.get("gain_margin")
+    kc = pred.get("critical_K_r_m_per_Ns")
+    predicted = [("master, controller period", f"{pred.get('master', 'n/a')}, {_g(pred.get('step_size_s'), 's')}"),
+                 ("spectral radius", _g(pred.get("spectral_radius"))),
+                 ("gain margin (force input)", _g(gm) if gm is not None or "gain_margin" not in pred
+                  else "beyond the search range"),
+                 ("critical K_r", _g(kc, "m/(N s)") if kc is not None else
+                  f"none up to {_g(pred.get('K_r_search_max_m_per_Ns'), 'm/(N s)')}"),
+                 ("K_r margin", _g(pred.get("K_r_margin"))),
+                 ("verdict", "stable" if stable else "unstable")]
+    note, agree = None, None
+    if obs is not None:
+        oscillates = obs == "oscillates"
+        agree = stable != oscillates
+        if stable and oscillates:
+            note = (f"predicted stable, but the run oscillates ({'; '.join(over)}): the linear model "
+                    "at the equilibrium does not describe what this run does")
+        elif not stable and not oscillates:
+            note = ("predicted unstable, but the run shows no sustained oscillation in its window: "
+                    "the run may be too short, saturated, or the linear model too coarse")
+    return {"applicable": True, "stable": stable, "predicted": predicted, "observed": observed,
+            "agree": agree, "note": note, "reason": None}
