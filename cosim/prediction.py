@@ -12,7 +12,8 @@ returns plain JSON data. The shape this module accepts:
   null, lists, objects with string keys).
 
 The predictors are tried in name order; the first applicable answer is the run's prediction (the
-entry point's name under ``predictor``, the time it took under ``wall_time_s``). A predictor that
+entry point's name under ``predictor``; nothing measured, so the metrics of a run stay
+deterministic). A predictor that
 raises or answers another shape gives a one-line warning and counts as not applicable: the
 prediction is advice and never fails a run.
 """
@@ -21,7 +22,6 @@ from __future__ import annotations
 import copy
 import math
 import sys
-import time
 from typing import Any, Callable
 
 __all__ = ["GROUP", "PredictionError", "line", "predict", "predictors", "validate", "warn_if_unstable"]
@@ -97,7 +97,6 @@ def predict(data: dict, file: str, found: Callable[[], list] | None = None) -> d
         return {"applicable": False, "reason": f"no predictor installed (entry-point group {GROUP})"}
     reasons = []
     for name, load in entries:
-        t0 = time.perf_counter()
         try:
             answer = validate(load()(copy.deepcopy(data), str(file)), name)
         except Exception as exc:  # noqa: BLE001 - the prediction is advice; the run goes on
@@ -107,7 +106,6 @@ def predict(data: dict, file: str, found: Callable[[], list] | None = None) -> d
             continue
         if answer["applicable"]:
             answer["predictor"] = name
-            answer["wall_time_s"] = time.perf_counter() - t0
             return answer
         reasons.append(f"{name}: {answer['reason']}")
     return {"applicable": False, "reason": "; ".join(reasons)}

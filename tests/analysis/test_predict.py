@@ -1,0 +1,126 @@
+"""analysis.predict and analysis.margins: the prediction before a run, the gain margin at the force
+measurement. Only sides of 1 are asserted for the model's numbers (the reduced model is refined
+elsewhere); the margin's definition is checked exactly on the model itself."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from analysis import predict as AP
+from analysis.config import from_scenario
+from analysis.maps import critical_value
+from analysis.margins import force_gain_loop, force_gain_radius, gain_margin
+from analysis.model import discrete_loop, linearise, spectral_radius
+from cosim.scenario.schema import load_scenario
+from tests.support import TWO_MASS
+
+UNSTABLE_KR = {"components.controller.parameters.adapt.K_r": 5}
+
+
+def _data(name, ov=None):
+    sc = load_scenario(name, dict(ov or {}))
+    return sc.to_dict(), str(sc.path)
+
+
+def _cfg(name, ov=None):
+    return from_scenario(*_data(name, ov))
+
+
+@pytest.mark.parametrize("name", ["case2", "liver-scan"])
+def test_the_named_scenarios_are_predicted_stable_with_margins_above_one(name):
+    p = AP.predict(*_data(name))
+    assert p["applicable"] is True and p["stable"] is True
+    assert 0 < p["spectral_radius"] < 1
+    assert p["gain_margin"] is None or p["gain_margin"] > 1
+    assert p["critical_K_r_m_per_Ns"] is None or p["K_r_margin"] > 1
+    assert p["master"] == "gauss-seidel" and p["K_r_m_per_Ns"] == _cfg(name).K_r
+    assert "stable" in p["summary"] and "m/(N s)" in p["summary"]
+
+
+def test_a_gain_far_beyond_the_boundary_is_predicted_unstable_with_margins_below_one():
+    p = AP.predict(*_data("case2", UNSTABLE_KR))
+    assert p["stable"] is False and p["spectral_radius"] >= 1
+    assert 0 <= p["gain_margin"] < 1
+    assert p["critical_K_r_m_per_Ns"] < 5 and p["K_r_margin"] < 1
+    assert "UNSTABLE" in p["summary"]
+
+
+def test_the_run_configuration_is_what_is_predicted():
+    """--master and --set reach the prediction through the resolved scenario."""
+    p = AP.predict(*_data("case2", {"experiment.master": "jacobi"}))
+    assert p["master"] == "jacobi"
+    lin = linearise(_cfg("case2", {"experiment.master": "jacobi"}))
+    assert p["spectral_radius"] == pytest.approx(spectral_radius(discrete_loop(lin, master="jacobi")))
+    q = AP.predict(*_data("case2", {"components.controller.parameters.controller.rate": 500.0}))
+    assert q["step_size_s"] == pytest.approx(0.002)
+
+
+def test_systems_the_analysis_does_not_model_are_not_applicable():
+    p = AP.predict(*_data(TWO_MASS))
+    assert p["applicable"] is False and "mass1, spring" in p["reason"]
+    d, f = _data("case2")
+    d["system"]["components"]["plant"]["block"] = "tests.support.blocks:Other"
+    d["system"]["components"]["plant"]["fmu"] = None
+    assert AP.predict(d, f)["applicable"] is False
+
+
+def test_the_prediction_is_cached_per_reduced_configuration():
+    AP.predict_config.cache_clear()
+    AP.predict(*_data("liver-scan"))
+    AP.predict(*_data("liver-scan", {"experiment.stop_time": 1.0}))   # same loop, other run length
+    info = AP.predict_config.cache_info()
+    assert (info.misses, info.hits) == (1, 1)
+
+
+# -- the gain margin ---------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def case2_lin():
+    return linearise(_cfg("case2"))
+
+
+def test_kappa_one_is_the_loop_itself_and_only_the_force_rows_are_scaled(case2_lin):
+    for master in ("gauss-seidel", "jacobi"):
+        assert np.array_equal(force_gain_loop(case2_lin, 1.0, master=master),
+                              discrete_loop(case2_lin, master=master))
+    M2 = force_gain_loop(case2_lin, 2.0)
+    C = case2_lin.C.copy()
+    C[0:2] *= 2.0
+    from dataclasses import replace
+    assert np.allclose(M2, discrete_loop(replace(case2_lin, C=C)))
+    assert np.array_equal(case2_lin.C, linearise(_cfg("case2")).C)     # the model is not modified
+
+
+@pytest.mark.parametrize("name, master", [("case2", "gauss-seidel"), ("case2", "jacobi"),
+                                          ("liver-scan", "gauss-seidel")])
+def test_the_spectral_radius_is_one_at_the_gain_margin(name, master):
+    lin = linearise(_cfg(name))
+    gm = gain_margin(lin, master=master)
+    assert gm is not None and gm > 1
+    assert force_gain_radius(lin, gm, master=master) == pytest.approx(1.0, abs=5e-3)
+    assert force_gain_radius(lin, gm * 0.99, master=master) < 1 <= force_gain_radius(lin, gm * 1.01, master=master)
+
+
+def test_the_gain_margin_is_below_one_when_unstable_and_one_at_the_critical_gain():
+    cfg = _cfg("case2", UNSTABLE_KR)
+    lin = linearise(cfg)
+    gm = gain_margin(lin)
+    assert 0 < gm < 1
+    assert force_gain_radius(lin, gm) == pytest.approx(1.0, abs=5e-3)
+    kc = critical_value(cfg, "K_r", cfg.master, hi=1e3 * cfg.K_r)
+    assert kc is not None and kc > 0
+    at_kc = gain_margin(linearise(cfg.with_(K_r=kc)))
+    assert at_kc == pytest.approx(1.0, abs=1e-2)
+
+
+def test_a_loop_stable_for_every_force_gain_has_no_finite_margin_and_one_never_stable_has_zero():
+    class Lin:             # duck-typed: gain_margin only needs force_gain_radius
+        pass
+    import analysis.margins as M
+    orig = M.force_gain_radius
+    try:
+        M.force_gain_radius = lambda lin, k, H=None, master=None: 0.5
+        assert gain_margin(Lin()) is None
+        M.force_gain_radius = lambda lin, k, H=None, master=None: 2.0
+        assert gain_margin(Lin()) == 0.0
+    finally:
+        M.force_gain_radius = orig
