@@ -34,6 +34,10 @@ Windows
 
 Samples are on the master's uniform communication grid, so a fraction or mean over samples equals a
 fraction or mean over time.
+
+Besides these keys metrics.json carries ``safety_events`` and ``prediction`` (the stability
+prediction made before the run, :mod:`cosim.prediction`; absent when it was skipped), written by
+:mod:`cosim.results.run_folder`, not computed from the results.
 """
 from __future__ import annotations
 
