@@ -89,6 +89,9 @@ def _print_prediction(pred: dict) -> None:
     text = line(pred)
     if text is not None:
         typer.echo(text)
+    elif pred.get("reason"):      # a system the predictors do not model: said at -v only
+        import logging
+        logging.getLogger("cosim.prediction").info("no prediction: %s", pred["reason"])
 
 
 def register(app: typer.Typer) -> None:

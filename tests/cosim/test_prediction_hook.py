@@ -166,3 +166,29 @@ def test_the_panel_is_absent_without_a_prediction_and_says_why_when_not_applicab
     assert panel({}) is None
     p = panel({"prediction": {"applicable": False, "reason": "no tissue"}, **OSC})
     assert p["applicable"] is False and p["reason"] == "no tissue" and p["note"] is None
+
+
+def test_a_run_without_an_applicable_prediction_says_why_at_verbose_only(monkeypatch, tmp_path):
+    from typer.testing import CliRunner
+
+    from cosim.cli import app
+
+    _install(monkeypatch, {"applicable": False, "reason": "no tissue"})
+    args = ["run", TWO_MASS, "--stop-time", "0.02", "--no-criteria", "-q", "--out", str(tmp_path / "r")]
+    import logging
+
+    from cosim.cli import conventions
+
+    root, state = logging.getLogger(), dict(conventions._STATE)
+    level, handlers = root.level, list(root.handlers)
+    try:
+        quiet = CliRunner().invoke(app, args)
+        loud = CliRunner().invoke(app, ["-v", *args])
+    finally:       # -v sets the process's root log level; the next tests expect it as it was
+        root.setLevel(level)
+        root.handlers[:] = handlers
+        conventions._STATE.clear()
+        conventions._STATE.update(state)
+    assert quiet.exit_code == loud.exit_code == 0
+    assert "no prediction" not in quiet.output and "predicted" not in quiet.output
+    assert "no prediction: p0: no tissue" in loud.output
