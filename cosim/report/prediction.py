@@ -58,7 +58,8 @@ def panel(metrics: dict | None, scenario: dict | None = None) -> dict[str, Any] 
     obs, over = observed_verdict(m, scenario)
     observed = [("force error oscillation amplitude", _g(m.get(AMPLITUDE), "N")),
                 ("force error sign-change rate", _g(m.get(RATE), "1/s")),
-                ("verdict", obs or "not evaluated (no oscillation metrics in the window)")]
+                ("verdict", obs or "not evaluated (no oscillation metrics in the window)"),
+                ("acceptance criteria", {"pass": "pass", "fail": "fail"}.get(m.get("verdict"), "not judged"))]
     if not pred.get("applicable"):
         return {"applicable": False, "reason": str(pred.get("reason", "")), "predicted": [],
                 "observed": observed, "agree": None, "note": None}

@@ -160,6 +160,11 @@ def test_the_panel_notes_when_predicted_and_observed_disagree(pred, obs, agree, 
     assert p["agree"] is agree
     assert (p["note"] is None) if note is None else p["note"].startswith(note)
     assert dict(p["predicted"])["verdict"] == ("stable" if pred["stable"] else "unstable")
+    assert dict(p["observed"])["acceptance criteria"] == "not judged"
+
+
+def test_the_observed_column_carries_the_run_s_own_verdict():
+    assert dict(panel({"prediction": STABLE, "verdict": "fail", **OSC})["observed"])["acceptance criteria"] == "fail"
 
 
 def test_the_panel_is_absent_without_a_prediction_and_says_why_when_not_applicable():
