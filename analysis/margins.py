@@ -26,6 +26,8 @@ FORCE_ROWS = slice(0, 2)
 def force_gain_loop(lin: Linearisation, kappa: float, H: float | None = None,
                     master: str | None = None) -> np.ndarray:
     """Closed-loop transition matrix with the controller's force input deviation scaled by kappa."""
+    if lin.cfg.base_step > 0:     # the loop as scheduled scales the force where it is sampled
+        return discrete_loop(replace(lin, force_gain=float(kappa)), H=H, master=master)
     C = np.array(lin.C, dtype=float, copy=True)
     C[FORCE_ROWS, :] *= float(kappa)
     return discrete_loop(replace(lin, C=C), H=H, master=master)

@@ -251,6 +251,7 @@ class Linearisation:
     C_force: np.ndarray | None = None   # d F_e / d(p, p_dot) at the equilibrium (unfiltered output rows)
     A_mech: np.ndarray | None = None    # plant without the filter (continuous; kinematic: step map)
     B_mech: np.ndarray | None = None
+    force_gain: float = 1.0             # kappa on the sampled force's deviation (analysis/margins.py)
 
     @property
     def mode(self) -> str:
@@ -482,7 +483,7 @@ def discrete_loop(lin: Linearisation, H: float | None = None, master: str | None
         from analysis.sampled import loop_matrix
         if master not in ("jacobi", "gauss-seidel"):
             raise ValueError(f"master {master!r}: expected 'jacobi' or 'gauss-seidel'")
-        return loop_matrix(lin, H, master)
+        return loop_matrix(lin, H, master, lin.force_gain)
     Ad, Bd = plant_map(lin, H)
     C = lin.C
     Ac, Bc, Cc, Dc = lin.controller_matrices(H)

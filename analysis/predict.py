@@ -110,6 +110,12 @@ def predict_config(cfg) -> dict:
         p["summary"] = f"{cfg.master}, H = {cfg.step_size:g} s: spectral radius not finite (UNSTABLE)"
         return p
     p["summary"] = _summary(p)
+    if cfg.plant == "torque":
+        # docs/design.md, "Stability analysis of a scenario": validated against runs for the probe
+        # plants; on the Panda's torque loop the runs turn unstable well below this boundary
+        p["note"] = ("torque loop on the Panda: small-signal prediction, not borne out by runs "
+                     "(liver-scan runs ring from K_r about 0.25 m/(N s)); treat the margin as an upper bound")
+        p["summary"] += "; Panda torque loop: an upper bound, see docs/design.md"
     return p
 
 

@@ -111,6 +111,7 @@ def _period_function(plant: str, master: str, N: int, h: float, alpha: float, fi
     L = layout(c, master)
     z = ca.SX.sym("z", L["n"])
     P = ca.SX.sym("P", len(PARAM_NAMES))
+    kf = ca.SX.sym("kf", 3)      # force gain kappa and the equilibrium force F* (N): the loop broken there
     k, n, cd, Ks, Ds = P[2], P[3], P[4], P[9], P[10]
     H = N * h
     p, v, xi = z[L["p"]], z[L["v"]], z[L["xi"]]
@@ -123,7 +124,8 @@ def _period_function(plant: str, master: str, N: int, h: float, alpha: float, fi
         return contact_force(p_, v_, k, n, cd)
 
     def meas(p_, v_, Ff_):
-        return Ff_ if filt else F_e(p_, v_)
+        F = Ff_ if filt else F_e(p_, v_)
+        return kf[1:3] + kf[0] * (F - kf[1:3])
 
     y = ca.vertcat(meas(p, v, Ff), p, v)
     phi = controller_rate(xi, y, P, ds_input, path)
@@ -158,7 +160,7 @@ def _period_function(plant: str, master: str, N: int, h: float, alpha: float, fi
     parts = [p, v] + ([Ff] if filt else []) + [xi + H * phi] + ([phi] if torque else []) \
         + ([u_held] if master == "jacobi" else [])
     zn = ca.vertcat(*parts)
-    return ca.Function("period", [z, P], [zn, ca.jacobian(zn, z)])
+    return ca.Function("period", [z, P, kf], [zn, ca.jacobian(zn, z)])
 
 
 def _function(cfg, master: str, H: float) -> ca.Function:
@@ -189,13 +191,16 @@ def equilibrium_state(lin, master: str) -> np.ndarray:
     return z
 
 
-def loop_matrix(lin, H: float, master: str) -> np.ndarray:
-    """Jacobian of the period map at the equilibrium (its spectral radius decides stability)."""
+def loop_matrix(lin, H: float, master: str, force_gain: float = 1.0) -> np.ndarray:
+    """Jacobian of the period map at the equilibrium (its spectral radius decides stability).
+
+    ``force_gain`` scales the deviation of every force the controller samples (planner and inner
+    loop) from its equilibrium value: the loop broken at the force measurement (analysis/margins.py)."""
     cfg = lin.cfg
     F = _function(cfg, master, H)
     z = equilibrium_state(lin, master)
     P = param_vector(cfg)
-    zn, J = F(z, P)
+    zn, J = F(z, P, np.concatenate([[float(force_gain)], lin.y_eq[0:2]]))
     res = float(np.max(np.abs(np.array(zn).ravel() - z)))
     scale = 1.0 + float(np.max(np.abs(z)))
     if not np.isfinite(res) or res > 1e-7 * scale:
