@@ -21,6 +21,17 @@ def radius(cfg: StabilityConfig, master: str | None = None) -> float:
         return math.inf
 
 
+def bisect_change(unstable, a: float, b: float, ua: bool, rtol: float) -> float:
+    """Bisect ``[a, b]`` (``unstable(a) == ua != unstable(b)``) to a relative width ``rtol``."""
+    while abs(b - a) > rtol * max(abs(a), abs(b)):
+        mid = 0.5 * (a + b)
+        if unstable(mid) == ua:
+            a = mid
+        else:
+            b = mid
+    return 0.5 * (a + b)
+
+
 def critical_value(cfg: StabilityConfig, name: str, master: str | None = None, lo: float = 0.0,
                    hi: float = 1e3, n_scan: int = 40, rtol: float = 1e-3) -> float | None:
     """The boundary of the working point along parameter ``name``: the value nearest the
@@ -40,13 +51,7 @@ def critical_value(cfg: StabilityConfig, name: str, master: str | None = None, l
         return radius(cfg.with_(**{field: v}), master) >= 1.0
 
     def bisect(a, b, ua):
-        while (b - a) > rtol * b:
-            mid = 0.5 * (a + b)
-            if unstable(mid) == ua:
-                a = mid
-            else:
-                b = mid
-        return 0.5 * (a + b)
+        return bisect_change(unstable, a, b, ua, rtol)
 
     if not v0 > 0:
         v0 = hi * 1e-6

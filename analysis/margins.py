@@ -15,6 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from analysis.maps import bisect_change
 from analysis.model import Linearisation, discrete_loop, spectral_radius
 
 __all__ = ["FORCE_ROWS", "force_gain_loop", "force_gain_radius", "gain_margin"]
@@ -56,13 +57,6 @@ def gain_margin(lin: Linearisation, master: str | None = None, H: float | None =
     prev = 1.0
     for k in np.geomspace(1.0, end, n_scan)[1:]:
         if unstable(k) != at_one:
-            a, b = prev, float(k)      # unstable(a) == at_one, unstable(b) != at_one
-            while abs(b - a) > rtol * max(a, b):
-                mid = 0.5 * (a + b)
-                if unstable(mid) == at_one:
-                    a = mid
-                else:
-                    b = mid
-            return 0.5 * (a + b)
+            return bisect_change(unstable, prev, float(k), at_one, rtol)
         prev = float(k)
     return 0.0 if at_one else None

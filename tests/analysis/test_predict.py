@@ -82,11 +82,17 @@ def test_kappa_one_is_the_loop_itself_and_only_the_force_rows_are_scaled(case2_l
     for master in ("gauss-seidel", "jacobi"):
         assert np.array_equal(force_gain_loop(case2_lin, 1.0, master=master),
                               discrete_loop(case2_lin, master=master))
-    M2 = force_gain_loop(case2_lin, 2.0)
-    C = case2_lin.C.copy()
-    C[0:2] *= 2.0
-    from dataclasses import replace
-    assert np.allclose(M2, discrete_loop(replace(case2_lin, C=C)))
+    # case 2 runs single-rate: the loop as scheduled (analysis/sampled.py, the force scaled where
+    # the controller samples it) and the single-step model (the force rows of C scaled) are the
+    # same loop, so their eigenvalues agree at any force gain
+    flat = linearise(case2_lin.cfg.with_(base_step=0.0))
+    for master in ("gauss-seidel", "jacobi"):
+        for kappa in (2.0, 8.0):
+            ev = np.sort_complex(np.linalg.eigvals(force_gain_loop(case2_lin, kappa, master=master)))
+            ev0 = np.linalg.eigvals(force_gain_loop(flat, kappa, master=master))
+            ev0 = np.sort_complex(ev0[np.abs(ev0) > 1e-6])     # zero modes (split by rounding) left out
+            ev = ev[np.abs(ev) > 1e-6]
+            assert np.allclose(ev, ev0, atol=1e-9), (master, kappa, ev, ev0)
     assert np.array_equal(case2_lin.C, linearise(_cfg("case2")).C)     # the model is not modified
 
 
