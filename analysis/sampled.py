@@ -25,6 +25,7 @@ is the one :func:`analysis.model.linearise` finds (checked to be a fixed point o
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -100,23 +101,40 @@ def _blf_force(p, v, xi_ref, phi, xa_ddot, F_meas, gains):
                                   BLF["mode"]))
 
 
+class _Steps(NamedTuple):
+    """The period's pieces as CasADi functions of the inner state ``w`` (see :func:`_pieces`)."""
+
+    sample: ca.Function     # (z, P, kf) -> w0, dw0/dz: the planner sample at t_k
+    hold: ca.Function       # (w, P, kf) -> w', dw'/dw: one base step on the held command
+    arrive: ca.Function     # the same on the step at which a new command arrives (exact tracking)
+    end: ca.Function        # (w, z) -> z_next, (dz_next/dw, dz_next/dz)
+    n_w: int
+
+
 @lru_cache(maxsize=64)
-def _period_function(plant: str, master: str, N: int, h: float, alpha: float, filt: bool,
-                     mass: tuple, gains: tuple, ds_input: str, path: str) -> ca.Function:
-    """``z_next = F(z, P)`` over one planner period (P per ``PARAM_NAMES``)."""
+def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_input: str,
+            path: str) -> _Steps:
+    """The planner sample, one base step and the period's end, built once per structure.
+
+    Inner state ``w = (p, v, [F_f], xi_ref, phi, [xa_ddot], [u_held], [cmd])``: the plant, the
+    reference ``xi_a_k + (t - t_k) phi_k`` advancing by ``h phi`` per base step, the planner's rate
+    (and its difference quotient, torque mode), the command the plant holds (Jacobi) and the
+    planner's command ``(xi_a_k, phi_k)`` (ideal mode). Every base step has the same form, so the
+    period's Jacobian is a product of a few matrices whatever N is (:func:`loop_matrix`).
+    """
     class _C:   # the structure fields layout() reads
         pass
     c = _C()
     c.cutoff, c.plant = (1.0 if filt else 0.0), plant
     L = layout(c, master)
+    torque, jac = plant == "torque", master == "jacobi"
+    nc = 2 if torque else 4
     z = ca.SX.sym("z", L["n"])
     P = ca.SX.sym("P", len(PARAM_NAMES))
     kf = ca.SX.sym("kf", 3)      # force gain kappa and the equilibrium force F* (N): the loop broken there
+    tp = ca.SX.sym("tp", 3)      # base step h (s), planner period H (s), filter factor alpha per base step
+    h, H, alpha = tp[0], tp[1], tp[2]
     k, n, cd, Ks, Ds = P[2], P[3], P[4], P[9], P[10]
-    H = N * h
-    p, v, xi = z[L["p"]], z[L["v"]], z[L["xi"]]
-    Ff = z[L["F_f"]] if filt else None
-    torque = plant == "torque"
     M = ca.DM(np.array(mass).reshape(2, 2)) if torque else None
     Minv = ca.inv(M) if torque else None
 
@@ -127,50 +145,91 @@ def _period_function(plant: str, master: str, N: int, h: float, alpha: float, fi
         F = Ff_ if filt else F_e(p_, v_)
         return kf[1:3] + kf[0] * (F - kf[1:3])
 
+    # inner state layout
+    names = [("p", 2), ("v", 2)] + ([("F_f", 2)] if filt else []) + [("xi_ref", 2), ("phi", 2)] \
+        + ([("xa_ddot", 2)] if torque else []) + ([("u_held", nc)] if jac else []) \
+        + ([] if torque else [("cmd", 4)])
+    W, i = {}, 0
+    for nm, m in names:
+        W[nm] = slice(i, i + m)
+        i += m
+    n_w = i
+
+    def pack(parts: dict):
+        return ca.vertcat(*[parts[nm] for nm, _ in names])
+
+    # the planner sample at t_k
+    p, v, xi = z[L["p"]], z[L["v"]], z[L["xi"]]
+    Ff = z[L["F_f"]] if filt else None
     y = ca.vertcat(meas(p, v, Ff), p, v)
     phi = controller_rate(xi, y, P, ds_input, path)
-    xa_ddot = (phi - z[L["phi_prev"]]) / H if torque else None
-    u_held = z[L["u_held"]] if master == "jacobi" else None
-    new_at = (1 if N >= 2 else 0) if master == "jacobi" else 0
-    for j in range(N):
+    w0 = {"p": p, "v": v, "xi_ref": xi, "phi": phi}
+    if filt:
+        w0["F_f"] = Ff
+    if torque:
+        w0["xa_ddot"] = (phi - z[L["phi_prev"]]) / H
+    if jac:
+        w0["u_held"] = z[L["u_held"]]
+    if not torque:
+        w0["cmd"] = ca.vertcat(xi, phi)
+    w0 = pack(w0)
+    sample = ca.Function("sample", [z, P, kf, tp], [w0, ca.jacobian(w0, z)])
+
+    def base_step(arrival: bool):
+        w = ca.SX.sym("w", n_w)
+        p, v, xr, ph = w[W["p"]], w[W["v"]], w[W["xi_ref"]], w[W["phi"]]
+        Ff = w[W["F_f"]] if filt else None
         if torque:
-            cmd_new = _blf_force(p, v, xi + j * h * phi, phi, xa_ddot, meas(p, v, Ff), gains)
+            cmd_new = _blf_force(p, v, xr, ph, w[W["xa_ddot"]], meas(p, v, Ff), gains)
         else:
-            cmd_new = ca.vertcat(xi, phi)
-        if master == "jacobi":
-            cmd, u_held = u_held, cmd_new
-        else:
-            cmd = cmd_new
+            cmd_new = w[W["cmd"]]
+        cmd = w[W["u_held"]] if jac else cmd_new
         if plant == "kinematic":
-            pc, vc = cmd[0:2], cmd[2:4]
-            p = (pc if j == new_at else p) + h * vc
-            v = vc
+            pn = (cmd[0:2] if arrival else p) + h * cmd[2:4]
+            vn = cmd[2:4]
         else:
             if torque:
-                def rhs(x, cmd=cmd):
+                def rhs(x):
                     return ca.vertcat(x[2:4], ca.mtimes(Minv, cmd + F_e(x[0:2], x[2:4])))
             else:
-                def rhs(x, cmd=cmd):
+                def rhs(x):
                     acc = (Ks * (cmd[0:2] - x[0:2]) + Ds * (cmd[2:4] - x[2:4]) + F_e(x[0:2], x[2:4])) / P[8]
                     return ca.vertcat(x[2:4], acc)
             x = _rk4(rhs, ca.vertcat(p, v), h, SUBSTEPS)
-            p, v = x[0:2], x[2:4]
+            pn, vn = x[0:2], x[2:4]
+        out = {"p": pn, "v": vn, "xi_ref": xr + h * ph, "phi": ph}
         if filt:
-            Ff = Ff + alpha * (F_e(p, v) - Ff)
-    parts = [p, v] + ([Ff] if filt else []) + [xi + H * phi] + ([phi] if torque else []) \
-        + ([u_held] if master == "jacobi" else [])
+            out["F_f"] = Ff + alpha * (F_e(pn, vn) - Ff)
+        if torque:
+            out["xa_ddot"] = w[W["xa_ddot"]]
+        if jac:
+            out["u_held"] = cmd_new
+        if not torque:
+            out["cmd"] = w[W["cmd"]]
+        wn = pack(out)
+        return ca.Function("step", [w, P, kf, tp], [wn, ca.jacobian(wn, w)])
+
+    hold = base_step(False)
+    arrive = base_step(True) if plant == "kinematic" else hold
+    # the end of the period: the map's state again (xi_ref has advanced to xi_a_k + H phi_k)
+    w = ca.SX.sym("w", n_w)
+    parts = [w[W["p"]], w[W["v"]]] + ([w[W["F_f"]]] if filt else []) + [w[W["xi_ref"]]] \
+        + ([w[W["phi"]]] if torque else []) + ([w[W["u_held"]]] if jac else [])
     zn = ca.vertcat(*parts)
-    return ca.Function("period", [z, P, kf], [zn, ca.jacobian(zn, z)])
+    end = ca.Function("end", [w, z], [zn, ca.jacobian(zn, w), ca.jacobian(zn, z)])
+    return _Steps(sample, hold, arrive, end, n_w)
 
 
-def _function(cfg, master: str, H: float) -> ca.Function:
+def _structure(cfg, master: str, H: float):
+    """``(pieces, N, (h, H, alpha))`` for the period H (s) at the config's base step."""
     h = float(cfg.base_step)
     N = max(1, int(round(H / h)))
     a = 2.0 * np.pi * cfg.cutoff if cfg.cutoff > 0 else 0.0
-    alpha = float(1.0 - np.exp(-a * h)) if a else 0.0
+    alpha = float(1.0 - np.exp(-a * H / N)) if a else 0.0
     mass = tuple(mass_matrix(cfg).ravel().tolist()) if cfg.plant == "torque" else ()
-    return _period_function(cfg.plant, master, N, H / N, alpha, cfg.cutoff > 0, mass,
-                            blf_gains(cfg) if cfg.plant == "torque" else (), cfg.ds_input, "composed")
+    pieces = _pieces(cfg.plant, master, cfg.cutoff > 0, mass,
+                     blf_gains(cfg) if cfg.plant == "torque" else (), cfg.ds_input, "composed")
+    return pieces, N, np.array([H / N, float(H), alpha])
 
 
 def equilibrium_state(lin, master: str) -> np.ndarray:
@@ -194,15 +253,28 @@ def equilibrium_state(lin, master: str) -> np.ndarray:
 def loop_matrix(lin, H: float, master: str, force_gain: float = 1.0) -> np.ndarray:
     """Jacobian of the period map at the equilibrium (its spectral radius decides stability).
 
-    ``force_gain`` scales the deviation of every force the controller samples (planner and inner
-    loop) from its equilibrium value: the loop broken at the force measurement (analysis/margins.py)."""
+    The period is the planner sample, N base steps and the end; at the equilibrium every base step
+    is the same map, so the Jacobian is ``dE/dw S^(N-1-a) S_arrive S^a dw0/dz + dE/dz`` with the
+    arrival step ``a`` of a new command (exact tracking: 0 under Gauss-Seidel, 1 under Jacobi with
+    N >= 2). ``force_gain`` scales the deviation of every force the controller samples (planner and
+    inner loop) from its equilibrium value: the loop broken at the force measurement
+    (analysis/margins.py)."""
     cfg = lin.cfg
-    F = _function(cfg, master, H)
+    pc, N, tp = _structure(cfg, master, H)
     z = equilibrium_state(lin, master)
     P = param_vector(cfg)
-    zn, J = F(z, P, np.concatenate([[float(force_gain)], lin.y_eq[0:2]]))
-    res = float(np.max(np.abs(np.array(zn).ravel() - z)))
+    kf = np.concatenate([[float(force_gain)], lin.y_eq[0:2]])
+    w, dA = (np.array(x) for x in pc.sample(z, P, kf, tp))
+    w = w.ravel()
+    a = (1 if N >= 2 else 0) if master == "jacobi" else 0
+    # at the equilibrium every piece returns its own state: the period returns to it
+    wh, S = (np.array(x) for x in pc.hold(w, P, kf, tp))
+    wa, Sa = (np.array(x) for x in pc.arrive(w, P, kf, tp))
+    zn, dEw, dEz = (np.array(x) for x in pc.end(w, z))
+    res = max(float(np.max(np.abs(wh.ravel() - w))), float(np.max(np.abs(wa.ravel() - w))),
+              float(np.max(np.abs(zn.ravel() - z))))
     scale = 1.0 + float(np.max(np.abs(z)))
     if not np.isfinite(res) or res > 1e-7 * scale:
         raise RuntimeError(f"the equilibrium is not a fixed point of the sampled loop (residual {res:.3g})")
-    return np.array(J)
+    Jw = np.linalg.matrix_power(S, N - 1 - a) @ Sa @ np.linalg.matrix_power(S, a)
+    return dEw @ Jw @ dA + dEz
