@@ -28,7 +28,7 @@ def exudyn_linearisation(cfg: StabilityConfig) -> dict:
     mbs = SC.AddSystem()
     # probe point at (x, 0, z) = (0, 0, -d*); Exudyn coordinates are displacements from reference
     nP = mbs.AddNode(NodePoint(referenceCoordinates=[0.0, 0.0, -d]))
-    mbs.AddObject(ObjectMassPoint(physicsMass=cfg.mass, nodeNumber=nP))
+    mbs.AddObject(ObjectMassPoint(mass=cfg.mass, nodeNumber=nP))
     mP = mbs.AddMarker(MarkerNodePosition(nodeNumber=nP))
     oG = mbs.AddObject(ObjectGround(referencePosition=[0.0, 0.0, 0.0]))
     mG = mbs.AddMarker(MarkerBodyPosition(bodyNumber=oG, localPosition=[0.0, 0.0, 0.0]))

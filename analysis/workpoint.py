@@ -227,7 +227,7 @@ def _panda_inertia(point: tuple, q_start: tuple, tool: tuple) -> tuple:
     m = PandaModel(TissueParams(environment="none"), q, probe_length=float(tool_v[2]))
     sims = exu.SimulationSettings()
     sims.staticSolver.verboseMode = 0
-    sims.solutionSettings.writeSolutionToFile = False     # no solution/ folder in the working directory
+    sims.solution.file.write = False     # no solution/ folder in the working directory
     s = exu.MainSolverStatic()
     exu.config.printToConsole = False      # the solver announces itself on stdout
     try:
