@@ -3,9 +3,11 @@
 Predicted: the ``prediction`` of metrics.json (:mod:`cosim.prediction`), made before the run.
 Observed: the run's oscillation metrics over its evaluation window
 (:mod:`cosim.results.oscillation`) and a verdict on them: the run *oscillates* when the force error's
-spectral amplitude or its sign-change rate exceeds its threshold. The thresholds are the ``max`` of
-the scenario's criteria on those metrics, else :data:`DEFAULT_LIMITS` (the values the named
-scenarios ship). When the two verdicts differ the panel says so.
+spectral amplitude or its sign-change rate exceeds its threshold; else it *does not hold the force*
+when the RMS force error does (an unstable loop that chatters at the surface, barely touching, has
+a large error that neither crosses zero nor rings). The thresholds are the ``max`` of the
+scenario's criteria on those metrics, else :data:`DEFAULT_LIMITS` (the values the named scenarios
+ship). When the verdicts of prediction and run differ the panel says so.
 """
 from __future__ import annotations
 
@@ -14,8 +16,12 @@ from typing import Any
 __all__ = ["DEFAULT_LIMITS", "observed_verdict", "panel"]
 
 AMPLITUDE, RATE = "force_error_oscillation_amplitude_N", "force_error_sign_change_rate_Hz"
-#: N and 1/s: the thresholds of a sustained oscillation without the scenario's own criteria
-DEFAULT_LIMITS = {AMPLITUDE: 0.5, RATE: 5.0}
+RMS = "force_rms_error_N"
+#: N, 1/s and N: the thresholds of a sustained oscillation and of a held force without the
+#: scenario's own criteria
+DEFAULT_LIMITS = {AMPLITUDE: 0.5, RATE: 5.0, RMS: 1.0}
+#: the observed verdict of a run that neither oscillates nor loses the force
+QUIET = "no sustained oscillation"
 
 
 def _limits(scenario: dict | None) -> dict[str, float]:
@@ -27,15 +33,19 @@ def _limits(scenario: dict | None) -> dict[str, float]:
 
 
 def observed_verdict(metrics: dict, scenario: dict | None = None) -> tuple[str | None, list[str]]:
-    """``("oscillates" | "no sustained oscillation" | None, [the reasons])``; None when the window
-    gave no oscillation metrics (a short run, no contact)."""
+    """``("oscillates" | "does not hold the force" | "no sustained oscillation" | None, [the
+    reasons])``; None when the window gave no oscillation metrics (a short run, no contact)."""
     lim = _limits(scenario)
     vals = {k: metrics.get(k) for k in lim}
     known = {k: v for k, v in vals.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
-    if not known:
+    if not any(k in known for k in (AMPLITUDE, RATE)):
         return None, []
-    over = [f"{k} = {v:.4g} > {lim[k]:g}" for k, v in known.items() if v > lim[k]]
-    return ("oscillates" if over else "no sustained oscillation"), over
+    over = [f"{k} = {v:.4g} > {lim[k]:g}" for k, v in known.items() if k != RMS and v > lim[k]]
+    if over:
+        return "oscillates", over
+    if RMS in known and known[RMS] > lim[RMS]:
+        return "does not hold the force", [f"{RMS} = {known[RMS]:.4g} > {lim[RMS]:g}"]
+    return QUIET, []
 
 
 def _g(v: Any, unit: str = "") -> str:
@@ -76,12 +86,12 @@ def panel(metrics: dict | None, scenario: dict | None = None) -> dict[str, Any] 
                  ("verdict", "stable" if stable else "unstable")]
     note, agree = None, None
     if obs is not None:
-        oscillates = obs == "oscillates"
-        agree = stable != oscillates
-        if stable and oscillates:
-            note = (f"predicted stable, but the run oscillates ({'; '.join(over)}): the linear model "
-                    "at the equilibrium does not describe what this run does")
-        elif not stable and not oscillates:
+        quiet = obs == QUIET
+        agree = stable == quiet
+        if stable and not quiet:
+            note = (f"predicted stable, but the run {obs} ({'; '.join(over)}): "
+                    "the linear model at the equilibrium does not describe what this run does")
+        elif not stable and quiet:
             note = ("predicted unstable, but the run shows no sustained oscillation in its window: "
                     "the run may be too short, saturated, or the linear model too coarse")
     return {"applicable": True, "stable": stable, "predicted": predicted, "observed": observed,

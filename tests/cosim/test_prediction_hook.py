@@ -137,6 +137,10 @@ def test_the_cli_prints_the_line_and_records_it_in_the_run_folder(monkeypatch, t
 # -- the report's panel ------------------------------------------------------------------------
 OSC = {"force_error_oscillation_amplitude_N": 2.0, "force_error_sign_change_rate_Hz": 40.0}
 CALM = {"force_error_oscillation_amplitude_N": 0.05, "force_error_sign_change_rate_Hz": 0.5}
+#: an unstable loop chattering at the surface: barely touching, the error large but neither ringing
+#: nor crossing zero (case 2 at K_r = 5 m/(N s))
+CHATTER = {"force_error_oscillation_amplitude_N": 0.08, "force_error_sign_change_rate_Hz": 0.0,
+           "force_rms_error_N": 4.9}
 
 
 def test_observed_verdict_uses_the_scenario_thresholds_else_the_defaults():
@@ -146,6 +150,10 @@ def test_observed_verdict_uses_the_scenario_thresholds_else_the_defaults():
     verdict, why = observed_verdict(CALM, tight)
     assert verdict == "oscillates" and why == ["force_error_oscillation_amplitude_N = 0.05 > 0.01"]
     assert observed_verdict({"force_error_oscillation_amplitude_N": None})[0] is None
+    assert observed_verdict(CHATTER) == ("does not hold the force", ["force_rms_error_N = 4.9 > 1"])
+    assert observed_verdict({**CHATTER, "force_rms_error_N": 0.3})[0] == "no sustained oscillation"
+    loose = {"criteria": [{"metric": "force_rms_error_N", "max": 6.0}]}
+    assert observed_verdict(CHATTER, loose)[0] == "no sustained oscillation"
 
 
 @pytest.mark.parametrize("pred, obs, agree, note", [
@@ -154,6 +162,8 @@ def test_observed_verdict_uses_the_scenario_thresholds_else_the_defaults():
     (STABLE, OSC, False, "predicted stable, but the run oscillates"),
     (UNSTABLE, CALM, False, "predicted unstable, but the run shows no sustained oscillation"),
     (STABLE, {}, None, None),
+    (UNSTABLE, CHATTER, True, None),
+    (STABLE, CHATTER, False, "predicted stable, but the run does not hold the force"),
 ])
 def test_the_panel_notes_when_predicted_and_observed_disagree(pred, obs, agree, note):
     p = panel({"prediction": pred, **obs})
