@@ -6,7 +6,6 @@ from typing import List, Optional
 
 import typer
 
-from cosim.errors import InputError
 
 
 def register(app: typer.Typer) -> None:

@@ -80,20 +80,10 @@ BUILTIN = {
 
 
 def _get(d: dict, key: str, default=None):
-    """Parameter ``key`` of a component, also as its 1-based array element ``key[1]`` list."""
+    """Parameter ``key`` of a component, or ``default``."""
     if key in d:
         return d[key]
     return default
-
-
-def _vec(d: dict, key: str, default):
-    if key in d and isinstance(d[key], (list, tuple)):
-        return [float(v) for v in d[key]]
-    out = list(default)
-    for i in range(len(out)):
-        if f"{key}[{i + 1}]" in d:
-            out[i] = float(d[f"{key}[{i + 1}]"])
-    return out
 
 
 def _is_panda(comp: dict) -> bool:
