@@ -242,13 +242,14 @@ def _panda_inertia(point: tuple, q_start: tuple, tool: tuple) -> tuple:
 
 
 def panda_inertia_2d(C: dict, P: dict, wp: WorkingPoint, t: np.ndarray) -> tuple:
-    """``(m_tt, m_tn, m_nn)`` (kg): the task inertia in the reduced (tangent, normal) plane, the
-    motion out of the plane left free (the inverse inertia projected, then inverted)."""
+    """``(m_tt, m_tn, m_nn)`` (kg): the task inertia in the reduced (tangent, normal) plane with
+    the motion out of the plane held (``B^T Lambda B``): the tan-BLF holds that axis with the same
+    stiff velocity loop as the other two, so it does not move freely under in-plane forces."""
     q = tuple(_vec(C, "robot.q_start", _vec(P, "robot.q_start", _CDEF["robot.q_start"])))
     tool = tuple(_vec(C, "robot.tool_offset", _CDEF["robot.tool_offset"]))
     Lam = np.array(_panda_inertia(tuple(float(x) for x in wp.point), q, tool)).reshape(3, 3)
     B = np.column_stack([t, wp.normal])
-    M2 = np.linalg.inv(B.T @ np.linalg.inv(Lam) @ B)
+    M2 = B.T @ Lam @ B
     return float(M2[0, 0]), float(0.5 * (M2[0, 1] + M2[1, 0])), float(M2[1, 1])
 
 
