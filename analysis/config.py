@@ -7,6 +7,7 @@ their dotted name or their last component), everything else keeps its default. T
 """
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -53,6 +54,7 @@ class StabilityConfig:
     mass_matrix: tuple = ()           # kg, (m_tt, m_tn, m_nn) task inertia of the torque plant; () = mass
     blf: tuple = ()                   # (gamma_t, gamma_n, delta1_t, delta1_n, delta_p_t, delta_p_n, delta_r_t, delta_r_n, eps); () = Table I
     working_point: tuple = ()         # how the scenario's geometry was reduced (text lines)
+    tilt: float = 0.0                 # rad, outward normal (sin tilt, cos tilt) in the (x, z) plane; 0 = z
 
     def with_(self, **kw) -> "StabilityConfig":
         return replace(self, **kw)
@@ -154,15 +156,17 @@ def from_scenario(data: dict, file: str) -> StabilityConfig:
         plant = "kinematic" if str(P.get("probe.tracking", "servo")) == "exact" else "servo"
         if str(_get(C, "controller.mode", "ideal")) == "torque" and _is_panda(comps["plant"]):
             plant = "torque"
-            t = workpoint.tangent_of(wp.normal)
-            kw["mass_matrix"] = workpoint.panda_inertia_2d(C, P, wp, t)
-            kw["blf"] = workpoint.blf_2d(C, wp, t)
+            # the BLF acts per W axis: the reduced plane is W's x-z with the patch tilted to the normal
+            kw["tilt"] = workpoint.tilt_in(workpoint.PLANE_XZ, wp.normal)
+            kw["mass_matrix"] = workpoint.panda_inertia_2d(C, P, wp)
+            kw["blf"] = workpoint.blf_2d(C)
             inner = float(_get(C, "controller.inner_rate", 1000.0))
             if "base_step" in kw and abs(inner * kw["base_step"] - 1.0) > 1e-9:
                 raise InputError(f"{file}: controller.inner_rate {inner:g} Hz: the analysis models the torque "
                                  f"loop at the base step ({1.0 / kw['base_step']:g} Hz)")
-            lines.append("Panda task inertia in (tangent, normal) at the working point: "
-                         f"{kw['mass_matrix'][0]:.3g}, {kw['mass_matrix'][1]:.3g}, {kw['mass_matrix'][2]:.3g} kg")
+            lines.append("Panda task inertia in W's x-z plane at the working point (xx, xz, zz): "
+                         f"{kw['mass_matrix'][0]:.3g}, {kw['mass_matrix'][1]:.3g}, {kw['mass_matrix'][2]:.3g} kg; "
+                         f"normal tilted {math.degrees(kw['tilt']):.1f} deg from z toward x")
         kw["working_point"] = tuple(lines)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{file}: a parameter the stability analysis needs is not numeric ({exc})")

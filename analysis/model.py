@@ -51,7 +51,7 @@ from plant.tissue import hunt_crossley
 
 NX_SERVO, NU, NY, NXI = 4, 4, 6, 2
 PARAM_NAMES = ("K_r", "K_u", "stiffness", "exponent", "damping", "F_d", "Q", "target_depth",
-               "mass", "servo_stiffness", "servo_damping")
+               "mass", "servo_stiffness", "servo_damping", "tilt")
 
 
 def param_vector(cfg: StabilityConfig) -> np.ndarray:
@@ -61,19 +61,30 @@ def param_vector(cfg: StabilityConfig) -> np.ndarray:
 # ------------------------------------------------------------------------------------------
 # shared physics/law functions (NumPy and CasADi)
 # ------------------------------------------------------------------------------------------
-def contact_force(p, v, k, n, c):
-    """Hunt-Crossley force of the tissue on the probe (N, outward normal z), flat surface at z = 0.
+def normal_of(tilt):
+    """Outward unit normal ``(sin tilt, cos tilt)`` of the patch in the (x, z) plane; tilt in rad."""
+    if isinstance(tilt, (ca.SX, ca.MX)):
+        return ca.vertcat(ca.sin(tilt), ca.cos(tilt))
+    return np.array([np.sin(float(tilt)), np.cos(float(tilt))])
 
-    ``F_n = k d^n (1 + c d_dot)`` clamped at 0 (plant/tissue.py; c in s/m), d = -z, d_dot = -v_z.
+
+def contact_force(p, v, k, n, c, tilt=0.0):
+    """Hunt-Crossley force of the tissue on the probe (N), patch through the origin with the outward
+    normal :func:`normal_of` (z for ``tilt = 0``).
+
+    ``F_n = k d^n (1 + c d_dot)`` clamped at 0 (plant/tissue.py; c in s/m), d = -p.n, d_dot = -v.n.
     NumPy path: the plant's own :func:`plant.tissue.hunt_crossley`; CasADi path: the same formula
     (the plant's function is float-only by design), equality tested in tests/analysis/test_stability_model.py.
     """
-    if isinstance(p, (ca.SX, ca.MX)):
-        d = -p[1]
+    if isinstance(p, (ca.SX, ca.MX)) or isinstance(tilt, (ca.SX, ca.MX)):
+        nv = normal_of(tilt) if isinstance(tilt, (ca.SX, ca.MX)) else ca.DM(normal_of(tilt))
+        d = -ca.dot(p, nv)
         dpos = ca.fmax(d, 0.0)
-        Fn = ca.if_else(d > 0, ca.fmax(k * dpos ** n * (1.0 + c * (-v[1])), 0.0), 0.0)
-        return ca.vertcat(0.0, Fn)
-    return np.array([0.0, hunt_crossley(-float(p[1]), -float(v[1]), float(k), float(n), float(c))])
+        Fn = ca.if_else(d > 0, ca.fmax(k * dpos ** n * (1.0 + c * (-ca.dot(v, nv))), 0.0), 0.0)
+        return Fn * nv
+    nv = normal_of(tilt)
+    p, v = np.asarray(p, float), np.asarray(v, float)
+    return hunt_crossley(-float(p @ nv), -float(v @ nv), float(k), float(n), float(c)) * nv
 
 
 def controller_rate(xi_a, y, P, ds_input="measured", path="exact"):
@@ -85,10 +96,8 @@ def controller_rate(xi_a, y, P, ds_input="measured", path="exact"):
     F_e = y[0:2]
     p = y[2:4]
     xi = p if ds_input == "measured" else xi_a
-    if isinstance(xi_a, (ca.SX, ca.MX)):
-        xi_g, F_dv = ca.vertcat(0.0, -depth), ca.vertcat(0.0, 0.0, F_d)
-    else:
-        xi_g, F_dv = np.array([0.0, -depth]), np.array([0.0, 0.0, F_d])
+    nv = normal_of(P[11])
+    xi_g, F_dv = -depth * nv, laws.to3(F_d * nv)
     f3 = laws.nominal_ds(xi, xi_g, Qg)
     v3, _ = laws.planner(f3, laws.to3(F_e), F_dv, K_r, K_u, path)
     return laws.to2(v3)
@@ -98,8 +107,9 @@ def po_power(xi_a, y, P, ds_input="measured"):
     """P_tot (eq. 28, W) of the same sample (diagnostic; no feedback in rebase mode)."""
     K_r, K_u, F_d, Qg, depth = P[0], P[1], P[5], P[6], P[7]
     xi = y[2:4] if ds_input == "measured" else xi_a
-    f3 = laws.nominal_ds(xi, np.array([0.0, -depth]), Qg)
-    return float(laws.planner(f3, laws.to3(y[0:2]), np.array([0.0, 0.0, F_d]), K_r, K_u)[1])
+    nv = normal_of(P[11])
+    f3 = laws.nominal_ds(xi, -depth * nv, Qg)
+    return float(laws.planner(f3, laws.to3(y[0:2]), laws.to3(F_d * nv), K_r, K_u)[1])
 
 
 #: Table I gains of the tan-BLF controller (x, y, z); BFNN estimates at their equilibrium value 0
@@ -145,7 +155,7 @@ def torque_rhs(x, u, P):
     """Probe driven by the task-space force u = F_c: ``m p_ddot = F_c + F_e`` (servo off)."""
     k, n, c, m = P[2], P[3], P[4], P[8]
     p, v = x[0:2], x[2:4]
-    acc = (u[0:2] + contact_force(p, v, k, n, c)) / m
+    acc = (u[0:2] + contact_force(p, v, k, n, c, P[11])) / m
     if isinstance(x, (ca.SX, ca.MX)):
         return ca.vertcat(v, acc)
     return np.concatenate([v, acc])
@@ -155,7 +165,7 @@ def servo_rhs(x, u, P):
     """Continuous plant: x = (p, p_dot), u = (p_cmd, v_cmd); returns x_dot."""
     k, n, c, m, Ks, Ds = P[2], P[3], P[4], P[8], P[9], P[10]
     p, v = x[0:2], x[2:4]
-    F = contact_force(p, v, k, n, c)
+    F = contact_force(p, v, k, n, c, P[11])
     acc = (Ks * (u[0:2] - p) + Ds * (u[2:4] - v) + F) / m
     if isinstance(x, (ca.SX, ca.MX)):
         return ca.vertcat(v, acc)
@@ -164,7 +174,7 @@ def servo_rhs(x, u, P):
 
 def plant_output(x, P):
     k, n, c = P[2], P[3], P[4]
-    F = contact_force(x[0:2], x[2:4], k, n, c)
+    F = contact_force(x[0:2], x[2:4], k, n, c, P[11])
     if isinstance(x, (ca.SX, ca.MX)):
         return ca.vertcat(F, x[0:4])
     return np.concatenate([F, x[0:4]])
@@ -371,7 +381,8 @@ def linearise(cfg: StabilityConfig) -> Linearisation:
     d0 = contact_equilibrium(cfg)
     path = "exact"
     if cfg.plant == "servo":
-        guess = np.array([0.0, -d0, 0, 0, 0.0, -d0 - cfg.F_d / cfg.servo_stiffness])
+        nv = normal_of(cfg.tilt)
+        guess = np.concatenate([-d0 * nv, [0.0, 0.0], -(d0 + cfg.F_d / cfg.servo_stiffness) * nv])
         z = np.array(Fc["root_servo"](guess, P)).ravel()
         res = np.array(Fx["cl_servo"](z, P)[0]).ravel()          # residual of the exact laws
         x_eq, xi_eq = z[:4], z[4:]
@@ -383,7 +394,7 @@ def linearise(cfg: StabilityConfig) -> Linearisation:
         if not _finite(A_cl):
             path, A_cl = "composed", np.array(Fc["cl_servo"](z, P)[1])
     elif cfg.plant in ("kinematic", "torque"):
-        zk = np.array(Fc["root_kin"](np.array([0.0, -d0, 0.0, 0.0]), P)).ravel()
+        zk = np.array(Fc["root_kin"](np.concatenate([-d0 * normal_of(cfg.tilt), [0.0, 0.0]]), P)).ravel()
         res = np.array(Fx["kin_implicit"](zk[:2], zk[2:], P)[0]).ravel()
         xi_eq = zk[:2]
         x_eq = np.concatenate([xi_eq, np.zeros(2)])
@@ -398,7 +409,7 @@ def linearise(cfg: StabilityConfig) -> Linearisation:
             _, Gx, Gv = Fc["kin_implicit"](xi_eq, np.zeros(2), P)
         A_cl = -np.linalg.solve(np.array(Gv), np.array(Gx))   # xi_dot = A_cl xi (implicit in v)
         if cfg.plant == "torque":
-            _, A, B = Fx["plant_torque"](x_eq, np.array([0.0, -cfg.F_d]), P)
+            _, A, B = Fx["plant_torque"](x_eq, -cfg.F_d * normal_of(cfg.tilt), P)
             A, B = np.array(A), np.array(B)
             A_cl = None          # the torque controller is inherently sampled (finite differences)
     else:
@@ -433,7 +444,7 @@ def linearise(cfg: StabilityConfig) -> Linearisation:
             if A_cl is not None:      # servo: z = (x, F_f, xi_a), u = (xi_a, phi), phi = Pxi xi + Py y
                 B1, B2 = B[:, 0:2], B[:, 2:4]
                 A_cl = np.block([[A + B2 @ Py @ C, B1 + B2 @ Pxi], [Py @ C, Pxi]])
-    d_eq = -x_eq[1]
+    d_eq = -float(x_eq[0:2] @ normal_of(cfg.tilt))
     return Linearisation(cfg, A, B, C, Pxi, Py, A_cl, x_eq, xi_eq, y_eq, d_eq,
                          cfg.exponent * cfg.stiffness * d_eq ** (cfg.exponent - 1),
                          cfg.stiffness * cfg.damping * d_eq ** cfg.exponent, path, nf, C_force,

@@ -25,14 +25,14 @@ import control
 import numpy as np
 
 from analysis.config import StabilityConfig
-from analysis.model import (NXI, controller_rate, linearise, param_vector, zoh)
+from analysis.model import (NXI, PARAM_NAMES, controller_rate, linearise, param_vector, zoh)
 
 
 def _robot_functions(ds_input, path):
     x = ca.SX.sym("x", 4)
     xi = ca.SX.sym("xi", NXI)
     F = ca.SX.sym("F", 2)
-    P = ca.SX.sym("P", 11)
+    P = ca.SX.sym("P", len(PARAM_NAMES))
     m, Ks, Ds = P[8], P[9], P[10]
     y = ca.vertcat(F, x)
     phi = controller_rate(xi, y, P, ds_input, path)

@@ -139,7 +139,7 @@ def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_i
     Minv = ca.inv(M) if torque else None
 
     def F_e(p_, v_):
-        return contact_force(p_, v_, k, n, cd)
+        return contact_force(p_, v_, k, n, cd, P[11])
 
     def meas(p_, v_, Ff_):
         F = Ff_ if filt else F_e(p_, v_)

@@ -241,22 +241,31 @@ def _panda_inertia(point: tuple, q_start: tuple, tool: tuple) -> tuple:
     return tuple(Lam.ravel().tolist())
 
 
-def panda_inertia_2d(C: dict, P: dict, wp: WorkingPoint, t: np.ndarray) -> tuple:
-    """``(m_tt, m_tn, m_nn)`` (kg): the task inertia in the reduced (tangent, normal) plane with
-    the motion out of the plane held (``B^T Lambda B``): the tan-BLF holds that axis with the same
-    stiff velocity loop as the other two, so it does not move freely under in-plane forces."""
+#: the reduced model's plane for the torque plant: W's x (the reduced x) and z (the reduced z),
+#: the plane of the abdomen's normal; the tan-BLF's per-axis gains act on these W axes
+PLANE_XZ = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+
+
+def tilt_in(plane: np.ndarray, normal: np.ndarray) -> float:
+    """Angle (rad) of the normal from the plane's second axis toward its first."""
+    nx, nz = plane.T @ np.asarray(normal, float)
+    return float(math.atan2(nx, nz))
+
+
+def panda_inertia_2d(C: dict, P: dict, wp: WorkingPoint, plane: np.ndarray = PLANE_XZ) -> tuple:
+    """``(m_xx, m_xz, m_zz)`` (kg): the task inertia in the reduced plane (columns of ``plane``,
+    W) with the motion out of the plane held (``B^T Lambda B``): the tan-BLF holds that axis with
+    the same stiff velocity loop as the other two, so it does not move freely under in-plane forces."""
     q = tuple(_vec(C, "robot.q_start", _vec(P, "robot.q_start", _CDEF["robot.q_start"])))
     tool = tuple(_vec(C, "robot.tool_offset", _CDEF["robot.tool_offset"]))
     Lam = np.array(_panda_inertia(tuple(float(x) for x in wp.point), q, tool)).reshape(3, 3)
-    B = np.column_stack([t, wp.normal])
-    M2 = B.T @ Lam @ B
+    M2 = plane.T @ Lam @ plane
     return float(M2[0, 0]), float(0.5 * (M2[0, 1] + M2[1, 0])), float(M2[1, 1])
 
 
-def blf_2d(C: dict, wp: WorkingPoint, t: np.ndarray) -> tuple:
-    """The tan-BLF gains (per W axis, controller parameters) on the reduced axes: each reduced axis
-    takes the gains of the W axis it lies closest to."""
-    it, inn = int(np.argmax(np.abs(t))), int(np.argmax(np.abs(wp.normal)))
+def blf_2d(C: dict, axes: tuple = (0, 2)) -> tuple:
+    """The tan-BLF gains (per W axis, controller parameters) of the reduced axes (W indices)."""
+    it, inn = axes
     out = []
     for key in ("blf.gamma", "blf.delta1", "blf.delta_p", "blf.delta_r"):
         g = _vec(C, key, _CDEF[key])
