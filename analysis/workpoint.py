@@ -144,11 +144,14 @@ def _candidates(P: dict, C: dict, F_d: float, file: str):
         lam = float(_get(P, "tissue.stiffness_wavelength", _TDEF.stiffness_wavelength))
         tp = TissueParams(stiffness=k, abdomen_center=(cx, 0.0, cz), stiffness_variation=var,
                           stiffness_wavelength=lam)
-        goal = _vec(C, "ds.goal", _CDEF["ds.goal"])
+        goal = np.array(_vec(C, "ds.goal", _CDEF["ds.goal"]))
         y = goal[1]
-        # the scanned top of the body: from its crest to where the DS goal lies beyond it
-        x_end = min(max(goal[0], cx), cx + 0.8 * R)
-        for x in np.linspace(cx - 0.5 * R, x_end, 41):
+        # the scanned stretch: from where the DS path from the start tip first meets the body to
+        # above the goal (the slide follows the DS's tangential part), on the body's top
+        x_hit = _first_contact_x(P, C, goal, (cx, cz), R)
+        x_end = float(np.clip(goal[0], cx - 0.8 * R, cx + 0.8 * R))
+        x0 = x_hit if x_hit is not None else cx - 0.8 * R
+        for x in np.linspace(x0, x_end, 41):
             s = (x - cx) / R
             e = np.array([s, 0.0, math.sqrt(max(1.0 - s * s, 0.0))])
             pt = np.array([cx, y, cz]) + R * e
@@ -161,6 +164,21 @@ def _candidates(P: dict, C: dict, F_d: float, file: str):
                f"flat surface z = {h:g} m below the DS goal")
     else:
         raise ValueError(f"{file}: tissue.environment {env!r} has no working point for the analysis")
+
+
+def _first_contact_x(P: dict, C: dict, goal: np.ndarray, axis_xz: tuple, R: float) -> float | None:
+    """x (m, W) where the straight path from the Panda's start tip to the DS goal first enters the
+    abdomen cylinder; None if it does not."""
+    from robots import panda as rp
+
+    q = _vec(P, "robot.q_start", _vec(C, "robot.q_start", _CDEF["robot.q_start"]))
+    tool = _vec(C, "robot.tool_offset", _CDEF["robot.tool_offset"])
+    start = np.array(rp.forward_kinematics(np.array(q, float), np.array(tool, float))[0], float).ravel()
+    for s in np.linspace(0.0, 1.0, 2001):
+        p = start + s * (goal - start)
+        if math.hypot(p[0] - axis_xz[0], p[2] - axis_xz[1]) <= R:
+            return float(p[0])
+    return None
 
 
 def working_point(data: dict, file: str, F_d: float, K_r: float) -> WorkingPoint:
