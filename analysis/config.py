@@ -92,7 +92,107 @@ def _is_panda(comp: dict) -> bool:
     return any("Panda" in str(comp.get(k, "")) for k in ("block", "fmu"))
 
 
+#: points of the contact path compared by their critical K_r for the torque plant
+TORQUE_POINTS = 9
+
+
+def _torque_frame(C: dict, P: dict, wp) -> dict:
+    """Reduced plane W's x-z, the patch tilted to the normal (the BLF acts per W axis), and the
+    Panda's task inertia there."""
+    from analysis import workpoint
+
+    return {"tilt": workpoint.tilt_in(workpoint.PLANE_XZ, wp.normal),
+            "mass_matrix": workpoint.panda_inertia_2d(C, P, wp)}
+
+
+def _torque_point(cfg: StabilityConfig, data: dict, file: str, wp, lines: list):
+    """The point of the contact path (every ``len / TORQUE_POINTS``-th, at the chosen F_d) with the
+    smallest critical K_r of the torque loop, and the description lines for it."""
+    from analysis import workpoint
+    from analysis.maps import critical_value
+
+    comps = data["system"]["components"]
+    C = comps["controller"].get("parameters", {}) or {}
+    P = comps["plant"].get("parameters", {}) or {}
+    pts = workpoint.working_points(data, file, wp.F_d)
+    pick = pts[::max(1, -(-len(pts) // TORQUE_POINTS))]
+    best, best_k = None, None
+    for w in pick:
+        c = cfg.with_(stiffness=w.stiffness, exponent=w.exponent, damping=w.damping, Q=w.Q,
+                      target_depth=w.target_depth, **_torque_frame(C, P, w))
+        try:
+            k = critical_value(c, "K_r", cfg.master, hi=100.0 * max(cfg.K_r, 1e-3), rtol=1e-2)
+        except RuntimeError:
+            continue
+        k = float("inf") if k is None else k
+        if best_k is None or k < best_k:
+            best, best_k = w, k
+    if best is None:
+        return wp, lines
+    best.describe.append(f"the lowest critical K_r of {len(pick)} points of the contact path "
+                         f"(about {best_k:.3g} m/(N s)); f_n = {best.f_normal:.4g} m/s, "
+                         f"d* = {best.penetration:.4g} m")
+    return best, lines[:1] + best.describe
+
+
+#: folders whose code the reduction depends on (the cache key of :func:`from_scenario`)
+_SOURCES = tuple(str(Path(__file__).resolve().parents[1] / d) for d in ("analysis", "controller", "plant", "robots"))
+
+
+def _cache_key(data: dict) -> str | None:
+    """Digest of what :func:`from_scenario` reads, with the code it runs; None if not JSON."""
+    import hashlib
+    import json
+
+    from cosim.codegen import sources_digest
+
+    comps = data.get("system", {}).get("components", {})
+    keep = {n: {k: comps.get(n, {}).get(k) for k in ("block", "fmu", "parameters", "step_multiple")}
+            for n in ("plant", "controller")}
+    exp = data.get("experiment", {}) or {}
+    try:
+        text = json.dumps([keep, {k: exp.get(k) for k in ("step_size", "master")}, data.get("name")],
+                          sort_keys=True, default=str)
+    except (TypeError, ValueError):
+        return None
+    return hashlib.sha256((text + sources_digest(_SOURCES)).encode()).hexdigest()[:32]
+
+
+def _from_dict(d: dict) -> StabilityConfig:
+    d = dict(d)
+    d["gain_sets"] = tuple(tuple(g) for g in d["gain_sets"])
+    for k in ("mass_matrix", "blf", "working_point"):
+        d[k] = tuple(d[k])
+    return StabilityConfig(**d)
+
+
 def from_scenario(data: dict, file: str) -> StabilityConfig:
+    """:func:`reduce_scenario`, remembered on disk (the compiled-code cache folder,
+    ``cosim.codegen.cache_dir("stability")``): the torque plant's search for its working point
+    costs a second and a run asks for it before every start."""
+    import json
+
+    from cosim.codegen import cache_dir
+    from cosim.results.atomic import write_atomic
+
+    key = _cache_key(data)
+    path = cache_dir("stability") / f"{key}.json" if key else None
+    if path is not None and path.is_file():
+        try:
+            return _from_dict(json.loads(path.read_text()))
+        except (OSError, ValueError, TypeError, KeyError):
+            pass                    # unreadable: computed again and rewritten
+    cfg = reduce_scenario(data, file)
+    if path is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            write_atomic(path, json.dumps(cfg.to_dict()))
+        except OSError:
+            pass                    # a read-only cache costs time, not results
+    return cfg
+
+
+def reduce_scenario(data: dict, file: str) -> StabilityConfig:
     """The reduced loop of a scenario file (cosim/scenarios/*.yaml layout:
     ``system.components.{plant,controller}`` and ``experiment``), as the run schedules it.
 
@@ -156,10 +256,14 @@ def from_scenario(data: dict, file: str) -> StabilityConfig:
         plant = "kinematic" if str(P.get("probe.tracking", "servo")) == "exact" else "servo"
         if str(_get(C, "controller.mode", "ideal")) == "torque" and _is_panda(comps["plant"]):
             plant = "torque"
-            # the BLF acts per W axis: the reduced plane is W's x-z with the patch tilted to the normal
-            kw["tilt"] = workpoint.tilt_in(workpoint.PLANE_XZ, wp.normal)
-            kw["mass_matrix"] = workpoint.panda_inertia_2d(C, P, wp)
             kw["blf"] = workpoint.blf_2d(C)
+            if "base_step" in kw:
+                # the arm's inertia and the tilt of the normal against the BLF's axes shape the loop
+                # as much as the contact's gain: the most demanding point is found by the analysis
+                wp, lines = _torque_point(base.with_(plant=plant, **kw), data, file, wp, lines)
+                kw.update(stiffness=wp.stiffness, exponent=wp.exponent, damping=wp.damping,
+                          F_d=wp.F_d, Q=wp.Q, target_depth=wp.target_depth)
+            kw.update(_torque_frame(C, P, wp))
             inner = float(_get(C, "controller.inner_rate", 1000.0))
             if "base_step" in kw and abs(inner * kw["base_step"] - 1.0) > 1e-9:
                 raise InputError(f"{file}: controller.inner_rate {inner:g} Hz: the analysis models the torque "

@@ -181,32 +181,32 @@ def _first_contact_x(P: dict, C: dict, goal: np.ndarray, axis_xz: tuple, R: floa
     return None
 
 
-def working_point(data: dict, file: str, F_d: float, K_r: float) -> WorkingPoint:
-    """The working point of the scenario ``data`` at force ``F_d`` (N) with gain ``K_r`` (m/(N s)).
-
-    Among the contact path's candidates the one with the largest ``k_eff (K_r + f_n / F_d)`` (the
-    most demanding for the sampled force loop) is returned; candidates the DS pushes away from
-    the surface (``f_n <= 0``: no pressing contact there) are skipped.
-    """
+def working_points(data: dict, file: str, F_d: float) -> list[WorkingPoint]:
+    """Every candidate working point of the scenario ``data`` at force ``F_d`` (N) along its contact
+    path, without those the DS pushes away from the surface (``f_n <= 0``: no pressing contact)."""
     comps = data["system"]["components"]
     P = comps["plant"].get("parameters", {}) or {}
     C = comps["controller"].get("parameters", {}) or {}
     f = _bounded(field_of(C), float(_get(C, "ds.scan_speed", _CDEF["ds.scan_speed"])))
-    best, n_cand = None, 0
+    out = []
     for surface, nrm, k, n, c, label in _candidates(P, C, F_d, file):
-        n_cand += 1
         d = _penetration(F_d, k, n)
         xi = surface - d * nrm
         fn, Q = _normal_terms(f, xi, nrm)
-        if not fn > 0:
-            continue
-        wp = WorkingPoint(xi, nrm, k, n, c, F_d, d, fn, max(Q, _Q_MIN), [label])
-        if best is None or wp.loop_gain(K_r) > best.loop_gain(K_r):
-            best = wp
-    if best is None:
+        if fn > 0:
+            out.append(WorkingPoint(xi, nrm, k, n, c, F_d, d, fn, max(Q, _Q_MIN), [label]))
+    if not out:
         raise ValueError(f"{file}: the nominal DS presses nowhere into the tissue (no working point)")
+    return out
+
+
+def working_point(data: dict, file: str, F_d: float, K_r: float) -> WorkingPoint:
+    """The candidate of :func:`working_points` with the largest ``k_eff (K_r + f_n / F_d)``: the
+    most demanding for the sampled force loop of a probe that follows its commands."""
+    pts = working_points(data, file, F_d)
+    best = max(pts, key=lambda w: w.loop_gain(K_r))
     best.describe.append(
-        f"worst of {n_cand} points of the contact path: k_eff (K_r + f_n/F_d) = {best.loop_gain(K_r):.4g} 1/s; "
+        f"worst of {len(pts)} points of the contact path: k_eff (K_r + f_n/F_d) = {best.loop_gain(K_r):.4g} 1/s; "
         f"f_n = {best.f_normal:.4g} m/s, DS normal gradient {best.Q:.4g} 1/s, d* = {best.penetration:.4g} m")
     return best
 

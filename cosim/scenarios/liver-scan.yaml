@@ -37,10 +37,10 @@
 #   (published soft-tissue ranges 0.8-1.6 kN/m, 15-40 N s/m); stiffness varies +-30 % along x.
 # * F/T low-pass 4 Hz (sensor.cutoff): the planner samples the force at 100 Hz and the Hunt-Crossley
 #   damping makes the sampled force loop delayed velocity feedback (K_r c_eff = 1.5-3.5 > 1);
-#   unfiltered the reduced loop (`cosim stability liver-scan`, at the stiffest point of
-#   the scan, 5 N) is unstable with K_r = 0.1 (spectral radius 2.10) and the run rings; with 4 Hz it
-#   is stable up to K_r 0.63 by the model, while runs ring from K_r 0.25 (docs/design.md, Stability
-#   analysis of a scenario). Noise 0.05 N, drift 0.02 N/sqrt(s).
+#   unfiltered the reduced loop (`cosim stability liver-scan`, at first contact, 5 N) is unstable
+#   with K_r = 0.1 (spectral radius 1.56) and the run rings; with 4 Hz it is stable up to K_r 0.38
+#   by the model, while runs ring from K_r 0.25 (docs/design.md, Stability analysis of a scenario).
+#   Noise 0.05 N, drift 0.02 N/sqrt(s).
 # Full runs (`cosim run liver-scan [--set ...force.setpoints=3|7]`), 3 / 5 / 7 N: contact at 2.42 s,
 # sliding segment 3.56-11.0 s; force error over it RMS 0.026 / 0.024 / 0.023 N, max 0.070 / 0.073 /
 # 0.069 N; slid 15.7 / 15.9 / 16.1 cm at 21 mm/s mean, 24 mm/s max, no contact loss; first-contact

@@ -9,14 +9,29 @@ def _x(cfg):
 
 
 def test_abdomen_scans_are_analysed_where_the_probe_slides():
-    # liver scan: first contact at x = 0.48 m, the slide towards the goal beyond x = 0.7 m; the
-    # stiffest point of k(x) = k0 (1 + 0.3 sin(2 pi (x - 0.5) / 0.3)) on it is x = 0.575 m
+    import yaml
+
+    from cosim.scenario.schema import SCENARIO_DIR
+
+    # liver scan: the path runs from first contact (x = 0.48 m) towards the goal beyond x = 0.7 m;
+    # of its points the torque loop is closest to its boundary at first contact, not at the
+    # stiffest point (x = 0.575 m, where the normal is tilted 17 degrees against the BLF's axes)
     ls = config.load("liver-scan")
-    assert 0.56 < _x(ls) < 0.59 and abs(ls.stiffness - 7800.0) < 5.0
-    assert 15.0 < abs(ls.tilt) * 180 / 3.14159 < 20.0
-    # the paper's Sec. V set-up: the same stretch; its run is stable and so is its prediction
+    assert abs(_x(ls) - 0.48) < 0.01 and abs(ls.tilt) < 0.1
+    data = yaml.safe_load((SCENARIO_DIR / "liver-scan.yaml").read_text())
+    pts = workpoint.working_points(data, "liver-scan", 5.0)
+    xs = [p.point[0] for p in pts]
+    assert 0.47 < min(xs) and max(xs) < 0.71
+    stiffest = max(pts, key=lambda p: p.stiffness)
+    C = data["system"]["components"]["controller"]["parameters"]
+    P = data["system"]["components"]["plant"]["parameters"]
+    at_stiffest = ls.with_(stiffness=stiffest.stiffness, Q=stiffest.Q, target_depth=stiffest.target_depth,
+                           **config._torque_frame(C, P, stiffest))
+    k_chosen = maps.critical_value(ls, "K_r", "gauss-seidel", hi=10)
+    assert maps.critical_value(at_stiffest, "K_r", "gauss-seidel", hi=10) > 1.2 * k_chosen
+    # the paper's Sec. V set-up: the same body; its run is stable and so is its prediction
     p5 = config.load("paper-sec5")
-    assert 0.5 < _x(p5) < 0.66
+    assert 0.48 < _x(p5) < 0.71
     assert maps.radius(p5, "gauss-seidel") < 1.0
 
 
@@ -32,3 +47,24 @@ def test_the_first_contact_is_where_the_path_from_the_start_tip_enters_the_body(
     x = workpoint._first_contact_x(P, C, goal, (0.5, -0.1), 0.25)
     assert abs(x - 0.48) < 0.01            # the scenario's header: the probe meets the skin at x = 0.48 m
     assert workpoint._first_contact_x(P, C, goal, (0.5, -0.1), 0.01) is None   # a body it never meets
+
+
+def test_the_reduction_is_remembered_per_scenario_content(tmp_path, monkeypatch):
+    import copy
+
+    import yaml
+
+    from cosim.scenario.schema import SCENARIO_DIR
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    data = yaml.safe_load((SCENARIO_DIR / "case2.yaml").read_text())
+    first = config.from_scenario(data, "case2")
+    files = list((tmp_path / "cosim-tissue" / "stability").glob("*.json"))
+    assert len(files) == 1
+    assert config.from_scenario(data, "case2") == first == config.reduce_scenario(data, "case2")
+    other = copy.deepcopy(data)
+    other["system"]["components"]["plant"]["parameters"]["tissue.stiffness"] = 1700.0
+    assert config.from_scenario(other, "case2").stiffness == 1700.0
+    assert len(list((tmp_path / "cosim-tissue" / "stability").glob("*.json"))) == 2
+    files[0].write_text("{not json")                 # a damaged entry is computed again
+    assert config.from_scenario(data, "case2") == first
