@@ -22,6 +22,8 @@ def cf_note(r: dict) -> str:
 
 
 def _print_bench(r: dict, echo) -> None:
+    from benchmarks import scenario as B
+
     h = r["step_size_s"]
     cs = r["cosim"]
     echo(f"bench: {r['scenario']}, {h * 1e3:g} ms communication step, {cs['sim_s']:g} s simulated "
@@ -78,7 +80,9 @@ def _print_bench(r: dict, echo) -> None:
     else:
         echo("ratio co-sim / monolithic        n/a")
     if "ratio_cosim_direct" in r:
-        echo(f"ratio co-sim / hand-written loop {r['ratio_cosim_direct']:7.3f}   (the master's own cost)")
+        x = r["ratio_cosim_direct"]
+        echo(f"ratio co-sim / hand-written loop {x:7.3f}   goal <= {B.GOAL_DIRECT_RATIO:g}  "
+             f"{_ok(x <= B.GOAL_DIRECT_RATIO)}  (the master's own cost)")
     echo(f"ratio co-sim / plant alone       {r['ratio_cosim_plant_alone']:7.3f}")
     if "ratio_cosim_solvesteps" in r:
         echo(f"ratio co-sim / Exudyn step      {r['ratio_cosim_solvesteps']:7.3f}")
@@ -90,14 +94,20 @@ def _print_bench(r: dict, echo) -> None:
     if r.get("ratio_cosim_all_fmu_monolithic") is not None:
         x = r["ratio_cosim_all_fmu_monolithic"]
         echo(f"ratio co-sim(all FMUs) / monolithic {x:7.3f}   goal <= 1.15  {_ok(x <= 1.15)}")
+    if r.get("ratio_cosim_all_fmu_solvesteps") is not None:
+        x = r["ratio_cosim_all_fmu_solvesteps"]
+        echo(f"ratio co-sim(all FMUs) / Exudyn step {x:7.3f}   goal <= {B.GOAL_FLOOR_RATIO:g}   "
+             f"{_ok(x <= B.GOAL_FLOOR_RATIO)}  (the main job against the physics floor)")
     rf = r["realtime_factor"]
-    echo(f"realtime factor (sim s / wall s) {rf:7.2f}   goal >= 10    {_ok(rf >= 10)}")
+    g = B.GOAL_REALTIME_FACTOR
+    echo(f"realtime factor (sim s / wall s) {rf:7.2f}   goal >= {g:<4g}  {_ok(rf >= g)}")
     if "realtime_factor_fmu" in r:
         rf = r["realtime_factor_fmu"]
-        echo(f"realtime factor (plant FMU)      {rf:7.2f}   goal >= 10    {_ok(rf >= 10)}")
+        echo(f"realtime factor (plant FMU)      {rf:7.2f}   goal >= {g:<4g}  {_ok(rf >= g)}")
     if "realtime_factor_all_fmu" in r:
         rf = r["realtime_factor_all_fmu"]
-        echo(f"realtime factor (all FMUs)       {rf:7.2f}   goal >= 10    {_ok(rf >= 10)}")
+        g = B.GOAL_MAIN_JOB_RTF
+        echo(f"realtime factor (all FMUs)       {rf:7.2f}   goal >= {g:<4g}  {_ok(rf >= g)}  (the main job)")
     echo(f"master overhead (this scenario)  {r['master_overhead_us_per_step']:7.1f} us per communication "
          f"step, {r['master_overhead_us_per_component_step']:.1f} us per component step "
          f"(co-sim minus components alone)")
@@ -186,7 +196,8 @@ def register(app: typer.Typer) -> None:
             rec = r["recorder_chunks_allocated_MB"]   # what the recorder actually allocated
             ok = r["rss_growth_MB"] - rec <= max(5.0, 0.02 * r["samples"][0]["rss_MB"])
             echo(f"non-recorder RSS growth {r['rss_growth_MB'] - rec:+.1f} MB: "
-                 f"{'flat' if ok else 'GROWS'} (recorder memory grows linearly with kept rows: "
+                 f"{'flat' if ok else 'GROWS'}   goal flat (<= max(5 MB, 2 % of the first sample))  "
+                 f"{_ok(ok)} (recorder memory grows linearly with kept rows: "
                  f"{r['recorder_columns'] * 8} B per row)")
         elif profile:
             T = 2.0 if stop_time is None else stop_time

@@ -41,10 +41,19 @@ from typing import Any, Callable, Sequence
 from cosim.errors import InputError
 
 __all__ = ["bench_scenario", "master_overhead", "memory_check", "profile_cosim", "rss_bytes",
-           "default_scenario", "GOAL_MONOLITHIC_RATIO", "GOAL_REALTIME_FACTOR"]
+           "default_scenario", "GOAL_MONOLITHIC_RATIO", "GOAL_REALTIME_FACTOR", "GOAL_MAIN_JOB_RTF",
+           "GOAL_FLOOR_RATIO", "GOAL_DIRECT_RATIO"]
 
+#: co-sim / monolithic Exudyn script
 GOAL_MONOLITHIC_RATIO = 1.15
+#: realtime factor of a variant with in-process blocks
 GOAL_REALTIME_FACTOR = 10.0
+#: realtime factor of the main job (every component as its FMU)
+GOAL_MAIN_JOB_RTF = 20.0
+#: the main job's step / the plant's bare Exudyn step (restart + SolveSteps)
+GOAL_FLOOR_RATIO = 1.8
+#: co-sim / a hand-written loop over the same blocks (the master's own cost)
+GOAL_DIRECT_RATIO = 1.25
 
 _now = time.perf_counter
 
@@ -598,6 +607,8 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
     if "cosim_all_fmu" in best:
         ca = best["cosim_all_fmu"]
         res["realtime_factor_all_fmu"] = ca["sim_s"] / ca["wall_s"]
+        if "solvesteps_wall_s" in pa:
+            res["ratio_cosim_all_fmu_solvesteps"] = ca["wall_s"] / pa["solvesteps_wall_s"]
         res["ratio_cosim_all_fmu_monolithic"] = (ca["wall_s"] / best["monolithic"]["wall_s"]
                                                  if "monolithic" in best else None)
     alone_sum = sum(best[f"alone:{n}"]["wall_s"] for n in names)

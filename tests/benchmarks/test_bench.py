@@ -56,7 +56,8 @@ def test_bench_liver_scan_monolithic_exudyn():
     for line in ("bench: liver-scan, 1 ms communication step",
                  "monolithic (one Exudyn SolveDynamic, controller in PreStepUserFunction)",
                  "plant alone", "Exudyn step alone", "controller alone",
-                 "ratio co-sim / monolithic", "ratio co-sim / plant alone", "realtime factor"):
+                 "ratio co-sim / monolithic", "ratio co-sim / plant alone", "realtime factor",
+                 "ratio co-sim / hand-written loop", "goal <= 1.25"):
         assert line in p.stdout, line
 
 
@@ -110,3 +111,30 @@ def test_bench_memory_with_every_component_as_its_fmu(tmp_path):
     assert r["sources"] == {"plant": "fmu", "controller": "fmu"} and r["steps"] == 200
     p = _cosim("bench", TWO_MASS, "--memory", "--fmu", "--stop-time", "0.2")
     assert p.returncode == 2 and "--fmu" in p.stderr and TWO_MASS in p.stderr
+
+
+def test_bench_prints_each_goal_beside_its_ratio():
+    """The main job's lines: floor ratio (goal 1.8), realtime factor (goal 20), master vs hand loop
+    (goal 1.25); a miss reads MISS."""
+    from benchmarks.cli import _print_bench
+
+    run = {"wall_s": 0.1, "steps": 2000, "sim_s": 2.0, "sources": {"plant": "fmu", "controller": "fmu"},
+           "component_steps": {"plant": 2000, "controller": 2000}}
+    r = {"step_size_s": 1e-3, "cosim": dict(run, sources={"plant": "block", "controller": "block"}),
+         "master": "gauss-seidel", "repeat": 1, "scenario": "liver-scan", "plant": "plant",
+         "components": ["plant", "controller"], "cosim_us_per_step": 50.0, "cosim_all_fmu": run,
+         "direct": {"wall_s": 0.09, "steps": 2000}, "direct_us_per_step": 45.0,
+         "ratio_cosim_direct": 0.1 / 0.09, "alone:plant": {"wall_s": 0.08, "steps": 2000,
+                                                           "solvesteps_wall_s": 0.05},
+         "alone:controller": {"wall_s": 0.01, "steps": 2000}, "plant_alone_us_per_step": 40.0,
+         "solvesteps_us_per_step": 25.0, "component_us_per_own_step": {"controller": 5.0},
+         "ratio_cosim_plant_alone": 1.25, "ratio_cosim_solvesteps": 2.0,
+         "ratio_cosim_all_fmu_solvesteps": 2.0, "realtime_factor": 20.0,
+         "realtime_factor_all_fmu": 20.0, "master_overhead_us_per_step": 1.0,
+         "master_overhead_us_per_component_step": 0.5}
+    lines = []
+    _print_bench(r, lines.append)
+    out = "\n".join(lines)
+    assert "ratio co-sim(all FMUs) / Exudyn step   2.000   goal <= 1.8   MISS" in out
+    assert "realtime factor (all FMUs)         20.00   goal >= 20    OK  (the main job)" in out
+    assert "ratio co-sim / hand-written loop   1.111   goal <= 1.25  OK" in out
