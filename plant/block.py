@@ -105,6 +105,13 @@ def _common_outputs(sensor_where: str) -> list[Variable]:
     ]
 
 
+def _span(idx) -> slice:
+    """The slice of ``values`` that the consecutive indices ``idx`` cover."""
+    if list(idx) != list(range(idx[0], idx[0] + len(idx))):
+        raise BlockError(f"not consecutive value references: {idx}")
+    return slice(idx[0], idx[0] + len(idx))
+
+
 class _PlantBlock(Block):
     """Shared parameter checks, tissue/sensor set-up, stepping and state of both plants."""
 
@@ -122,6 +129,11 @@ class _PlantBlock(Block):
         self._i_pe = vr["contact.port_energy"]
         self._i_se = vr["contact.stored_energy"]
         self._i_in = [i for i, v in enumerate(self.variables) if v.causality == "input"]
+        self._get_in = operator.itemgetter(*self._i_in)
+        # the vectors' elements are declared one after another (real_vector): written as slices
+        self._s_pos, self._s_vel, self._s_cf, self._s_n = (
+            _span(i) for i in (self._i_pos, self._i_vel, self._i_cf, self._i_n))
+        self._s_sensor = _span(self._i_sf + self._i_st)
 
     # -- parameter checking ------------------------------------------------------------------
     def _bad(self, name, value, why):
@@ -193,6 +205,9 @@ class _PlantBlock(Block):
 
     def _check_inputs(self):
         v = self.values
+        s = sum(self._get_in(v)) if len(self._i_in) > 1 else v[self._i_in[0]]
+        if s - s == 0.0:   # every input finite (a NaN or an infinity makes the sum NaN or inf)
+            return
         for i in self._i_in:
             x = v[i]
             if not math.isfinite(x):
@@ -207,19 +222,17 @@ class _PlantBlock(Block):
         torque of a zero force is zero about any point)."""
         v = self.values
         f, fn, nrm, pen, k = contact(p, vel, self.tissue)
-        ip, iv, icf, inr = self._i_pos, self._i_vel, self._i_cf, self._i_n
+        iv, icf = self._i_vel, self._i_cf
         f0, f1, f2 = f
         if h > 0.0:  # trapezoid of xi_dot . F_e between the previous and this step's end state
             p_old = (v[iv[0]] * v[icf[0]] + v[iv[1]] * v[icf[1]] + v[iv[2]] * v[icf[2]])
             p_new = vel[0] * f0 + vel[1] * f1 + vel[2] * f2
             v[self._i_pe] += 0.5 * h * (p_old + p_new)
         v[self._i_se] = stored_energy(pen, k, self.tissue)
-        v[ip[0]], v[ip[1]], v[ip[2]] = p
-        v[iv[0]], v[iv[1]], v[iv[2]] = vel
-        v[icf[0]] = f0
-        v[icf[1]] = f1
-        v[icf[2]] = f2
-        v[inr[0]], v[inr[1]], v[inr[2]] = nrm
+        v[self._s_pos] = p
+        v[self._s_vel] = vel
+        v[self._s_cf] = f
+        v[self._s_n] = nrm
         v[self._i_fn] = fn
         v[self._i_pen] = pen
         v[self._i_k] = k
@@ -230,9 +243,7 @@ class _PlantBlock(Block):
                 sensor_point = sensor_point()
             rx, ry, rz = p[0] - sensor_point[0], p[1] - sensor_point[1], p[2] - sensor_point[2]
             true6 = (f0, f1, f2, ry * f2 - rz * f1, rz * f0 - rx * f2, rx * f1 - ry * f0)
-        m = self.sensor.measure(true6, h)
-        isf, ist = self._i_sf, self._i_st
-        v[isf[0]], v[isf[1]], v[isf[2]], v[ist[0]], v[ist[1]], v[ist[2]] = m
+        v[self._s_sensor] = self.sensor.measure(true6, h)
 
     # -- state -------------------------------------------------------------------------------
     def get_internal_state(self):
@@ -392,6 +403,8 @@ class PandaPlant(_PlantBlock):
         self._i_qu = self.vrs("limits.qd_utilisation[*]")
         self._i_lim = [self.vr[n] for n in ("limits.saturated", "limits.time_saturated",
                                             "limits.time_beyond")]
+        self._s_q, self._s_qd, self._s_ta = (_span(i) for i in (self._i_q, self._i_qd, self._i_ta))
+        self._end_state = None   # (q, qd, v_tip) lists of the last outputs, for the state check
 
     def initialize(self, t0):
         from plant.robot import PandaModel
@@ -422,9 +435,9 @@ class PandaPlant(_PlantBlock):
             raise BlockError(f"{self.model_name}: {exc}") from None
         self.model.set_inputs(applied)
         v, g = self.values, self.guard
-        ita, itu = self._i_ta, self._i_tu
+        v[self._s_ta] = applied
+        itu = self._i_tu
         for j in range(7):
-            v[ita[j]] = applied[j]
             v[itu[j]] = abs(tau[j]) / TAU_MAX[j]
         i = self._i_lim
         v[i[0]] = 1.0 if g.saturated else 0.0
@@ -447,12 +460,13 @@ class PandaPlant(_PlantBlock):
         self._mid = (hh, pm, vm, J)
         self._write_outputs(p, vel, h, pf)
         v = self.values
-        iq, iqd = self._i_q, self._i_qd
-        v[iq[0]], v[iq[1]], v[iq[2]], v[iq[3]], v[iq[4]], v[iq[5]], v[iq[6]] = q.tolist()
-        v[iqd[0]], v[iqd[1]], v[iqd[2]], v[iqd[3]], v[iqd[4]], v[iqd[5]], v[iqd[6]] = qd.tolist()
+        ql, qdl = q.tolist(), qd.tolist()
+        v[self._s_q] = ql
+        v[self._s_qd] = qdl
         iqu = self._i_qu
         for j in range(7):
-            v[iqu[j]] = abs(v[iqd[j]]) / QD_MAX[j]
+            v[iqu[j]] = abs(qdl[j]) / QD_MAX[j]
+        self._end_state = (ql, qdl, vel)
 
     def step(self, t, h):
         self._check_inputs()
@@ -472,8 +486,7 @@ class PandaPlant(_PlantBlock):
     def _check_state(self, t, h):
         v = self.values
         try:
-            self.guard.state([v[i] for i in self._i_q], [v[i] for i in self._i_qd],
-                             [v[i] for i in self._i_vel], t, h)
+            self.guard.state(*self._end_state, t, h)
         except Reflex as exc:
             raise BlockError(f"{self.model_name}: {exc}") from None
         v[self._i_lim[2]] = self.guard.time_beyond

@@ -66,11 +66,18 @@ class FTSensor:
             self._k = k + 12
             dr = self.drift_rate * self._sqrt_h
             ns = self.noise_std
-            off = self.offset
-            raw = [0.0] * 6
-            for i in range(6):
-                off[i] += dr * w[k + i]
-                raw[i] = true6[i] + off[i] + ns * w[k + 6 + i]
+            o0, o1, o2, o3, o4, o5 = self.offset
+            w0, w1, w2, w3, w4, w5, n0, n1, n2, n3, n4, n5 = w[k:k + 12]
+            o0 += dr * w0
+            o1 += dr * w1
+            o2 += dr * w2
+            o3 += dr * w3
+            o4 += dr * w4
+            o5 += dr * w5
+            self.offset = [o0, o1, o2, o3, o4, o5]
+            t0, t1, t2, t3, t4, t5 = true6
+            raw = (t0 + o0 + ns * n0, t1 + o1 + ns * n1, t2 + o2 + ns * n2,
+                   t3 + o3 + ns * n3, t4 + o4 + ns * n4, t5 + o5 + ns * n5)
         else:
             raw = true6
         if not self.started or self._alpha == 1.0:
