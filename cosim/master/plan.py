@@ -161,11 +161,18 @@ class Plan:
             need(*b.force)
             need(*b.velocity)
         int_rec: dict[str, list[str]] = {n: [] for n in names}
+        rec_real: dict[str, list[str]] = {n: [] for n in names}
         for n, v in record_pairs:
             if system.components[n].var(v).type == "Real":
                 need(n, v)
+                rec_real[n].append(v)
             else:
                 int_rec[n].append(v)
+        for n in names:
+            # a component whose every read is recorded is read in column order: when the columns
+            # follow the components' order the row is the signal vector itself (no gather per row)
+            if len(rec_real[n]) == len(reads[n]) and set(rec_real[n]) == set(reads[n]):
+                reads[n] = rec_real[n]
         return reads, int_rec
 
     def _plan_inputs(self, system: System, p: Slot) -> None:
