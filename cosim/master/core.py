@@ -115,6 +115,9 @@ class Master:
         self.t = self.t0
         self._last_residual = 0.0
         self._initialized = False
+        #: set by the fixed-step loop: the sweep may inline the per-component calls
+        #: (:func:`cosim.master.fixed_step.gauss_seidel`)
+        self.plain_sweep = False
 
     def _use_plan(self, plan: Plan) -> None:
         """Take the plan's slots, schedule and record layout; allocate the signal vectors."""

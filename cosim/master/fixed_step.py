@@ -25,6 +25,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Sequence
 
+from cosim.components import StepFailed
+
 if TYPE_CHECKING:
     from cosim.master.core import Master
     from cosim.master.plan import Slot
@@ -45,12 +47,40 @@ def jacobi(m: "Master", due: Sequence["Slot"], t: float, h: float) -> None:
 
 def gauss_seidel(m: "Master", due: Sequence["Slot"], t: float, h: float) -> None:
     """Due components get their inputs, step and are read one after another."""
+    if m.plain_sweep:
+        _gauss_seidel_plain(m, due, t, h)
+        return
     for p in due:
         hp = p.m * h
         if p.in_port is not None:
             m._write_inputs(p, t, hp)
         m._step(p, t, hp)
         m._read(p, t + hp)
+
+
+def _gauss_seidel_plain(m: "Master", due: Sequence["Slot"], t: float, h: float) -> None:
+    """:func:`gauss_seidel` with ``Master._write_inputs``, ``_step`` and ``_read`` written out, for
+    the plain configuration (:attr:`Master.plain_sweep`: constant extrapolation, no trace, no
+    watchdog): the same calls on the components, without three Python frames per component."""
+    y, t_last, t_prev = m.y, m.t_last, m.t_prev
+    for p in due:
+        hp = p.m * h
+        c = p.comp
+        if p.in_port is not None:
+            vals = p.held = p.in_get(y)
+            try:
+                c.write(p.in_port, vals)
+            except StepFailed:
+                raise
+            except Exception as exc:  # noqa: BLE001 - as Master._write_inputs
+                raise StepFailed(p.name, f"setReal(t={t:.9g})", f"{type(exc).__name__}: {exc}") from exc
+        c.do_step(t, hp)
+        p.steps += 1
+        if p.read_port is not None:
+            y[p.a:p.b] = c.read(p.read_port)
+        i = p.index
+        t_prev[i] = t_last[i]
+        t_last[i] = t + hp
 
 
 #: scheme name -> sweep ``sweep(master, due, t, h)`` over one communication step
@@ -92,6 +122,8 @@ def advance(m: "Master", count: int) -> None:
     record = m._record
     comm = m._comm_step
     k = m.steps
+    m.plain_sweep = (m.extrapolation == "constant" and m.trace is None
+                     and not {"_write_inputs", "_step", "_read"} & m.__dict__.keys())
     for k in range(k, min(n, k + count)):
         comm(t0 + k * h, due[k % L], h)
         k1 = k + 1
