@@ -229,6 +229,17 @@ _PLAN_OUT = ("probe.position_cmd[*]", "probe.velocity_cmd[*]", "ds.xi_a[*]", "ds
 _FAST_OUT = ("blf.e1[*]", "blf.margin", "blf.force[*]", "robot.tau[*]", "limits.clip")
 
 
+def _runs(vrs) -> list[tuple[slice, int, int]]:
+    """``vrs`` as runs of consecutive value references: ``(slice of values, start, stop)`` with
+    start/stop the positions in ``vrs``."""
+    out, a = [], 0
+    for j in range(1, len(vrs) + 1):
+        if j == len(vrs) or vrs[j] != vrs[j - 1] + 1:
+            out.append((slice(vrs[a], vrs[j - 1] + 1), a, j))
+            a = j
+    return out
+
+
 class _Plan(NamedTuple):
     """Results of one planner evaluation (:func:`controller.laws.planner_step` and the port power)."""
 
@@ -364,6 +375,8 @@ class ControllerBlock(Block):
         self._get_pos = itemgetter(*self.vrs("probe.position[*]"))
         self._get_vel = itemgetter(*self.vrs("probe.velocity[*]"))
         self._vr_fast_out = self.vrs(*_FAST_OUT)
+        #: the same as runs of consecutive value references: (slice of values, start, stop in y's outputs)
+        self._fast_out_runs = _runs(self._vr_fast_out)
         self._vr_margin = self.vr["blf.margin"]
         self._vr_sliding = self.vr["scan.sliding"]
         self._iv = {k: self.vrs(f"{k}[*]") for k in (
@@ -667,8 +680,9 @@ class ControllerBlock(Block):
             y = ff()
             x[self._x_weights] = y[self._y_weights]     # BFNN weights (the state's W_* are views of x)
             x[self._x_tau_prev] = y[self._y_tau]        # the torques the next sample's rate limit starts from
-            for i, yv in zip(self._vr_fast_out, y[self._y_outputs].tolist()):
-                v[i] = yv
+            yo = y[self._y_outputs].tolist()
+            for dst, a, b in self._fast_out_runs:
+                v[dst] = yo[a:b]
             marg = v[self._vr_margin]
             if marg < st.margin_min:
                 st.margin_min = marg

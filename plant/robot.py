@@ -28,6 +28,7 @@ z = 0.15 m at x = 0.5 m). Computed once with :func:`solve_tip_pose` and stored.
 """
 from __future__ import annotations
 
+from operator import add
 
 import numpy as np
 import exudyn as exu
@@ -154,8 +155,7 @@ class PandaModel:
     def _apply(self) -> None:
         """jointForceVector = joint torques + contact load (N m)."""
         self._dirty = False
-        self.mbs.SetObjectParameter(self.tree, "jointForceVector",
-                                    [a + b for a, b in zip(self._tau, self._tau_c)])
+        self.mbs.SetObjectParameter(self.tree, "jointForceVector", list(map(add, self._tau, self._tau_c)))
 
     def _contact_torque(self, p, v, J) -> None:
         f0, f1, f2 = contact(p, v, self.tissue)[0]

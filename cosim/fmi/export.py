@@ -122,7 +122,13 @@ class BlockSlave(Fmi2Slave):
         return self._guard(self.block.exit_initialization_mode)
 
     def do_step(self, current_time, step_size):
-        return self._guard(self.block.do_step, current_time, step_size)
+        if self.pending_error is not None:
+            return self._guard(self.block.do_step, current_time, step_size)
+        try:   # _guard written out: this is the per-step call
+            self.block.do_step(current_time, step_size)
+            return True
+        except Exception as exc:  # noqa: BLE001 - everything must become an FMI status
+            return self._failed(exc)
 
     def terminate(self):
         self.block.terminate()
@@ -142,12 +148,16 @@ class BlockSlave(Fmi2Slave):
             fn(*args)
             return True
         except Exception as exc:  # noqa: BLE001 - everything must become an FMI status
-            msg = f"{type(exc).__name__}: {exc}"
-            self.last_error = msg
-            if self.pending_error is None:
-                self.pending_error = msg
-            self.log(msg, Fmi2Status.error)
-            return False
+            return self._failed(exc)
+
+    def _failed(self, exc):
+        """Log a failed call's one-line reason and remember the first one; returns False."""
+        msg = f"{type(exc).__name__}: {exc}"
+        self.last_error = msg
+        if self.pending_error is None:
+            self.pending_error = msg
+        self.log(msg, Fmi2Status.error)
+        return False
 
     # The whole block state (Exudyn coordinates, learned weights), not only registered variables.
     def _get_fmu_state(self):
