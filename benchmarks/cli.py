@@ -108,6 +108,12 @@ def _print_bench(r: dict, echo) -> None:
         rf = r["realtime_factor_all_fmu"]
         g = B.GOAL_MAIN_JOB_RTF
         echo(f"realtime factor (all FMUs)       {rf:7.2f}   goal >= {g:<4g}  {_ok(rf >= g)}  (the main job)")
+    pc = r.get("prediction_s") or {}
+    if pc.get("cold") is not None:
+        main = r.get("cosim_all_fmu") or cs
+        echo(f"prediction before the run        {pc['cold']:7.3f} s first run of a configuration, "
+             f"{pc['warm']:.3f} s later (one-off per run, fresh process; "
+             f"{pc['warm'] / (main['wall_s'] + pc['warm']) * 100:.0f} % of this run's wall time when warm)")
     echo(f"master overhead (this scenario)  {r['master_overhead_us_per_step']:7.1f} us per communication "
          f"step, {r['master_overhead_us_per_component_step']:.1f} us per component step "
          f"(co-sim minus components alone)")

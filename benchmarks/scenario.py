@@ -484,6 +484,35 @@ def _direct_loop(sc) -> dict:
 
 
 # ---------------------------------------------------------------------------------------------
+_PREDICT = """
+import json, sys, time
+t0 = time.perf_counter()
+from cosim.prediction import predict
+data = json.loads(sys.argv[1])
+predict(data, sys.argv[2])
+print(time.perf_counter() - t0)
+"""
+
+
+def prediction_cost(sc) -> dict:
+    """Wall seconds of the stability prediction a run makes before it starts, in a fresh process
+    as ``cosim run`` makes it: ``cold`` with an empty cache (the first run of a configuration),
+    ``warm`` with the cache that run left (every later one)."""
+    import json
+    import subprocess
+    import sys
+    import tempfile
+
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "XDG_CACHE_HOME": cache}
+        for kind in ("cold", "warm"):
+            r = subprocess.run([sys.executable, "-c", _PREDICT, json.dumps(sc.to_dict(), default=str),
+                                str(sc.path or sc.name)], capture_output=True, text=True, env=env, timeout=600)
+            out[kind] = float(r.stdout.strip().splitlines()[-1]) if r.returncode == 0 and r.stdout.strip() else None
+    return out
+
+
 def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = None,
                    step_size: float | None = None, overrides: Sequence[str] | dict | None = None,
                    repeat: int = 1, fmu: bool | None = None,
@@ -579,6 +608,8 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
         for n in names:
             say(f"repeat {rep + 1}: {n} alone")
             keep(f"alone:{n}", _alone(sc_block, n, cap))
+    say("prediction before the run (fresh processes)")
+    res["prediction_s"] = prediction_cost(sc)
     say("instrumented co-sim run (time split)")
     res["split"] = _cosim_split(sc_block)
     res.update(best)

@@ -57,7 +57,8 @@ def test_bench_liver_scan_monolithic_exudyn():
                  "monolithic (one Exudyn SolveDynamic, controller in PreStepUserFunction)",
                  "plant alone", "Exudyn step alone", "controller alone",
                  "ratio co-sim / monolithic", "ratio co-sim / plant alone", "realtime factor",
-                 "ratio co-sim / hand-written loop", "goal <= 1.25"):
+                 "ratio co-sim / hand-written loop", "goal <= 1.25",
+                 "prediction before the run", "s first run of a configuration"):
         assert line in p.stdout, line
 
 
@@ -97,6 +98,8 @@ def test_bench_liver_scan_with_every_component_as_its_fmu(tmp_path):
     assert r["cosim_all_fmu"]["steps"] == r["cosim"]["steps"] == 20
     assert r["cosim_fmu"]["sources"]["controller"] == "block"
     assert isinstance(r["ratio_cosim_all_fmu_monolithic"], float)
+    # what a run pays for its stability prediction is measured with the run
+    assert r["prediction_s"]["cold"] > 0 and r["prediction_s"]["warm"] > 0
 
 
 @pytest.mark.fmu
