@@ -220,6 +220,56 @@ def tangent_of(normal: np.ndarray) -> np.ndarray:
 
 
 @lru_cache(maxsize=32)
+def _panda_pose(point: tuple, q_start: tuple, tool: tuple) -> tuple:
+    """``(q, M(q), R_d)``: joints placing the tip at ``point`` (m, W) in the start orientation, the
+    plant's joint-space mass matrix there (kg m^2, 7x7 row-major) and that orientation (3x3)."""
+    import exudyn as exu
+    from scipy.optimize import least_squares
+
+    from plant.robot import PandaModel
+    from robots import panda as rp
+
+    q0 = np.array(q_start, float)
+    tool_v = np.array(tool, float)
+    R0 = np.array(rp.forward_kinematics(q0, tool_v)[1], float)
+    target = np.array(point, float)
+
+    def res(q):
+        p, R = rp.forward_kinematics(q, tool_v)
+        return np.concatenate([10.0 * (np.asarray(p, float) - target),
+                               (np.asarray(R, float) - R0).ravel(), 1e-3 * (q - q0)])
+
+    q = least_squares(res, q0, xtol=1e-14, ftol=1e-14, gtol=1e-14).x
+    m = PandaModel(TissueParams(environment="none"), q, probe_length=float(tool_v[2]))
+    sims = exu.SimulationSettings()
+    sims.staticSolver.verboseMode = 0
+    sims.solution.file.write = False     # no solution/ folder in the working directory
+    s = exu.MainSolverStatic()
+    exu.config.printToConsole = False      # the solver announces itself on stdout
+    try:
+        s.InitializeSolver(m.mbs, sims)
+        s.ComputeMassMatrix(m.mbs)
+    finally:
+        exu.config.printToConsole = True
+    M = np.array(s.GetSystemMassMatrix(), float)
+    return tuple(q.tolist()), tuple(M.ravel().tolist()), tuple(R0.ravel().tolist())
+
+
+def arm_point(C: dict, P: dict, wp: WorkingPoint) -> tuple:
+    """The fields of :class:`analysis.arm.ArmPoint` (plain tuples) at the working point."""
+    q_start = tuple(_vec(C, "robot.q_start", _vec(P, "robot.q_start", _CDEF["robot.q_start"])))
+    tool = tuple(_vec(C, "robot.tool_offset", _CDEF["robot.tool_offset"]))
+    q, M, R = _panda_pose(tuple(float(x) for x in wp.point), q_start, tool)
+    gains = ()
+    for key in ("blf.gamma", "blf.delta1", "blf.delta_p", "blf.delta_r"):
+        gains += tuple(_vec(C, key, _CDEF[key]))
+    gains += (float(_get(C, "blf.boundary_layer", _CDEF["blf.boundary_layer"])),)
+    robot = tuple(float(_get(C, k, _CDEF[k])) for k in ("robot.K_orient", "robot.D_orient", "robot.K_null", "robot.D_null"))
+    return (tuple(float(x) for x in wp.point), tuple(float(x) for x in wp.normal), q, q_start, M, tool, R,
+            gains, tuple(_vec(C, "adapt.mask", _CDEF["adapt.mask"])), robot)
+
+
+@lru_cache(maxsize=32)
 def _panda_inertia(point: tuple, q_start: tuple, tool: tuple) -> tuple:
     """Translational task inertia (kg, W) of the Panda with the tip at ``point`` (m, W), the probe
     held in the start orientation: ``(J_v M^-1 J_v^T)^-1`` at the joints that put it there (the
