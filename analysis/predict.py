@@ -111,10 +111,11 @@ def predict_config(cfg) -> dict:
         return p
     p["summary"] = _summary(p)
     if cfg.plant == "torque":
-        # docs/design.md, "Stability analysis of a scenario": validated against runs for the probe
-        # plants; on the Panda's torque loop the runs turn unstable well below this boundary
-        p["note"] = ("torque loop on the Panda: small-signal prediction, not borne out by runs "
-                     "(liver-scan runs ring from K_r about 0.25 m/(N s)); treat the margin as an upper bound")
+        # docs/design.md, "Stability analysis of a scenario": the torque-rate limit the Panda meets
+        # at first contact sets its runs' boundary below the small-signal one
+        p["note"] = ("torque loop on the Panda: the small-signal margin; a transient that meets the "
+                     "torque-rate limit (first contact) can ring at lower gains (liver-scan runs ring "
+                     "from K_r 0.25 m/(N s)): treat the margin as an upper bound")
         p["summary"] += "; Panda torque loop: an upper bound, see docs/design.md"
     return p
 
