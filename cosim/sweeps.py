@@ -1,16 +1,20 @@
-"""Parameter sweeps of a scenario on Dask distributed: grid or Monte-Carlo, resumable, one Parquet.
+"""Parameter sweeps of a scenario on local workers or Dask: grid or Monte-Carlo, resumable, one Parquet.
 
 * **Runs**: a grid (Cartesian product of ``NAME=v1,v2,...`` over dotted ``--set`` keys, e.g.
   ``components.controller.parameters.adapt.K_r`` or ``experiment.step_size``) or Monte-Carlo samples
   (``NAME=low:high`` uniform ranges, ``samples`` draws from ``numpy.random.default_rng(seed)``;
   integer bounds without a decimal point draw integers in ``[low, high]``). Every run gets a stable id
   (``<index>-<hash of its parameters>``) and its own folder ``<out>/runs/<id>``.
-* **Isolation**: each run is a fresh Python subprocess (``python -m cosim.sweeps --child ...``, which
-  calls :func:`cosim.master.run_scenario` and maps errors to the exit codes of ``cosim run``; or
-  ``cosim run`` itself with ``report=True``), so no two Python FMUs ever share an interpreter. The
-  Dask task is :func:`subprocess.run` itself: workers need nothing of this package.
-* **Cluster**: a ``LocalCluster(processes=True, n_workers=workers, threads_per_worker=1)`` by default,
-  or an existing scheduler (``scheduler`` address).
+* **Where runs go** (``backend``, docs/design.md, Sweeps): by default on long-lived local worker
+  processes (:mod:`cosim.pool`): each worker imports once and runs many scenarios, each with a
+  fresh system; a crash or a hang (``timeout``) ends only that run and the worker is replaced.
+  With ``backend="dask"``, a ``scheduler`` address or a caller's ``client``, each run is a fresh
+  Python subprocess (``python -m cosim.sweeps --child ...``, which calls
+  :func:`cosim.master.run_scenario` and maps errors to the exit codes of ``cosim run``; or
+  ``cosim run`` itself with ``report=True``) on Dask, so no two Python FMUs ever share an
+  interpreter: the Dask task is :func:`subprocess.run` itself and workers need nothing of this
+  package; without a scheduler a ``LocalCluster(processes=True, n_workers=workers,
+  threads_per_worker=1)``.
 * **Verdicts**: each row carries its run's ``verdict`` (``pass`` | ``fail`` | null, the scenario's
   acceptance criteria) and ``criteria``; a run failing its criteria (exit 3) has status ``ok``.
 * **Failures** are recorded, not lost: ``status`` ``ok`` | ``failed`` (exit 1: the simulation failed)
@@ -47,6 +51,8 @@ __all__ = ["Param", "parse_grid", "make_runs", "run_sweep", "gather", "write_rep
 
 #: exit 3 is a completed run that fails its criteria: status ok, ``verdict`` fail in its row
 STATUS_BY_EXIT = {0: "ok", 1: "failed", 2: "bad-input", 3: "ok"}
+#: where the runs go: long-lived local workers (default) or fresh subprocesses on Dask
+BACKENDS = ("pool", "dask")
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -255,18 +261,112 @@ def _resolve_scenario(scenario: str) -> str:
     return str(Path(p).resolve())
 
 
+def _record(r: dict, result_or_exc) -> dict:
+    """A run's ``sweep_run.json`` from its task result (checked as plain data) or the exception
+    that stood for it."""
+    rec = {"id": r["id"], "set": r["set"], "values": r["values"], "command": None}
+    try:
+        if isinstance(result_or_exc, BaseException):
+            raise result_or_exc
+        cp = _checked_task_result(result_or_exc)
+        if cp["timeout"] is not None:
+            raise subprocess.TimeoutExpired(cp["args"], cp["timeout"])
+        rec.update(exit_code=cp["returncode"],
+                   status=STATUS_BY_EXIT.get(cp["returncode"], "error"),
+                   error=None if cp["returncode"] in (0, 3) else (_error_line(cp["stderr"])
+                                                              or f"exit code {cp['returncode']}"),
+                   stderr_tail=cp["stderr"][-2000:])
+        rec["command"] = cp["args"]
+    except subprocess.TimeoutExpired as exc:
+        rec.update(exit_code=None, status="error", error=f"timeout after {exc.timeout} s")
+    except Exception as exc:  # noqa: BLE001 - a lost worker, a crash: recorded
+        rec.update(exit_code=None, status="error", error=f"{type(exc).__name__}: {exc}")
+    return rec
+
+
+def _run_on_dask(todo, scen, out, extra, report, timeout, env, client, scheduler, workers,
+                 record) -> None:
+    """Each run a fresh subprocess (:func:`run_task`) on a Dask cluster."""
+    own = client is None
+    cluster = None
+    if own:
+        client, cluster = _client(scheduler, workers)
+    try:
+        from dask.distributed import as_completed
+
+        futs = {}
+        for r in todo:
+            cmd = _command(scen, out / "runs" / r["id"], r["set"], extra, report)
+            f = client.submit(run_task, cmd, str(ROOT), env, timeout,
+                              key=f"run-{r['id']}-{time.time_ns()}", pure=False)
+            futs[f] = r
+        for f in as_completed(list(futs)):
+            try:
+                res = f.result()
+            except Exception as exc:  # noqa: BLE001 - a lost worker: recorded
+                res = exc
+            record(futs[f], res)
+    finally:
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def pool_env() -> dict[str, str]:
+    """The local workers' environment: this process's, with :func:`task_env` laid over it."""
+    full = dict(os.environ)
+    full.update(task_env())
+    return full
+
+
+def warm_request(scenario: str, sets: Sequence[str]) -> dict:
+    """What a new local worker runs before its first run: the scenario with these overrides for a
+    few steps (imports, FMU loading, compiled caches), outside every run's timing."""
+    return {"op": "warm", "scenario": scenario, "sets": list(sets)}
+
+
+def _run_on_pool(todo, scen, out, extra, report, timeout, env, pool, workers, record) -> None:
+    """The runs on long-lived local workers (:mod:`cosim.pool`)."""
+    from cosim.pool import WorkerPool
+
+    own = pool is None
+    if own:
+        if workers < 1:
+            raise InputError(f"--workers: must be >= 1, got {workers}")
+        first = [f"{k}={v}" for k, v in todo[0]["set"].items()] + list(extra)
+        pool = WorkerPool(min(workers, len(todo)), cwd=str(ROOT), env=pool_env(),
+                          warm=warm_request(scen, first))
+    try:
+        reqs = [(i, {"op": "run", "scenario": scen, "out": str(out / "runs" / r["id"]),
+                     "sets": [f"{k}={v}" for k, v in r["set"].items()] + list(extra),
+                     "report": bool(report)}) for i, r in enumerate(todo)]
+        pool.map(reqs, timeout, lambda i, ans: record(todo[i], ans))
+    finally:
+        if own:
+            pool.close()
+
+
 def run_sweep(scenario: str, grid: Sequence[str], *, out: Path | str, samples: int | None = None,
               seed: int = 0, scheduler: str | None = None, workers: int = 2,
               stop_time: float | None = None, sets: Sequence[str] = (), report: bool = False,
               timeout: float | None = None, html: bool = True,
-              progress: Callable[[dict], None] | None = None, client=None) -> dict:
+              progress: Callable[[dict], None] | None = None, client=None,
+              backend: str = "pool", pool=None) -> dict:
     """Run (or resume) a sweep; returns a summary (``executed``, ``skipped``, ``by_status``, ``wall_s``).
 
     ``sets`` are fixed ``key=value`` overrides for every run; ``stop_time`` overrides the experiment.
-    ``client``: an existing ``dask.distributed.Client`` (else one is made from ``scheduler``/``workers``).
+    ``backend``: ``pool`` (long-lived local workers, :mod:`cosim.pool`; ``pool`` an existing
+    :class:`cosim.pool.WorkerPool`) or ``dask`` (each run a fresh subprocess on Dask; ``client`` an
+    existing ``dask.distributed.Client``, else one is made from ``scheduler``/``workers``). A
+    ``scheduler`` or a ``client`` means Dask. A KeyboardInterrupt stops the workers, writes the
+    table of what completed and propagates.
     """
     from cosim.scenario.schema import load_scenario
 
+    if backend not in BACKENDS:
+        raise InputError(f"--backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
+    dask = client is not None or scheduler is not None or backend == "dask"
     params = parse_grid(grid, ranges=samples is not None)
     runs = make_runs(params, samples, seed)
     scen = _resolve_scenario(scenario)
@@ -280,7 +380,8 @@ def run_sweep(scenario: str, grid: Sequence[str], *, out: Path | str, samples: i
     index = {"scenario": scen, "scenario_name": sc.name, "mode": "grid" if samples is None else "monte-carlo",
              "grid": list(grid), "samples": samples, "seed": seed if samples is not None else None,
              "sets": list(sets), "stop_time": stop_time, "params": [p.key for p in params],
-             "scheduler": scheduler,           # None: a LocalCluster (or the caller's client)
+             "scheduler": scheduler,           # None: local workers (or the caller's client)
+             "backend": "dask" if dask else "pool",
              "runs": [{"id": r["id"], "set": r["set"]} for r in runs]}
     from cosim.results.recorder import write_json_atomic
     write_json_atomic(out / "sweep.json", index)
@@ -289,51 +390,35 @@ def run_sweep(scenario: str, grid: Sequence[str], *, out: Path | str, samples: i
     env = task_env()
     t0 = time.perf_counter()
     executed = 0
-    if todo:
-        own = client is None
-        if own:
-            client, cluster = _client(scheduler, workers)
-        try:
-            from dask.distributed import as_completed
+    t_sub = time.perf_counter()
 
-            futs = {}
-            t_sub = time.perf_counter()
-            for r in todo:
-                rd = out / "runs" / r["id"]
-                rd.mkdir(parents=True, exist_ok=True)
-                (rd / "metrics.json").unlink(missing_ok=True)
-                cmd = _command(scen, rd, r["set"], extra, report)
-                f = client.submit(run_task, cmd, str(ROOT), env, timeout,
-                                  key=f"run-{r['id']}-{time.time_ns()}", pure=False)
-                futs[f] = (r, time.perf_counter())
-            for f in as_completed(list(futs)):
-                r, ts = futs[f]
-                rd = out / "runs" / r["id"]
-                rec = {"id": r["id"], "set": r["set"], "values": r["values"], "command": None}
-                try:
-                    cp = _checked_task_result(f.result())
-                    if cp["timeout"] is not None:
-                        raise subprocess.TimeoutExpired(cp["args"], cp["timeout"])
-                    rec.update(exit_code=cp["returncode"],
-                               status=STATUS_BY_EXIT.get(cp["returncode"], "error"),
-                               error=None if cp["returncode"] in (0, 3) else (_error_line(cp["stderr"])
-                                                                          or f"exit code {cp['returncode']}"),
-                               stderr_tail=cp["stderr"][-2000:])
-                    rec["command"] = cp["args"]
-                except subprocess.TimeoutExpired as exc:
-                    rec.update(exit_code=None, status="error", error=f"timeout after {exc.timeout} s")
-                except Exception as exc:  # noqa: BLE001 - a lost worker, a crash: recorded
-                    rec.update(exit_code=None, status="error", error=f"{type(exc).__name__}: {exc}")
-                rec["finished_after_s"] = time.perf_counter() - t_sub
-                write_json_atomic(rd / "sweep_run.json", rec)
-                executed += 1
-                if progress is not None:
-                    progress(rec)
-        finally:
-            if own:
-                client.close()
-                if cluster is not None:
-                    cluster.close()
+    def record(r, result_or_exc) -> None:
+        nonlocal executed
+        rd = out / "runs" / r["id"]
+        rec = _record(r, result_or_exc)
+        rec["finished_after_s"] = time.perf_counter() - t_sub
+        write_json_atomic(rd / "sweep_run.json", rec)
+        executed += 1
+        if progress is not None:
+            progress(rec)
+
+    for r in todo:
+        rd = out / "runs" / r["id"]
+        rd.mkdir(parents=True, exist_ok=True)
+        (rd / "metrics.json").unlink(missing_ok=True)
+        (rd / "sweep_run.json").unlink(missing_ok=True)     # a stale record would outlive an interrupt
+    try:
+        if todo and dask:
+            _run_on_dask(todo, scen, out, extra, report, timeout, env, client, scheduler, workers,
+                         record)
+        elif todo:
+            _run_on_pool(todo, scen, out, extra, report, timeout, env, pool, workers, record)
+    except KeyboardInterrupt:
+        # what completed is written; the runs in flight say "running" and are redone on resume
+        table = gather(out, runs, params)
+        if html:
+            write_report(out, table, index)
+        raise
     wall = time.perf_counter() - t0
     table = gather(out, runs, params)
     if html:

@@ -19,7 +19,10 @@ def register(app: typer.Typer) -> None:
               seed: int = typer.Option(0, "--seed", help="Monte-Carlo seed"),
               scheduler: Optional[str] = typer.Option(None, "--scheduler",
                                                       help="address of an existing Dask scheduler"),
-              workers: int = typer.Option(2, "--workers", help="LocalCluster worker processes"),
+              workers: int = typer.Option(2, "--workers", help="worker processes"),
+              backend: str = typer.Option("pool", "--backend",
+                                          help="pool: long-lived local workers; dask: each run a fresh "
+                                               "subprocess on Dask (implied by --scheduler)"),
               out: Optional[Path] = typer.Option(None, "--out", help="sweep folder (default sweeps/<name>)"),
               stop_time: Optional[float] = typer.Option(None, "--stop-time", help="stop time of every run (s)"),
               set_: Optional[List[str]] = typer.Option(None, "--set", help="fixed override key=value"),
@@ -41,6 +44,8 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"--stop-time: must be positive, got {stop_time!r}")
         if workers < 1:
             raise InputError(f"--workers: must be >= 1, got {workers}")
+        if backend not in S.BACKENDS:
+            raise InputError(f"--backend: expected one of {', '.join(S.BACKENDS)}, got {backend!r}")
         if throughput:
             if repeat < 1:
                 raise InputError(f"--repeat: must be >= 1, got {repeat}")
@@ -70,7 +75,7 @@ def register(app: typer.Typer) -> None:
 
         r = S.run_sweep(scenario, specs, out=out, samples=samples, seed=seed, scheduler=scheduler,
                         workers=workers, stop_time=stop_time, sets=list(set_ or []), report=report,
-                        timeout=timeout, progress=prog)
+                        timeout=timeout, progress=prog, backend=backend)
         st = ", ".join(f"{v} {k}" for k, v in r["by_status"].items())
         typer.echo(f"{out}: {r['runs']} runs ({r['executed']} executed, {r['skipped']} skipped as complete): "
                    f"{st}; {r['parquet']}, {r['html']}")

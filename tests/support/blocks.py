@@ -69,6 +69,7 @@ class Faulty(Block):
     ``fault`` (String): ``raise`` (do_step raises), ``nan`` / ``inf`` (output becomes NaN / inf),
     ``hang`` (do_step never returns: short sleeps in a loop), ``spin`` (busy loop), ``hang_init``
     (initialisation never returns), ``swallow`` (0.6 s of sleeps that swallow any Exception),
+    ``exit`` (the process ends at once: ``os._exit(70)``), ``segfault`` (reads address 0),
     ``none``.
     """
 
@@ -77,7 +78,7 @@ class Faulty(Block):
 
     def __init__(self):
         super().__init__([
-            Variable("fault", "parameter", "String", start="none", description="raise | nan | inf | hang | spin | hang_init | none"),
+            Variable("fault", "parameter", "String", start="none", description="raise | nan | inf | hang | spin | hang_init | swallow | exit | segfault | none"),
             Variable("fail_at", "parameter", start=1.0, unit="s", description="time of the fault"),
             Variable("u", "input", start=0.0, description="input"),
             Variable("y", "output", description="integral of u (until the fault)", depends_on=()),
@@ -110,6 +111,14 @@ class Faulty(Block):
             if f == "spin":
                 while True:
                     pass
+            if f == "exit":                     # a component that ends its host process
+                import os
+
+                os._exit(70)
+            if f == "segfault":                 # a component that crashes its host process
+                import ctypes
+
+                ctypes.string_at(0)
             if f == "swallow":                  # 0.6 s of sleeps, catching whatever interrupts them
                 end = time.perf_counter() + 0.6
                 while time.perf_counter() < end:
