@@ -232,7 +232,7 @@ def scenarios() -> dict[str, str]:
 def sweep(scenario: str | Path, grid: Mapping[str, Sequence[Any]] | Sequence[str], *,
           out: Path | str | None = None, workers: int = 2, stop_time: float | None = None,
           set: Sequence[str] = (), samples: int | None = None, seed: int = 0):
-    """Run a parameter grid (``{"key": [v1, v2]}`` or ``["key=v1,v2"]``) on Dask and return one
+    """Run a parameter grid (``{"key": [v1, v2]}`` or ``["key=v1,v2"]``) on local workers and return one
     row per run (parameters, status, verdict, metrics) as a pandas DataFrame; the sweep folder
     is ``out`` (a temporary one if None)."""
     import pandas as pd

@@ -47,7 +47,7 @@ from cosim.results.atomic import atomic_path, write_atomic
 from cosim.scenario.overrides import parse_scalar, split_assignment
 
 __all__ = ["Param", "parse_grid", "make_runs", "run_sweep", "gather", "write_report",
-           "throughput", "STATUS_BY_EXIT"]
+           "throughput", "STATUS_BY_EXIT", "BACKENDS"]
 
 #: exit 3 is a completed run that fails its criteria: status ok, ``verdict`` fail in its row
 STATUS_BY_EXIT = {0: "ok", 1: "failed", 2: "bad-input", 3: "ok"}
@@ -595,43 +595,88 @@ def write_report(out: Path, data: dict, index: dict) -> Path:
 
 
 # -- throughput -------------------------------------------------------------------------------
+#: goals of ``cosim sweep --throughput`` on the pool: runs/s per worker against one run's
+#: simulation (1 / its ``wall_time_s``), and two workers against one
+GOAL_PER_WORKER = 0.8
+GOAL_TWO_WORKERS = 1.8
+GOAL_TWO_WORKERS_DASK = 1.7
+
+
+def _sim_times(folder: Path) -> list[float]:
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(folder / "sweep.parquet")
+    if "wall_time_s" not in t.column_names:
+        return []
+    return [float(v) for v in t.column("wall_time_s").to_pylist() if isinstance(v, (int, float))]
+
+
 def throughput(scenario: str, grid: Sequence[str], *, workers: Sequence[int] = (1, 2),
                samples: int | None = None, seed: int = 0, stop_time: float | None = None,
-               sets: Sequence[str] = (), out: Path | str | None = None, repeat: int = 1) -> dict:
-    """Runs/s of the same sweep with each worker count (fresh folders, cluster start excluded).
+               sets: Sequence[str] = (), out: Path | str | None = None, repeat: int = 1,
+               backend: str = "pool") -> dict:
+    """Runs/s of the same sweep with each worker count (fresh folders; cluster or worker start,
+    with the workers' warm-up, excluded).
 
     ``repeat`` > 1 alternates the worker counts (1, 2, 1, 2, ...) and keeps each count's fastest
     pass: on a shared machine a single pass per count measures the neighbours as much as the sweep.
+    Each pass records its runs' median simulation wall time (``wall_time_s``, the master's loop):
+    ``sim_s`` of a count is that of its fastest pass, ``per_worker`` its runs/s per worker times
+    ``sim_s`` of one worker (1.0: no cost beyond the simulations). ``load`` is the 1-minute load
+    average before and after.
     """
+    import statistics
     import tempfile
 
-    from dask.distributed import Client, LocalCluster
-
-    res: dict[str, Any] = {"workers": {}, "repeat": max(1, int(repeat)), "passes": []}
+    if backend not in BACKENDS:
+        raise InputError(f"--backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
+    res: dict[str, Any] = {"workers": {}, "repeat": max(1, int(repeat)), "passes": [],
+                           "backend": backend, "load": [os.getloadavg()[0]]}
     base = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="cosim_sweep_tp_"))
+    scen = _resolve_scenario(scenario)
+    first = make_runs(parse_grid(grid, ranges=samples is not None), samples, seed)[0]
+    warm_sets = ([f"{k}={v}" for k, v in first["set"].items()] + list(sets)
+                 + ([f"experiment.stop_time={stop_time!r}"] if stop_time is not None else []))
     for r in range(res["repeat"]):
         for w in workers:
-            cluster = LocalCluster(processes=True, n_workers=w, threads_per_worker=1,
-                                   dashboard_address=":0", silence_logs=40)
-            client = Client(cluster)
-            try:
-                client.wait_for_workers(w)
-                s = run_sweep(scenario, grid, out=base / f"workers-{w}" / f"pass-{r + 1}",
-                              samples=samples, seed=seed, stop_time=stop_time, sets=sets, html=False,
-                              client=client)
-            finally:
-                client.close()
-                cluster.close()
+            folder = base / f"workers-{w}" / f"pass-{r + 1}"
+            kw = dict(samples=samples, seed=seed, stop_time=stop_time, sets=sets, html=False)
+            if backend == "dask":
+                from dask.distributed import Client, LocalCluster
+
+                cluster = LocalCluster(processes=True, n_workers=w, threads_per_worker=1,
+                                       dashboard_address=":0", silence_logs=40)
+                client = Client(cluster)
+                try:
+                    client.wait_for_workers(w)
+                    s = run_sweep(scen, grid, out=folder, client=client, **kw)
+                finally:
+                    client.close()
+                    cluster.close()
+            else:
+                from cosim.pool import WorkerPool
+
+                with WorkerPool(w, cwd=str(ROOT), env=pool_env(),
+                                warm=warm_request(scen, warm_sets)) as pool:
+                    s = run_sweep(scen, grid, out=folder, pool=pool, **kw)
+            sims = _sim_times(folder)
             rec = {"runs": s["executed"], "wall_s": s["wall_s"],
                    "runs_per_s": s["executed"] / s["wall_s"] if s["wall_s"] > 0 else None,
-                   "by_status": s["by_status"]}
+                   "by_status": s["by_status"],
+                   "sim_s": statistics.median(sims) if sims else None}
             res["passes"].append({"workers": w, **rec})
             old = res["workers"].get(w)
             if old is None or (rec["runs_per_s"] or 0.0) > (old["runs_per_s"] or 0.0):
                 res["workers"][w] = rec
+    res["load"].append(os.getloadavg()[0])
     ws = list(res["workers"])
-    if len(ws) >= 2 and res["workers"][ws[0]]["runs_per_s"]:
-        res["ratio"] = res["workers"][ws[-1]]["runs_per_s"] / res["workers"][ws[0]]["runs_per_s"]
+    one = res["workers"][ws[0]]
+    if len(ws) >= 2 and one["runs_per_s"]:
+        res["ratio"] = res["workers"][ws[-1]]["runs_per_s"] / one["runs_per_s"]
+    if one["runs_per_s"] and one["sim_s"]:
+        res["sim_s"] = one["sim_s"]
+        for w, v in res["workers"].items():
+            v["per_worker"] = v["runs_per_s"] / w * one["sim_s"]
     res["out"] = str(base)
     return res
 

@@ -1,6 +1,7 @@
-"""``cosim sweep SCENARIO --grid NAME=v1,v2 ...``: parameter sweeps on Dask (see :mod:`cosim.sweeps`)."""
+"""``cosim sweep SCENARIO --grid NAME=v1,v2 ...``: parameter sweeps on local workers or Dask (see :mod:`cosim.sweeps`)."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import List, Optional
 
@@ -30,7 +31,7 @@ def register(app: typer.Typer) -> None:
                                           help="each run through `cosim run` (writes its report.html; slower)"),
               timeout: Optional[float] = typer.Option(None, "--timeout", help="per-run timeout (s)"),
               throughput: bool = typer.Option(False, "--throughput",
-                                              help="time the sweep with 1 and with 2 workers instead"),
+                                              help="time the sweep with 1 and with 2 workers instead (on --backend)"),
               repeat: int = typer.Option(2, "--repeat",
                                          help="throughput: alternating passes per worker count; the best is kept"),
               quiet: bool = typer.Option(False, "--quiet", "-q")):
@@ -50,17 +51,33 @@ def register(app: typer.Typer) -> None:
             if repeat < 1:
                 raise InputError(f"--repeat: must be >= 1, got {repeat}")
             r = S.throughput(scenario, specs, samples=samples, seed=seed, stop_time=stop_time,
-                             sets=list(set_ or []), out=out, repeat=repeat)
+                             sets=list(set_ or []), out=out, repeat=repeat, backend=backend)
             n = next(iter(r["workers"].values()))["runs"]
-            typer.echo(f"sweep throughput: {scenario}, {n} runs per sweep, each run a fresh subprocess, "
-                       f"LocalCluster(processes=True, threads_per_worker=1), cluster start excluded, "
-                       f"best of {r['repeat']} alternating passes")
+            how = ("long-lived local workers (cosim.pool), worker start and warm-up excluded"
+                   if backend == "pool" else
+                   "each run a fresh subprocess, LocalCluster(processes=True, threads_per_worker=1), "
+                   "cluster start excluded")
+            typer.echo(f"sweep throughput: {scenario}, {n} runs per sweep, {how}, "
+                       f"best of {r['repeat']} alternating passes; 1-min load average "
+                       f"{r['load'][0]:.2f} before, {r['load'][1]:.2f} after ({os.cpu_count()} cores)")
             for w, v in r["workers"].items():
+                sim = "" if v["sim_s"] is None else f"; median run simulation {v['sim_s']:.3f} s"
                 typer.echo(f"  {w} worker{'s' if w > 1 else ' '}  {v['runs_per_s']:7.3f} runs/s  "
-                           f"({v['runs']} runs in {v['wall_s']:.2f} s; {v['by_status']})")
+                           f"{v['runs_per_s'] / w:7.3f} per worker  "
+                           f"({v['runs']} runs in {v['wall_s']:.2f} s; {v['by_status']}{sim})")
+            if "sim_s" in r:
+                one = next(iter(r["workers"].values()))
+                typer.echo(f"one run's simulation {r['sim_s']:.3f} s (median wall_time_s, 1 worker): "
+                           f"1 / simulation = {1 / r['sim_s']:.3f} runs/s")
+                if backend == "pool":
+                    x = one["per_worker"]
+                    typer.echo(f"runs/s per worker / (1 / simulation)  {x:5.2f}   goal >= "
+                               f"{S.GOAL_PER_WORKER:.2f}  {'OK' if x >= S.GOAL_PER_WORKER else 'MISS'}")
             if "ratio" in r:
                 x = r["ratio"]
-                typer.echo(f"ratio 2 workers / 1 worker  {x:5.2f}   goal >= 1.7  {'OK' if x >= 1.7 else 'MISS'}")
+                goal = S.GOAL_TWO_WORKERS if backend == "pool" else S.GOAL_TWO_WORKERS_DASK
+                typer.echo(f"ratio 2 workers / 1 worker  {x:5.2f}   goal >= {goal}  "
+                           f"{'OK' if x >= goal else 'MISS'}")
             return
         if out is None:
             from cosim.results.out_folder import default_out
