@@ -11,7 +11,8 @@
   controller, plant and sensor state, the RNG seeded as the scenario says) and terminates it; what
   a worker keeps between runs is what does not depend on a run's values: imported modules,
   extracted FMU archives and loaded FMU libraries (:func:`cosim.components.fmu.extracted_fmu`),
-  compiled-law caches. Warnings are reset per run, so each run's stderr carries its own.
+  compiled-law caches, and the package versions and git state its runs' provenance records
+  (:func:`cosim.results.provenance.pin_process_state`: the code a worker runs is what it imported). Warnings are reset per run, so each run's stderr carries its own.
 * **Faults**: a worker that dies during a run (``os._exit``, a segfault in a component) or does not
   answer within the per-run timeout is killed; that run alone is recorded (``error`` with the
   reason) and a new worker takes the next run.
@@ -325,6 +326,9 @@ def worker_main() -> int:
     channel = os.fdopen(os.dup(1), "w", buffering=1)
     os.dup2(2, 1)                     # what a component prints goes to stderr, not the channel
     sys.stdout = os.fdopen(1, "w", buffering=1, closefd=False)
+    from cosim.results.provenance import pin_process_state
+
+    pin_process_state()
     for line in sys.stdin:
         try:
             msg = json.loads(line)

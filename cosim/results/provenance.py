@@ -49,6 +49,18 @@ def git_state(repo: Path = REPO) -> tuple[str | None, bool | None]:
         return None, None
 
 
+#: the process's package versions and git state once :func:`pin_process_state` has run
+_PINNED: dict[str, Any] = {}
+
+
+def pin_process_state() -> None:
+    """Record this process's package versions and git state once, for every later :func:`collect`:
+    a long-lived sweep worker (:mod:`cosim.pool`) runs the code it imported when it started, so
+    that is the state its runs came from, and each run is spared a git call and the metadata scan."""
+    _PINNED["packages"] = package_versions()
+    _PINNED["git"] = git_state()
+
+
 def fmu_info(path: Path | str) -> dict[str, Any]:
     """GUID, model name, FMI version and generation tool from an FMU's modelDescription.xml, plus
     the file's SHA-256. Unreadable fields are null."""
@@ -68,7 +80,7 @@ def fmu_info(path: Path | str) -> dict[str, Any]:
 
 def collect(fmus: Mapping[str, Path | str] | None = None, command: Sequence[str] | None = None) -> dict[str, Any]:
     """The provenance record (see module docstring)."""
-    commit, dirty = git_state()
+    commit, dirty = _PINNED["git"] if "git" in _PINNED else git_state()
     return {
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "command": list(command) if command is not None else None,
@@ -76,7 +88,7 @@ def collect(fmus: Mapping[str, Path | str] | None = None, command: Sequence[str]
         "platform": platform.platform(),
         "git_commit": commit,
         "git_dirty": dirty,
-        "packages": package_versions(),
+        "packages": dict(_PINNED["packages"]) if "packages" in _PINNED else package_versions(),
         "fmus": {name: fmu_info(p) for name, p in (fmus or {}).items()},
     }
 
