@@ -33,11 +33,17 @@ class PredictionError(ValueError):
     """A predictor's answer has not the accepted shape."""
 
 
-def predictors() -> list[tuple[str, Callable[[dict, str], dict]]]:
-    """``(name, loader)`` of the installed predictors, by name; ``loader()`` returns the function."""
-    from importlib.metadata import entry_points
+_INSTALLED: list = []     # the group's entry points, scanned once per process
 
-    return [(ep.name, ep.load) for ep in sorted(entry_points(group=GROUP), key=lambda e: e.name)]
+
+def predictors() -> list[tuple[str, Callable[[dict, str], dict]]]:
+    """``(name, loader)`` of the installed predictors, by name; ``loader()`` returns the function.
+    The installed distributions are scanned once per process (a sweep worker asks for every run)."""
+    if not _INSTALLED:
+        from importlib.metadata import entry_points
+
+        _INSTALLED.append(sorted(entry_points(group=GROUP), key=lambda e: e.name))
+    return [(ep.name, ep.load) for ep in _INSTALLED[0]]
 
 
 def _json_data(v: Any, where: str) -> Any:

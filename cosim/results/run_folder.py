@@ -138,7 +138,8 @@ def write_run(result: "RunResult", scenario, out: Path, write_report: bool = Tru
             result.recorder.write_parquet(out / "results.parquet", {"cosim.stats": stats,
                                                                     "cosim.scenario": scenario.name})
         stage = "resolved.yaml"
-        write_atomic(out / "resolved.yaml", yaml.safe_dump(scenario.to_dict(), sort_keys=False))
+        write_atomic(out / "resolved.yaml", yaml.dump(scenario.to_dict(), sort_keys=False,
+                                                      Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper)))
         stage = "stats.json"
         write_json_atomic(out / "stats.json", stats)
         stage = "metrics.json"

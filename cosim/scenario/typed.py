@@ -265,9 +265,19 @@ def load_yaml(text: str) -> Any:
     return yaml.load(text, Loader=_LOADER)
 
 
+#: parsed documents by the SHA-256 of their bytes: a process that loads the same scenario file
+#: for many runs (a sweep worker) parses it once; the file is still read every time
+_PARSED: dict[bytes, Any] = {}
+_PARSED_MAX = 32
+
+
 def read_yaml_file(path, what: str = "") -> Any:
     """Read and parse a YAML file with :func:`load_yaml`. Anything unreadable (missing, too large,
-    not UTF-8 text, invalid or refused YAML) is an :class:`InputError` naming the file."""
+    not UTF-8 text, invalid or refused YAML) is an :class:`InputError` naming the file. Each call
+    returns a new copy of the document."""
+    import copy
+    import hashlib
+
     import yaml
     from pathlib import Path
 
@@ -279,13 +289,20 @@ def read_yaml_file(path, what: str = "") -> Any:
         raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from None
     if len(raw) > YAML_MAX_BYTES:
         raise InputError(f"{path}: larger than {YAML_MAX_BYTES // 2**20} MiB; not a {what or 'YAML file'}")
+    key = hashlib.sha256(raw).digest()
+    if key in _PARSED:
+        return copy.deepcopy(_PARSED[key])
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise InputError(f"{path}: not UTF-8 text (byte {exc.start})") from None
     try:
-        return load_yaml(text)
+        doc = load_yaml(text)
     except yaml.YAMLError as exc:
         raise InputError(f"{path}: not valid YAML: {' '.join(str(exc).split())}") from None
     except RecursionError:
         raise InputError(f"{path}: not valid YAML: nested too deeply") from None
+    if len(_PARSED) >= _PARSED_MAX:
+        _PARSED.pop(next(iter(_PARSED)))
+    _PARSED[key] = copy.deepcopy(doc)
+    return doc

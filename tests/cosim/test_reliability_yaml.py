@@ -122,3 +122,17 @@ def test_garbage_spliced_into_a_scenario_never_tracebacks(tmp_path_factory, caps
 def test_zz_report_counts(capsys):
     with capsys.disabled():
         print(f"\nhostile YAML handled: {dict(COUNTS)}")
+
+
+def test_a_file_read_again_is_parsed_from_its_current_bytes_into_a_new_copy(tmp_path):
+    """The parse cache is keyed by the file's bytes: an edit is seen, and callers never share a
+    document."""
+    from cosim.scenario.typed import read_yaml_file
+
+    p = tmp_path / "s.yaml"
+    p.write_text("a: {b: 1}\n")
+    first = read_yaml_file(p)
+    first["a"]["b"] = 99
+    assert read_yaml_file(p) == {"a": {"b": 1}}
+    p.write_text("a: {b: 2}\n")
+    assert read_yaml_file(p) == {"a": {"b": 2}}
