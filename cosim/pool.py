@@ -304,22 +304,23 @@ def _run_request(msg: dict) -> tuple[int, str]:
 
 
 def _warm(msg: dict) -> None:
-    """Import what runs need and open the scenario's components once (a few steps, no folder)."""
-    from cosim.master import run_scenario
+    """Import what runs need and open the scenario's components once: the scenario with the
+    request's overrides for a few steps, its folder written (the writers' imports, the criteria)
+    in a temporary folder that is then removed."""
+    import shutil
+
     from cosim.scenario.schema import load_scenario
-    import pyarrow.parquet  # noqa: F401 - the results writer's import
 
     sets = list(msg.get("sets", []))
     sc = load_scenario(msg["scenario"], sets)
     stop = sc.experiment.start_time + 3 * sc.experiment.step_size
-    buf = io.StringIO()
-    old = sys.stderr
-    sys.stderr = buf
+    tmp = tempfile.mkdtemp(prefix="cosim_worker_warm_")
     try:
-        run_scenario(msg["scenario"], sets + [f"experiment.stop_time={stop!r}"], None,
-                     write_report=False, criteria=False)
+        _run_request({"scenario": msg["scenario"], "out": str(Path(tmp) / "run"),
+                      "sets": sets + [f"experiment.stop_time={stop!r}"],
+                      "report": msg.get("report", False)})
     finally:
-        sys.stderr = old
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def worker_main() -> int:

@@ -320,10 +320,10 @@ def pool_env() -> dict[str, str]:
     return full
 
 
-def warm_request(scenario: str, sets: Sequence[str]) -> dict:
+def warm_request(scenario: str, sets: Sequence[str], report: bool = False) -> dict:
     """What a new local worker runs before its first run: the scenario with these overrides for a
     few steps (imports, FMU loading, compiled caches), outside every run's timing."""
-    return {"op": "warm", "scenario": scenario, "sets": list(sets)}
+    return {"op": "warm", "scenario": scenario, "sets": list(sets), "report": bool(report)}
 
 
 def _run_on_pool(todo, scen, out, extra, report, timeout, env, pool, workers, record) -> None:
@@ -336,7 +336,7 @@ def _run_on_pool(todo, scen, out, extra, report, timeout, env, pool, workers, re
             raise InputError(f"--workers: must be >= 1, got {workers}")
         first = [f"{k}={v}" for k, v in todo[0]["set"].items()] + list(extra)
         pool = WorkerPool(min(workers, len(todo)), cwd=str(ROOT), env=pool_env(),
-                          warm=warm_request(scen, first))
+                          warm=warm_request(scen, first, report))
     try:
         reqs = [(i, {"op": "run", "scenario": scen, "out": str(out / "runs" / r["id"]),
                      "sets": [f"{k}={v}" for k, v in r["set"].items()] + list(extra),
