@@ -41,7 +41,7 @@ def force_gain_radius(lin: Linearisation, kappa: float, H: float | None = None,
 
 
 def gain_margin(lin: Linearisation, master: str | None = None, H: float | None = None,
-                hi: float = 1e3, lo: float = 1e-3, n_scan: int = 60, rtol: float = 1e-5) -> float | None:
+                hi: float = 1e3, lo: float = 1e-3, n_scan: int = 30, rtol: float = 1e-4) -> float | None:
     """The force-gain factor kappa at which the spectral radius of the sampled loop reaches 1.
 
     Stable at kappa = 1: the first crossing on a geometric scan of (1, ``hi``], refined by

@@ -109,6 +109,7 @@ class _Steps(NamedTuple):
     arrive: ca.Function     # the same on the step at which a new command arrives (exact tracking)
     end: ca.Function        # (w, z) -> z_next, (dz_next/dw, dz_next/dz)
     n_w: int
+    at: ca.Function         # (z, P, kf, tp) -> all of the above with every piece at w0 = sample(z)
 
 
 @lru_cache(maxsize=64)
@@ -217,7 +218,15 @@ def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_i
         + ([w[W["phi"]]] if torque else []) + ([w[W["u_held"]]] if jac else [])
     zn = ca.vertcat(*parts)
     end = ca.Function("end", [w, z], [zn, ca.jacobian(zn, w), ca.jacobian(zn, z)])
-    return _Steps(sample, hold, arrive, end, n_w)
+    # every piece at w0 = sample(z), in one call (at an equilibrium every base step starts there)
+    zs, Ps, ks, ts = (ca.SX.sym(nm, f.size1_in(i)) for i, nm in enumerate(("z", "P", "kf", "tp"))
+                      for f in (sample,))
+    w0s, dAs = sample(zs, Ps, ks, ts)
+    wh, S = hold(w0s, Ps, ks, ts)
+    wa, Sa = arrive(w0s, Ps, ks, ts)
+    zn, dEw, dEz = end(w0s, zs)
+    at = ca.Function("at", [zs, Ps, ks, ts], [w0s, dAs, wh, S, wa, Sa, zn, dEw, dEz])
+    return _Steps(sample, hold, arrive, end, n_w, at)
 
 
 def _structure(cfg, master: str, H: float):
@@ -264,13 +273,10 @@ def loop_matrix(lin, H: float, master: str, force_gain: float = 1.0) -> np.ndarr
     z = equilibrium_state(lin, master)
     P = param_vector(cfg)
     kf = np.concatenate([[float(force_gain)], lin.y_eq[0:2]])
-    w, dA = (np.array(x) for x in pc.sample(z, P, kf, tp))
+    w, dA, wh, S, wa, Sa, zn, dEw, dEz = (np.array(x) for x in pc.at(z, P, kf, tp))
     w = w.ravel()
     a = (1 if N >= 2 else 0) if master == "jacobi" else 0
     # at the equilibrium every piece returns its own state: the period returns to it
-    wh, S = (np.array(x) for x in pc.hold(w, P, kf, tp))
-    wa, Sa = (np.array(x) for x in pc.arrive(w, P, kf, tp))
-    zn, dEw, dEz = (np.array(x) for x in pc.end(w, z))
     res = max(float(np.max(np.abs(wh.ravel() - w))), float(np.max(np.abs(wa.ravel() - w))),
               float(np.max(np.abs(zn.ravel() - z))))
     scale = 1.0 + float(np.max(np.abs(z)))
