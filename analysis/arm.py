@@ -28,6 +28,8 @@ from controller import blf, laws as claws
 from controller import panda as cpanda
 from robots import panda as rp
 
+from analysis.sampled import _rk4
+
 SUBSTEPS = 4
 
 
@@ -151,14 +153,7 @@ def _pieces(ap: ArmPoint, master: str, filt: bool):
         pp, vv, J = tip(qq, qv)
         return ca.vertcat(qv, ca.mtimes(Minv, tau + ca.mtimes(J[0:3, :].T, F_e(pp, vv))))
 
-    x = ca.vertcat(q, qd)
-    dt = h / SUBSTEPS
-    for _ in range(SUBSTEPS):
-        k1 = rhs(x)
-        k2 = rhs(x + 0.5 * dt * k1)
-        k3 = rhs(x + 0.5 * dt * k2)
-        k4 = rhs(x + dt * k3)
-        x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    x = _rk4(rhs, ca.vertcat(q, qd), h, SUBSTEPS)
     qn, qdn = x[0:7], x[7:14]
     out = {"q": qn, "qd": qdn, "xi_ref": xr + h * ph, "phi": ph, "xa_ddot": xdd}
     if filt:

@@ -272,40 +272,13 @@ def arm_point(C: dict, P: dict, wp: WorkingPoint) -> tuple:
 @lru_cache(maxsize=32)
 def _panda_inertia(point: tuple, q_start: tuple, tool: tuple) -> tuple:
     """Translational task inertia (kg, W) of the Panda with the tip at ``point`` (m, W), the probe
-    held in the start orientation: ``(J_v M^-1 J_v^T)^-1`` at the joints that put it there (the
-    orientation hold is soft, so the tip feels the arm with its rotation free). M(q) is the
-    plant's own Exudyn kinematic tree (plant/robot.py)."""
-    import exudyn as exu
-    from scipy.optimize import least_squares
-
-    from plant.robot import PandaModel
+    held in the start orientation: ``(J_v M^-1 J_v^T)^-1`` at the joints of :func:`_panda_pose`
+    (the orientation hold is soft, so the tip feels the arm with its rotation free)."""
     from robots import panda as rp
 
-    q0 = np.array(q_start, float)
-    tool_v = np.array(tool, float)
-    R0 = np.array(rp.forward_kinematics(q0, tool_v)[1], float)
-    target = np.array(point, float)
-
-    def res(q):
-        p, R = rp.forward_kinematics(q, tool_v)
-        return np.concatenate([10.0 * (np.asarray(p, float) - target),
-                               (np.asarray(R, float) - R0).ravel(), 1e-3 * (q - q0)])
-
-    q = least_squares(res, q0, xtol=1e-14, ftol=1e-14, gtol=1e-14).x
-    m = PandaModel(TissueParams(environment="none"), q, probe_length=float(tool_v[2]))
-    sims = exu.SimulationSettings()
-    sims.staticSolver.verboseMode = 0
-    sims.solution.file.write = False     # no solution/ folder in the working directory
-    s = exu.MainSolverStatic()
-    exu.config.printToConsole = False      # the solver announces itself on stdout
-    try:
-        s.InitializeSolver(m.mbs, sims)
-        s.ComputeMassMatrix(m.mbs)
-    finally:
-        exu.config.printToConsole = True
-    M = np.array(s.GetSystemMassMatrix(), float)
-    Jv = np.array(rp.jacobian(q, tool_v), float)[0:3]
-    Lam = np.linalg.inv(Jv @ np.linalg.solve(M, Jv.T))
+    q, M, _ = _panda_pose(point, q_start, tool)
+    Jv = np.array(rp.jacobian(np.array(q), np.array(tool, float)), float)[0:3]
+    Lam = np.linalg.inv(Jv @ np.linalg.solve(np.array(M).reshape(7, 7), Jv.T))
     return tuple(Lam.ravel().tolist())
 
 
