@@ -44,7 +44,7 @@ START_TIMEOUT_S = 600.0
 
 
 class WorkerDied(Exception):
-    """The worker process ended (or was killed) before it answered."""
+    """The worker process ended, by itself or by a signal, without answering."""
 
 
 class _Worker:
