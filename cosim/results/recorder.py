@@ -92,7 +92,8 @@ class Recorder:
         if metadata:
             table = table.replace_schema_metadata({k: json.dumps(v) for k, v in metadata.items()})
         with atomic_path(path) as part:
-            pq.write_table(table, part)
+            # plain encoding: sampled signals seldom repeat, so dictionary pages cost time and size
+            pq.write_table(table, part, use_dictionary=False)
         return path
 
 
