@@ -81,31 +81,10 @@ def _summary(p: dict) -> str:
             f"(K_r = {p['K_r_m_per_Ns']:g} m/(N s){km})")
 
 
-#: (configuration without K_r, master) -> [(K_r a search started from, the boundary it found)]
-_K_R_BOUNDARIES: dict = {}
-
-
-def _critical_K_r(cfg, hi: float):
-    """:func:`analysis.maps.critical_value` on K_r, remembered per configuration without K_r: a
-    search from ``K_r0`` that first loses stability at ``k*`` saw the loop stable on its grid over
-    ``[K_r0, k*)``, so every K_r there has the same boundary (a sweep over K_r searches once)."""
-    from analysis.maps import critical_value
-
-    key = (cfg.with_(K_r=0.0, working_point=()), cfg.master)   # its text quotes K_r
-    for k0, kc in _K_R_BOUNDARIES.get(key, ()):
-        if k0 <= cfg.K_r < kc <= hi:
-            return kc
-    kc = critical_value(cfg, "K_r", cfg.master, hi=hi)
-    if kc is not None and kc > cfg.K_r:
-        if len(_K_R_BOUNDARIES) > 1024:
-            _K_R_BOUNDARIES.clear()
-        _K_R_BOUNDARIES.setdefault(key, []).append((float(cfg.K_r), float(kc)))
-    return kc
-
-
 @lru_cache(maxsize=256)
 def predict_config(cfg) -> dict:
     """The prediction at the reduced configuration ``cfg`` (:class:`analysis.config.StabilityConfig`)."""
+    from analysis.maps import critical_value
     from analysis.margins import gain_margin
     from analysis.model import discrete_loop, linearise, spectral_radius
 
@@ -116,7 +95,7 @@ def predict_config(cfg) -> dict:
     rho = spectral_radius(discrete_loop(lin, master=cfg.master))
     gm = gain_margin(lin, master=cfg.master, hi=GAIN_MARGIN_MAX)
     k_hi = K_R_SEARCH_FACTOR * cfg.K_r if cfg.K_r > 0 else K_R_SEARCH_FACTOR
-    kc = _critical_K_r(cfg, k_hi)
+    kc = critical_value(cfg, "K_r", cfg.master, hi=k_hi)
     p = {"applicable": True, "model": cfg.plant, "master": cfg.master,
          "step_size_s": float(cfg.step_size), "spectral_radius": _num(rho), "stable": bool(rho < 1.0),
          "gain_margin": None if gm is None else float(gm),

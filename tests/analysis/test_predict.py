@@ -130,17 +130,3 @@ def test_a_loop_stable_for_every_force_gain_has_no_finite_margin_and_one_never_s
         assert gain_margin(Lin()) == 0.0
     finally:
         M.force_gain_radius = orig
-
-
-def test_a_sweep_over_K_r_searches_the_boundary_once_with_the_same_answer():
-    from analysis import predict as pr
-    from analysis.maps import critical_value
-
-    base = _cfg("case2")
-    first = pr.predict_config(base.with_(K_r=0.2021))["critical_K_r_m_per_Ns"]
-    for k in (0.3013, 0.9017, 2.0011):             # stable, below the boundary: remembered
-        c = base.with_(K_r=k)
-        assert pr.predict_config(c)["critical_K_r_m_per_Ns"] == first
-        assert abs(critical_value(c, "K_r", c.master, hi=1000 * k) - first) <= 2e-3 * first
-    above = pr.predict_config(base.with_(K_r=3.0013))  # unstable: the boundary below, searched anew
-    assert above["stable"] is False and above["critical_K_r_m_per_Ns"] < 3.0
