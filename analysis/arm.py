@@ -24,7 +24,9 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from controller import blf, laws as claws
+from analysis import laws
+from controller import blf
+from controller import ds as _ds
 from controller import panda as cpanda
 from robots import panda as rp
 
@@ -93,17 +95,9 @@ def _pieces(ap: ArmPoint, master: str, filt: bool):
 
     def planner(xi, F):
         goal = s0 + d_star() * n0 - depth * n0
-        f = claws_line(xi, goal, Q)
-        nF = ca.sqrt(ca.sumsqr(F) + 1e-30)
-        Fd = F_d * F / nF
-        L_R = claws.robust_term(F, Fd, K_r, mask)
-        Xi = claws.potential_factor(F, Fd)
-        dL = claws.learning_step(F, Fd, f)
-        Lam = claws.mask_potential(Xi + K_u * dL, mask)
-        return claws.adaptive_ds(Lam, f, L_R)
-
-    def claws_line(xi, goal, Qs):
-        return -Qs * (xi - goal)
+        f = _ds.straight_line(xi, goal, ca.vertcat(Q, Q, Q))
+        Fd = F_d * F / ca.sqrt(ca.sumsqr(F) + 1e-30)      # F_d along the measured force
+        return laws.planner(f, F, Fd, K_r, K_u, "composed", mask)[0]
 
     z_names = [("q", 7), ("qd", 7)] + ([("F_f", 3)] if filt else []) + [("xi", 3), ("phi_prev", 3)] \
         + ([("u_held", 7)] if jac else [])
@@ -177,7 +171,7 @@ def _params(cfg) -> np.ndarray:
                      cfg.target_depth], float)
 
 
-def _period(ap: ArmPoint, cfg, master: str, H: float, z: np.ndarray, kappa: float, Fstar):
+def _period(ap: ArmPoint, cfg, master: str, H: float, kappa: float, Fstar):
     filt = cfg.cutoff > 0
     sample, step, end, Z, W, nz, nw = _pieces(ap, master, filt)
     h0 = cfg.base_step
@@ -194,9 +188,9 @@ def _period(ap: ArmPoint, cfg, master: str, H: float, z: np.ndarray, kappa: floa
 def equilibrium(ap: ArmPoint, cfg, master: str, H: float) -> np.ndarray:
     """The fixed point of the nonlinear period map near the inverse kinematics of the working point."""
     filt = cfg.cutoff > 0
-    sample, step, end, Z, W, nz, nw = _pieces(ap, master, filt)
+    _, _, _, Z, _, nz, _ = _pieces(ap, master, filt)
     Fstar = cfg.F_d * np.array(ap.normal)
-    sample_, step_, end_, N, tp, kf, P = _period(ap, cfg, master, H, None, 1.0, Fstar)
+    sample_, step_, end_, N, tp, kf, P = _period(ap, cfg, master, H, 1.0, Fstar)
     z = np.zeros(nz)
     z[Z["q"]] = ap.q0
     if filt:
@@ -232,7 +226,7 @@ def loop_matrix(ap: ArmPoint, cfg, H: float, master: str, force_gain: float = 1.
     """Jacobian of the period map at its equilibrium (kappa scales the sampled force's deviation)."""
     z = _equilibrium_cached(ap, cfg.with_(K_r=0.0, K_u=0.0), master, float(H))
     Fstar = cfg.F_d * np.array(ap.normal)
-    sample, step, end, N, tp, kf, P = _period(ap, cfg, master, H, z, force_gain, Fstar)
+    sample, step, end, N, tp, kf, P = _period(ap, cfg, master, H, force_gain, Fstar)
     zn, J = _map(sample, step, end, N, tp, kf, P, z)
     res = float(np.max(np.abs(zn - z)))
     if not np.isfinite(res) or res > 1e-6:

@@ -53,17 +53,18 @@ def nominal_ds(xi2, goal2, Q):
     return _ds.straight_line(to3(xi2), to3(goal2), [Q, Q, Q])
 
 
-def planner(f3, F3, Fd3, K_r, K_u, path="exact"):
-    """(xi_a_dot, P_tot) of one planner sample; 3-vectors in W, rebase mode, tank off."""
+def planner(f3, F3, Fd3, K_r, K_u, path="exact", mask=MASK):
+    """(xi_a_dot, P_tot) of one planner sample; 3-vectors in W, rebase mode, tank off, the
+    modulation on the axes of ``mask``."""
     if path == "exact":
         corr0 = ca.DM.zeros(3, 3) if _sym(f3, F3, K_r, K_u) else np.zeros((3, 3))
-        out = _laws.planner_step(f3, F3, Fd3, corr0, 0.0, K_r, K_u, 0.0, mask=MASK, mode="rebase")
+        out = _laws.planner_step(f3, F3, Fd3, corr0, 0.0, K_r, K_u, 0.0, mask=mask, mode="rebase")
         return out[0], out[7]
     if path != "composed":
         raise ValueError(f"law path {path!r}: expected 'exact' or 'composed'")
-    Lambda_R = _laws.robust_term(F3, Fd3, K_r, MASK)
+    Lambda_R = _laws.robust_term(F3, Fd3, K_r, mask)
     Xi = _laws.potential_factor(F3, Fd3)
     dL = _laws.learning_step(F3, Fd3, f3)
-    Lam = _laws.mask_potential(Xi + K_u * dL, MASK)
+    Lam = _laws.mask_potential(Xi + K_u * dL, mask)
     _, _, P_tot = _laws.passivity_observer(Lam, f3, Lambda_R, F3, Fd3)
     return _laws.adaptive_ds(Lam, f3, Lambda_R), P_tot

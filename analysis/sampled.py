@@ -56,14 +56,14 @@ def mass_matrix(cfg) -> np.ndarray:
     return cfg.mass * np.eye(2)
 
 
-def layout(cfg, master: str) -> dict[str, slice]:
+def layout(plant: str, filt: bool, master: str) -> dict[str, slice]:
     """Slices of the map's state ``z``: p, v (m, m/s), F_f (N, with the low-pass), xi_a (m),
     phi_prev (m/s, torque mode) and the command the plant holds (Jacobi)."""
     names = [("p", 2), ("v", 2)]
-    if cfg.cutoff > 0:
+    if filt:
         names.append(("F_f", 2))
     names.append(("xi", 2))
-    torque = cfg.plant == "torque"
+    torque = plant == "torque"
     if torque:
         names.append(("phi_prev", 2))
     if master == "jacobi":
@@ -123,11 +123,7 @@ def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_i
     planner's command ``(xi_a_k, phi_k)`` (ideal mode). Every base step has the same form, so the
     period's Jacobian is a product of a few matrices whatever N is (:func:`loop_matrix`).
     """
-    class _C:   # the structure fields layout() reads
-        pass
-    c = _C()
-    c.cutoff, c.plant = (1.0 if filt else 0.0), plant
-    L = layout(c, master)
+    L = layout(plant, filt, master)
     torque, jac = plant == "torque", master == "jacobi"
     nc = 2 if torque else 4
     z = ca.SX.sym("z", L["n"])
@@ -244,7 +240,7 @@ def _structure(cfg, master: str, H: float):
 def equilibrium_state(lin, master: str) -> np.ndarray:
     """The map's state at the equilibrium of :func:`analysis.model.linearise`."""
     cfg = lin.cfg
-    L = layout(cfg, master)
+    L = layout(cfg.plant, cfg.cutoff > 0, master)
     z = np.zeros(L["n"])
     z[L["p"]] = lin.x_eq[0:2]
     z[L["v"]] = lin.x_eq[2:4]

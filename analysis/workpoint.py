@@ -211,14 +211,6 @@ def working_point(data: dict, file: str, F_d: float, K_r: float) -> WorkingPoint
     return best
 
 
-def tangent_of(normal: np.ndarray) -> np.ndarray:
-    """Unit tangent perpendicular to the normal in the plane of the motion (the reduced x axis):
-    the x-y plane for a horizontal normal (planar fields), else the x-z plane."""
-    n = np.asarray(normal, float)
-    t = np.array([-n[1], n[0], 0.0]) if abs(n[2]) < 1e-9 else np.array([n[2], 0.0, -n[0]])
-    return t / np.linalg.norm(t)
-
-
 @lru_cache(maxsize=32)
 def _panda_pose(point: tuple, q_start: tuple, tool: tuple) -> tuple:
     """``(q, M(q), R_d)``: joints placing the tip at ``point`` (m, W) in the start orientation, the
