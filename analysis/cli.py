@@ -35,3 +35,9 @@ def register(app: typer.Typer) -> None:
                        f"{'stable' if res['stable'][m] else 'UNSTABLE'}) at K_r = {res['config']['K_r']} m/(N s), "
                        f"critical K_r {'none found' if kc is None else f'{kc:.4g} m/(N s)'}, "
                        f"critical H {'none found' if hc is None else f'{hc:.4g} s'}")
+            fc = (res.get("first_contact") or {}).get(m)
+            if fc:
+                k = fc["critical_K_r"]
+                typer.echo(f"{m}: first contact through the torque-rate limit "
+                           f"{'RINGS' if fc['rings'] else 'settles'} at K_r = {res['config']['K_r']} m/(N s), "
+                           f"critical K_r {'none found' if k is None else f'{k:.4g} m/(N s)'}")

@@ -55,6 +55,10 @@ class StabilityConfig:
     blf: tuple = ()                   # (gamma_t, gamma_n, delta1_t, delta1_n, delta_p_t, delta_p_n, delta_r_t, delta_r_n, eps); () = Table I
     working_point: tuple = ()         # how the scenario's geometry was reduced (text lines)
     tilt: float = 0.0                 # rad, outward normal (sin tilt, cos tilt) in the (x, z) plane; 0 = z
+    joint_frame: tuple = ()           # torque plant: the tip's W x, z Jacobian rows (2x7, m/rad) and M(q) (7x7, kg m^2) at the working pose
+    torque_rate: tuple = ()           # N m/s, the controller's joint torque-rate bound (7); () = no rate limit
+    force_ramp: float = 0.0           # s, F_d ramped in from 0 over this time after first contact (force.ramp_time)
+    speed_max: float = 0.0            # m/s, bound of the planner's output speed (ds.speed_max); 0 = none
 
     def with_(self, **kw) -> "StabilityConfig":
         return replace(self, **kw)
@@ -101,8 +105,8 @@ def _torque_frame(C: dict, P: dict, wp) -> dict:
     Panda's task inertia there."""
     from analysis import workpoint
 
-    return {"tilt": workpoint.tilt_in(workpoint.PLANE_XZ, wp.normal),
-            "mass_matrix": workpoint.panda_inertia_2d(C, P, wp)}
+    mass, frame = workpoint.panda_frame_2d(C, P, wp)
+    return {"tilt": workpoint.tilt_in(workpoint.PLANE_XZ, wp.normal), "mass_matrix": mass, "joint_frame": frame}
 
 
 def _torque_point(cfg: StabilityConfig, data: dict, file: str, wp, lines: list):
@@ -161,7 +165,7 @@ def _cache_key(data: dict) -> str | None:
 def _from_dict(d: dict) -> StabilityConfig:
     d = dict(d)
     d["gain_sets"] = tuple(tuple(g) for g in d["gain_sets"])
-    for k in ("mass_matrix", "blf", "working_point"):
+    for k in ("mass_matrix", "blf", "working_point", "joint_frame", "torque_rate"):
         d[k] = tuple(d[k])
     return StabilityConfig(**d)
 
@@ -224,7 +228,9 @@ def reduce_scenario(data: dict, file: str) -> StabilityConfig:
                   servo_stiffness=float(_get(P, "servo.stiffness", base.servo_stiffness)),
                   servo_damping=float(_get(P, "servo.damping", base.servo_damping)),
                   K_r=float(_get(C, "adapt.K_r", base.K_r)), K_u=float(_get(C, "adapt.K_u", base.K_u)),
-                  cutoff=float(_get(P, "sensor.cutoff", base.cutoff)))
+                  cutoff=float(_get(P, "sensor.cutoff", base.cutoff)),
+                  force_ramp=float(_get(C, "force.ramp_time", base.force_ramp)),
+                  speed_max=float(_get(C, "ds.speed_max", base.speed_max)))
         if kw["cutoff"] < 0:
             raise InputError(f"{file}: sensor.cutoff {kw['cutoff']} must be >= 0 (0 = off)")
         setpoints = [float(x) for x in str(_get(C, "force.setpoints", base.F_d)).split(",") if x.strip()]
@@ -264,6 +270,10 @@ def reduce_scenario(data: dict, file: str) -> StabilityConfig:
                 kw.update(stiffness=wp.stiffness, exponent=wp.exponent, damping=wp.damping,
                           F_d=wp.F_d, Q=wp.Q, target_depth=wp.target_depth)
             kw.update(_torque_frame(C, P, wp))
+            rs = float(_get(C, "limits.rate_scale", workpoint.controller_default("limits.rate_scale")))
+            if rs > 0:
+                from robots.panda import LIMITS
+                kw["torque_rate"] = tuple(rs * float(r) for r in LIMITS["tau_rate_max"])
             inner = float(_get(C, "controller.inner_rate", 1000.0))
             if "base_step" in kw and abs(inner * kw["base_step"] - 1.0) > 1e-9:
                 raise InputError(f"{file}: controller.inner_rate {inner:g} Hz: the analysis models the torque "

@@ -13,8 +13,14 @@ contact geometry), linearises it once and returns plain JSON data:
     :func:`analysis.margins.gain_margin`: the factor on the controller's sampled-force input at
     which the spectral radius reaches 1 (> 1 stable, < 1 unstable; null: above ``gain_margin_max``).
 ``critical_K_r_m_per_Ns``, ``K_r_margin``
-    :func:`analysis.maps.critical_value` on K_r (m/(N s)) and its ratio to the run's K_r (null: no
-    loss of stability up to ``K_r_search_max_m_per_Ns``).
+    the K_r (m/(N s)) from which the loop is predicted to ring, and its ratio to the run's K_r
+    (null: no loss of stability up to ``K_r_search_max_m_per_Ns``): the smaller of the two below.
+``small_signal_critical_K_r_m_per_Ns``
+    :func:`analysis.maps.critical_value` on K_r: where the linearised loop loses stability.
+``first_contact_rings``, ``first_contact_critical_K_r_m_per_Ns``
+    torque loop with a torque-rate limit only (else null): whether the reduced loop simulated from
+    first contact through the rate limit still rings at the end (:mod:`analysis.transient`), and
+    the smallest K_r at which it does. ``stable`` is then ``spectral_radius < 1`` and not ringing.
 
 A scenario whose components are not the project's plant and controller blocks gets
 ``{"applicable": false, "reason": ...}``. Results are cached per reduced configuration, so the runs
@@ -76,14 +82,19 @@ def _summary(p: dict) -> str:
     kc = (g(p["critical_K_r_m_per_Ns"], " m/(N s)") if p["critical_K_r_m_per_Ns"] is not None
           else f"> {p['K_r_search_max_m_per_Ns']:.4g} m/(N s)")
     km = f", K_r margin {g(p['K_r_margin'])}" if p["K_r_margin"] is not None else ""
-    return (f"{p['master']}, H = {p['step_size_s']:g} s: spectral radius {p['spectral_radius']:.6f} "
-            f"({'stable' if p['stable'] else 'UNSTABLE'}), gain margin {gm}, critical K_r {kc} "
-            f"(K_r = {p['K_r_m_per_Ns']:g} m/(N s){km})")
+    small = p["spectral_radius"] < 1.0
+    out = (f"{p['master']}, H = {p['step_size_s']:g} s: spectral radius {p['spectral_radius']:.6f} "
+           f"({'stable' if small else 'UNSTABLE'}), gain margin {gm}")
+    if p.get("first_contact_rings") is not None:
+        out += (f"; first contact through the torque-rate limit: "
+                f"{'RINGS' if p['first_contact_rings'] else 'settles'}")
+    return out + f", critical K_r {kc} (K_r = {p['K_r_m_per_Ns']:g} m/(N s){km})"
 
 
 @lru_cache(maxsize=256)
 def predict_config(cfg) -> dict:
     """The prediction at the reduced configuration ``cfg`` (:class:`analysis.config.StabilityConfig`)."""
+    from analysis import transient
     from analysis.maps import critical_value
     from analysis.margins import gain_margin
     from analysis.model import discrete_loop, linearise, spectral_radius
@@ -95,28 +106,34 @@ def predict_config(cfg) -> dict:
     rho = spectral_radius(discrete_loop(lin, master=cfg.master))
     gm = gain_margin(lin, master=cfg.master, hi=GAIN_MARGIN_MAX)
     k_hi = K_R_SEARCH_FACTOR * cfg.K_r if cfg.K_r > 0 else K_R_SEARCH_FACTOR
-    kc = critical_value(cfg, "K_r", cfg.master, hi=k_hi)
+    k_small = critical_value(cfg, "K_r", cfg.master, hi=k_hi)
     p = {"applicable": True, "model": cfg.plant, "master": cfg.master,
          "step_size_s": float(cfg.step_size), "spectral_radius": _num(rho), "stable": bool(rho < 1.0),
          "gain_margin": None if gm is None else float(gm),
          "K_r_m_per_Ns": float(cfg.K_r),
-         "critical_K_r_m_per_Ns": None if kc is None else float(kc),
-         "K_r_margin": None if kc is None or cfg.K_r <= 0 else float(kc) / float(cfg.K_r),
+         "small_signal_critical_K_r_m_per_Ns": None if k_small is None else float(k_small),
+         "first_contact_rings": None, "first_contact_critical_K_r_m_per_Ns": None,
          "K_r_search_max_m_per_Ns": float(k_hi),
          "F_d_N": float(cfg.F_d), "penetration_m": float(lin.d_eq), "k_eff_N_per_m": float(lin.k_eff),
          "F_T_cutoff_Hz": float(cfg.cutoff)}
     if p["spectral_radius"] is None:
-        p["spectral_radius"], p["stable"] = None, False
+        p.update(spectral_radius=None, stable=False, critical_K_r_m_per_Ns=p["small_signal_critical_K_r_m_per_Ns"],
+                 K_r_margin=None)
         p["summary"] = f"{cfg.master}, H = {cfg.step_size:g} s: spectral radius not finite (UNSTABLE)"
         return p
-    p["summary"] = _summary(p)
-    if cfg.plant == "torque":
+    kc = k_small
+    if transient.applies(cfg):
         # docs/design.md, "Stability analysis of a scenario": the torque-rate limit the Panda meets
-        # at first contact sets its runs' boundary below the small-signal one
-        p["note"] = ("torque loop on the Panda: the small-signal margin; a transient that meets the "
-                     "torque-rate limit (first contact) can ring at lower gains (liver-scan runs ring "
-                     "from K_r 0.25 m/(N s)): treat the margin as an upper bound")
-        p["summary"] += "; Panda torque loop: an upper bound, see docs/design.md"
+        # at first contact sets the boundary of its runs below the small-signal one
+        p["first_contact_rings"] = bool(transient.rings(cfg))
+        k_fc = transient.critical_K_r(cfg, hi=k_small if k_small is not None else k_hi)
+        p["first_contact_critical_K_r_m_per_Ns"] = None if k_fc is None else float(k_fc)
+        p["stable"] = p["stable"] and not p["first_contact_rings"]
+        if k_fc is not None:
+            kc = k_fc
+    p["critical_K_r_m_per_Ns"] = None if kc is None else float(kc)
+    p["K_r_margin"] = None if kc is None or cfg.K_r <= 0 else float(kc) / float(cfg.K_r)
+    p["summary"] = _summary(p)
     return p
 
 

@@ -12,6 +12,7 @@ from cosim.errors import InputError
 from cosim.scenario.overrides import split_assignment
 from analysis import laws
 from analysis.config import StabilityConfig
+from analysis import transient
 from analysis.maps import AXES, boundary, critical_value, grid_map, radius
 from analysis.model import analyse
 from analysis.passivity import analyse_ports
@@ -84,6 +85,11 @@ def run_study(cfg: StabilityConfig, grids: list[GridSpec] | None = None, master:
     for m in MASTERS:
         crit["K_r"][m] = critical_value(cfg, "K_r", m, hi=1e3)
         crit["step_size_s"][m] = critical_value(cfg, "H", m, hi=10.0)
+    first_contact = None
+    if transient.applies(cfg):
+        first_contact = {m: {"rings": transient.rings(cfg, m),
+                             "critical_K_r": transient.critical_K_r(cfg, m, hi=crit["K_r"][m])}
+                         for m in MASTERS}
     gains = []
     for K_r, K_u in cfg.gain_sets:
         g = {"K_r": K_r, "K_u": K_u}
@@ -145,12 +151,16 @@ def run_study(cfg: StabilityConfig, grids: list[GridSpec] | None = None, master:
         "spectral_radius": {m: base[f"spectral_radius_{m}"] for m in MASTERS},
         "stable": {m: bool(base[f"spectral_radius_{m}"] < 1.0) for m in MASTERS},
         "critical": crit,
+        "first_contact": first_contact,
         "gain_sets": gains,
         "passivity": ports,
         "maps": maps,
         "notes": {
             "critical": "the working point's boundary: from the configured value, the nearest value at which the "
                         "sampled loop's stability changes (spectral radius crosses 1); null = stable up to the scan limit",
+            "first_contact": "torque loop with a torque-rate limit: the reduced loop simulated from first contact "
+                             "through the rate limit (analysis/transient.py); critical_K_r = the smallest K_r at which it "
+                             "still rings at the end (m/(N s)); null = not modelled",
             "spectral_radius": "of the sampled closed loop at the scenario's step; includes the tangential DS mode "
                                "1 - 2 Q H (ideal) which bounds it below 1 even far from the boundary",
             "passivity": "nu = min over omega of lambda_min((G + G^H)/2), input F_e (N), output the conjugate velocity (m/s); "
@@ -251,7 +261,10 @@ def write(result: dict, out: Path) -> tuple[Path, Path]:
     ports = [(m, p, f"{v['nu']:.4g}", f"{v['nu_normal']:.4g}", v["passive"])
              for m in MASTERS for p, v in result["passivity"][m].items()]
     cfg = result["config"]
-    doc = render_page("stability.html.j2", f"Stability: {result['scenario']}", r=result,
+    fc = result.get("first_contact")
+    first = [(m, "rings" if fc[m]["rings"] else "settles", _quantity(fc[m]["critical_K_r"], "m/(N s)"))
+             for m in MASTERS] if fc else []
+    doc = render_page("stability.html.j2", f"Stability: {result['scenario']}", r=result, first_contact=first,
                       sensor_filter=str(result["model"].get("sensor_filter")), masters=MASTERS,
                       sampled=sampled, gains=gains, ports=ports, figures=figs,
                       gains_own=f"K_r = {cfg['K_r']:g} m/(N s), K_u = {cfg['K_u']:g} m s/N")

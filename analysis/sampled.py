@@ -56,9 +56,10 @@ def mass_matrix(cfg) -> np.ndarray:
     return cfg.mass * np.eye(2)
 
 
-def layout(plant: str, filt: bool, master: str) -> dict[str, slice]:
+def layout(plant: str, filt: bool, master: str, clip: bool = False) -> dict[str, slice]:
     """Slices of the map's state ``z``: p, v (m, m/s), F_f (N, with the low-pass), xi_a (m),
-    phi_prev (m/s, torque mode) and the command the plant holds (Jacobi)."""
+    phi_prev (m/s, torque mode), the joint torques of the last inner sample (N m, torque mode with
+    the rate limit: :func:`_pieces` ``clip``) and the command the plant holds (Jacobi)."""
     names = [("p", 2), ("v", 2)]
     if filt:
         names.append(("F_f", 2))
@@ -66,6 +67,8 @@ def layout(plant: str, filt: bool, master: str) -> dict[str, slice]:
     torque = plant == "torque"
     if torque:
         names.append(("phi_prev", 2))
+    if torque and clip:
+        names.append(("tau", 7))
     if master == "jacobi":
         names.append(("u_held", 2 if torque else 4))
     out, i = {}, 0
@@ -112,19 +115,39 @@ class _Steps(NamedTuple):
     at: ca.Function         # (z, P, kf, tp) -> all of the above with every piece at w0 = sample(z)
 
 
+def _rate_clip(cmd, tau, clip: tuple, h):
+    """The task force the controller's rate-limited joint torques apply, and those torques (N m).
+
+    ``clip = (J, M, rate)``: the tip's W x and z rows of the Jacobian at the working pose (2x7,
+    m/rad), the arm's mass matrix there (7x7, kg m^2) and the joints' torque-rate bound (7, N m/s,
+    ``limits.rate_scale tau_rate_max``). The demand ``J^T cmd`` moves at most ``rate h`` from the
+    last sample's ``tau`` (controller/block.py :func:`actuator_limits`); the clipped torques act on
+    the tip as the force ``(J M^-1 J^T)^-1 J M^-1 tau`` (``cmd`` itself while nothing clips)."""
+    J = ca.DM(np.array(clip[0:14]).reshape(2, 7))
+    JMi = ca.mtimes(J, ca.DM(np.linalg.inv(np.array(clip[14:63]).reshape(7, 7))))
+    G = ca.mtimes(ca.inv(ca.mtimes(JMi, J.T)), JMi)
+    d = ca.DM(np.array(clip[63:70])) * h
+    tau_c = ca.fmin(ca.fmax(ca.mtimes(J.T, cmd), tau - d), tau + d)
+    return ca.mtimes(G, tau_c), tau_c
+
+
 @lru_cache(maxsize=64)
 def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_input: str,
-            path: str) -> _Steps:
+            path: str, clip: tuple = (), speed_max: float = 0.0) -> _Steps:
     """The planner sample, one base step and the period's end, built once per structure.
 
-    Inner state ``w = (p, v, [F_f], xi_ref, phi, [xa_ddot], [u_held], [cmd])``: the plant, the
-    reference ``xi_a_k + (t - t_k) phi_k`` advancing by ``h phi`` per base step, the planner's rate
-    (and its difference quotient, torque mode), the command the plant holds (Jacobi) and the
-    planner's command ``(xi_a_k, phi_k)`` (ideal mode). Every base step has the same form, so the
-    period's Jacobian is a product of a few matrices whatever N is (:func:`loop_matrix`).
+    Inner state ``w = (p, v, [F_f], xi_ref, phi, [xa_ddot], [tau], [u_held], [cmd])``: the plant,
+    the reference ``xi_a_k + (t - t_k) phi_k`` advancing by ``h phi`` per base step, the planner's
+    rate (and its difference quotient, torque mode), the joint torques of the last inner sample
+    (torque mode with the rate limit ``clip``, :func:`_rate_clip`; the planner's output then bounded
+    to ``speed_max`` m/s as the block bounds it, 0 = not), the command the plant holds
+    (Jacobi) and the planner's command ``(xi_a_k, phi_k)`` (ideal mode). Every base step has the
+    same form, so the period's Jacobian is a product of a few matrices whatever N is
+    (:func:`loop_matrix`).
     """
-    L = layout(plant, filt, master)
     torque, jac = plant == "torque", master == "jacobi"
+    clip = clip if torque else ()
+    L = layout(plant, filt, master, bool(clip))
     nc = 2 if torque else 4
     z = ca.SX.sym("z", L["n"])
     P = ca.SX.sym("P", len(PARAM_NAMES))
@@ -144,7 +167,8 @@ def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_i
 
     # inner state layout
     names = [("p", 2), ("v", 2)] + ([("F_f", 2)] if filt else []) + [("xi_ref", 2), ("phi", 2)] \
-        + ([("xa_ddot", 2)] if torque else []) + ([("u_held", nc)] if jac else []) \
+        + ([("xa_ddot", 2)] if torque else []) + ([("tau", 7)] if clip else []) \
+        + ([("u_held", nc)] if jac else []) \
         + ([] if torque else [("cmd", 4)])
     W, i = {}, 0
     for nm, m in names:
@@ -160,11 +184,17 @@ def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_i
     Ff = z[L["F_f"]] if filt else None
     y = ca.vertcat(meas(p, v, Ff), p, v)
     phi = controller_rate(xi, y, P, ds_input, path)
+    if clip and speed_max > 0:
+        from controller.laws import speed_limit
+
+        phi = laws.to2(speed_limit(laws.to3(phi), speed_max))
     w0 = {"p": p, "v": v, "xi_ref": xi, "phi": phi}
     if filt:
         w0["F_f"] = Ff
     if torque:
         w0["xa_ddot"] = (phi - z[L["phi_prev"]]) / H
+    if clip:
+        w0["tau"] = z[L["tau"]]
     if jac:
         w0["u_held"] = z[L["u_held"]]
     if not torque:
@@ -178,6 +208,8 @@ def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_i
         Ff = w[W["F_f"]] if filt else None
         if torque:
             cmd_new = _blf_force(p, v, xr, ph, w[W["xa_ddot"]], meas(p, v, Ff), gains)
+            if clip:
+                cmd_new, tau_c = _rate_clip(cmd_new, w[W["tau"]], clip, h)
         else:
             cmd_new = w[W["cmd"]]
         cmd = w[W["u_held"]] if jac else cmd_new
@@ -199,6 +231,8 @@ def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_i
             out["F_f"] = Ff + alpha * (F_e(pn, vn) - Ff)
         if torque:
             out["xa_ddot"] = w[W["xa_ddot"]]
+        if clip:
+            out["tau"] = tau_c
         if jac:
             out["u_held"] = cmd_new
         if not torque:
@@ -211,7 +245,8 @@ def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_i
     # the end of the period: the map's state again (xi_ref has advanced to xi_a_k + H phi_k)
     w = ca.SX.sym("w", n_w)
     parts = [w[W["p"]], w[W["v"]]] + ([w[W["F_f"]]] if filt else []) + [w[W["xi_ref"]]] \
-        + ([w[W["phi"]]] if torque else []) + ([w[W["u_held"]]] if jac else [])
+        + ([w[W["phi"]]] if torque else []) + ([w[W["tau"]]] if clip else []) \
+        + ([w[W["u_held"]]] if jac else [])
     zn = ca.vertcat(*parts)
     end = ca.Function("end", [w, z], [zn, ca.jacobian(zn, w), ca.jacobian(zn, z)])
     # every piece at w0 = sample(z), in one call (at an equilibrium every base step starts there)

@@ -262,16 +262,26 @@ def arm_point(C: dict, P: dict, wp: WorkingPoint) -> tuple:
 
 
 @lru_cache(maxsize=32)
-def _panda_inertia(point: tuple, q_start: tuple, tool: tuple) -> tuple:
-    """Translational task inertia (kg, W) of the Panda with the tip at ``point`` (m, W), the probe
-    held in the start orientation: ``(J_v M^-1 J_v^T)^-1`` at the joints of :func:`_panda_pose`
-    (the orientation hold is soft, so the tip feels the arm with its rotation free)."""
+def _panda_tip(point: tuple, q_start: tuple, tool: tuple) -> tuple:
+    """``(M, J_v)`` with the tip at ``point`` (m, W), the probe held in the start orientation
+    (:func:`_panda_pose`): the joint-space mass matrix (7x7, kg m^2) and the tip's translational
+    Jacobian (3x7, m/rad, W)."""
     from robots import panda as rp
 
     q, M, _ = _panda_pose(point, q_start, tool)
     Jv = np.array(rp.jacobian(np.array(q), np.array(tool, float)), float)[0:3]
-    Lam = np.linalg.inv(Jv @ np.linalg.solve(np.array(M).reshape(7, 7), Jv.T))
-    return tuple(Lam.ravel().tolist())
+    return np.array(M, float).reshape(7, 7), Jv
+
+
+def _task_inertia(M: np.ndarray, Jv: np.ndarray) -> np.ndarray:
+    """``(J_v M^-1 J_v^T)^-1`` (kg, W): the orientation hold is soft, so the tip feels the arm with
+    its rotation free."""
+    return np.linalg.inv(Jv @ np.linalg.solve(M, Jv.T))
+
+
+def _panda_inertia(point: tuple, q_start: tuple, tool: tuple) -> tuple:
+    """Translational task inertia (kg, W) of the Panda with the tip at ``point`` (m, W)."""
+    return tuple(_task_inertia(*_panda_tip(point, q_start, tool)).ravel().tolist())
 
 
 #: the reduced model's plane for the torque plant: W's x (the reduced x) and z (the reduced z),
@@ -285,15 +295,23 @@ def tilt_in(plane: np.ndarray, normal: np.ndarray) -> float:
     return float(math.atan2(nx, nz))
 
 
-def panda_inertia_2d(C: dict, P: dict, wp: WorkingPoint, plane: np.ndarray = PLANE_XZ) -> tuple:
-    """``(m_xx, m_xz, m_zz)`` (kg): the task inertia in the reduced plane (columns of ``plane``,
-    W) with the motion out of the plane held (``B^T Lambda B``): the tan-BLF holds that axis with
-    the same stiff velocity loop as the other two, so it does not move freely under in-plane forces."""
-    q = tuple(_vec(C, "robot.q_start", _vec(P, "robot.q_start", _CDEF["robot.q_start"])))
+def controller_default(name: str):
+    """The controller block's default of parameter ``name`` (controller/parameters.py)."""
+    return _CDEF[name]
+
+
+def panda_frame_2d(C: dict, P: dict, wp: WorkingPoint, plane: np.ndarray = PLANE_XZ) -> tuple:
+    """``((m_xx, m_xz, m_zz), J + M)`` at the working pose: the task inertia (kg) in the reduced
+    plane (columns of ``plane``, W) with the motion out of the plane held (``B^T Lambda B``: the
+    tan-BLF holds that axis with the same stiff velocity loop as the other two, so it does not move
+    freely under in-plane forces), and the plane's rows of the tip's Jacobian (2x7, m/rad) followed
+    by the joint-space mass matrix (7x7, kg m^2), flattened: what the torque-rate limit acts through."""
+    q0 = tuple(_vec(C, "robot.q_start", _vec(P, "robot.q_start", _CDEF["robot.q_start"])))
     tool = tuple(_vec(C, "robot.tool_offset", _CDEF["robot.tool_offset"]))
-    Lam = np.array(_panda_inertia(tuple(float(x) for x in wp.point), q, tool)).reshape(3, 3)
-    M2 = plane.T @ Lam @ plane
-    return float(M2[0, 0]), float(0.5 * (M2[0, 1] + M2[1, 0])), float(M2[1, 1])
+    M, Jv = _panda_tip(tuple(float(x) for x in wp.point), q0, tool)
+    M2 = plane.T @ _task_inertia(M, Jv) @ plane
+    frame = tuple((plane.T @ Jv).ravel().tolist()) + tuple(M.ravel().tolist())
+    return (float(M2[0, 0]), float(0.5 * (M2[0, 1] + M2[1, 0])), float(M2[1, 1])), frame
 
 
 def blf_2d(C: dict, axes: tuple = (0, 2)) -> tuple:

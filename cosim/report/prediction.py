@@ -82,8 +82,14 @@ def panel(metrics: dict | None, scenario: dict | None = None) -> dict[str, Any] 
                   else "beyond the search range"),
                  ("critical K_r", _g(kc, "m/(N s)") if kc is not None else
                   f"none up to {_g(pred.get('K_r_search_max_m_per_Ns'), 'm/(N s)')}"),
-                 ("K_r margin", _g(pred.get("K_r_margin"))),
-                 ("verdict", "stable" if stable else "unstable")]
+                 ("K_r margin", _g(pred.get("K_r_margin")))]
+    if pred.get("first_contact_rings") is not None:
+        kf, ks = pred.get("first_contact_critical_K_r_m_per_Ns"), pred.get("small_signal_critical_K_r_m_per_Ns")
+        predicted += [("critical K_r, small signal", _g(ks, "m/(N s)") if ks is not None else "none found"),
+                      ("first contact through the torque-rate limit",
+                       ("rings" if pred["first_contact_rings"] else "settles")
+                       + (f"; rings from K_r {_g(kf, 'm/(N s)')}" if kf is not None else ""))]
+    predicted.append(("verdict", "stable" if stable else "unstable"))
     note, agree = None, None
     if obs is not None:
         quiet = obs == QUIET

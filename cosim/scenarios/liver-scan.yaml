@@ -39,8 +39,8 @@
 #   damping makes the sampled force loop delayed velocity feedback (K_r c_eff = 1.5-3.5 > 1);
 #   unfiltered the reduced loop (`cosim stability liver-scan`, at first contact, 5 N) is unstable
 #   with K_r = 0.1 (spectral radius 1.56) and the run rings; with 4 Hz it is stable up to K_r 0.38
-#   by the model, while runs ring from K_r 0.25: the torque-rate limit clips the first contact (docs/design.md,
-#   Stability analysis of a scenario).
+#   in the small, and first contact through the torque-rate limit rings from K_r 0.226 by the model
+#   (runs: 0.226-0.230) (docs/design.md, Stability analysis of a scenario).
 #   Noise 0.05 N, drift 0.02 N/sqrt(s).
 # Full runs (`cosim run liver-scan [--set ...force.setpoints=3|7]`), 3 / 5 / 7 N: contact at 2.42 s,
 # sliding segment 3.56-11.0 s; force error over it RMS 0.026 / 0.024 / 0.023 N, max 0.070 / 0.073 /

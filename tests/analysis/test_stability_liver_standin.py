@@ -2,10 +2,9 @@
 stand-in for the arm (tests/support/arm_standin.py: a point mass with the Panda's task inertia
 driven by the controller block's own task force, on the scenario's tissue and sensor).
 
-The stand-in keeps what the reduced model describes and leaves out the torque-rate limit: on the
-Panda itself the contact's first sample steps the task force by tens of newtons, the torque-rate
-limit clips it, and the clipped loop rings from K_r 0.25 m/(N s), below the small-signal boundary
-(docs/design.md, Stability analysis of a scenario).
+The stand-in keeps what the small-signal model describes and leaves out the torque-rate limit; the
+Panda's own runs, which meet it at first contact, are checked against the first-contact prediction
+in tests/analysis/test_stability_liver_runs.py (docs/design.md, Stability analysis of a scenario).
 """
 import pytest
 import yaml
