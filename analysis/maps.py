@@ -32,18 +32,34 @@ def bisect_change(unstable, a: float, b: float, ua: bool, rtol: float) -> float:
     return 0.5 * (a + b)
 
 
-def critical_value(cfg: StabilityConfig, name: str, master: str | None = None, lo: float = 0.0,
-                   hi: float = 1e3, n_scan: int = 40, rtol: float = 1e-3) -> float | None:
-    """The boundary of the working point along parameter ``name``: the value nearest the
-    configured one at which the loop's stability changes.
+#: the scan's fixed grid: values 10^(i / CELLS_PER_DECADE), whatever the configured value
+CELLS_PER_DECADE = 8
 
-    Stable at the configured value: the smallest larger value in ``(value, hi]`` at which it loses
-    stability (None if it does not up to ``hi``). Unstable there: the largest smaller value in
-    ``[lo, value)`` at which it is stable (``lo`` if none). Either side is found on a geometric
-    grid, then bisected. Starting from the configured point (not from ``lo``) keeps a mode that is
-    only marginal in the limit ``value -> 0`` (e.g. the force loop's integrator at K_r = 0) from
-    being taken for the boundary.
-    """
+
+def _grid_above(v: float, hi: float) -> list[float]:
+    """Grid values in ``(v, hi)``, ascending, then ``hi``."""
+    i = math.floor(math.log10(v) * CELLS_PER_DECADE) + 1
+    out = []
+    while 10.0 ** (i / CELLS_PER_DECADE) < hi:
+        out.append(10.0 ** (i / CELLS_PER_DECADE))
+        i += 1
+    return out + [hi]
+
+
+def _grid_below(v: float, floor: float) -> list[float]:
+    """Grid values in ``(floor, v)``, descending, then ``floor``."""
+    i = math.ceil(math.log10(v) * CELLS_PER_DECADE) - 1
+    out = []
+    while 10.0 ** (i / CELLS_PER_DECADE) > floor:
+        out.append(10.0 ** (i / CELLS_PER_DECADE))
+        i -= 1
+    return out + [floor]
+
+
+def critical_search(cfg: StabilityConfig, name: str, master: str | None = None, lo: float = 0.0,
+                    hi: float = 1e3, rtol: float = 1e-3) -> tuple[float | None, bool]:
+    """:func:`critical_value` and whether the answer is the bisection of a whole grid cell, which
+    makes it the same for every configured value between the configured one and the boundary."""
     field = AXES.get(name, name)
     v0 = float(getattr(cfg, field))
 
@@ -57,18 +73,40 @@ def critical_value(cfg: StabilityConfig, name: str, master: str | None = None, l
         v0 = hi * 1e-6
     if not unstable(v0):
         prev = v0
-        for v in np.geomspace(v0, hi, n_scan)[1:]:
+        for v in _grid_above(v0, hi):
             if unstable(v):
-                return bisect(prev, v, False)
+                if v == hi:
+                    return bisect(prev, v, False), False
+                # the cell below v as the bracket when it starts stable: independent of v0
+                cell = 10.0 ** ((round(math.log10(v) * CELLS_PER_DECADE) - 1) / CELLS_PER_DECADE)
+                if cell >= prev or not unstable(cell):   # scanned stable, or below v0 and stable
+                    return bisect(cell, v, False), True
+                return bisect(prev, v, False), False
             prev = v
-        return None
+        return None, False
     floor = lo if lo > 0 else v0 * 1e-6
     prev = v0
-    for v in np.geomspace(v0, floor, n_scan)[1:]:
+    for v in _grid_below(v0, floor):
         if not unstable(v):
-            return bisect(v, prev, False)
+            return bisect(v, prev, False), False
         prev = v
-    return lo
+    return lo, False
+
+
+def critical_value(cfg: StabilityConfig, name: str, master: str | None = None, lo: float = 0.0,
+                   hi: float = 1e3, rtol: float = 1e-3) -> float | None:
+    """The boundary of the working point along parameter ``name``: the value nearest the
+    configured one at which the loop's stability changes.
+
+    Stable at the configured value: the smallest larger value in ``(value, hi]`` at which it loses
+    stability (None if it does not up to ``hi``). Unstable there: the largest smaller value in
+    ``[lo, value)`` at which it is stable (``lo`` if none). Either side is found on a fixed
+    geometric grid (``CELLS_PER_DECADE``), then the grid cell is bisected, so the same boundary
+    comes out to the last digit from any configured value below it. Starting from the configured
+    point (not from ``lo``) keeps a mode that is only marginal in the limit ``value -> 0`` (e.g.
+    the force loop's integrator at K_r = 0) from being taken for the boundary.
+    """
+    return critical_search(cfg, name, master, lo, hi, rtol)[0]
 
 
 def grid_map(cfg: StabilityConfig, xname: str, xs, yname: str, ys, master: str | None = None):

@@ -24,7 +24,8 @@ contact geometry), linearises it once and returns plain JSON data:
 
 A scenario whose components are not the project's plant and controller blocks gets
 ``{"applicable": false, "reason": ...}``. Results are cached per reduced configuration, so the runs
-of a sweep that share it linearise once per worker process.
+of a sweep that share it linearise once per worker process, and the K_r boundary is searched once
+for the runs of a K_r sweep that lie below it (it comes out the same from any of them).
 """
 from __future__ import annotations
 
@@ -91,11 +92,41 @@ def _summary(p: dict) -> str:
     return out + f", critical K_r {kc} (K_r = {p['K_r_m_per_Ns']:g} m/(N s){km})"
 
 
+#: per configuration without K_r and master: ``(K_r, boundary)`` of the searches made, each valid
+#: for every stable K_r in ``[K_r, boundary)`` (:func:`analysis.maps.critical_search`)
+_K_R_BOUNDARIES: dict = {}
+
+
+def _small_signal_critical_K_r(cfg, stable: bool, k_hi: float):
+    """:func:`analysis.maps.critical_value` on K_r up to ``k_hi``, remembered across the runs of a
+    process where the answer does not depend on the configured K_r (a K_r sweep searches once; the
+    value is the one a fresh process computes, to the last digit)."""
+    from analysis.maps import CELLS_PER_DECADE, critical_search
+
+    key = (cfg.with_(K_r=0.0, working_point=()), cfg.master)   # the description quotes K_r
+    top = 10.0 ** (1.0 / CELLS_PER_DECADE)          # a boundary's grid cell ends below b * top
+    if stable:
+        for k0, b in _K_R_BOUNDARIES.get(key, ()):
+            if k0 <= cfg.K_r < b and b * top < k_hi:
+                return b
+    kc, cell = critical_search(cfg, "K_r", cfg.master, hi=k_hi)
+    if stable and cell and kc is not None and len(_K_R_BOUNDARIES) < 256:
+        _K_R_BOUNDARIES.setdefault(key, []).append((float(cfg.K_r), kc))
+    return kc
+
+
+@lru_cache(maxsize=64)
+def _first_contact_critical_K_r(cfg, hi: float):
+    """:func:`analysis.transient.critical_K_r` below ``hi`` (``cfg`` without K_r: it does not enter)."""
+    from analysis import transient
+
+    return transient.critical_K_r(cfg, hi=hi)
+
+
 @lru_cache(maxsize=256)
 def predict_config(cfg) -> dict:
     """The prediction at the reduced configuration ``cfg`` (:class:`analysis.config.StabilityConfig`)."""
     from analysis import transient
-    from analysis.maps import critical_value
     from analysis.margins import gain_margin
     from analysis.model import discrete_loop, linearise, spectral_radius
 
@@ -106,7 +137,7 @@ def predict_config(cfg) -> dict:
     rho = spectral_radius(discrete_loop(lin, master=cfg.master))
     gm = gain_margin(lin, master=cfg.master, hi=GAIN_MARGIN_MAX)
     k_hi = K_R_SEARCH_FACTOR * cfg.K_r if cfg.K_r > 0 else K_R_SEARCH_FACTOR
-    k_small = critical_value(cfg, "K_r", cfg.master, hi=k_hi)
+    k_small = _small_signal_critical_K_r(cfg, bool(rho < 1.0), k_hi)
     p = {"applicable": True, "model": cfg.plant, "master": cfg.master,
          "step_size_s": float(cfg.step_size), "spectral_radius": _num(rho), "stable": bool(rho < 1.0),
          "gain_margin": None if gm is None else float(gm),
@@ -126,7 +157,7 @@ def predict_config(cfg) -> dict:
         # docs/design.md, "Stability analysis of a scenario": the torque-rate limit the Panda meets
         # at first contact sets the boundary of its runs below the small-signal one
         p["first_contact_rings"] = bool(transient.rings(cfg))
-        k_fc = transient.critical_K_r(cfg, hi=k_small if k_small is not None else k_hi)
+        k_fc = _first_contact_critical_K_r(cfg.with_(K_r=0.0, working_point=()), k_small if k_small is not None else k_hi)
         p["first_contact_critical_K_r_m_per_Ns"] = None if k_fc is None else float(k_fc)
         p["stable"] = p["stable"] and not p["first_contact_rings"]
         if k_fc is not None:
