@@ -168,6 +168,37 @@ def predict_config(cfg) -> dict:
     return p
 
 
+def _predict_cached(cfg) -> dict:
+    """:func:`predict_config`, remembered on disk (``cosim.codegen.cache_dir("stability")``) per
+    reduced configuration and analysis code: a fresh process would compute the same answer, and
+    the torque loop's first-contact search costs about a second."""
+    import hashlib
+    import json
+
+    from analysis.config import _SOURCES
+    from cosim.codegen import cache_dir, sources_digest
+    from cosim.results.atomic import write_atomic
+
+    try:
+        text = json.dumps(cfg.to_dict(), sort_keys=True)
+    except (TypeError, ValueError):
+        return predict_config(cfg)
+    key = hashlib.sha256((text + sources_digest(_SOURCES)).encode()).hexdigest()[:32]
+    path = cache_dir("stability") / f"prediction-{key}.json"
+    if path.is_file():
+        try:
+            return json.loads(path.read_text())
+        except (OSError, ValueError):
+            pass                    # unreadable: computed again and rewritten
+    p = predict_config(cfg)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(path, json.dumps(p))
+    except OSError:
+        pass                        # a read-only cache costs time, not results
+    return p
+
+
 def predict(data: dict, file: str) -> dict:
     """The ``cosim.predictors`` entry point: the resolved scenario ``data`` read from ``file``."""
     reason = not_modelled(data)
@@ -179,7 +210,7 @@ def predict(data: dict, file: str) -> dict:
         cfg = from_scenario(data, file)
     except InputError as exc:
         return {"applicable": False, "reason": str(exc)}
-    p = dict(predict_config(cfg))
+    p = dict(_predict_cached(cfg))
     if p.get("applicable") and ((data.get("experiment") or {}).get("adaptive") or {}).get("enabled"):
         p["note"] = "adaptive communication step: predicted at the nominal step"
     return p

@@ -64,12 +64,20 @@ def test_systems_the_analysis_does_not_model_are_not_applicable():
     assert AP.predict(d, f)["applicable"] is False
 
 
-def test_the_prediction_is_cached_per_reduced_configuration():
+def test_the_prediction_is_cached_per_reduced_configuration(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     AP.predict_config.cache_clear()
-    AP.predict(*_data("liver-scan"))
-    AP.predict(*_data("liver-scan", {"experiment.stop_time": 1.0}))   # same loop, other run length
+    first = AP.predict(*_data("liver-scan"))
+    again = AP.predict(*_data("liver-scan", {"experiment.stop_time": 1.0}))   # same loop, other run length
     info = AP.predict_config.cache_info()
-    assert (info.misses, info.hits) == (1, 1)
+    assert (info.misses, info.hits) == (1, 0)        # the second answer came from the disk cache
+    assert again == first and len(list((tmp_path / "cosim-tissue" / "stability").glob("prediction-*.json"))) == 1
+    AP.predict_config.cache_clear()
+    other = AP.predict(*_data("liver-scan", {"components.controller.parameters.adapt.K_r": 0.15}))
+    assert AP.predict_config.cache_info().misses == 1 and other["K_r_m_per_Ns"] == 0.15
+    AP.predict_config.cache_clear()
+    fresh = AP.predict_config(_cfg("liver-scan"))    # computed again: what the cache returned
+    assert {k: v for k, v in fresh.items()} == {k: v for k, v in first.items() if k in fresh}
 
 
 # -- the gain margin ---------------------------------------------------------------------------
