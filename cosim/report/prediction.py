@@ -96,9 +96,9 @@ def panel(metrics: dict | None, scenario: dict | None = None) -> dict[str, Any] 
         agree = stable == quiet
         if stable and not quiet:
             note = (f"predicted stable, but the run {obs} ({'; '.join(over)}): "
-                    "the linear model at the equilibrium does not describe what this run does")
+                    "the reduced model does not describe what this run does")
         elif not stable and quiet:
             note = ("predicted unstable, but the run shows no sustained oscillation in its window: "
-                    "the run may be too short, saturated, or the linear model too coarse")
+                    "the run may be too short, saturated, or the reduced model too coarse")
     return {"applicable": True, "stable": stable, "predicted": predicted, "observed": observed,
             "agree": agree, "note": note, "reason": None}
