@@ -267,9 +267,15 @@ _FAST_CACHE: dict = {}
 
 
 @functools.lru_cache(maxsize=None)
-def sources_digest(sources: tuple[str, ...]) -> str:
+def sources_digest(sources: Sequence[str | Path]) -> str:
     """Digest of what a compiled law depends on besides its key: the ``*.py`` files of the given
-    folders (or the given files) and the casadi/numpy/exudyn versions (cached per process)."""
+    folders (or the given files) and the casadi/numpy/exudyn versions, once per process (the
+    process runs the code it imported, whatever the files say later)."""
+    return _sources_digest(tuple(str(s) for s in sources))
+
+
+@functools.lru_cache(maxsize=64)
+def _sources_digest(sources: tuple[str, ...]) -> str:
     h = hashlib.sha1()
     for src in sources:
         src = Path(src)
