@@ -59,3 +59,13 @@ def test_every_quantity_has_its_unit(pages):
         for s in ("spectral radius (1)", "nu (m/(N s))", "nu, normal (m/(N s))", "K_u = ", " m s/N",
                   "d* = ", " N/m", " N s/m"):
             assert s in text, (sc, s)
+
+
+def test_the_torque_loop_page_shows_first_contact_through_the_rate_limit(pages):
+    """liver-scan (the Panda's torque loop with its rate limit) has the first-contact table, with
+    each master's verdict at the configured K_r and its critical K_r; case 1 (ideal tracking) not."""
+    text = _text(pages["liver-scan"])
+    assert "First contact through the torque-rate limit" in text
+    for m in ("gauss-seidel", "jacobi"):
+        assert re.search(rf"{m} settles 0\.\d+ m/\(N s\)", text), text[-800:]
+    assert "First contact" not in _text(pages["case1"])
