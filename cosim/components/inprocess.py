@@ -12,7 +12,10 @@ __all__ = ["BlockComponent"]
 
 
 class _BlockPort(list):
-    """Value references of a block port plus a prepared gather (``get(values) -> tuple``)."""
+    """Value references of a block port plus a prepared gather (``get(values) -> tuple``);
+    ``real_inputs``: every reference is a Real input of the block (set by :meth:`BlockComponent.real_port`)."""
+
+    real_inputs = False
 
     def __init__(self, vrs):
         super().__init__(vrs)
@@ -52,10 +55,26 @@ class BlockComponent(Component):
         self.set_boolean = b.set_boolean
         self.get_string = b.get_string
         self.set_string = b.set_string
-        self.write = b.set_real
 
     def real_port(self, vrs):
-        return _BlockPort(vrs)
+        port = _BlockPort(vrs)
+        var, n = self.block.variables, len(self.block.variables)
+        port.real_inputs = all(isinstance(i, int) and 0 <= i < n and var[i].causality == "input"
+                               and var[i].type == "Real" for i in port)
+        return port
+
+    def write(self, port, vals):
+        """``set_real(port, vals)``; a port of Real inputs (always settable) skips the per-value
+        reference check, and a NaN among the values still goes to ``set_real``'s error."""
+        if port.__class__ is _BlockPort and port.real_inputs:
+            xs = [float(x) for x in vals]
+            s = sum(xs)
+            if s == s and len(xs) == len(port):     # no NaN (NaN != NaN; +inf and -inf sum to NaN)
+                v = self.block.values
+                for i, x in zip(port, xs):
+                    v[i] = x
+                return
+        self.block.set_real(port, vals)
 
     def read(self, port):
         # a prepared port gathers with one C-level itemgetter (the block's values list may be
