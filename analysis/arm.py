@@ -30,7 +30,7 @@ from controller import ds as _ds
 from controller import panda as cpanda
 from robots import panda as rp
 
-from analysis.sampled import _rk4
+from analysis.sampled import _rk4, slices
 
 SUBSTEPS = 4
 
@@ -101,18 +101,10 @@ def _pieces(ap: ArmPoint, master: str, filt: bool):
 
     z_names = [("q", 7), ("qd", 7)] + ([("F_f", 3)] if filt else []) + [("xi", 3), ("phi_prev", 3)] \
         + ([("u_held", 7)] if jac else [])
-    Z, i = {}, 0
-    for nm, m in z_names:
-        Z[nm] = slice(i, i + m)
-        i += m
-    nz = i
+    Z, nz = slices(z_names)
     w_names = [("q", 7), ("qd", 7)] + ([("F_f", 3)] if filt else []) + [("xi_ref", 3), ("phi", 3), ("xa_ddot", 3)] \
         + ([("u_held", 7)] if jac else [])
-    W, i = {}, 0
-    for nm, m in w_names:
-        W[nm] = slice(i, i + m)
-        i += m
-    nw = i
+    W, nw = slices(w_names)
 
     z = ca.SX.sym("z", nz)
     q, qd = z[Z["q"]], z[Z["qd"]]

@@ -139,27 +139,52 @@ def _torque_point(cfg: StabilityConfig, data: dict, file: str, wp, lines: list):
     return best, lines[:1] + best.describe
 
 
-#: folders whose code the reduction depends on (the cache key of :func:`from_scenario`)
+#: folders whose code the reduction and the prediction depend on (part of :func:`disk_cached` keys)
 _SOURCES = tuple(str(Path(__file__).resolve().parents[1] / d) for d in ("analysis", "controller", "plant", "robots"))
 
 
-def _cache_key(data: dict) -> str | None:
-    """Digest of what :func:`from_scenario` reads, with the code it runs; None if not JSON."""
+def disk_cached(name: str, text: str | None, compute, dump=lambda v: v, load=lambda d: d):
+    """``compute()``, remembered on disk as ``cosim.codegen.cache_dir("stability")/<name>-<key>.json``
+    with ``key`` the digest of ``text`` and of the code the analysis runs (``_SOURCES``);
+    ``dump``/``load`` convert the value to and from JSON data. ``text`` None: not cached. An
+    unreadable entry is computed again and rewritten; a read-only cache costs time, not results."""
     import hashlib
     import json
 
-    from cosim.codegen import sources_digest
+    from cosim.codegen import cache_dir, sources_digest
+    from cosim.results.atomic import write_atomic
+
+    if text is None:
+        return compute()
+    key = hashlib.sha256((text + sources_digest(_SOURCES)).encode()).hexdigest()[:32]
+    path = cache_dir("stability") / f"{name}-{key}.json"
+    if path.is_file():
+        try:
+            return load(json.loads(path.read_text()))
+        except (OSError, ValueError, TypeError, KeyError):
+            pass
+    value = compute()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(path, json.dumps(dump(value)))
+    except OSError:
+        pass
+    return value
+
+
+def _cache_text(data: dict) -> str | None:
+    """What :func:`from_scenario` reads of a scenario, as JSON text; None if not JSON."""
+    import json
 
     comps = data.get("system", {}).get("components", {})
     keep = {n: {k: comps.get(n, {}).get(k) for k in ("block", "fmu", "parameters", "step_multiple")}
             for n in ("plant", "controller")}
     exp = data.get("experiment", {}) or {}
     try:
-        text = json.dumps([keep, {k: exp.get(k) for k in ("step_size", "master")}, data.get("name")],
+        return json.dumps([keep, {k: exp.get(k) for k in ("step_size", "master")}, data.get("name")],
                           sort_keys=True, default=str)
     except (TypeError, ValueError):
         return None
-    return hashlib.sha256((text + sources_digest(_SOURCES)).encode()).hexdigest()[:32]
 
 
 def _from_dict(d: dict) -> StabilityConfig:
@@ -171,29 +196,10 @@ def _from_dict(d: dict) -> StabilityConfig:
 
 
 def from_scenario(data: dict, file: str) -> StabilityConfig:
-    """:func:`reduce_scenario`, remembered on disk (the compiled-code cache folder,
-    ``cosim.codegen.cache_dir("stability")``): the torque plant's search for its working point
-    costs a second and a run asks for it before every start."""
-    import json
-
-    from cosim.codegen import cache_dir
-    from cosim.results.atomic import write_atomic
-
-    key = _cache_key(data)
-    path = cache_dir("stability") / f"{key}.json" if key else None
-    if path is not None and path.is_file():
-        try:
-            return _from_dict(json.loads(path.read_text()))
-        except (OSError, ValueError, TypeError, KeyError):
-            pass                    # unreadable: computed again and rewritten
-    cfg = reduce_scenario(data, file)
-    if path is not None:
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            write_atomic(path, json.dumps(cfg.to_dict()))
-        except OSError:
-            pass                    # a read-only cache costs time, not results
-    return cfg
+    """:func:`reduce_scenario`, remembered on disk (:func:`disk_cached`): the torque plant's search
+    for its working point costs a second and a run asks for it before every start."""
+    return disk_cached("reduction", _cache_text(data), lambda: reduce_scenario(data, file),
+                       dump=StabilityConfig.to_dict, load=_from_dict)
 
 
 def reduce_scenario(data: dict, file: str) -> StabilityConfig:

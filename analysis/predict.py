@@ -169,34 +169,18 @@ def predict_config(cfg) -> dict:
 
 
 def _predict_cached(cfg) -> dict:
-    """:func:`predict_config`, remembered on disk (``cosim.codegen.cache_dir("stability")``) per
-    reduced configuration and analysis code: a fresh process would compute the same answer, and
-    the torque loop's first-contact search costs about a second."""
-    import hashlib
+    """:func:`predict_config`, remembered on disk per reduced configuration and analysis code
+    (:func:`analysis.config.disk_cached`): a fresh process would compute the same answer, and the
+    torque loop's first-contact search costs about a second."""
     import json
 
-    from analysis.config import _SOURCES
-    from cosim.codegen import cache_dir, sources_digest
-    from cosim.results.atomic import write_atomic
+    from analysis.config import disk_cached
 
     try:
         text = json.dumps(cfg.to_dict(), sort_keys=True)
     except (TypeError, ValueError):
-        return predict_config(cfg)
-    key = hashlib.sha256((text + sources_digest(_SOURCES)).encode()).hexdigest()[:32]
-    path = cache_dir("stability") / f"prediction-{key}.json"
-    if path.is_file():
-        try:
-            return json.loads(path.read_text())
-        except (OSError, ValueError):
-            pass                    # unreadable: computed again and rewritten
-    p = predict_config(cfg)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write_atomic(path, json.dumps(p))
-    except OSError:
-        pass                        # a read-only cache costs time, not results
-    return p
+        text = None
+    return disk_cached("prediction", text, lambda: predict_config(cfg))
 
 
 def predict(data: dict, file: str) -> dict:

@@ -56,6 +56,15 @@ def mass_matrix(cfg) -> np.ndarray:
     return cfg.mass * np.eye(2)
 
 
+def slices(names) -> tuple[dict[str, slice], int]:
+    """Consecutive slices of a state vector laid out as ``[(name, size), ...]``, and its size."""
+    out, i = {}, 0
+    for n, k in names:
+        out[n] = slice(i, i + k)
+        i += k
+    return out, i
+
+
 def layout(plant: str, filt: bool, master: str, clip: bool = False) -> dict[str, slice]:
     """Slices of the map's state ``z``: p, v (m, m/s), F_f (N, with the low-pass), xi_a (m),
     phi_prev (m/s, torque mode), the joint torques of the last inner sample (N m, torque mode with
@@ -71,11 +80,8 @@ def layout(plant: str, filt: bool, master: str, clip: bool = False) -> dict[str,
         names.append(("tau", 7))
     if master == "jacobi":
         names.append(("u_held", 2 if torque else 4))
-    out, i = {}, 0
-    for n, k in names:
-        out[n] = slice(i, i + k)
-        i += k
-    out["n"] = i
+    out, n = slices(names)
+    out["n"] = n
     return out
 
 
@@ -170,11 +176,7 @@ def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_i
         + ([("xa_ddot", 2)] if torque else []) + ([("tau", 7)] if clip else []) \
         + ([("u_held", nc)] if jac else []) \
         + ([] if torque else [("cmd", 4)])
-    W, i = {}, 0
-    for nm, m in names:
-        W[nm] = slice(i, i + m)
-        i += m
-    n_w = i
+    W, n_w = slices(names)
 
     def pack(parts: dict):
         return ca.vertcat(*[parts[nm] for nm, _ in names])
@@ -260,16 +262,24 @@ def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_i
     return _Steps(sample, hold, arrive, end, n_w, at)
 
 
-def _structure(cfg, master: str, H: float):
-    """``(pieces, N, (h, H, alpha))`` for the period H (s) at the config's base step."""
+def _structure(cfg, master: str, H: float, clip: tuple = (), speed_max: float = 0.0):
+    """``(pieces, N, (h, H, alpha))`` for the period H (s) at the config's base step (``clip``,
+    ``speed_max``: :func:`_pieces`)."""
     h = float(cfg.base_step)
     N = max(1, int(round(H / h)))
     a = 2.0 * np.pi * cfg.cutoff if cfg.cutoff > 0 else 0.0
     alpha = float(1.0 - np.exp(-a * H / N)) if a else 0.0
     mass = tuple(mass_matrix(cfg).ravel().tolist()) if cfg.plant == "torque" else ()
     pieces = _pieces(cfg.plant, master, cfg.cutoff > 0, mass,
-                     blf_gains(cfg) if cfg.plant == "torque" else (), cfg.ds_input, "composed")
+                     blf_gains(cfg) if cfg.plant == "torque" else (), cfg.ds_input, "composed",
+                     clip, speed_max)
     return pieces, N, np.array([H / N, float(H), alpha])
+
+
+def arrival(master: str, N: int) -> int:
+    """The base step of a period at which a new command reaches the plant: 0 under Gauss-Seidel,
+    1 under Jacobi (the controller's output one base step late) when the period has two or more."""
+    return (1 if N >= 2 else 0) if master == "jacobi" else 0
 
 
 def equilibrium_state(lin, master: str) -> np.ndarray:
@@ -306,7 +316,7 @@ def loop_matrix(lin, H: float, master: str, force_gain: float = 1.0) -> np.ndarr
     kf = np.concatenate([[float(force_gain)], lin.y_eq[0:2]])
     w, dA, wh, S, wa, Sa, zn, dEw, dEz = (np.array(x) for x in pc.at(z, P, kf, tp))
     w = w.ravel()
-    a = (1 if N >= 2 else 0) if master == "jacobi" else 0
+    a = arrival(master, N)
     # at the equilibrium every piece returns its own state: the period returns to it
     res = max(float(np.max(np.abs(wh.ravel() - w))), float(np.max(np.abs(wa.ravel() - w))),
               float(np.max(np.abs(zn.ravel() - z))))

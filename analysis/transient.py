@@ -27,8 +27,9 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from analysis import sampled
+from analysis import laws, sampled
 from analysis.model import contact_force, controller_rate, linearise, normal_of, param_vector
+from controller.laws import speed_limit
 
 __all__ = ["SECONDS", "WINDOW", "RING_FRACTION", "DECAY", "applies", "force_trace", "rings", "critical_K_r"]
 
@@ -46,11 +47,12 @@ def applies(cfg) -> bool:
 
 
 @lru_cache(maxsize=16)
-def _simulator(cfg_structure: tuple, master: str, n_periods: int) -> ca.Function:
-    """``(z0, P, kf, tp) -> (z, F_n)`` over ``n_periods`` planner periods (columns: each period's end)."""
-    plant, filt, mass, gains, ds_input, clip, speed_max, N, a = cfg_structure
-    pc = sampled._pieces(plant, master, filt, mass, gains, ds_input, "composed", clip, speed_max)
+def _simulator(pc, plant: str, filt: bool, master: str, N: int, n_periods: int) -> ca.Function:
+    """``(z0, P, kf, tp) -> (z, F_n)`` over ``n_periods`` planner periods of ``N`` base steps
+    (columns: each period's end) from the pieces ``pc`` of :func:`analysis.sampled._pieces` with
+    the rate clip."""
     L = sampled.layout(plant, filt, master, True)
+    a = sampled.arrival(master, N)
     z = ca.SX.sym("z", L["n"])
     P = ca.SX.sym("P", pc.sample.size1_in(1))
     kf = ca.SX.sym("kf", 3)
@@ -80,9 +82,8 @@ def _start(cfg, master: str) -> np.ndarray:
         y = np.concatenate([np.zeros(2), z[L["p"]], phi])
         phi = np.array(controller_rate(ca.DM(z[L["xi"]]), ca.DM(y), ca.DM(P0), cfg.ds_input, "composed"),
                        float).ravel()
-        n = float(np.hypot(*phi))
-        if cfg.speed_max > 0 and n > cfg.speed_max:
-            phi = phi * (cfg.speed_max / n)
+        if cfg.speed_max > 0:
+            phi = laws.to2(speed_limit(laws.to3(phi), cfg.speed_max))
     z[L["v"]] = phi
     z[L["phi_prev"]] = phi
     return z
@@ -92,23 +93,17 @@ def force_trace(cfg, master: str | None = None, seconds: float = SECONDS) -> np.
     """The contact's normal force (N) at the end of each planner period after first contact, F_d
     ramped in over ``cfg.force_ramp`` (s)."""
     master = master or cfg.master
-    H, h = float(cfg.step_size), float(cfg.base_step)
-    N = max(1, int(round(H / h)))
-    a = (1 if N >= 2 else 0) if master == "jacobi" else 0
-    filt = cfg.cutoff > 0
-    mass = tuple(sampled.mass_matrix(cfg).ravel().tolist())
+    H = float(cfg.step_size)
     clip = tuple(cfg.joint_frame) + tuple(cfg.torque_rate)
+    pc, N, tp = sampled._structure(cfg, master, H, clip, float(cfg.speed_max))
     n_periods = int(round(seconds / H))
-    sim = _simulator((cfg.plant, filt, mass, sampled.blf_gains(cfg), cfg.ds_input, clip, float(cfg.speed_max), N, a),
-                     master, n_periods)
-    alpha = float(1.0 - np.exp(-2.0 * np.pi * cfg.cutoff * H / N)) if filt else 0.0
+    sim = _simulator(pc, cfg.plant, cfg.cutoff > 0, master, N, n_periods)
     F_star = cfg.F_d * np.asarray(normal_of(cfg.tilt), float)
     t = H * np.arange(n_periods)
     P = np.tile(param_vector(cfg)[:, None], (1, n_periods))
     ramp = float(cfg.force_ramp)
     P[5] = cfg.F_d * (np.minimum(1.0, t / ramp) if ramp > 0 else 1.0)
-    _, Fn = sim(_start(cfg, master), P, np.concatenate([[1.0], F_star]),
-                np.array([H / N, H, alpha]))
+    _, Fn = sim(_start(cfg, master), P, np.concatenate([[1.0], F_star]), tp)
     return np.array(Fn, float).ravel()
 
 
