@@ -14,10 +14,12 @@ from __future__ import annotations
 from types import SimpleNamespace
 from typing import Any
 
+import math
+
 import casadi as ca
 import numpy as np
 
-__all__ = ["ops", "is_symbolic", "NP", "CA", "to_numpy"]
+__all__ = ["ops", "scalar_ops", "is_symbolic", "NP", "CA", "PY", "to_numpy"]
 
 _CA_TYPES = (ca.SX, ca.MX, ca.DM)
 
@@ -99,6 +101,28 @@ CA = SimpleNamespace(
     solve=ca.solve,
     sum=ca.sum1,
 )
+
+
+def _py_if_else(c, a, b):
+    return a if c else b
+
+
+#: scalar laws on plain Python floats (math's functions; both values of an ``if_else`` are already
+#: computed, as in CasADi), for laws called many times per step where NumPy's per-call cost dominates
+PY = SimpleNamespace(
+    name="python",
+    sqrt=math.sqrt, sin=math.sin, cos=math.cos, atan2=math.atan2, hypot=math.hypot, fabs=abs,
+    if_else=_py_if_else,
+)
+
+# the scalar functions the PY namespace offers, on CasADi symbols
+CA.atan2 = ca.atan2
+CA.hypot = ca.hypot
+
+
+def scalar_ops(*xs: Any) -> SimpleNamespace:
+    """:data:`CA` if any argument is a CasADi type, else :data:`PY` (plain floats)."""
+    return CA if is_symbolic(*xs) else PY
 
 
 def ops(*xs: Any) -> SimpleNamespace:

@@ -30,12 +30,18 @@ import operator
 
 from cosim.block import Block, BlockError, Variable, real_vector
 
-from plant.limits import MODES, QD_MAX, TAU_MAX, LimitGuard, Reflex
+from plant.limits import MODES, TAU_MAX, LimitGuard, Reflex
 from plant.tissue import ENVIRONMENTS, TissueParams, contact, load_geometry, stored_energy
 from plant.sensor import FTSensor
+from plant.step_kernel import LAYOUT
 from plant.solver import IncrementalSolver
 
 __all__ = ["ProbePlant", "PandaPlant"]
+
+_K_TIP_CONTACT, _K_WRENCH, _K_K_E, _K_Q, _K_QD, _K_QU, _K_LOAD = (LAYOUT[k] for k in (
+    "tip_contact", "wrench", "stiffness_energy", "q", "qd", "qd_utilisation", "contact_torque"))
+_K_POWER = LAYOUT["power"].start
+_K_VEL = slice(3, 6)   # the tip velocity within the first block
 
 
 
@@ -403,7 +409,12 @@ class PandaPlant(_PlantBlock):
         self._i_qu = self.vrs("limits.qd_utilisation[*]")
         self._i_lim = [self.vr[n] for n in ("limits.saturated", "limits.time_saturated",
                                             "limits.time_beyond")]
-        self._s_q, self._s_qd, self._s_ta = (_span(i) for i in (self._i_q, self._i_qd, self._i_ta))
+        self._s_q, self._s_qd, self._s_ta, self._s_qu = (
+            _span(i) for i in (self._i_q, self._i_qd, self._i_ta, self._i_qu))
+        # the kernel's first block is the common outputs from probe.position to contact.penetration
+        self._s_tip_contact = slice(self._s_pos.start, self._i_pen + 1)
+        if self._s_tip_contact.stop - self._s_tip_contact.start != _K_TIP_CONTACT.stop:
+            raise BlockError("the tip and contact outputs are not the step kernel's first block")
         self._end_state = None   # (q, qd, v_tip) lists of the last outputs, for the state check
 
     def initialize(self, t0):
@@ -422,7 +433,7 @@ class PandaPlant(_PlantBlock):
         self.apply_inputs()
         self.guard.prev = None   # the first step's torque has no predecessor to rate-check against
         self._outputs(0.0)
-        self.model.refresh_contact(*self._mid[1:])  # before the solver's initial accelerations
+        self.model.hold_contact_torque(self._mid[1])  # before the solver's initial accelerations
         self.solver = IncrementalSolver(self.model.mbs, self.substeps, pre_step=self.model.pre_step)
 
     def apply_inputs(self, t: float = 0.0, h: float = 0.0) -> None:
@@ -450,23 +461,27 @@ class PandaPlant(_PlantBlock):
 
     def _outputs(self, h, st=None):
         """All outputs from the current system state (``st``: that state if already read), and the
-        tip kinematics at the coming step's mid-step prediction (``self._mid``)."""
+        contact load at the coming step's mid-step prediction (``self._mid``): one call of the
+        plant's step kernel (:mod:`plant.step_kernel`)."""
         m = self.model
         if st is None:
             st = m.mbs.systemData.GetSystemState()
-        q, qd = st[0], st[1]
         hh = 0.5 * m.substep
-        p, vel, pf, pm, vm, J = m.kin(q, qd, hh)
-        self._mid = (hh, pm, vm, J)
-        self._write_outputs(p, vel, h, pf)
+        y = m.step_kernel(st[0], st[1], hh)
+        self._mid = (hh, y[_K_LOAD])
         v = self.values
-        ql, qdl = q.tolist(), qd.tolist()
+        if h > 0.0:  # trapezoid of xi_dot . F_e between the previous and this step's end state
+            iv, icf = self._i_vel, self._i_cf
+            p_old = (v[iv[0]] * v[icf[0]] + v[iv[1]] * v[icf[1]] + v[iv[2]] * v[icf[2]])
+            v[self._i_pe] += 0.5 * h * (p_old + y[_K_POWER])
+        v[self._s_tip_contact] = y[_K_TIP_CONTACT]
+        v[self._s_sensor] = self.sensor.measure(y[_K_WRENCH], h)
+        v[self._i_k], v[self._i_se] = y[_K_K_E]
+        ql, qdl = y[_K_Q], y[_K_QD]
         v[self._s_q] = ql
         v[self._s_qd] = qdl
-        iqu = self._i_qu
-        for j in range(7):
-            v[iqu[j]] = abs(qdl[j]) / QD_MAX[j]
-        self._end_state = (ql, qdl, vel)
+        v[self._s_qu] = y[_K_QU]
+        self._end_state = (ql, qdl, y[_K_VEL])
 
     def step(self, t, h):
         self._check_inputs()
@@ -478,8 +493,8 @@ class PandaPlant(_PlantBlock):
         if mid is None or mid[0] != 0.5 * m.substep:  # another step size, or restored: recompute
             q = [v[i] for i in self._i_q]
             qd = [v[i] for i in self._i_qd]
-            mid = (0.5 * m.substep,) + tuple(m.kin(q, qd, 0.5 * m.substep)[3:])
-        m.refresh_contact(*mid[1:])  # the first internal step's contact load, before the restart
+            mid = (0.5 * m.substep, m.step_kernel(q, qd, 0.5 * m.substep)[_K_LOAD])
+        m.hold_contact_torque(mid[1])  # the first internal step's contact load, before the restart
         self._outputs(h, self.solver.advance(t, h))
         self._check_state(t + h, h)
 

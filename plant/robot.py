@@ -16,7 +16,8 @@ branch is not implemented) and converted with ``Robot.CreateKinematicTree`` into
   (joints ``q + qd h/2``: tip position and velocity there) acts on the joints as ``J_tip^T F``
   (N m, ``J_tip`` the tip's translational Jacobian at the same predicted joints), added to the joint
   torques in ``jointForceVector``; set before every internal step (the first from the plant's
-  step, later ones in a ``PreStepUserFunction``). This is semi-explicit (the force is held over one
+  step, later ones in a ``PreStepUserFunction``; both from :class:`plant.step_kernel.PandaStepKernel`,
+  which computes the outputs and this load in one compiled call). This is semi-explicit (the force is held over one
   internal step of ``h / plant.substeps``); with tissue tangent stiffness ~1 kN/m against the arm's
   effective tip mass of a few kg, omega h ~ 0.03 at h = 1 ms, far inside the stability limit. The
   tip kinematics are compiled (:mod:`plant.kinematics`, checked against the tree's markers at
@@ -39,7 +40,8 @@ import exudyn.robotics as rob
 from robots.panda import Q_START
 
 from plant.kinematics import PandaKinematics
-from plant.tissue import TissueParams, contact
+from plant.step_kernel import LAYOUT, PandaStepKernel
+from plant.tissue import TissueParams
 
 __all__ = ["PandaModel", "make_robot", "gravity_torques", "forward_kinematics", "solve_tip_pose",
            "DEFAULT_Q_START", "FLANGE_OFFSET", "DEFAULT_PROBE_LENGTH", "DEFAULT_TIP_START"]
@@ -54,6 +56,7 @@ DEFAULT_TIP_START = (0.45, 0.05, 0.30)
 #: -2.2, 0, 1.9, 0.78)) rounded to 1e-4 rad (tip within 0.05 mm, probe axis within 0.01 deg)
 DEFAULT_Q_START = Q_START
 
+_LOAD = LAYOUT["contact_torque"]
 _POSITION = exu.OutputVariableType.Position
 _VELOCITY = exu.OutputVariableType.Velocity
 
@@ -125,6 +128,8 @@ class PandaModel:
         self.flange_marker = mbs.AddMarker(eii.MarkerKinematicTreeRigid(
             objectNumber=self.tree, linkNumber=last, localPosition=[0.0, 0.0, FLANGE_OFFSET]))
         self.kin = PandaKinematics(0.0, float(probe_length))
+        #: the per-step kinematics, contact and outputs in one call (plant.step_kernel)
+        self.step_kernel = PandaStepKernel(tissue, self.kin, 0.0, float(probe_length))
         self.contact_on = tissue.environment != "none"
         self.substep = 1e-3
         self._tau = (0.0,) * 7    # joint torques from the controller (N m)
@@ -137,9 +142,9 @@ class PandaModel:
             if self._fresh:   # first internal step: the plant's step set it from the outputs' state
                 self._fresh = False
             elif self.contact_on:
-                _, _, _, pm, vm, J = self.kin(sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(),
-                                              0.5 * self.substep)
-                self._contact_torque(pm, vm, J)
+                y = self.step_kernel(sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(),
+                                     0.5 * self.substep)
+                self._set_contact_torque(y[_LOAD])
             if self._dirty:
                 self._apply()
             return True
@@ -157,22 +162,17 @@ class PandaModel:
         self._dirty = False
         self.mbs.SetObjectParameter(self.tree, "jointForceVector", list(map(add, self._tau, self._tau_c)))
 
-    def _contact_torque(self, p, v, J) -> None:
-        f0, f1, f2 = contact(p, v, self.tissue)[0]
-        tc = self._tau_c
-        if f0 or f1 or f2:
-            self._tau_c = [J[j] * f0 + J[7 + j] * f1 + J[14 + j] * f2 for j in range(7)]
-            self._dirty = True
-        elif tc[0] or tc[1] or tc[2] or tc[3] or tc[4] or tc[5] or tc[6]:
-            self._tau_c = [0.0] * 7
+    def _set_contact_torque(self, tau_c) -> None:
+        if tau_c != self._tau_c:
+            self._tau_c = tau_c
             self._dirty = True
 
-    def refresh_contact(self, p_mid, v_mid, J_mid) -> None:
-        """Set the joint load for the first internal step of a communication step: the contact at
-        the predicted mid-step tip position ``p_mid`` (m, W) and velocity ``v_mid`` (m/s, W) with the
-        tip Jacobian ``J_mid`` there (``PandaKinematics``), plus the held joint torques."""
+    def hold_contact_torque(self, tau_c) -> None:
+        """Set the joint load for the first internal step of a communication step: the contact
+        load ``tau_c`` (N m, 7 joints; :class:`plant.step_kernel.PandaStepKernel` at the predicted
+        mid-step state) plus the held joint torques."""
         if self.contact_on:
-            self._contact_torque(p_mid, v_mid, J_mid)
+            self._set_contact_torque(tau_c)
         if self._dirty:
             self._apply()
         self._fresh = True

@@ -1,8 +1,10 @@
 """Tissue environments and the Hunt–Crossley contact law, written once as plain functions.
 
-Every function works on plain floats (3-tuples for vectors) so that the same code runs inside the
+Every function works on plain floats (3-tuples for vectors), so that the same code runs inside the
 Exudyn connector user function (called several times per internal step, where NumPy's per-call
-overhead would dominate) and when the plant computes its outputs.
+overhead would dominate), and on CasADi symbols, from which the Panda plant's per-step work is
+compiled (:mod:`plant.step_kernel`). Branches are ``if_else`` selects of :func:`cosim.ops.scalar_ops`
+(both values computed, finite where selected), so the two evaluate the same arithmetic.
 
 Frame: W (robot base / world), z up. Conventions used by all environments:
 
@@ -61,6 +63,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from cosim.ops import PY, scalar_ops
+
 __all__ = ["ENVIRONMENTS", "TissueParams", "hunt_crossley", "geometry", "contact",
            "superellipse_radius", "abdomen_stiffness", "contact_potential", "stored_energy",
            "load_geometry"]
@@ -94,20 +98,18 @@ class TissueParams:
     user_geometry: object = None       # 'module:function' environment: the loaded function
 
 
-def hunt_crossley(d: float, d_dot: float, k: float, n: float, c: float) -> float:
+def hunt_crossley(d, d_dot, k: float, n: float, c: float, o=PY):
     """Normal force magnitude (N) for penetration d (m) and rate d_dot (m/s); 0 for d <= 0."""
-    if d <= 0.0:
-        return 0.0
     f = k * d ** n * (1.0 + c * d_dot)
-    return f if f > 0.0 else 0.0
+    return o.if_else(d <= 0.0, 0.0, o.if_else(f > 0.0, f, 0.0))
 
 
-def contact_potential(d: float, k: float, n: float) -> float:
+def contact_potential(d, k: float, n: float, o=PY):
     """Elastic energy (J) stored at penetration d: k d^(n+1) / (n+1)."""
-    return k * d ** (n + 1.0) / (n + 1.0) if d > 0.0 else 0.0
+    return o.if_else(d > 0.0, k * d ** (n + 1.0) / (n + 1.0), 0.0)
 
 
-def stored_energy(d: float, k: float, tp: TissueParams) -> float:
+def stored_energy(d, k, tp: TissueParams, o=PY):
     """Elastic energy (J) of the tissue at penetration d (m) with local stiffness k.
 
     ``force_field``: ``K_e d^3 / 3``, the exact potential of ``K_e (R_0 - r)^2 e_r``. Hunt–Crossley
@@ -117,53 +119,57 @@ def stored_energy(d: float, k: float, tp: TissueParams) -> float:
     along x) the elastic field is not conservative, so port energy minus stored energy there is
     the dissipation plus the field's own work.
     """
-    if d <= 0.0:
-        return 0.0
     if tp.environment == "force_field":
-        return tp.field_gain * d ** 3 / 3.0
-    return contact_potential(d, k, tp.exponent)
+        return o.if_else(d <= 0.0, 0.0, tp.field_gain * d ** 3 / 3.0)
+    return o.if_else(d <= 0.0, 0.0, contact_potential(d, k, tp.exponent, o))
 
 
-def superellipse_radius(nu: float, a: float, b: float, m: float) -> float:
+def superellipse_radius(nu, a: float, b: float, m: float, o=PY):
     """Boundary radius (m) of the superellipse |x/a|^m + |y/b|^m = 1 at polar angle nu (rad)."""
-    return (abs(math.cos(nu) / a) ** m + abs(math.sin(nu) / b) ** m) ** (-1.0 / m)
+    return (o.fabs(o.cos(nu) / a) ** m + o.fabs(o.sin(nu) / b) ** m) ** (-1.0 / m)
 
 
-def abdomen_stiffness(x: float, tp: TissueParams) -> float:
+def abdomen_stiffness(x, tp: TissueParams, o=PY):
     """k(x) = k0 (1 + a sin(2 pi (x - c_x) / L)) (N/m^n), the stiffness along the scan."""
     return tp.stiffness * (1.0 + tp.stiffness_variation
-                           * math.sin(2.0 * math.pi * (x - tp.abdomen_center[0])
-                                      / tp.stiffness_wavelength))
+                           * o.sin(2.0 * math.pi * (x - tp.abdomen_center[0])
+                                   / tp.stiffness_wavelength))
 
 
-def geometry(p, tp: TissueParams):
+def geometry(p, tp: TissueParams, o=None):
     """Signed gap (m, >0 outside), outward unit normal (W) and local stiffness at point p (W).
 
     ``force_field`` reports gap = r - R_0 (negative inside the disc). ``none`` reports an infinite
-    gap, normal +z, stiffness 0.
+    gap, normal +z, stiffness 0. ``o``: the math of :func:`cosim.ops.scalar_ops` (default: that of
+    ``p``); a user geometry is plain Python and takes floats only.
     """
     env = tp.environment
     if tp.user_geometry is not None:
         return tp.user_geometry(p, tp)
-    x, y, z = p
+    o = o or scalar_ops(p)
+    x, y, z = p[0], p[1], p[2]
     if env == "flat":
         return z - tp.surface_height, (0.0, 0.0, 1.0), tp.stiffness
     if env == "abdomen":
         cx, _, cz = tp.abdomen_center
         dx, dz = x - cx, z - cz
-        r = math.hypot(dx, dz)
-        if r < 1e-12:
-            return -tp.abdomen_radius, (0.0, 0.0, 1.0), abdomen_stiffness(x, tp)
-        return r - tp.abdomen_radius, (dx / r, 0.0, dz / r), abdomen_stiffness(x, tp)
+        r = o.hypot(dx, dz)
+        axis = r < 1e-12          # on the axis: normal +z
+        rs = o.if_else(axis, 1.0, r)
+        return (o.if_else(axis, -tp.abdomen_radius, r - tp.abdomen_radius),
+                (o.if_else(axis, 0.0, dx / rs), 0.0, o.if_else(axis, 1.0, dz / rs)),
+                abdomen_stiffness(x, tp, o))
     if env in ("force_field", "irregular"):
         cx, cy = tp.field_center if env == "force_field" else tp.object_center
         dx, dy = x - cx, y - cy
-        r = math.hypot(dx, dy)
-        nrm = (dx / r, dy / r, 0.0) if r > 1e-12 else (1.0, 0.0, 0.0)
+        r = o.hypot(dx, dy)
+        off = r > 1e-12           # at the centre: normal +x
+        rs = o.if_else(off, r, 1.0)
+        nrm = (o.if_else(off, dx / rs, 1.0), o.if_else(off, dy / rs, 0.0), 0.0)
         if env == "force_field":
             return r - tp.field_radius, nrm, tp.field_gain
         a, b = tp.object_axes
-        rb = superellipse_radius(math.atan2(dy, dx), a, b, tp.object_exponent)
+        rb = superellipse_radius(o.atan2(dy, dx), a, b, tp.object_exponent, o)
         return r - rb, nrm, tp.stiffness
     return math.inf, (0.0, 0.0, 1.0), 0.0
 
@@ -188,7 +194,8 @@ def load_geometry(path: str):
 
 
 def contact(p, v, tp: TissueParams):
-    """Contact of the probe tip at position p (m, W) with velocity v (m/s, W).
+    """Contact of the probe tip at position p (m, W) with velocity v (m/s, W), on floats or on
+    CasADi symbols (:func:`cosim.ops.scalar_ops`; a user geometry takes floats only).
 
     Returns
     -------
@@ -198,22 +205,28 @@ def contact(p, v, tp: TissueParams):
     penetration : d (m), 0 out of contact
     stiffness : local stiffness (N/m^n; K_e in N/m^2 for the force field)
     """
-    gap, nrm, k = geometry(p, tp)
-    if gap >= 0.0:
-        return (0.0, 0.0, 0.0), 0.0, nrm, 0.0, k
-    d = -gap
+    o = scalar_ops(p, v)
+    gap, nrm, k = geometry(p, tp, o)
+    out = gap >= 0.0
+
+    def inside(x):   # out of contact: an exact zero (no signed zero of 0 * normal)
+        return o.if_else(out, 0.0, x)
+
+    d = inside(-gap)
     nx, ny, nz = nrm
     if tp.environment == "force_field":
         fn = tp.field_gain * d * d
-        return (fn * nx, fn * ny, fn * nz), fn, nrm, d, k
+        return (inside(fn * nx), inside(fn * ny), inside(fn * nz)), inside(fn), nrm, d, k
     vn = v[0] * nx + v[1] * ny + v[2] * nz
-    fn = hunt_crossley(d, -vn, k, tp.exponent, tp.damping)
+    fn = hunt_crossley(d, -vn, k, tp.exponent, tp.damping, o)
     fx, fy, fz = fn * nx, fn * ny, fn * nz
     mu = tp.friction
-    if mu > 0.0 and fn > 0.0:
+    if mu > 0.0:
         tx, ty, tz = v[0] - vn * nx, v[1] - vn * ny, v[2] - vn * nz
         if tp.environment == "irregular":  # planar: no friction from z motion
             tz = 0.0
-        s = mu * fn / math.sqrt(tx * tx + ty * ty + tz * tz + FRICTION_V_EPS ** 2)
-        fx, fy, fz = fx - s * tx, fy - s * ty, fz - s * tz
-    return (fx, fy, fz), fn, nrm, d, k
+        s = mu * fn / o.sqrt(tx * tx + ty * ty + tz * tz + FRICTION_V_EPS ** 2)
+        slip = fn > 0.0
+        fx, fy, fz = (o.if_else(slip, fx - s * tx, fx), o.if_else(slip, fy - s * ty, fy),
+                      o.if_else(slip, fz - s * tz, fz))
+    return (inside(fx), inside(fy), inside(fz)), inside(fn), nrm, d, k

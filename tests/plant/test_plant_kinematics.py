@@ -110,9 +110,9 @@ def test_internal_substeps_refresh_the_contact_load_in_the_pre_step(monkeypatch)
     """plant.substeps = 2: the second internal step's contact load comes from the pre-step (state
     read from Exudyn); the trajectory stays within the discretisation error of one substep."""
     calls = []
-    orig = PandaModel._contact_torque
-    monkeypatch.setattr(PandaModel, "_contact_torque",
-                        lambda self, p, v, J: (calls.append(1), orig(self, p, v, J))[1])
+    orig = PandaModel._set_contact_torque
+    monkeypatch.setattr(PandaModel, "_set_contact_torque",
+                        lambda self, tau_c: (calls.append(1), orig(self, tau_c))[1])
     _, (n1, j1), d1 = _liver_scan(STOP, False)
     assert len(calls) == STEPS + 1                 # once per step (and once at initialisation)
     calls.clear()

@@ -1,0 +1,109 @@
+"""The Panda plant's per-step work outside the Exudyn solve, compiled into one C call.
+
+After every communication step the plant needs, from the joint state ``q`` (rad), ``qd`` (rad/s):
+the tip and flange kinematics (:mod:`plant.kinematics`), the tissue contact at the tip
+(:func:`plant.tissue.contact`) for the outputs, the true wrench at the flange sensor, the stored
+energy, the joint-velocity utilisations and, at the coming step's mid-step prediction
+``q + hh qd``, the contact load ``J_tip^T F`` (N m) on the joints. :class:`PandaStepKernel` traces
+those laws (written once, on floats or CasADi symbols) into one CasADi function and compiles it as
+the controller's laws are compiled (:func:`cosim.codegen.fast_function`), so a step costs one C
+call instead of a few hundred Python operations. A user tissue geometry (plain Python) cannot be
+traced: the kernel then evaluates the same laws on floats, around the compiled kinematics.
+
+The output vector ``y`` (:data:`LAYOUT`, in the plant's value order where they are neighbours):
+tip position (m, W), tip velocity (m/s, W), contact force (N, W), its normal component (N),
+outward normal (W), penetration (m); the true sensor wrench at the flange (N, N m, W); local
+stiffness (N/m^n) and stored energy (J); ``q``, ``qd``; ``|qd_j| / qd_max_j``; the tip power
+``v . F`` (W) for the port energy; the mid-step contact load (N m, 7 joints).
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from cosim.ops import PY, scalar_ops
+from plant.limits import QD_MAX
+from plant.tissue import TissueParams, contact, stored_energy
+
+__all__ = ["PandaStepKernel", "LAYOUT"]
+
+#: name -> slice of the kernel's output vector
+LAYOUT = {"tip_contact": slice(0, 14), "wrench": slice(14, 20), "stiffness_energy": slice(20, 22),
+          "q": slice(22, 29), "qd": slice(29, 36), "qd_utilisation": slice(36, 43),
+          "power": slice(43, 44), "contact_torque": slice(44, 51)}
+
+_HERE = Path(__file__).resolve().parent
+#: what the kernel is written in (its on-disk cache is keyed by these sources)
+_SOURCES = (_HERE, _HERE.parent / "robots", _HERE.parent / "cosim" / "ops.py")
+
+
+def _any_nonzero(o, f):
+    if o is PY:
+        return bool(f[0] or f[1] or f[2])
+    import casadi as ca
+
+    return ca.logic_or(ca.logic_or(f[0] != 0.0, f[1] != 0.0), f[2] != 0.0)
+
+
+def outputs(tissue: TissueParams, q, qd, p, v, pf, pm, vm, J):
+    """The kernel's outputs (a list in :data:`LAYOUT` order) from the kinematics at (q, qd): tip
+    ``p``, ``v``, flange ``pf``, and at mid-step tip ``pm``, ``vm`` and the row-major 3x7 tip
+    Jacobian ``J`` (any indexable of 21). On floats or on CasADi symbols."""
+    o = scalar_ops(p, v)
+    f, fn, nrm, pen, k = contact(p, v, tissue)
+    f0, f1, f2 = f
+    hit = _any_nonzero(o, f)
+    rx, ry, rz = p[0] - pf[0], p[1] - pf[1], p[2] - pf[2]   # torque about the flange: r x F
+    torque = [o.if_else(hit, t, 0.0) for t in
+              (ry * f2 - rz * f1, rz * f0 - rx * f2, rx * f1 - ry * f0)]
+    fm = contact(pm, vm, tissue)[0]
+    hit_m = _any_nonzero(o, fm)
+    load = [o.if_else(hit_m, J[j] * fm[0] + J[7 + j] * fm[1] + J[14 + j] * fm[2], 0.0)
+            for j in range(7)]
+    return [p[0], p[1], p[2], v[0], v[1], v[2], f0, f1, f2, fn, nrm[0], nrm[1], nrm[2], pen,
+            f0, f1, f2, *torque,
+            k, stored_energy(pen, k, tissue, o),
+            *[q[j] for j in range(7)], *[qd[j] for j in range(7)],
+            *[o.fabs(qd[j]) / QD_MAX[j] for j in range(7)],
+            v[0] * f0 + v[1] * f1 + v[2] * f2,
+            *load]
+
+
+class PandaStepKernel:
+    """``kernel(q, qd, hh)`` -> the output list of :data:`LAYOUT` for joint angles ``q`` (rad), rates
+    ``qd`` (rad/s) and ``hh`` (s), half the coming internal step; ``kernel.compiled`` says whether
+    it is one C call (built-in tissue) or the same laws on floats (a user geometry)."""
+
+    def __init__(self, tissue: TissueParams, kinematics, flange_offset: float, tip_offset: float):
+        self.tissue = tissue
+        self._kin = kinematics
+        self.compiled = tissue.user_geometry is None
+        if not self.compiled:
+            return
+        import casadi as ca
+
+        from cosim.codegen import fast_function, flat_function
+        from plant.kinematics import _law
+
+        kin = _law(float(flange_offset), float(tip_offset))
+
+        def law(q, qd, hh):
+            p, v, pf, pm, vm, Jm = kin(q, qd, hh)
+            J = [Jm[r, c] for r in range(3) for c in range(7)]
+            return ca.vertcat(*outputs(tissue, q, qd, p, v, pf, pm, vm, J))
+
+        params = dataclasses.astuple(dataclasses.replace(tissue, user_geometry=None))
+        self._ff = fast_function(("plant_step", float(flange_offset), float(tip_offset), params),
+                                 lambda: flat_function("plant_step", law, [(7, 1), (7, 1), (1, 1)]),
+                                 sources=_SOURCES)
+        self._x = self._ff.x
+
+    def __call__(self, q, qd, hh: float) -> list:
+        if not self.compiled:
+            p, v, pf, pm, vm, J = self._kin(q, qd, hh)
+            return outputs(self.tissue, list(q), list(qd), p, v, pf, pm, vm, J)
+        x = self._x
+        x[0:7] = q
+        x[7:14] = qd
+        x[14] = hh
+        return self._ff().tolist()

@@ -1,0 +1,109 @@
+"""The Panda plant's compiled step kernel evaluates the same laws as the plant's Python."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from plant.kinematics import PandaKinematics
+from plant.limits import QD_MAX
+from plant.robot import DEFAULT_PROBE_LENGTH, DEFAULT_Q_START
+from plant.step_kernel import LAYOUT, PandaStepKernel
+from plant.tissue import TissueParams, contact, stored_energy
+
+KIN = PandaKinematics(0.0, DEFAULT_PROBE_LENGTH)
+HH = 5e-4
+
+
+def _tip(q):
+    return KIN(q, [0.0] * 7)[0]
+
+
+def _tissues():
+    """Built-in environments with the start pose's tip 5 mm inside the tissue."""
+    px, py, pz = _tip(DEFAULT_Q_START)
+    return {
+        "flat": TissueParams(environment="flat", surface_height=pz + 0.005, friction=0.3),
+        "abdomen": TissueParams(environment="abdomen", abdomen_center=(px + 0.02, 0.0, pz - 0.245)),
+        "irregular": TissueParams(environment="irregular", object_center=(px - 0.26, py),
+                                  exponent=1.0, damping=0.0, stiffness=850.0),
+        "force_field": TissueParams(environment="force_field", field_center=(px, py + 0.1),
+                                    field_radius=0.15),
+        "none": TissueParams(environment="none"),
+    }
+
+
+def _close(a, b):
+    np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13)
+
+
+def _states(n=40, seed=3):
+    rng = np.random.default_rng(seed)
+    q0 = np.asarray(DEFAULT_Q_START)
+    return [(q0 + rng.normal(0.0, 0.01, 7), rng.normal(0.0, 0.3, 7)) for _ in range(n)]
+
+
+@pytest.mark.parametrize("env", sorted(_tissues()))
+def test_compiled_kernel_matches_the_laws_on_floats(env):
+    tp = _tissues()[env]
+    k = PandaStepKernel(tp, KIN, 0.0, DEFAULT_PROBE_LENGTH)
+    assert k.compiled
+    contacts = 0
+    for q, qd in _states():
+        y_c = np.array(k(q, qd, HH))
+        k.compiled = False
+        y_p = np.array(k(q, qd, HH))
+        k.compiled = True
+        # the last bits may differ: C's hypot against CPython's math.hypot (abdomen, disc-shaped
+        # environments), and CasADi forms the flange-to-tip lever from the kinematic chain, where
+        # the floats subtract the two rounded positions
+        _close(y_c, y_p)
+        contacts += y_c[LAYOUT["tip_contact"]][13] > 0.0
+    if env != "none":
+        assert contacts >= 5                 # the contact laws were exercised
+
+
+def test_kernel_outputs_are_the_plant_laws():
+    tp = _tissues()["abdomen"]
+    k = PandaStepKernel(tp, KIN, 0.0, DEFAULT_PROBE_LENGTH)
+    q, qd = _states(1)[0]
+    y = k(q, qd, HH)
+    p, v, pf, pm, vm, J = KIN(q, qd, HH)
+    f, fn, nrm, pen, stiff = contact(p, v, tp)
+    assert pen > 0.0
+    np.testing.assert_allclose(y[0:14], [*p, *v, *f, fn, *nrm, pen], rtol=1e-13)
+    r = np.subtract(p, pf)
+    np.testing.assert_allclose(y[LAYOUT["wrench"]], [*f, *np.cross(r, f)], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(y[LAYOUT["stiffness_energy"]],
+                               [stiff, stored_energy(pen, stiff, tp)], rtol=1e-13)
+    np.testing.assert_allclose(y[LAYOUT["qd_utilisation"]], np.abs(qd) / QD_MAX, rtol=1e-15)
+    assert y[LAYOUT["power"]][0] == pytest.approx(float(np.dot(v, f)), rel=1e-13)
+    fm = contact(pm, vm, tp)[0]
+    np.testing.assert_allclose(y[LAYOUT["contact_torque"]], np.reshape(J, (3, 7)).T @ fm,
+                               rtol=1e-12, atol=1e-12)
+    assert y[LAYOUT["q"]] == list(q) and y[LAYOUT["qd"]] == list(qd)
+
+
+def test_a_user_geometry_runs_the_same_laws_in_python():
+    flat = _tissues()["flat"]
+
+    def user_flat(p, tp):
+        return p[2] - flat.surface_height, (0.0, 0.0, 1.0), tp.stiffness
+
+    user = TissueParams(environment="mine:flat", user_geometry=user_flat,
+                        surface_height=flat.surface_height, friction=0.3)
+    ku = PandaStepKernel(user, KIN, 0.0, DEFAULT_PROBE_LENGTH)
+    kb = PandaStepKernel(flat, KIN, 0.0, DEFAULT_PROBE_LENGTH)
+    assert not ku.compiled and kb.compiled
+    for q, qd in _states(10):
+        _close(ku(q, qd, HH), kb(q, qd, HH))
+
+
+def test_no_contact_gives_exact_zeros():
+    below = TissueParams(environment="flat", surface_height=_tip(DEFAULT_Q_START)[2] - 0.05)
+    k = PandaStepKernel(below, KIN, 0.0, DEFAULT_PROBE_LENGTH)
+    y = k(np.asarray(DEFAULT_Q_START), np.full(7, -0.1), HH)
+    assert y[13] == 0.0 and y[9] == 0.0
+    for x in (*y[6:9], *y[LAYOUT["wrench"]], *y[LAYOUT["contact_torque"]], y[LAYOUT["power"]][0]):
+        assert x == 0.0 and math.copysign(1.0, x) == 1.0
