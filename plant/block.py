@@ -41,6 +41,7 @@ __all__ = ["ProbePlant", "PandaPlant"]
 _K_TIP_CONTACT, _K_WRENCH, _K_K_E, _K_Q, _K_QD, _K_QU, _K_LOAD = (LAYOUT[k] for k in (
     "tip_contact", "wrench", "stiffness_energy", "q", "qd", "qd_utilisation", "contact_torque"))
 _K_POWER = LAYOUT["power"].start
+_K_BREACH = LAYOUT["state_breach"].start
 _K_VEL = slice(3, 6)   # the tip velocity within the first block
 
 
@@ -415,7 +416,7 @@ class PandaPlant(_PlantBlock):
         self._s_tip_contact = slice(self._s_pos.start, self._i_pen + 1)
         if self._s_tip_contact.stop - self._s_tip_contact.start != _K_TIP_CONTACT.stop:
             raise BlockError("the tip and contact outputs are not the step kernel's first block")
-        self._end_state = None   # (q, qd, v_tip) lists of the last outputs, for the state check
+        self._end_state = None   # (q, qd, v_tip) of the last outputs if beyond a limit, else None
 
     def initialize(self, t0):
         from plant.robot import PandaModel
@@ -481,7 +482,7 @@ class PandaPlant(_PlantBlock):
         v[self._s_q] = ql
         v[self._s_qd] = qdl
         v[self._s_qu] = y[_K_QU]
-        self._end_state = (ql, qdl, y[_K_VEL])
+        self._end_state = (ql, qdl, y[_K_VEL]) if y[_K_BREACH] else None
 
     def step(self, t, h):
         self._check_inputs()
@@ -499,12 +500,13 @@ class PandaPlant(_PlantBlock):
         self._check_state(t + h, h)
 
     def _check_state(self, t, h):
-        v = self.values
+        if self._end_state is None:     # the step kernel found no limit breached
+            return
         try:
             self.guard.state(*self._end_state, t, h)
         except Reflex as exc:
             raise BlockError(f"{self.model_name}: {exc}") from None
-        v[self._i_lim[2]] = self.guard.time_beyond
+        self.values[self._i_lim[2]] = self.guard.time_beyond
 
     def get_internal_state(self):
         s = super().get_internal_state()

@@ -30,9 +30,10 @@ from __future__ import annotations
 import math
 
 from cosim.block import safety_message
+from cosim.ops import PY
 from robots.panda import LIMITS
 
-__all__ = ["MODES", "LimitGuard", "Reflex", "TAU_MAX", "QD_MAX"]
+__all__ = ["MODES", "LimitGuard", "Reflex", "TAU_MAX", "QD_MAX", "state_breached"]
 
 MODES = ("reflex", "saturate")
 
@@ -42,6 +43,19 @@ QD_MAX = tuple(float(x) for x in LIMITS["qd_max"])
 _Q_MIN = tuple(float(x) for x in LIMITS["q_min"])
 _Q_MAX = tuple(float(x) for x in LIMITS["q_max"])
 _V_MAX = float(LIMITS["cartesian_speed_max"])
+
+
+def state_breached(q, qd, v_tip, o=PY):
+    """1.0 if the joint state ``q`` (rad), ``qd`` (rad/s) or the tip velocity ``v_tip`` (m/s, W)
+    is beyond a limit, else 0.0: the conditions :meth:`LimitGuard.state` reports, on floats or
+    CasADi symbols (the plant's step kernel evaluates it; the guard then names the breach)."""
+    s = o.sqrt(v_tip[0] ** 2 + v_tip[1] ** 2 + v_tip[2] ** 2)
+    out = o.if_else(s > _V_MAX, 1.0, 0.0)
+    for j in range(7):
+        out = o.if_else(q[j] > _Q_MAX[j], 1.0, out)
+        out = o.if_else(q[j] < _Q_MIN[j], 1.0, out)
+        out = o.if_else(o.fabs(qd[j]) > QD_MAX[j], 1.0, out)
+    return out
 
 
 class Reflex(Exception):
@@ -113,7 +127,8 @@ class LimitGuard:
 
     def state(self, q, qd, v_tip, t: float, h: float) -> None:
         """Check the joint state and tip velocity (m/s, W) reached at ``t``; raises :class:`Reflex`
-        in reflex mode, counts ``time_beyond`` in saturate mode."""
+        in reflex mode, counts ``time_beyond`` in saturate mode. A caller that has evaluated
+        :func:`state_breached` may call this only when it says 1.0 (nothing else happens)."""
         bad = None
         for j in range(7):
             if q[j] > _Q_MAX[j] or q[j] < _Q_MIN[j]:

@@ -3,7 +3,7 @@
 After every communication step the plant needs, from the joint state ``q`` (rad), ``qd`` (rad/s):
 the tip and flange kinematics (:mod:`plant.kinematics`), the tissue contact at the tip
 (:func:`plant.tissue.contact`) for the outputs, the true wrench at the flange sensor, the stored
-energy, the joint-velocity utilisations and, at the coming step's mid-step prediction
+energy, the joint-velocity utilisations, whether a joint or Cartesian limit is breached and, at the coming step's mid-step prediction
 ``q + hh qd``, the contact load ``J_tip^T F`` (N m) on the joints. :class:`PandaStepKernel` traces
 those laws (written once, on floats or CasADi symbols) into one CasADi function and compiles it as
 the controller's laws are compiled (:func:`cosim.codegen.fast_function`), so a step costs one C
@@ -14,7 +14,8 @@ The output vector ``y`` (:data:`LAYOUT`, in the plant's value order where they a
 tip position (m, W), tip velocity (m/s, W), contact force (N, W), its normal component (N),
 outward normal (W), penetration (m); the true sensor wrench at the flange (N, N m, W); local
 stiffness (N/m^n) and stored energy (J); ``q``, ``qd``; ``|qd_j| / qd_max_j``; the tip power
-``v . F`` (W) for the port energy; the mid-step contact load (N m, 7 joints).
+``v . F`` (W) for the port energy; the mid-step contact load (N m, 7 joints); 1.0 if the state is
+beyond a limit of the robot's (:func:`plant.limits.state_breached`), else 0.0.
 """
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ import dataclasses
 from pathlib import Path
 
 from cosim.ops import PY, scalar_ops
-from plant.limits import QD_MAX
+from plant.limits import QD_MAX, state_breached
 from plant.tissue import TissueParams, contact, stored_energy
 
 __all__ = ["PandaStepKernel", "LAYOUT"]
@@ -30,7 +31,7 @@ __all__ = ["PandaStepKernel", "LAYOUT"]
 #: name -> slice of the kernel's output vector
 LAYOUT = {"tip_contact": slice(0, 14), "wrench": slice(14, 20), "stiffness_energy": slice(20, 22),
           "q": slice(22, 29), "qd": slice(29, 36), "qd_utilisation": slice(36, 43),
-          "power": slice(43, 44), "contact_torque": slice(44, 51)}
+          "power": slice(43, 44), "contact_torque": slice(44, 51), "state_breach": slice(51, 52)}
 
 _HERE = Path(__file__).resolve().parent
 #: what the kernel is written in (its on-disk cache is keyed by these sources)
@@ -66,7 +67,8 @@ def outputs(tissue: TissueParams, q, qd, p, v, pf, pm, vm, J):
             *[q[j] for j in range(7)], *[qd[j] for j in range(7)],
             *[o.fabs(qd[j]) / QD_MAX[j] for j in range(7)],
             v[0] * f0 + v[1] * f1 + v[2] * f2,
-            *load]
+            *load,
+            state_breached(q, qd, v, o)]
 
 
 class PandaStepKernel:

@@ -107,3 +107,28 @@ def test_no_contact_gives_exact_zeros():
     assert y[13] == 0.0 and y[9] == 0.0
     for x in (*y[6:9], *y[LAYOUT["wrench"]], *y[LAYOUT["contact_torque"]], y[LAYOUT["power"]][0]):
         assert x == 0.0 and math.copysign(1.0, x) == 1.0
+
+
+def test_the_breach_flag_is_the_guards_verdict():
+    """The kernel's state_breach says 1 exactly when the limit guard reports a breach: states
+    scattered across the joint, velocity and Cartesian-speed limits."""
+    from robots.panda import LIMITS
+    from plant.limits import LimitGuard, state_breached
+
+    k = PandaStepKernel(_tissues()["none"], KIN, 0.0, DEFAULT_PROBE_LENGTH)
+    rng = np.random.default_rng(7)
+    lo, hi = np.asarray(LIMITS["q_min"]), np.asarray(LIMITS["q_max"])
+    flags = []
+    for _ in range(300):
+        q = np.asarray(DEFAULT_Q_START) + rng.normal(0.0, 0.02, 7)
+        j = rng.integers(7)
+        q[j] = rng.choice([lo[j], hi[j]]) + rng.normal(0.0, 0.01)     # near a joint's bound
+        qd = rng.normal(0.0, 0.5, 7) * rng.choice([0.1, 1.0, 4.0])    # at times beyond qd_max or the tip speed
+        y = k(q, qd, HH)
+        g = LimitGuard("saturate")
+        g.state(q.tolist(), qd.tolist(), y[3:6], 0.0, 1e-3)
+        breached = g.time_beyond > 0.0
+        assert y[LAYOUT["state_breach"]][0] == float(breached)
+        assert state_breached(q.tolist(), qd.tolist(), y[3:6]) == float(breached)
+        flags.append(breached)
+    assert 30 < sum(flags) < 270          # both verdicts occur
