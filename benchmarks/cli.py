@@ -158,7 +158,8 @@ def register(app: typer.Typer) -> None:
                                                       "with --memory: run every component as its FMU)"),
               trivial_steps: int = typer.Option(5000, "--trivial-steps",
                                                 help="steps of the trivial-component overhead run (0 = skip)"),
-              profile: bool = typer.Option(False, "--profile", help="cProfile the co-sim loop instead"),
+              profile: bool = typer.Option(False, "--profile", help="cProfile the co-sim loop instead "
+                                                                       "(with --fmu: every component as its FMU, the main job)"),
               top: int = typer.Option(15, "--top", help="profile: rows to print"),
               memory: bool = typer.Option(False, "--memory", help="long-run RSS check instead"),
               record_every: int = typer.Option(1000, "--record-every",
@@ -207,8 +208,10 @@ def register(app: typer.Typer) -> None:
                  f"{r['recorder_columns'] * 8} B per row)")
         elif profile:
             T = 2.0 if stop_time is None else stop_time
-            r = B.profile_cosim(name, stop_time=T, step_size=step_size, overrides=ov, top=top)
-            echo(f"profile: {name}, co-sim loop, {r['steps']} steps, own time {r['total_s']:.3f} s "
+            r = B.profile_cosim(name, stop_time=T, step_size=step_size, overrides=ov, top=top,
+                                use="fmu" if fmu else "block")
+            echo(f"profile: {name}, co-sim loop ({'every component as its FMU' if fmu else 'in-process blocks'}), "
+                 f"{r['steps']} steps, own time {r['total_s']:.3f} s "
                  f"under cProfile ({r['total_s'] / r['steps'] * 1e6:.1f} us/step, profiler inflated)")
             if r.get("failed"):
                 echo(f"  note: the run failed after {r['steps']} steps ({r['failed']}); profiled up to there")

@@ -40,6 +40,9 @@ from typing import Any, Callable, Sequence
 
 from cosim.errors import InputError
 
+#: the repository (the profile names the project's files by their path in it)
+ROOT = Path(__file__).resolve().parents[1]
+
 __all__ = ["bench_scenario", "master_overhead", "memory_check", "profile_cosim", "rss_bytes",
            "default_scenario", "GOAL_MONOLITHIC_RATIO", "GOAL_REALTIME_FACTOR", "GOAL_MAIN_JOB_RTF",
            "GOAL_FLOOR_RATIO", "GOAL_DIRECT_RATIO"]
@@ -731,15 +734,24 @@ def master_overhead(steps: int = 5000, kinds: Sequence[str] = ("block", "fmu")) 
 
 
 # -- profile ------------------------------------------------------------------------------------
-def profile_cosim(scenario: str, *, stop_time=None, step_size=None, overrides=None, top: int = 15) -> dict:
-    """cProfile of the master's loop: top functions by own time and own time per code area."""
+def profile_cosim(scenario: str, *, stop_time=None, step_size=None, overrides=None, top: int = 15,
+                  use: str = "block") -> dict:
+    """cProfile of the master's loop: top functions by own time and own time per code area.
+    ``use``: ``block`` (in-process blocks) or ``fmu`` (every component that has one as its FMU;
+    their Python runs in this thread, so the profile sees it)."""
     import cProfile
     import pstats
 
     from cosim.components import StepFailed
 
     sc0 = _load(scenario, overrides, stop_time, step_size)
-    sc = _load(scenario, overrides, stop_time, step_size, _use_overrides(sc0, "block"))
+    extra = _use_overrides(sc0, use, use)
+    if use == "fmu":   # the FMUs `cosim build` made; the missing ones built into a temporary folder
+        if not _dual(sc0):
+            raise InputError(f"--profile --fmu: {scenario} has no component with both a block and an FMU")
+        paths, built = _bench_fmus(sc0, True, lambda s: None)
+        extra.update({f"components.{n}.fmu": str(paths[n]) for n in built})
+    sc = _load(scenario, overrides, stop_time, step_size, extra)
     system, m = _build(sc)
     pr = cProfile.Profile()
     failed = None
@@ -773,7 +785,9 @@ def profile_cosim(scenario: str, *, stop_time=None, step_size=None, overrides=No
         else:
             area = "numpy" if "numpy" in rel else "other"
         areas[area] = areas.get(area, 0.0) + tt
-        short = rel.split("/work/main/")[-1] if "/work/main/" in rel else rel.split("site-packages/")[-1]
+        # the project's files by their path in it (an FMU runs its copy from resources/)
+        short = next((rel.split(k, 1)[-1] for k in (str(ROOT) + "/", "/resources/", "site-packages/")
+                      if k in rel), rel)
         rows.append((tt, nc, f"{short}:{line}({fn})"))
     rows.sort(reverse=True)
     return {"steps": n, "total_s": total, "failed": failed,

@@ -19,6 +19,14 @@ class _BlockPort(list):
 
     def __init__(self, vrs):
         super().__init__(vrs)
+        # consecutive references as (destination slice, first, last + 1 position in the port)
+        self.runs = []
+        a = 0
+        for k in range(1, len(self) + 1):
+            if k == len(self) or not (isinstance(self[k], int) and self[k] == self[k - 1] + 1):
+                if isinstance(self[a], int):
+                    self.runs.append((slice(self[a], self[a] + k - a), a, k))
+                a = k
         if len(self) == 1:
             i = self[0]
             self.get = lambda v, i=i: (v[i],)
@@ -67,12 +75,12 @@ class BlockComponent(Component):
         """``set_real(port, vals)``; a port of Real inputs (always settable) skips the per-value
         reference check, and a NaN among the values still goes to ``set_real``'s error."""
         if port.__class__ is _BlockPort and port.real_inputs:
-            xs = [float(x) for x in vals]
+            xs = list(map(float, vals))
             s = sum(xs)
             if s == s and len(xs) == len(port):     # no NaN (NaN != NaN; +inf and -inf sum to NaN)
                 v = self.block.values
-                for i, x in zip(port, xs):
-                    v[i] = x
+                for dst, a, b in port.runs:
+                    v[dst] = xs[a:b]
                 return
         self.block.set_real(port, vals)
 

@@ -141,3 +141,18 @@ def test_bench_prints_each_goal_beside_its_ratio():
     assert "ratio co-sim(all FMUs) / Exudyn step   2.000   goal <= 1.8   MISS" in out
     assert "realtime factor (all FMUs)         20.00   goal >= 20    OK  (the main job)" in out
     assert "ratio co-sim / hand-written loop   1.111   goal <= 1.25  OK" in out
+
+
+@pytest.mark.fmu
+@pytest.mark.skipif(not (SCENARIO_DIR / "liver-scan.yaml").is_file(), reason="liver-scan not present")
+def test_profile_of_the_main_job_sees_the_python_inside_the_fmus():
+    """--profile --fmu: every component as its FMU, and the profile reaches the blocks' code
+    behind the FMUs' C calls (the plant's step kernel, the controller's inner sample)."""
+    r = B.profile_cosim("liver-scan", stop_time=0.02, top=400, use="fmu")
+    where = [row["where"] for row in r["top"]]
+    assert r["steps"] == 20 and r["failed"] is None
+    assert any("cosim_fmi2_call.do_step" in w for w in where)
+    assert any(w.startswith("plant/step_kernel.py") for w in where)
+    assert any(w.startswith("controller/block.py") and "_control_sample" in w for w in where)
+    blocks = B.profile_cosim("liver-scan", stop_time=0.02, top=400)
+    assert not any("cosim_fmi2_call" in row["where"] for row in blocks["top"])

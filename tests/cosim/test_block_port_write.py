@@ -39,3 +39,15 @@ def test_a_nan_or_a_non_input_is_refused_with_set_reals_message(comp):
     assert not out.real_inputs
     with pytest.raises(BlockError, match="set"):
         comp.write(out, [1.0])
+
+
+def test_a_port_in_any_order_writes_each_value_to_its_reference(comp):
+    names = ["probe.velocity_cmd[2]", "probe.position_cmd[3]", "probe.position_cmd[1]",
+             "probe.position_cmd[2]", "probe.force_cmd[1]", "probe.velocity_cmd[1]"]
+    vrs = [comp.var(n).vr for n in names]
+    port = comp.real_port(vrs)
+    assert port.real_inputs and len(port.runs) > 1
+    vals = [0.25, 3.0, 1.0, 2.0, -4.0, 0.5]
+    comp.write(port, vals)
+    for n, x in zip(names, vals):
+        assert comp.block.get_real([comp.var(n).vr]) == [x]
