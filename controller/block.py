@@ -411,8 +411,10 @@ class ControllerBlock(Block):
         self._y_tau = vout["tau"]
         self._y_outputs = vout.span("e1", "clip")      # written to values in _FAST_OUT order
         self._y_weights = vout.span("W_D", "W_G")
+        self._y_out_span = (self._y_outputs.start, self._y_outputs.stop)
         if (len(self.vrs(*_FAST_IN)) != self._x_inputs.stop - self._x_inputs.start
-                or len(self.vrs(*_FAST_OUT)) != self._y_outputs.stop - self._y_outputs.start):
+                or len(self.vrs(*_FAST_OUT)) != self._y_outputs.stop - self._y_outputs.start
+                or self._x_inputs.start != 0 or self._x_dt != self._x_inputs.stop):
             raise AssertionError("controller: _FAST_IN/_FAST_OUT do not match the inner layout")
 
     def _build_laws(self, P, nf):
@@ -675,12 +677,11 @@ class ControllerBlock(Block):
         ff = self._fast
         if ff is not None:                  # compiled: one call on a flat buffer, no allocation
             v, x = self.values, ff.x
-            x[self._x_inputs] = self._get_fast_in(v)
-            x[self._x_dt] = tj - st.t_k
-            y = ff()
+            # the inputs and dt lead the buffer: written, evaluated and the outputs read in one call
+            yo = ff.fill_call(*self._y_out_span, self._get_fast_in(v), tj - st.t_k)
+            y = ff.y
             x[self._x_weights] = y[self._y_weights]     # BFNN weights (the state's W_* are views of x)
             x[self._x_tau_prev] = y[self._y_tau]        # the torques the next sample's rate limit starts from
-            yo = y[self._y_outputs].tolist()
             for dst, a, b in self._fast_out_runs:
                 v[dst] = yo[a:b]
             marg = v[self._vr_margin]

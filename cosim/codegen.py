@@ -252,6 +252,28 @@ class FastFunction:
         a, r, iw, w = (C.addressof(self._arg), C.addressof(self._res), C.addressof(self._iw),
                        C.addressof(self._w))
         self._call = lambda: fn(a, r, iw, w, 0)
+        native = _law_call_module()
+        if native is not None:   # the same law and buffers, called from C instead of ctypes
+            law = C.cast(fn, C.c_void_p).value
+            self._call = functools.partial(native.call, law, a, r, iw, w)
+            self.fill_call = functools.partial(native.fill_call, law, a, r, iw, w, self.x.ctypes.data,
+                                               self.x.size, self.y.ctypes.data)
+
+    def fill_call(self, lo: int, hi: int, *inputs) -> list:
+        """Write ``inputs`` (floats, float64 arrays or sequences of floats) one after another into
+        ``x`` from its start, evaluate, and return ``y[lo:hi]`` as a list (one C call with the
+        native law caller; the rest of ``x`` keeps its values)."""
+        k = 0
+        x = self.x
+        for v in inputs:
+            if isinstance(v, (int, float)):
+                x[k] = v
+                k += 1
+            else:
+                n = len(v)
+                x[k:k + n] = v
+                k += n
+        return self().tolist()[lo:hi]
 
     def _call_vm(self):
         self.y[:] = self.function(self.x).full().ravel()
@@ -261,6 +283,14 @@ class FastFunction:
         if self._call():
             raise RuntimeError(f"{self.name}: evaluation failed")
         return self.y
+
+
+def _law_call_module():
+    try:
+        from cosim.fmi.runtime import law_call_module
+    except ImportError:      # an FMU's own copy of the package, without the native pieces
+        return None
+    return law_call_module()
 
 
 _FAST_CACHE: dict = {}

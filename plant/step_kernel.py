@@ -98,14 +98,11 @@ class PandaStepKernel:
         self._ff = fast_function(("plant_step", float(flange_offset), float(tip_offset), params),
                                  lambda: flat_function("plant_step", law, [(7, 1), (7, 1), (1, 1)]),
                                  sources=_SOURCES)
-        self._x = self._ff.x
+        self._fill_call = self._ff.fill_call
+        self._n = self._ff.y.size
 
     def __call__(self, q, qd, hh: float) -> list:
         if not self.compiled:
             p, v, pf, pm, vm, J = self._kin(q, qd, hh)
             return outputs(self.tissue, list(q), list(qd), p, v, pf, pm, vm, J)
-        x = self._x
-        x[0:7] = q
-        x[7:14] = qd
-        x[14] = hh
-        return self._ff().tolist()
+        return self._fill_call(0, self._n, q, qd, hh)

@@ -10,14 +10,16 @@ and the process exit that FMUs hosting Python need.
   :func:`check_pythonfmu` warns at build time when another pythonfmu version is installed.
 * :func:`call_module`: ``cosim_fmi2_call`` (``fmi2_call.c``), the master's per-step fmi2SetReal /
   fmi2DoStep / fmi2GetReal from C instead of ctypes, for any FMU.
+* :func:`law_call_module`: ``cosim_law_call`` (``law_call.c``), a compiled law's input filled and
+  the law evaluated in one call instead of NumPy slices and ctypes (:mod:`cosim.codegen`).
 * :func:`exit_process`: a command's exit, without interpreter finalisation once an FMU is loaded.
 
-Both compiled pieces are built against this interpreter's headers and the FMI 2.0 headers in
+The compiled pieces are built against this interpreter's headers and the FMI 2.0 headers in
 ``native/third_party``: at install as extensions (``setup.py``, kept beside this module with a
 stamp of what they were built from), else on first use into the cache (keyed by a hash of
 source, headers, flags and interpreter). Without a C compiler or
 ``Python.h`` they are None and the callers keep pythonfmu's binary and ctypes.
-``COSIM_FMU_RUNTIME=pythonfmu`` forces both fallbacks.
+``COSIM_FMU_RUNTIME=pythonfmu`` forces every fallback.
 """
 from __future__ import annotations
 
@@ -156,15 +158,31 @@ def call_module():
     """The ``cosim_fmi2_call`` extension module, or None: ctypes is used instead (cached)."""
     global _module
     if _module is None:
-        so = _compile("fmi2_call.c", "cosim_fmi2_call", sysconfig.get_config_var("EXT_SUFFIX") or ".so")
-        if so is None:
-            return None
-        loader = importlib.machinery.ExtensionFileLoader("cosim_fmi2_call", str(so))
-        spec = importlib.util.spec_from_file_location("cosim_fmi2_call", str(so), loader=loader)
-        mod = importlib.util.module_from_spec(spec)
-        loader.exec_module(mod)
-        _module = mod
+        _module = _load_extension("fmi2_call.c", "cosim_fmi2_call")
     return _module
+
+
+_law_module = None
+
+
+def law_call_module():
+    """The ``cosim_law_call`` extension module (``law_call.c``: a compiled law evaluated without
+    ctypes), or None: :class:`cosim.codegen.FastFunction` then calls through ctypes (cached)."""
+    global _law_module
+    if _law_module is None:
+        _law_module = _load_extension("law_call.c", "cosim_law_call") or False
+    return _law_module or None
+
+
+def _load_extension(source: str, stem: str):
+    so = _compile(source, stem, sysconfig.get_config_var("EXT_SUFFIX") or ".so")
+    if so is None:
+        return None
+    loader = importlib.machinery.ExtensionFileLoader(stem, str(so))
+    spec = importlib.util.spec_from_file_location(stem, str(so), loader=loader)
+    mod = importlib.util.module_from_spec(spec)
+    loader.exec_module(mod)
+    return mod
 
 
 def note_fmu_opened() -> None:

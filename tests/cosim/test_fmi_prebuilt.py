@@ -11,7 +11,8 @@ pytestmark = pytest.mark.fmu
 
 
 def test_the_install_built_pieces_are_used_when_their_stamp_matches():
-    for source, stem in (("fmi2_pyslave.c", "fmi2_pyslave"), ("fmi2_call.c", "cosim_fmi2_call")):
+    for source, stem in (("fmi2_pyslave.c", "fmi2_pyslave"), ("fmi2_call.c", "cosim_fmi2_call"),
+                         ("law_call.c", "cosim_law_call")):
         so = runtime.prebuilt(source, stem)
         if so is None:
             pytest.skip("the install did not build the extensions (no compiler at install time)")

@@ -1,0 +1,156 @@
+/* cosim_law_call: evaluate a compiled law (CasADi-generated C, one flat input and one flat output)
+ * from Python without ctypes.
+ *
+ * A ctypes call spends more on converting its five arguments than a small law spends computing
+ * (`cosim.codegen.FastFunction`), and filling the input buffer from NumPy slices costs as much
+ * again. Here one METH_FASTCALL call copies the inputs into the buffer, evaluates the law and
+ * returns the wanted part of the output as a list. The law's buffers (arg, res, iw, w and the flat
+ * input x and output y) are preallocated by the caller and passed as addresses.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include <string.h>
+
+typedef int (*casadi_law)(const double **arg, double **res, long long *iw, double *w, int mem);
+
+static int addresses(PyObject *const *args, Py_ssize_t n, void **out)
+{
+    for (Py_ssize_t i = 0; i < n; i++) {
+        out[i] = PyLong_AsVoidPtr(args[i]);
+        if (out[i] == NULL && PyErr_Occurred())
+            return 0;
+    }
+    return 1;
+}
+
+static int evaluate(void **a)
+{
+    return ((casadi_law)a[0])((const double **)a[1], (double **)a[2], (long long *)a[3],
+                              (double *)a[4], 0);
+}
+
+/* call(law, arg, res, iw, w) -> the law's status (0: evaluated) */
+static PyObject *call(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    void *a[5];
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "call(law, arg, res, iw, w)");
+        return NULL;
+    }
+    if (!addresses(args, 5, a))
+        return NULL;
+    return PyLong_FromLong((long)evaluate(a));
+}
+
+/* Copy one input (a float, a C-contiguous float64 buffer such as a NumPy array, or a sequence of
+ * floats) to x[*k], advancing *k; 0 with an exception set on a bad input or overflow of nx. */
+static int put(PyObject *o, double *x, Py_ssize_t nx, Py_ssize_t *k)
+{
+    if (PyFloat_CheckExact(o)) {
+        if (*k >= nx)
+            goto overflow;
+        x[(*k)++] = PyFloat_AS_DOUBLE(o);
+        return 1;
+    }
+    if (PyObject_CheckBuffer(o)) {
+        Py_buffer view;
+        if (PyObject_GetBuffer(o, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
+            return 0;
+        int ok = view.itemsize == 8 && (view.format == NULL || strcmp(view.format, "d") == 0);
+        Py_ssize_t n = view.len / 8;
+        int fits = *k + n <= nx;
+        if (ok && fits) {
+            memcpy(x + *k, view.buf, (size_t)view.len);
+            *k += n;
+        }
+        PyBuffer_Release(&view);
+        if (!ok) {
+            PyErr_SetString(PyExc_TypeError, "law input: a buffer of float64 expected");
+            return 0;
+        }
+        if (!fits)
+            goto overflow;
+        return 1;
+    }
+    if (PyList_Check(o) || PyTuple_Check(o)) {
+        Py_ssize_t n = PySequence_Fast_GET_SIZE(o);
+        PyObject **items = PySequence_Fast_ITEMS(o);
+        if (*k + n > nx)
+            goto overflow;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double v = PyFloat_AsDouble(items[i]);
+            if (v == -1.0 && PyErr_Occurred())
+                return 0;
+            x[(*k)++] = v;
+        }
+        return 1;
+    }
+    {
+        double v = PyFloat_AsDouble(o);   /* an int or a NumPy scalar */
+        if (v == -1.0 && PyErr_Occurred())
+            return 0;
+        if (*k >= nx)
+            goto overflow;
+        x[(*k)++] = v;
+        return 1;
+    }
+overflow:
+    PyErr_SetString(PyExc_ValueError, "law input: more values than the law's input holds");
+    return 0;
+}
+
+/* fill_call(law, arg, res, iw, w, x, nx, y, lo, hi, *inputs) -> list(y[lo:hi])
+ * The inputs are written one after another from x[0] (x[k:] beyond them is left as it is), the
+ * law is evaluated, and y[lo:hi] is returned as a list of floats. */
+static PyObject *fill_call(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    void *a[6];
+    if (nargs < 10) {
+        PyErr_SetString(PyExc_TypeError, "fill_call(law, arg, res, iw, w, x, nx, y, lo, hi, *inputs)");
+        return NULL;
+    }
+    if (!addresses(args, 6, a))
+        return NULL;
+    Py_ssize_t nx = PyLong_AsSsize_t(args[6]);
+    double *y = (double *)PyLong_AsVoidPtr(args[7]);
+    Py_ssize_t lo = PyLong_AsSsize_t(args[8]), hi = PyLong_AsSsize_t(args[9]);
+    if (PyErr_Occurred())
+        return NULL;
+    double *x = (double *)a[5];
+    Py_ssize_t k = 0;
+    for (Py_ssize_t i = 10; i < nargs; i++)
+        if (!put(args[i], x, nx, &k))
+            return NULL;
+    if (evaluate(a) != 0) {
+        PyErr_SetString(PyExc_RuntimeError, "compiled law: evaluation failed");
+        return NULL;
+    }
+    PyObject *out = PyList_New(hi - lo);
+    if (out == NULL)
+        return NULL;
+    for (Py_ssize_t i = lo; i < hi; i++) {
+        PyObject *f = PyFloat_FromDouble(y[i]);
+        if (f == NULL) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyList_SET_ITEM(out, i - lo, f);
+    }
+    return out;
+}
+
+static PyMethodDef methods[] = {
+    {"call", (PyCFunction)(void (*)(void))call, METH_FASTCALL, "evaluate a compiled law"},
+    {"fill_call", (PyCFunction)(void (*)(void))fill_call, METH_FASTCALL,
+     "fill the law's input, evaluate it, return a part of its output as a list"},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "cosim_law_call",
+                                    "Compiled laws evaluated from C.", -1, methods,
+                                    NULL, NULL, NULL, NULL};
+
+PyMODINIT_FUNC PyInit_cosim_law_call(void) { return PyModule_Create(&module); }

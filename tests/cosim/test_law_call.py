@@ -1,0 +1,64 @@
+"""A compiled law evaluated from C (cosim_law_call) gives what the ctypes call and CasADi give."""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from cosim.codegen import FastFunction
+from cosim.fmi import runtime
+
+
+def _law():
+    x = ca.SX.sym("x", 6)
+    y = ca.vertcat(ca.sin(x[0]) * x[1], x[2] ** 1.5 + x[3] / x[4], ca.exp(-x[5]), x[0] + x[5])
+    return ca.Function("law_call_test", [x], [y])
+
+
+@pytest.fixture
+def fast():
+    ff = FastFunction(_law())
+    if ff.backend != "c":
+        pytest.skip("no C compiler for the generated law")
+    return ff
+
+
+def test_the_native_call_is_used_and_agrees_bitwise_with_ctypes_and_casadi(fast):
+    if runtime.law_call_module() is None:
+        pytest.skip(f"native law caller not built: {runtime.last_reason}")
+    assert isinstance(fast.fill_call, __import__("functools").partial)
+    xs = np.array([0.3, -2.0, 0.7, 1.5, 3.0, 0.25])
+    y = fast.fill_call(0, 4, xs[0:2], [0.7, 1.5], 3.0, 0.25)
+    assert y == _law()(xs).full().ravel().tolist()
+    fast.x[:] = 0.0
+    fast.x[:] = xs
+    fast._fn(fast._arg, fast._res, fast._iw, fast._w, 0)     # the same library through ctypes
+    assert fast.y.tolist() == y
+
+
+def test_inputs_fill_from_the_start_and_keep_the_rest(fast):
+    fast.x[:] = [9.0, 9.0, 0.7, 1.5, 3.0, 0.25]
+    y = fast.fill_call(1, 3, np.array([0.3, -2.0]))       # only x[0:2] written
+    assert fast.x.tolist() == [0.3, -2.0, 0.7, 1.5, 3.0, 0.25]
+    assert y == _law()(fast.x).full().ravel().tolist()[1:3]
+
+
+def test_bad_inputs_raise_and_name_the_problem(fast):
+    if runtime.law_call_module() is None:
+        pytest.skip(f"native law caller not built: {runtime.last_reason}")
+    with pytest.raises(ValueError, match="more values"):
+        fast.fill_call(0, 4, np.zeros(7))
+    with pytest.raises(ValueError, match="more values"):
+        fast.fill_call(0, 4, [0.0] * 5, 1.0, 2.0)
+    with pytest.raises(TypeError, match="float64"):
+        fast.fill_call(0, 4, np.zeros(3, dtype=np.float32))
+    with pytest.raises(TypeError):
+        fast.fill_call(0, 4, ["a"])
+
+
+def test_without_the_native_caller_the_same_values_come_from_python(monkeypatch):
+    monkeypatch.setattr("cosim.codegen._law_call_module", lambda: None)
+    ff = FastFunction(_law())
+    xs = [0.3, -2.0, 0.7, 1.5, 3.0, 0.25]
+    assert not isinstance(ff.fill_call, __import__("functools").partial)
+    assert ff.fill_call(0, 4, np.array(xs[0:2]), xs[2:4], 3.0, 0.25) == _law()(xs).full().ravel().tolist()
