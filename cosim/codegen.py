@@ -254,10 +254,12 @@ class FastFunction:
         self._call = lambda: fn(a, r, iw, w, 0)
         native = _law_call_module()
         if native is not None:   # the same law and buffers, called from C instead of ctypes
+            # the bound calls hold self, the buffers' owner: a kept ``fill_call`` keeps them alive
             law = C.cast(fn, C.c_void_p).value
-            self._call = functools.partial(native.call, law, a, r, iw, w)
-            self.fill_call = functools.partial(native.fill_call, law, a, r, iw, w, self.x.ctypes.data,
-                                               self.x.size, self.y.ctypes.data)
+            self._call = functools.partial(native.call, self, law, a, r, iw, w)
+            self.fill_call = functools.partial(native.fill_call, self, law, a, r, iw, w,
+                                               self.x.ctypes.data, self.x.size, self.y.ctypes.data,
+                                               self.y.size)
 
     def fill_call(self, lo: int, hi: int, *inputs) -> list:
         """Write ``inputs`` (floats, float64 arrays or sequences of floats) one after another into

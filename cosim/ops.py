@@ -112,7 +112,7 @@ def _py_if_else(c, a, b):
 PY = SimpleNamespace(
     name="python",
     sqrt=math.sqrt, sin=math.sin, cos=math.cos, atan2=math.atan2, hypot=math.hypot, fabs=abs,
-    if_else=_py_if_else,
+    fmin=min, fmax=max, if_else=_py_if_else,
 )
 
 # the scalar functions the PY namespace offers, on CasADi symbols

@@ -30,10 +30,10 @@ import operator
 
 from cosim.block import Block, BlockError, Variable, real_vector
 
-from plant.limits import MODES, TAU_MAX, LimitGuard, Reflex
+from plant.limits import MODES, LimitGuard, Reflex
 from plant.tissue import ENVIRONMENTS, TissueParams, contact, load_geometry, stored_energy
 from plant.sensor import FTSensor
-from plant.step_kernel import LAYOUT
+from plant.step_kernel import LAYOUT, torque_law
 from plant.solver import IncrementalSolver
 
 __all__ = ["ProbePlant", "PandaPlant"]
@@ -410,8 +410,8 @@ class PandaPlant(_PlantBlock):
         self._i_qu = self.vrs("limits.qd_utilisation[*]")
         self._i_lim = [self.vr[n] for n in ("limits.saturated", "limits.time_saturated",
                                             "limits.time_beyond")]
-        self._s_q, self._s_qd, self._s_ta, self._s_qu = (
-            _span(i) for i in (self._i_q, self._i_qd, self._i_ta, self._i_qu))
+        self._s_q, self._s_qd, self._s_ta, self._s_qu, self._s_tu = (
+            _span(i) for i in (self._i_q, self._i_qd, self._i_ta, self._i_qu, self._i_tu))
         # the kernel's first block is the common outputs from probe.position to contact.penetration
         self._s_tip_contact = slice(self._s_pos.start, self._i_pen + 1)
         if self._s_tip_contact.stop - self._s_tip_contact.start != _K_TIP_CONTACT.stop:
@@ -427,7 +427,7 @@ class PandaPlant(_PlantBlock):
         mode = self.param("limits.mode")
         if mode not in MODES:
             self._bad("limits.mode", mode, f"must be one of {', '.join(MODES)}")
-        self.guard = LimitGuard(mode)
+        self.guard = LimitGuard(mode, torque_law(mode == "saturate"))
         self._check_inputs()
         self.model = PandaModel(self.tissue, q0, length)
         self.model.substep = 1e-3 / self.substeps
@@ -442,15 +442,13 @@ class PandaPlant(_PlantBlock):
         ``[t, t + h]`` (clipped in saturate mode; a breach in reflex mode raises BlockError)."""
         tau = self._get_tau(self.values)
         try:
-            applied = self.guard.torques(tau, t, h)
+            applied, util = self.guard.torques(tau, t, h)
         except Reflex as exc:
             raise BlockError(f"{self.model_name}: {exc}") from None
         self.model.set_inputs(applied)
         v, g = self.values, self.guard
         v[self._s_ta] = applied
-        itu = self._i_tu
-        for j in range(7):
-            v[itu[j]] = abs(tau[j]) / TAU_MAX[j]
+        v[self._s_tu] = util
         i = self._i_lim
         v[i[0]] = 1.0 if g.saturated else 0.0
         v[i[1]] = g.time_saturated

@@ -33,7 +33,7 @@ from cosim.block import safety_message
 from cosim.ops import PY
 from robots.panda import LIMITS
 
-__all__ = ["MODES", "LimitGuard", "Reflex", "TAU_MAX", "QD_MAX", "state_breached"]
+__all__ = ["MODES", "LimitGuard", "Reflex", "TAU_MAX", "QD_MAX", "torque_limits", "state_breached"]
 
 MODES = ("reflex", "saturate")
 
@@ -43,6 +43,35 @@ QD_MAX = tuple(float(x) for x in LIMITS["qd_max"])
 _Q_MIN = tuple(float(x) for x in LIMITS["q_min"])
 _Q_MAX = tuple(float(x) for x in LIMITS["q_max"])
 _V_MAX = float(LIMITS["cartesian_speed_max"])
+
+
+def torque_limits(tau, prev, h, saturate: bool, o=PY):
+    """``(applied, utilisation, acted)`` for commanded joint torques ``tau`` (N m) held over a
+    step of ``h`` (s) after ``prev`` (the torques applied on the step before; None: the first
+    step, no rate limit), on floats or CasADi symbols. Reflex (``saturate`` False): ``applied`` is
+    ``tau`` and ``acted`` 1.0 if a torque ``|tau_j| > tau_max_j`` or a rate
+    ``|tau_j - prev_j| / h > tau_rate_max_j`` is beyond its limit. Saturate: ``applied`` is
+    ``tau`` clipped to ``+-tau_max`` and to ``prev +- tau_rate_max h``, and ``acted`` 1.0 if a clip
+    changed a value. ``utilisation`` is ``|tau_j| / tau_max_j`` of the commanded torque."""
+    applied, util = [], []
+    acted = 0.0
+    for j in range(7):
+        x = tau[j]
+        lim = TAU_MAX[j]
+        util.append(o.fabs(x) / lim)
+        if saturate:
+            y = o.fmin(lim, o.fmax(-lim, x))
+            if prev is not None:
+                d = _RATE_MAX[j] * h
+                y = o.fmin(prev[j] + d, o.fmax(prev[j] - d, y))
+            acted = o.if_else(y != x, 1.0, acted)
+            applied.append(y)
+        else:
+            acted = o.if_else(o.fabs(x) > lim, 1.0, acted)
+            if prev is not None:
+                acted = o.if_else(o.fabs((x - prev[j]) / h) > _RATE_MAX[j], 1.0, acted)
+            applied.append(x)
+    return applied, util, acted
 
 
 def state_breached(q, qd, v_tip, o=PY):
@@ -69,8 +98,11 @@ def _event(signal, value, bound, t, what):
 class LimitGuard:
     """Limit checks and torque saturation of one Panda plant (see the module docstring)."""
 
-    def __init__(self, mode: str):
+    def __init__(self, mode: str, law=None):
         self.mode = mode
+        #: ``law(tau, prev, h)`` -> :func:`torque_limits` flattened (applied, utilisation, acted):
+        #: the same law compiled (the plant's), or None to evaluate it on floats
+        self.law = law
         self.prev: tuple | None = None     # torques applied on the previous step (N m)
         self.time_saturated = 0.0          # s
         self.time_beyond = 0.0             # s
@@ -82,48 +114,47 @@ class LimitGuard:
     def set_state(self, s):
         self.prev, self.time_saturated, self.time_beyond, self.saturated = s
 
-    def torques(self, tau, t: float, h: float) -> tuple:
-        """The torques to apply (N m) for commanded ``tau`` over the step ``[t, t + h]``; raises
-        :class:`Reflex` in reflex mode on a torque or torque-rate breach. ``h = 0`` (initialisation:
-        the inputs held before the first step) checks nothing and clips only the torque."""
+    def torques(self, tau, t: float, h: float):
+        """``(applied, utilisation)`` for commanded ``tau`` (N m) over the step ``[t, t + h]``:
+        the torques to apply (7-tuple) and ``|tau_j| / tau_max_j`` (list); raises :class:`Reflex`
+        in reflex mode on a torque or torque-rate breach. ``h = 0`` (initialisation: the inputs held
+        before the first step) checks nothing and clips only the torque."""
         prev = self.prev
         if h <= 0:
+            util = [abs(x) / m for x, m in zip(tau, TAU_MAX)]
             if self.mode == "reflex":
-                return tuple(tau)
-            return tuple(min(m, max(-m, x)) for x, m in zip(tau, TAU_MAX))
-        if self.mode == "reflex":
-            for j in range(7):
-                x = tau[j]
-                if abs(x) > TAU_MAX[j]:
-                    b = math.copysign(TAU_MAX[j], x)
-                    raise Reflex(_event(f"robot.tau[{j + 1}]", x, b, t,
-                                        f"joint {j + 1} torque {x:.4g} N.m beyond its limit "
-                                        f"{TAU_MAX[j]:g} N.m"))
-                if prev is not None:
-                    r = (x - prev[j]) / h
-                    if abs(r) > _RATE_MAX[j]:
-                        raise Reflex(_event(f"robot.tau_rate[{j + 1}]", r, math.copysign(_RATE_MAX[j], r), t,
-                                            f"joint {j + 1} torque rate {r:.4g} N.m/s beyond its "
-                                            f"limit {_RATE_MAX[j]:g} N.m/s"))
-            self.prev = tuple(tau)
-            return self.prev
-        out = []
-        clipped = False
+                return tuple(tau), util
+            return tuple(min(m, max(-m, x)) for x, m in zip(tau, TAU_MAX)), util
+        saturate = self.mode == "saturate"
+        if self.law is not None and prev is not None:
+            y = self.law(tau, prev, h)
+            applied, util, acted = y[0:7], y[7:14], y[14]
+        else:
+            applied, util, acted = torque_limits(tau, prev, h, saturate)
+        if saturate:
+            self.saturated = bool(acted)
+            if acted:
+                self.time_saturated += h
+        elif acted:
+            self._reflex(tau, prev, t, h)
+        self.prev = tuple(applied)
+        return self.prev, util
+
+    def _reflex(self, tau, prev, t, h):
+        """Raise :class:`Reflex` naming the first joint beyond its torque or torque-rate limit."""
         for j in range(7):
             x = tau[j]
-            lim = TAU_MAX[j]
-            y = min(lim, max(-lim, x))
+            if abs(x) > TAU_MAX[j]:
+                b = math.copysign(TAU_MAX[j], x)
+                raise Reflex(_event(f"robot.tau[{j + 1}]", x, b, t,
+                                    f"joint {j + 1} torque {x:.4g} N.m beyond its limit "
+                                    f"{TAU_MAX[j]:g} N.m"))
             if prev is not None:
-                d = _RATE_MAX[j] * h
-                y = min(prev[j] + d, max(prev[j] - d, y))
-            if y != x:
-                clipped = True
-            out.append(y)
-        self.saturated = clipped
-        if clipped:
-            self.time_saturated += h
-        self.prev = tuple(out)
-        return self.prev
+                r = (x - prev[j]) / h
+                if abs(r) > _RATE_MAX[j]:
+                    raise Reflex(_event(f"robot.tau_rate[{j + 1}]", r, math.copysign(_RATE_MAX[j], r), t,
+                                        f"joint {j + 1} torque rate {r:.4g} N.m/s beyond its "
+                                        f"limit {_RATE_MAX[j]:g} N.m/s"))
 
     def state(self, q, qd, v_tip, t: float, h: float) -> None:
         """Check the joint state and tip velocity (m/s, W) reached at ``t``; raises :class:`Reflex`

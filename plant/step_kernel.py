@@ -1,4 +1,5 @@
-"""The Panda plant's per-step work outside the Exudyn solve, compiled into one C call.
+"""The Panda plant's per-step work outside the Exudyn solve, compiled into one C call (and the
+torque limits of its inputs into another, :func:`torque_law`).
 
 After every communication step the plant needs, from the joint state ``q`` (rad), ``qd`` (rad/s):
 the tip and flange kinematics (:mod:`plant.kinematics`), the tissue contact at the tip
@@ -23,10 +24,10 @@ import dataclasses
 from pathlib import Path
 
 from cosim.ops import PY, scalar_ops
-from plant.limits import QD_MAX, state_breached
+from plant.limits import QD_MAX, state_breached, torque_limits
 from plant.tissue import TissueParams, contact, stored_energy
 
-__all__ = ["PandaStepKernel", "LAYOUT"]
+__all__ = ["PandaStepKernel", "LAYOUT", "torque_law"]
 
 #: name -> slice of the kernel's output vector
 LAYOUT = {"tip_contact": slice(0, 14), "wrench": slice(14, 20), "stiffness_energy": slice(20, 22),
@@ -106,3 +107,24 @@ class PandaStepKernel:
             p, v, pf, pm, vm, J = self._kin(q, qd, hh)
             return outputs(self.tissue, list(q), list(qd), p, v, pf, pm, vm, J)
         return self._fill_call(0, self._n, q, qd, hh)
+
+
+def torque_law(saturate: bool):
+    """:func:`plant.limits.torque_limits` compiled for the steps after the first:
+    ``law(tau, prev, h)`` -> ``[*applied, *utilisation, acted]`` (15 floats), or None without a C
+    compiler (the guard then evaluates the law on floats)."""
+    import casadi as ca
+
+    from cosim.codegen import fast_function, flat_function
+
+    def law(tau, prev, h):
+        applied, util, acted = torque_limits(tau, prev, h, saturate, scalar_ops(tau))
+        return ca.vertcat(*applied, *util, acted)
+
+    ff = fast_function(("plant_torque_limits", bool(saturate)),
+                       lambda: flat_function("plant_torque_limits", law, [(7, 1), (7, 1), (1, 1)]),
+                       sources=_SOURCES)
+    if ff.backend != "c":
+        return None
+    fill_call = ff.fill_call
+    return lambda tau, prev, h: fill_call(0, 15, tau, prev, h)

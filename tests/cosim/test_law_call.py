@@ -54,6 +54,23 @@ def test_bad_inputs_raise_and_name_the_problem(fast):
         fast.fill_call(0, 4, np.zeros(3, dtype=np.float32))
     with pytest.raises(TypeError):
         fast.fill_call(0, 4, ["a"])
+    with pytest.raises(ValueError, match="range"):
+        fast.fill_call(0, 5, 1.0)
+    with pytest.raises(ValueError, match="range"):
+        fast.fill_call(3, 2, 1.0)
+
+
+def test_a_kept_call_keeps_its_buffers():
+    """A bound fill_call outlives every other reference to its law (the buffers stay valid)."""
+    import gc
+
+    ff = FastFunction(_law())
+    call = ff.fill_call
+    del ff
+    gc.collect()
+    xs = [0.3, -2.0, 0.7, 1.5, 3.0, 0.25]
+    for _ in range(3):
+        assert call(0, 4, xs) == _law()(xs).full().ravel().tolist()
 
 
 def test_without_the_native_caller_the_same_values_come_from_python(monkeypatch):

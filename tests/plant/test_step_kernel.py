@@ -132,3 +132,25 @@ def test_the_breach_flag_is_the_guards_verdict():
         assert state_breached(q.tolist(), qd.tolist(), y[3:6]) == float(breached)
         flags.append(breached)
     assert 30 < sum(flags) < 270          # both verdicts occur
+
+
+@pytest.mark.parametrize("saturate", [False, True])
+def test_the_compiled_torque_limits_are_the_law_on_floats(saturate):
+    """Commanded torques around the torque and torque-rate limits: the compiled law gives the
+    float law's applied torques, utilisations and verdict, bit for bit, and both verdicts occur."""
+    from plant.limits import TAU_MAX, torque_limits
+    from plant.step_kernel import torque_law
+
+    law = torque_law(saturate)
+    assert law is not None
+    rng = np.random.default_rng(11)
+    acted = []
+    for _ in range(300):
+        prev = rng.uniform(-1.0, 1.0, 7) * np.asarray(TAU_MAX)
+        tau = prev + rng.normal(0.0, 1.0, 7) * rng.choice([0.1, 1.0, 3.0])
+        if rng.random() < 0.2:
+            tau[rng.integers(7)] = rng.choice([-1.0, 1.0]) * (TAU_MAX[0] + rng.normal(0.0, 1.0))
+        applied, util, a = torque_limits(tuple(tau), tuple(prev), 1e-3, saturate)
+        assert law(tuple(tau), tuple(prev), 1e-3) == [*applied, *util, a]
+        acted.append(a)
+    assert 20 < sum(acted) < 280

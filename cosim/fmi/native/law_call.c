@@ -5,7 +5,9 @@
  * (`cosim.codegen.FastFunction`), and filling the input buffer from NumPy slices costs as much
  * again. Here one METH_FASTCALL call copies the inputs into the buffer, evaluates the law and
  * returns the wanted part of the output as a list. The law's buffers (arg, res, iw, w and the flat
- * input x and output y) are preallocated by the caller and passed as addresses.
+ * input x and output y) are preallocated by the caller and passed as addresses; the first argument
+ * is their owner, unused here: a caller that binds the addresses (functools.partial) binds the
+ * owner with them, so the buffers live as long as the bound call.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -30,16 +32,16 @@ static int evaluate(void **a)
                               (double *)a[4], 0);
 }
 
-/* call(law, arg, res, iw, w) -> the law's status (0: evaluated) */
+/* call(owner, law, arg, res, iw, w) -> the law's status (0: evaluated) */
 static PyObject *call(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
     void *a[5];
-    if (nargs != 5) {
-        PyErr_SetString(PyExc_TypeError, "call(law, arg, res, iw, w)");
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "call(owner, law, arg, res, iw, w)");
         return NULL;
     }
-    if (!addresses(args, 5, a))
+    if (!addresses(args + 1, 5, a))
         return NULL;
     return PyLong_FromLong((long)evaluate(a));
 }
@@ -101,27 +103,35 @@ overflow:
     return 0;
 }
 
-/* fill_call(law, arg, res, iw, w, x, nx, y, lo, hi, *inputs) -> list(y[lo:hi])
+/* fill_call(owner, law, arg, res, iw, w, x, nx, y, ny, lo, hi, *inputs) -> list(y[lo:hi])
  * The inputs are written one after another from x[0] (x[k:] beyond them is left as it is), the
  * law is evaluated, and y[lo:hi] is returned as a list of floats. */
 static PyObject *fill_call(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
     void *a[6];
-    if (nargs < 10) {
-        PyErr_SetString(PyExc_TypeError, "fill_call(law, arg, res, iw, w, x, nx, y, lo, hi, *inputs)");
+    if (nargs < 12) {
+        PyErr_SetString(PyExc_TypeError,
+                        "fill_call(owner, law, arg, res, iw, w, x, nx, y, ny, lo, hi, *inputs)");
         return NULL;
     }
+    args += 1;
+    nargs -= 1;
     if (!addresses(args, 6, a))
         return NULL;
     Py_ssize_t nx = PyLong_AsSsize_t(args[6]);
     double *y = (double *)PyLong_AsVoidPtr(args[7]);
-    Py_ssize_t lo = PyLong_AsSsize_t(args[8]), hi = PyLong_AsSsize_t(args[9]);
+    Py_ssize_t ny = PyLong_AsSsize_t(args[8]);
+    Py_ssize_t lo = PyLong_AsSsize_t(args[9]), hi = PyLong_AsSsize_t(args[10]);
     if (PyErr_Occurred())
         return NULL;
+    if (lo < 0 || lo > hi || hi > ny) {
+        PyErr_SetString(PyExc_ValueError, "law output: the range lo:hi is not within the output");
+        return NULL;
+    }
     double *x = (double *)a[5];
     Py_ssize_t k = 0;
-    for (Py_ssize_t i = 10; i < nargs; i++)
+    for (Py_ssize_t i = 11; i < nargs; i++)
         if (!put(args[i], x, nx, &k))
             return NULL;
     if (evaluate(a) != 0) {
