@@ -38,8 +38,9 @@ from plant.solver import IncrementalSolver
 
 __all__ = ["ProbePlant", "PandaPlant"]
 
-_K_TIP_CONTACT, _K_WRENCH, _K_K_E, _K_Q, _K_QD, _K_QU, _K_LOAD = (LAYOUT[k] for k in (
-    "tip_contact", "wrench", "stiffness_energy", "q", "qd", "qd_utilisation", "contact_torque"))
+_K_TIP_CONTACT, _K_K_E, _K_Q, _K_QD, _K_QU, _K_LOAD, _K_OFFSET, _K_SENSOR = (LAYOUT[k] for k in (
+    "tip_contact", "stiffness_energy", "q", "qd", "qd_utilisation", "contact_torque",
+    "sensor_offset", "sensor"))
 _K_POWER = LAYOUT["power"].start
 _K_BREACH = LAYOUT["state_breach"].start
 _K_VEL = slice(3, 6)   # the tip velocity within the first block
@@ -429,7 +430,8 @@ class PandaPlant(_PlantBlock):
             self._bad("limits.mode", mode, f"must be one of {', '.join(MODES)}")
         self.guard = LimitGuard(mode, torque_law(mode == "saturate"))
         self._check_inputs()
-        self.model = PandaModel(self.tissue, q0, length)
+        self.model = PandaModel(self.tissue, q0, length,
+                                sensor=(self.sensor.active, self.sensor.cutoff > 0.0))
         self.model.substep = 1e-3 / self.substeps
         self.apply_inputs()
         self.guard.prev = None   # the first step's torque has no predecessor to rate-check against
@@ -466,7 +468,8 @@ class PandaPlant(_PlantBlock):
         if st is None:
             st = m.mbs.systemData.GetSystemState()
         hh = 0.5 * m.substep
-        y = m.step_kernel(st[0], st[1], hh)
+        sensor = self.sensor
+        y = m.step_kernel(st[0], st[1], hh, *sensor.step_inputs(h))
         self._mid = (hh, y[_K_LOAD])
         v = self.values
         if h > 0.0:  # trapezoid of xi_dot . F_e between the previous and this step's end state
@@ -474,7 +477,9 @@ class PandaPlant(_PlantBlock):
             p_old = (v[iv[0]] * v[icf[0]] + v[iv[1]] * v[icf[1]] + v[iv[2]] * v[icf[2]])
             v[self._i_pe] += 0.5 * h * (p_old + y[_K_POWER])
         v[self._s_tip_contact] = y[_K_TIP_CONTACT]
-        v[self._s_sensor] = self.sensor.measure(y[_K_WRENCH], h)
+        meas = y[_K_SENSOR]
+        sensor.commit(y[_K_OFFSET], meas)
+        v[self._s_sensor] = meas
         v[self._i_k], v[self._i_se] = y[_K_K_E]
         ql, qdl = y[_K_Q], y[_K_QD]
         v[self._s_q] = ql

@@ -112,7 +112,8 @@ def solve_tip_pose(robot, tip, q0=DEFAULT_Q_START):
 class PandaModel:
     """Exudyn system of the Panda variant (see module docstring)."""
 
-    def __init__(self, tissue: TissueParams, q_start, probe_length: float = DEFAULT_PROBE_LENGTH):
+    def __init__(self, tissue: TissueParams, q_start, probe_length: float = DEFAULT_PROBE_LENGTH,
+                 sensor: tuple = (False, False)):
         self.tissue = tissue
         self.robot = robot = make_robot(probe_length)
         self.SC = exu.SystemContainer()
@@ -128,8 +129,9 @@ class PandaModel:
         self.flange_marker = mbs.AddMarker(eii.MarkerKinematicTreeRigid(
             objectNumber=self.tree, linkNumber=last, localPosition=[0.0, 0.0, FLANGE_OFFSET]))
         self.kin = PandaKinematics(0.0, float(probe_length))
-        #: the per-step kinematics, contact and outputs in one call (plant.step_kernel)
-        self.step_kernel = PandaStepKernel(tissue, self.kin, 0.0, float(probe_length))
+        #: the per-step kinematics, contact, outputs and the F/T sensor's step (``sensor``: its
+        #: configuration (active, filtered)) in one call (plant.step_kernel)
+        self.step_kernel = PandaStepKernel(tissue, self.kin, 0.0, float(probe_length), sensor)
         self.contact_on = tissue.environment != "none"
         self.substep = 1e-3
         self._tau = (0.0,) * 7    # joint torques from the controller (N m)

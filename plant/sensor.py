@@ -17,12 +17,37 @@ import math
 
 import numpy as np
 
-__all__ = ["FTSensor"]
+from cosim.ops import PY
+
+__all__ = ["FTSensor", "update"]
 
 
 #: communication steps of random numbers drawn per refill (12 normals a step): drawing them in
 #: blocks gives the same stream as 12 at a time (the Generator keeps no cache between calls)
 _BLOCK_STEPS = 64
+
+
+_NO_NORMALS = [0.0] * 12
+
+
+def update(true6, offset, out, w, dr, ns, alpha, first, active: bool, filtered: bool, o=PY):
+    """One step of the sensor model (module docstring), on floats or CasADi symbols:
+    ``(offset, measured)`` after the step, from the true channels ``true6``, the offsets and
+    measured channels before it, the step's 12 standard normals ``w`` (6 for the random walk, 6 for
+    the white noise), ``dr = drift_rate sqrt(h)``, ``ns = noise_std``, the filter gain ``alpha``
+    and ``first`` (1.0 on the first sample: no filter state yet). ``active`` (noise or drift) and
+    ``filtered`` (a cut-off set) are the sensor's fixed configuration."""
+    if active:
+        offset = [offset[i] + dr * w[i] for i in range(6)]
+        raw = [true6[i] + offset[i] + ns * w[6 + i] for i in range(6)]
+    else:
+        offset = [offset[i] for i in range(6)]
+        raw = [true6[i] for i in range(6)]
+    if not filtered:
+        return offset, raw
+    direct = o.if_else(first != 0.0, 1.0, o.if_else(alpha == 1.0, 1.0, 0.0))
+    return offset, [o.if_else(direct != 0.0, raw[i], out[i] + alpha * (raw[i] - out[i]))
+                    for i in range(6)]
 
 
 class FTSensor:
@@ -51,8 +76,10 @@ class FTSensor:
         self._buf = self.rng.standard_normal(12 * _BLOCK_STEPS).tolist()
         self._k = 0
 
-    def measure(self, true6, h: float) -> list[float]:
-        """Advance the sensor by h (s) and return the 6 measured channels for true values true6."""
+    def step_inputs(self, h: float) -> tuple:
+        """Advance the sensor's random stream by one step of h (s) and return what
+        :func:`update` needs besides the true wrench: ``(offset, out, normals, dr, noise_std,
+        alpha, first)``; hand its result to :meth:`commit`."""
         if h != self._h:
             self._h = h
             self._sqrt_h = math.sqrt(h) if h > 0.0 else 0.0
@@ -62,33 +89,23 @@ class FTSensor:
             if k >= len(self._buf):
                 self._refill()
                 k = 0
-            w = self._buf
             self._k = k + 12
-            dr = self.drift_rate * self._sqrt_h
-            ns = self.noise_std
-            o0, o1, o2, o3, o4, o5 = self.offset
-            w0, w1, w2, w3, w4, w5, n0, n1, n2, n3, n4, n5 = w[k:k + 12]
-            o0 += dr * w0
-            o1 += dr * w1
-            o2 += dr * w2
-            o3 += dr * w3
-            o4 += dr * w4
-            o5 += dr * w5
-            self.offset = [o0, o1, o2, o3, o4, o5]
-            t0, t1, t2, t3, t4, t5 = true6
-            raw = (t0 + o0 + ns * n0, t1 + o1 + ns * n1, t2 + o2 + ns * n2,
-                   t3 + o3 + ns * n3, t4 + o4 + ns * n4, t5 + o5 + ns * n5)
+            w = self._buf[k:k + 12]
         else:
-            raw = true6
-        if not self.started or self._alpha == 1.0:
-            self.out = list(raw)
-            self.started = True
-        else:
-            a = self._alpha
-            o0, o1, o2, o3, o4, o5 = self.out
-            r0, r1, r2, r3, r4, r5 = raw
-            self.out = [o0 + a * (r0 - o0), o1 + a * (r1 - o1), o2 + a * (r2 - o2),
-                        o3 + a * (r3 - o3), o4 + a * (r4 - o4), o5 + a * (r5 - o5)]
+            w = _NO_NORMALS
+        return (self.offset, self.out, w, self.drift_rate * self._sqrt_h, self.noise_std,
+                self._alpha, 0.0 if self.started else 1.0)
+
+    def commit(self, offset, out) -> None:
+        """Take the step's result of :func:`update` (offsets and measured channels)."""
+        self.offset = offset
+        self.out = out
+        self.started = True
+
+    def measure(self, true6, h: float) -> list[float]:
+        """Advance the sensor by h (s) and return the 6 measured channels for true values true6."""
+        offset, out = update(true6, *self.step_inputs(h), self.active, self.cutoff > 0.0)
+        self.commit(list(offset), list(out))
         return self.out
 
     def get_state(self):

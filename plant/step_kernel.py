@@ -16,7 +16,8 @@ tip position (m, W), tip velocity (m/s, W), contact force (N, W), its normal com
 outward normal (W), penetration (m); the true sensor wrench at the flange (N, N m, W); local
 stiffness (N/m^n) and stored energy (J); ``q``, ``qd``; ``|qd_j| / qd_max_j``; the tip power
 ``v . F`` (W) for the port energy; the mid-step contact load (N m, 7 joints); 1.0 if the state is
-beyond a limit of the robot's (:func:`plant.limits.state_breached`), else 0.0.
+beyond a limit of the robot's (:func:`plant.limits.state_breached`), else 0.0; the F/T sensor's
+offsets and measured channels after the step (:func:`plant.sensor.update` of the true wrench).
 """
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ from pathlib import Path
 
 from cosim.ops import PY, scalar_ops
 from plant.limits import QD_MAX, state_breached, torque_limits
+from plant.sensor import update as sensor_update
 from plant.tissue import TissueParams, contact, stored_energy
 
 __all__ = ["PandaStepKernel", "LAYOUT", "torque_law"]
@@ -32,7 +34,8 @@ __all__ = ["PandaStepKernel", "LAYOUT", "torque_law"]
 #: name -> slice of the kernel's output vector
 LAYOUT = {"tip_contact": slice(0, 14), "wrench": slice(14, 20), "stiffness_energy": slice(20, 22),
           "q": slice(22, 29), "qd": slice(29, 36), "qd_utilisation": slice(36, 43),
-          "power": slice(43, 44), "contact_torque": slice(44, 51), "state_breach": slice(51, 52)}
+          "power": slice(43, 44), "contact_torque": slice(44, 51), "state_breach": slice(51, 52),
+          "sensor_offset": slice(52, 58), "sensor": slice(58, 64)}
 
 _HERE = Path(__file__).resolve().parent
 #: what the kernel is written in (its on-disk cache is keyed by these sources)
@@ -73,13 +76,18 @@ def outputs(tissue: TissueParams, q, qd, p, v, pf, pm, vm, J):
 
 
 class PandaStepKernel:
-    """``kernel(q, qd, hh)`` -> the output list of :data:`LAYOUT` for joint angles ``q`` (rad), rates
-    ``qd`` (rad/s) and ``hh`` (s), half the coming internal step; ``kernel.compiled`` says whether
-    it is one C call (built-in tissue) or the same laws on floats (a user geometry)."""
+    """``kernel(q, qd, hh, *sensor_inputs)`` -> the output list of :data:`LAYOUT` for joint angles
+    ``q`` (rad), rates ``qd`` (rad/s), ``hh`` (s), half the coming internal step, and the F/T
+    sensor's step (:meth:`plant.sensor.FTSensor.step_inputs`; ``sensor`` is its fixed
+    configuration ``(active, filtered)``). Without sensor inputs the list ends before the sensor's
+    part. ``kernel.compiled`` says whether it is one C call (built-in tissue) or the same laws on
+    floats (a user geometry)."""
 
-    def __init__(self, tissue: TissueParams, kinematics, flange_offset: float, tip_offset: float):
+    def __init__(self, tissue: TissueParams, kinematics, flange_offset: float, tip_offset: float,
+                 sensor: tuple = (False, False)):
         self.tissue = tissue
         self._kin = kinematics
+        self._sensor = tuple(bool(x) for x in sensor)
         self.compiled = tissue.user_geometry is None
         if not self.compiled:
             return
@@ -89,24 +97,34 @@ class PandaStepKernel:
         from plant.kinematics import _law
 
         kin = _law(float(flange_offset), float(tip_offset))
+        active, filtered = self._sensor
 
-        def law(q, qd, hh):
+        def law(q, qd, hh, offset, out, w, dr, ns, alpha, first):
             p, v, pf, pm, vm, Jm = kin(q, qd, hh)
             J = [Jm[r, c] for r in range(3) for c in range(7)]
-            return ca.vertcat(*outputs(tissue, q, qd, p, v, pf, pm, vm, J))
+            y = outputs(tissue, q, qd, p, v, pf, pm, vm, J)
+            off, meas = sensor_update(y[LAYOUT["wrench"]], offset, out, w, dr, ns, alpha, first,
+                                      active, filtered, scalar_ops(q))
+            return ca.vertcat(*y, *off, *meas)
 
         params = dataclasses.astuple(dataclasses.replace(tissue, user_geometry=None))
-        self._ff = fast_function(("plant_step", float(flange_offset), float(tip_offset), params),
-                                 lambda: flat_function("plant_step", law, [(7, 1), (7, 1), (1, 1)]),
-                                 sources=_SOURCES)
+        shapes = [(7, 1), (7, 1), (1, 1), (6, 1), (6, 1), (12, 1), (1, 1), (1, 1), (1, 1), (1, 1)]
+        self._ff = fast_function(("plant_step", float(flange_offset), float(tip_offset), params,
+                                  self._sensor),
+                                 lambda: flat_function("plant_step", law, shapes), sources=_SOURCES)
         self._fill_call = self._ff.fill_call
         self._n = self._ff.y.size
 
-    def __call__(self, q, qd, hh: float) -> list:
-        if not self.compiled:
-            p, v, pf, pm, vm, J = self._kin(q, qd, hh)
-            return outputs(self.tissue, list(q), list(qd), p, v, pf, pm, vm, J)
-        return self._fill_call(0, self._n, q, qd, hh)
+    def __call__(self, q, qd, hh: float, *sensor_inputs) -> list:
+        if self.compiled:   # without sensor inputs the buffer keeps the last ones: a prefix is read
+            return self._fill_call(0, self._n if sensor_inputs else LAYOUT["sensor_offset"].start,
+                                   q, qd, hh, *sensor_inputs)
+        p, v, pf, pm, vm, J = self._kin(q, qd, hh)
+        y = outputs(self.tissue, list(q), list(qd), p, v, pf, pm, vm, J)
+        if sensor_inputs:
+            off, meas = sensor_update(y[LAYOUT["wrench"]], *sensor_inputs, *self._sensor)
+            y += [*off, *meas]
+        return y
 
 
 def torque_law(saturate: bool):
