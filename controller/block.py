@@ -448,6 +448,11 @@ class ControllerBlock(Block):
             shapes = self._inner_in.shapes
             self._fast = fast_function(("inner",) + key, lambda: flat_function("cosim_inner", inner, shapes),
                                        compile_c, sources=_SOURCES)
+            # one call per inner sample: inputs and dt in, the outputs back, and the new BFNN weights
+            # and torques copied into the input the next sample starts from
+            xw, yw, yt = self._x_weights, self._y_weights, self._y_tau
+            self._inner_call = self._fast.carrying(
+                [(yw.start, yw.stop, xw.start), (yt.start, yt.stop, self._x_tau_prev.start)])
         # the planner (field + planner_step) compiled: only worth it as C code (the in-memory
         # Function's call costs more than NumPy); user plug-in fields that are not CasADi-clean stay NumPy
         field = P["_field"]
@@ -676,12 +681,10 @@ class ControllerBlock(Block):
         P, st = self._P, self._st
         ff = self._fast
         if ff is not None:                  # compiled: one call on a flat buffer, no allocation
-            v, x = self.values, ff.x
-            # the inputs and dt lead the buffer: written, evaluated and the outputs read in one call
-            yo = ff.fill_call(*self._y_out_span, self._get_fast_in(v), tj - st.t_k)
-            y = ff.y
-            x[self._x_weights] = y[self._y_weights]     # BFNN weights (the state's W_* are views of x)
-            x[self._x_tau_prev] = y[self._y_tau]        # the torques the next sample's rate limit starts from
+            v = self.values
+            # the inputs and dt lead the buffer; the new BFNN weights (the state's W_* are views of
+            # x) and the torques the next sample's rate limit starts from are carried into x
+            yo = self._inner_call(*self._y_out_span, self._get_fast_in(v), tj - st.t_k)
             for dst, a, b in self._fast_out_runs:
                 v[dst] = yo[a:b]
             marg = v[self._vr_margin]

@@ -257,9 +257,10 @@ class FastFunction:
             # the bound calls hold self, the buffers' owner: a kept ``fill_call`` keeps them alive
             law = C.cast(fn, C.c_void_p).value
             self._call = functools.partial(native.call, self, law, a, r, iw, w)
-            self.fill_call = functools.partial(native.fill_call, self, law, a, r, iw, w,
-                                               self.x.ctypes.data, self.x.size, self.y.ctypes.data,
-                                               self.y.size)
+            buffers = (self, law, a, r, iw, w, self.x.ctypes.data, self.x.size, self.y.ctypes.data,
+                       self.y.size)
+            self.fill_call = functools.partial(native.fill_call, *buffers)
+            self._native_carry = functools.partial(native.fill_call_carry, *buffers)
 
     def fill_call(self, lo: int, hi: int, *inputs) -> list:
         """Write ``inputs`` (floats, float64 arrays or sequences of floats) one after another into
@@ -276,6 +277,22 @@ class FastFunction:
                 x[k:k + n] = v
                 k += n
         return self().tolist()[lo:hi]
+
+    def carrying(self, carry) -> Callable:
+        """A ``fill_call`` that after each evaluation copies ``y[a:b]`` to ``x[c:c + b - a]`` for
+        every ``(a, b, c)`` of ``carry``: the law's state its next evaluation starts from."""
+        carry = tuple((int(a), int(b), int(c)) for a, b, c in carry)
+        native = getattr(self, "_native_carry", None)
+        if native is not None:
+            return functools.partial(native, carry)
+
+        def fill_call(lo, hi, *inputs):
+            out = self.fill_call(lo, hi, *inputs)
+            for a, b, c in carry:
+                self.x[c:c + b - a] = self.y[a:b]
+            return out
+
+        return fill_call
 
     def _call_vm(self):
         self.y[:] = self.function(self.x).full().ravel()

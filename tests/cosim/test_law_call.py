@@ -79,3 +79,31 @@ def test_without_the_native_caller_the_same_values_come_from_python(monkeypatch)
     xs = [0.3, -2.0, 0.7, 1.5, 3.0, 0.25]
     assert not isinstance(ff.fill_call, __import__("functools").partial)
     assert ff.fill_call(0, 4, np.array(xs[0:2]), xs[2:4], 3.0, 0.25) == _law()(xs).full().ravel().tolist()
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_a_carrying_call_copies_outputs_into_the_next_input(monkeypatch, native):
+    """carrying: after each evaluation y[a:b] lands in x[c:], so the next call starts from it
+    (the controller's learned weights); with and without the native caller."""
+    if not native:
+        monkeypatch.setattr("cosim.codegen._law_call_module", lambda: None)
+    elif runtime.law_call_module() is None:
+        pytest.skip(f"native law caller not built: {runtime.last_reason}")
+    x = ca.SX.sym("x", 4)
+    f = ca.Function("law_carry_test", [x], [ca.vertcat(x[0] + x[2], x[1] * x[3], x[2] * 0.5)])
+    ff = FastFunction(f)
+    ff.x[:] = [0.0, 0.0, 8.0, 3.0]
+    step = ff.carrying([(2, 3, 2), (1, 2, 3)])     # y[2] -> x[2], y[1] -> x[3]
+    outs = [step(0, 1, 1.0, 2.0) for _ in range(3)]
+    # x[2]: 8 -> 4 -> 2 -> 1; x[3]: 3 -> 6 -> 12 -> 24; y[0] = 1 + x[2] before each call
+    assert outs == [[9.0], [5.0], [3.0]]
+    assert ff.x.tolist() == [1.0, 2.0, 1.0, 24.0]
+
+
+def test_a_carry_outside_the_buffers_is_refused(fast):
+    if runtime.law_call_module() is None:
+        pytest.skip(f"native law caller not built: {runtime.last_reason}")
+    with pytest.raises(ValueError, match="outside"):
+        fast.carrying([(0, 4, 5)])(0, 1, 1.0)
+    with pytest.raises(ValueError, match="outside"):
+        fast.carrying([(2, 5, 0)])(0, 1, 1.0)

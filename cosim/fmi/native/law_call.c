@@ -103,26 +103,53 @@ overflow:
     return 0;
 }
 
-/* fill_call(owner, law, arg, res, iw, w, x, nx, y, ny, lo, hi, *inputs) -> list(y[lo:hi])
- * The inputs are written one after another from x[0] (x[k:] beyond them is left as it is), the
- * law is evaluated, and y[lo:hi] is returned as a list of floats. */
-static PyObject *fill_call(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+/* Copy y[a:b] to x[c:c+b-a] for each (a, b, c) of carry (a tuple of int triples), within the
+ * buffers' sizes; 0 with an exception set otherwise. */
+static int carry_over(PyObject *carry, double *x, Py_ssize_t nx, const double *y, Py_ssize_t ny)
 {
-    (void)self;
+    if (!PyTuple_Check(carry)) {
+        PyErr_SetString(PyExc_TypeError, "carry: a tuple of (y_from, y_to, x_at) expected");
+        return 0;
+    }
+    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(carry); i++) {
+        PyObject *t = PyTuple_GET_ITEM(carry, i);
+        if (!PyTuple_Check(t) || PyTuple_GET_SIZE(t) != 3) {
+            PyErr_SetString(PyExc_TypeError, "carry: a tuple of (y_from, y_to, x_at) expected");
+            return 0;
+        }
+        Py_ssize_t a = PyLong_AsSsize_t(PyTuple_GET_ITEM(t, 0));
+        Py_ssize_t b = PyLong_AsSsize_t(PyTuple_GET_ITEM(t, 1));
+        Py_ssize_t c = PyLong_AsSsize_t(PyTuple_GET_ITEM(t, 2));
+        if (PyErr_Occurred())
+            return 0;
+        if (a < 0 || a > b || b > ny || c < 0 || c + (b - a) > nx) {
+            PyErr_SetString(PyExc_ValueError, "carry: a range outside the law's buffers");
+            return 0;
+        }
+        memmove(x + c, y + a, (size_t)(b - a) * sizeof(double));
+    }
+    return 1;
+}
+
+/* The common part of fill_call and fill_call_carry: args from the law on (law, arg, res, iw, w,
+ * x, nx, y, ny, [carry,] lo, hi, *inputs). */
+static PyObject *fill_eval(PyObject *const *args, Py_ssize_t nargs, int with_carry)
+{
     void *a[6];
-    if (nargs < 12) {
-        PyErr_SetString(PyExc_TypeError,
-                        "fill_call(owner, law, arg, res, iw, w, x, nx, y, ny, lo, hi, *inputs)");
+    Py_ssize_t head = with_carry ? 12 : 11;
+    if (nargs < head) {
+        PyErr_SetString(PyExc_TypeError, with_carry
+                        ? "fill_call_carry(owner, law, arg, res, iw, w, x, nx, y, ny, carry, lo, hi, *inputs)"
+                        : "fill_call(owner, law, arg, res, iw, w, x, nx, y, ny, lo, hi, *inputs)");
         return NULL;
     }
-    args += 1;
-    nargs -= 1;
     if (!addresses(args, 6, a))
         return NULL;
     Py_ssize_t nx = PyLong_AsSsize_t(args[6]);
     double *y = (double *)PyLong_AsVoidPtr(args[7]);
     Py_ssize_t ny = PyLong_AsSsize_t(args[8]);
-    Py_ssize_t lo = PyLong_AsSsize_t(args[9]), hi = PyLong_AsSsize_t(args[10]);
+    PyObject *carry = with_carry ? args[9] : NULL;
+    Py_ssize_t lo = PyLong_AsSsize_t(args[head - 2]), hi = PyLong_AsSsize_t(args[head - 1]);
     if (PyErr_Occurred())
         return NULL;
     if (lo < 0 || lo > hi || hi > ny) {
@@ -131,13 +158,15 @@ static PyObject *fill_call(PyObject *self, PyObject *const *args, Py_ssize_t nar
     }
     double *x = (double *)a[5];
     Py_ssize_t k = 0;
-    for (Py_ssize_t i = 11; i < nargs; i++)
+    for (Py_ssize_t i = head; i < nargs; i++)
         if (!put(args[i], x, nx, &k))
             return NULL;
     if (evaluate(a) != 0) {
         PyErr_SetString(PyExc_RuntimeError, "compiled law: evaluation failed");
         return NULL;
     }
+    if (carry != NULL && !carry_over(carry, x, nx, y, ny))
+        return NULL;
     PyObject *out = PyList_New(hi - lo);
     if (out == NULL)
         return NULL;
@@ -152,10 +181,38 @@ static PyObject *fill_call(PyObject *self, PyObject *const *args, Py_ssize_t nar
     return out;
 }
 
+/* fill_call(owner, law, arg, res, iw, w, x, nx, y, ny, lo, hi, *inputs) -> list(y[lo:hi])
+ * The inputs are written one after another from x[0] (x[k:] beyond them is left as it is), the
+ * law is evaluated, and y[lo:hi] is returned as a list of floats. */
+static PyObject *fill_call(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs < 1) {
+        PyErr_SetString(PyExc_TypeError, "fill_call(owner, ...)");
+        return NULL;
+    }
+    return fill_eval(args + 1, nargs - 1, 0);
+}
+
+/* fill_call_carry(owner, law, arg, res, iw, w, x, nx, y, ny, carry, lo, hi, *inputs): fill_call,
+ * and after the evaluation y[a:b] is copied to x[c:] for each (a, b, c) of carry (a law's state
+ * that its next evaluation starts from). */
+static PyObject *fill_call_carry(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs < 1) {
+        PyErr_SetString(PyExc_TypeError, "fill_call_carry(owner, ...)");
+        return NULL;
+    }
+    return fill_eval(args + 1, nargs - 1, 1);
+}
+
 static PyMethodDef methods[] = {
     {"call", (PyCFunction)(void (*)(void))call, METH_FASTCALL, "evaluate a compiled law"},
     {"fill_call", (PyCFunction)(void (*)(void))fill_call, METH_FASTCALL,
      "fill the law's input, evaluate it, return a part of its output as a list"},
+    {"fill_call_carry", (PyCFunction)(void (*)(void))fill_call_carry, METH_FASTCALL,
+     "fill_call, then copy parts of the output back into the input"},
     {NULL, NULL, 0, NULL},
 };
 
