@@ -38,10 +38,8 @@ from plant.solver import IncrementalSolver
 
 __all__ = ["ProbePlant", "PandaPlant"]
 
-_K_TIP_CONTACT, _K_K_E, _K_Q, _K_QD, _K_QU, _K_LOAD, _K_OFFSET, _K_SENSOR = (LAYOUT[k] for k in (
-    "tip_contact", "stiffness_energy", "q", "qd", "qd_utilisation", "contact_torque",
-    "sensor_offset", "sensor"))
-_K_POWER = LAYOUT["power"].start
+_K_VALUES, _K_Q, _K_QD, _K_QU, _K_LOAD, _K_OFFSET, _K_SENSOR = (LAYOUT[k] for k in (
+    "values", "q", "qd", "qd_utilisation", "contact_torque", "sensor_offset", "sensor"))
 _K_BREACH = LAYOUT["state_breach"].start
 _K_VEL = slice(3, 6)   # the tip velocity within the first block
 
@@ -413,10 +411,13 @@ class PandaPlant(_PlantBlock):
                                             "limits.time_beyond")]
         self._s_q, self._s_qd, self._s_ta, self._s_qu, self._s_tu = (
             _span(i) for i in (self._i_q, self._i_qd, self._i_ta, self._i_qu, self._i_tu))
-        # the kernel's first block is the common outputs from probe.position to contact.penetration
-        self._s_tip_contact = slice(self._s_pos.start, self._i_pen + 1)
-        if self._s_tip_contact.stop - self._s_tip_contact.start != _K_TIP_CONTACT.stop:
-            raise BlockError("the tip and contact outputs are not the step kernel's first block")
+        # the kernel's first block is the outputs from probe.position to robot.qd, in value order
+        self._s_values = slice(self._s_pos.start, self._s_qd.stop)
+        if self._s_values.stop - self._s_values.start != _K_VALUES.stop or self._s_q.start != (
+                self._s_pos.start + LAYOUT["q"].start):
+            raise BlockError("the outputs from probe.position to robot.qd are not the step kernel's first block")
+        # what the port energy's trapezoid needs of the last outputs: tip velocity, force, energy
+        self._get_previous = operator.itemgetter(*self._i_vel, *self._i_cf, self._i_pe)
         self._end_state = None   # (q, qd, v_tip) of the last outputs if beyond a limit, else None
 
     def initialize(self, t0):
@@ -468,24 +469,13 @@ class PandaPlant(_PlantBlock):
         if st is None:
             st = m.mbs.systemData.GetSystemState()
         hh = 0.5 * m.substep
-        sensor = self.sensor
-        y = m.step_kernel(st[0], st[1], hh, *sensor.step_inputs(h))
+        sensor, v = self.sensor, self.values
+        y = m.step_kernel(st[0], st[1], hh, self._get_previous(v), h, *sensor.step_inputs(h))
         self._mid = (hh, y[_K_LOAD])
-        v = self.values
-        if h > 0.0:  # trapezoid of xi_dot . F_e between the previous and this step's end state
-            iv, icf = self._i_vel, self._i_cf
-            p_old = (v[iv[0]] * v[icf[0]] + v[iv[1]] * v[icf[1]] + v[iv[2]] * v[icf[2]])
-            v[self._i_pe] += 0.5 * h * (p_old + y[_K_POWER])
-        v[self._s_tip_contact] = y[_K_TIP_CONTACT]
-        meas = y[_K_SENSOR]
-        sensor.commit(y[_K_OFFSET], meas)
-        v[self._s_sensor] = meas
-        v[self._i_k], v[self._i_se] = y[_K_K_E]
-        ql, qdl = y[_K_Q], y[_K_QD]
-        v[self._s_q] = ql
-        v[self._s_qd] = qdl
+        sensor.commit(y[_K_OFFSET], y[_K_SENSOR])
+        v[self._s_values] = y[_K_VALUES]
         v[self._s_qu] = y[_K_QU]
-        self._end_state = (ql, qdl, y[_K_VEL]) if y[_K_BREACH] else None
+        self._end_state = (y[_K_Q], y[_K_QD], y[_K_VEL]) if y[_K_BREACH] else None
 
     def step(self, t, h):
         self._check_inputs()
@@ -497,7 +487,7 @@ class PandaPlant(_PlantBlock):
         if mid is None or mid[0] != 0.5 * m.substep:  # another step size, or restored: recompute
             q = [v[i] for i in self._i_q]
             qd = [v[i] for i in self._i_qd]
-            mid = (0.5 * m.substep, m.step_kernel(q, qd, 0.5 * m.substep)[_K_LOAD])
+            mid = (0.5 * m.substep, m.step_kernel.contact_load(q, qd, 0.5 * m.substep))
         m.hold_contact_torque(mid[1])  # the first internal step's contact load, before the restart
         self._outputs(h, self.solver.advance(t, h))
         self._check_state(t + h, h)

@@ -40,7 +40,7 @@ import exudyn.robotics as rob
 from robots.panda import Q_START
 
 from plant.kinematics import PandaKinematics
-from plant.step_kernel import LAYOUT, PandaStepKernel
+from plant.step_kernel import PandaStepKernel
 from plant.tissue import TissueParams
 
 __all__ = ["PandaModel", "make_robot", "gravity_torques", "forward_kinematics", "solve_tip_pose",
@@ -56,7 +56,6 @@ DEFAULT_TIP_START = (0.45, 0.05, 0.30)
 #: -2.2, 0, 1.9, 0.78)) rounded to 1e-4 rad (tip within 0.05 mm, probe axis within 0.01 deg)
 DEFAULT_Q_START = Q_START
 
-_LOAD = LAYOUT["contact_torque"]
 _POSITION = exu.OutputVariableType.Position
 _VELOCITY = exu.OutputVariableType.Velocity
 
@@ -144,9 +143,8 @@ class PandaModel:
             if self._fresh:   # first internal step: the plant's step set it from the outputs' state
                 self._fresh = False
             elif self.contact_on:
-                y = self.step_kernel(sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(),
-                                     0.5 * self.substep)
-                self._set_contact_torque(y[_LOAD])
+                self._set_contact_torque(self.step_kernel.contact_load(
+                    sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(), 0.5 * self.substep))
             if self._dirty:
                 self._apply()
             return True

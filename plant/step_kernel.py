@@ -3,21 +3,22 @@ torque limits of its inputs into another, :func:`torque_law`).
 
 After every communication step the plant needs, from the joint state ``q`` (rad), ``qd`` (rad/s):
 the tip and flange kinematics (:mod:`plant.kinematics`), the tissue contact at the tip
-(:func:`plant.tissue.contact`) for the outputs, the true wrench at the flange sensor, the stored
-energy, the joint-velocity utilisations, whether a joint or Cartesian limit is breached and, at the coming step's mid-step prediction
+(:func:`plant.tissue.contact`), the F/T sensor's step on the true wrench at the flange
+(:func:`plant.sensor.update`), the port and stored energies, the joint-velocity utilisations,
+whether a joint or Cartesian limit is breached and, at the coming step's mid-step prediction
 ``q + hh qd``, the contact load ``J_tip^T F`` (N m) on the joints. :class:`PandaStepKernel` traces
 those laws (written once, on floats or CasADi symbols) into one CasADi function and compiles it as
 the controller's laws are compiled (:func:`cosim.codegen.fast_function`), so a step costs one C
 call instead of a few hundred Python operations. A user tissue geometry (plain Python) cannot be
 traced: the kernel then evaluates the same laws on floats, around the compiled kinematics.
 
-The output vector ``y`` (:data:`LAYOUT`, in the plant's value order where they are neighbours):
-tip position (m, W), tip velocity (m/s, W), contact force (N, W), its normal component (N),
-outward normal (W), penetration (m); the true sensor wrench at the flange (N, N m, W); local
-stiffness (N/m^n) and stored energy (J); ``q``, ``qd``; ``|qd_j| / qd_max_j``; the tip power
-``v . F`` (W) for the port energy; the mid-step contact load (N m, 7 joints); 1.0 if the state is
-beyond a limit of the robot's (:func:`plant.limits.state_breached`), else 0.0; the F/T sensor's
-offsets and measured channels after the step (:func:`plant.sensor.update` of the true wrench).
+The output vector ``y`` (:data:`LAYOUT`): first the plant's outputs in their value order, from
+``probe.position`` to ``robot.qd`` (tip position (m, W), tip velocity (m/s, W), contact force (N,
+W), its normal component (N), outward normal (W), penetration (m), measured sensor force (N) and
+torque (N m), local stiffness (N/m^n), port energy and stored energy (J), ``q``, ``qd``); then
+``|qd_j| / qd_max_j``; the mid-step contact load (N m, 7 joints); 1.0 if the state is beyond a
+limit of the robot's (:func:`plant.limits.state_breached`), else 0.0; the sensor's offsets after
+the step; the true wrench at the flange (N, N m, W).
 """
 from __future__ import annotations
 
@@ -32,10 +33,10 @@ from plant.tissue import TissueParams, contact, stored_energy
 __all__ = ["PandaStepKernel", "LAYOUT", "torque_law"]
 
 #: name -> slice of the kernel's output vector
-LAYOUT = {"tip_contact": slice(0, 14), "wrench": slice(14, 20), "stiffness_energy": slice(20, 22),
-          "q": slice(22, 29), "qd": slice(29, 36), "qd_utilisation": slice(36, 43),
-          "power": slice(43, 44), "contact_torque": slice(44, 51), "state_breach": slice(51, 52),
-          "sensor_offset": slice(52, 58), "sensor": slice(58, 64)}
+LAYOUT = {"values": slice(0, 37), "tip_contact": slice(0, 14), "sensor": slice(14, 20),
+          "stiffness_energy": slice(20, 23), "q": slice(23, 30), "qd": slice(30, 37),
+          "qd_utilisation": slice(37, 44), "contact_torque": slice(44, 51),
+          "state_breach": slice(51, 52), "sensor_offset": slice(52, 58), "wrench": slice(58, 64)}
 
 _HERE = Path(__file__).resolve().parent
 #: what the kernel is written in (its on-disk cache is keyed by these sources)
@@ -50,37 +51,52 @@ def _any_nonzero(o, f):
     return ca.logic_or(ca.logic_or(f[0] != 0.0, f[1] != 0.0), f[2] != 0.0)
 
 
-def outputs(tissue: TissueParams, q, qd, p, v, pf, pm, vm, J):
+def _contact_load(tissue: TissueParams, pm, vm, J, o):
+    """``J^T F`` (N m) of the contact force at the tip state ``pm``, ``vm`` (exact zeros without
+    contact), ``J`` the row-major 3x7 tip Jacobian there."""
+    fm = contact(pm, vm, tissue)[0]
+    hit = _any_nonzero(o, fm)
+    return [o.if_else(hit, J[j] * fm[0] + J[7 + j] * fm[1] + J[14 + j] * fm[2], 0.0)
+            for j in range(7)]
+
+
+def outputs(tissue: TissueParams, q, qd, p, v, pf, pm, vm, J, previous, h, sensor_inputs,
+            sensor: tuple):
     """The kernel's outputs (a list in :data:`LAYOUT` order) from the kinematics at (q, qd): tip
     ``p``, ``v``, flange ``pf``, and at mid-step tip ``pm``, ``vm`` and the row-major 3x7 tip
-    Jacobian ``J`` (any indexable of 21). On floats or on CasADi symbols."""
+    Jacobian ``J`` (any indexable of 21); ``previous``: the last outputs' tip velocity, contact
+    force and port energy (7 values), ``h`` the step (s; 0 at initialisation: no energy added),
+    ``sensor_inputs`` those of :func:`plant.sensor.update` and ``sensor`` its configuration
+    ``(active, filtered)``. On floats or on CasADi symbols."""
     o = scalar_ops(p, v)
     f, fn, nrm, pen, k = contact(p, v, tissue)
     f0, f1, f2 = f
     hit = _any_nonzero(o, f)
     rx, ry, rz = p[0] - pf[0], p[1] - pf[1], p[2] - pf[2]   # torque about the flange: r x F
-    torque = [o.if_else(hit, t, 0.0) for t in
-              (ry * f2 - rz * f1, rz * f0 - rx * f2, rx * f1 - ry * f0)]
-    fm = contact(pm, vm, tissue)[0]
-    hit_m = _any_nonzero(o, fm)
-    load = [o.if_else(hit_m, J[j] * fm[0] + J[7 + j] * fm[1] + J[14 + j] * fm[2], 0.0)
-            for j in range(7)]
+    wrench = [f0, f1, f2, *[o.if_else(hit, t, 0.0) for t in
+                            (ry * f2 - rz * f1, rz * f0 - rx * f2, rx * f1 - ry * f0)]]
+    offset, meas = sensor_update(wrench, *sensor_inputs, *sensor, o)
+    # port energy: trapezoid of xi_dot . F_e between the previous and this step's end state
+    p_old = previous[0] * previous[3] + previous[1] * previous[4] + previous[2] * previous[5]
+    p_new = v[0] * f0 + v[1] * f1 + v[2] * f2
+    energy = o.if_else(h > 0.0, previous[6] + 0.5 * h * (p_old + p_new), previous[6])
+    load = _contact_load(tissue, pm, vm, J, o)
     return [p[0], p[1], p[2], v[0], v[1], v[2], f0, f1, f2, fn, nrm[0], nrm[1], nrm[2], pen,
-            f0, f1, f2, *torque,
-            k, stored_energy(pen, k, tissue, o),
+            *meas, k, energy, stored_energy(pen, k, tissue, o),
             *[q[j] for j in range(7)], *[qd[j] for j in range(7)],
             *[o.fabs(qd[j]) / QD_MAX[j] for j in range(7)],
-            v[0] * f0 + v[1] * f1 + v[2] * f2,
             *load,
-            state_breached(q, qd, v, o)]
+            state_breached(q, qd, v, o),
+            *offset, *wrench]
 
 
 class PandaStepKernel:
-    """``kernel(q, qd, hh, *sensor_inputs)`` -> the output list of :data:`LAYOUT` for joint angles
-    ``q`` (rad), rates ``qd`` (rad/s), ``hh`` (s), half the coming internal step, and the F/T
-    sensor's step (:meth:`plant.sensor.FTSensor.step_inputs`; ``sensor`` is its fixed
-    configuration ``(active, filtered)``). Without sensor inputs the list ends before the sensor's
-    part. ``kernel.compiled`` says whether it is one C call (built-in tissue) or the same laws on
+    """``kernel(q, qd, hh, previous, h, *sensor_inputs)`` -> the output list of :data:`LAYOUT`
+    for joint angles ``q`` (rad), rates ``qd`` (rad/s), ``hh`` (s), half the coming internal step,
+    the last outputs' tip velocity, contact force and port energy ``previous``, the step ``h``
+    (s) and the F/T sensor's step (:meth:`plant.sensor.FTSensor.step_inputs`; ``sensor`` is its
+    fixed configuration ``(active, filtered)``); :meth:`contact_load` the mid-step contact load
+    alone. ``kernel.compiled`` says whether it is one C call (built-in tissue) or the same laws on
     floats (a user geometry)."""
 
     def __init__(self, tissue: TissueParams, kinematics, flange_offset: float, tip_offset: float,
@@ -97,34 +113,37 @@ class PandaStepKernel:
         from plant.kinematics import _law
 
         kin = _law(float(flange_offset), float(tip_offset))
-        active, filtered = self._sensor
+        sensor_cfg = self._sensor
 
-        def law(q, qd, hh, offset, out, w, dr, ns, alpha, first):
+        def law(q, qd, hh, previous, h, offset, out, w, dr, ns, alpha, first):
             p, v, pf, pm, vm, Jm = kin(q, qd, hh)
             J = [Jm[r, c] for r in range(3) for c in range(7)]
-            y = outputs(tissue, q, qd, p, v, pf, pm, vm, J)
-            off, meas = sensor_update(y[LAYOUT["wrench"]], offset, out, w, dr, ns, alpha, first,
-                                      active, filtered, scalar_ops(q))
-            return ca.vertcat(*y, *off, *meas)
+            return ca.vertcat(*outputs(tissue, q, qd, p, v, pf, pm, vm, J, previous, h,
+                                       (offset, out, w, dr, ns, alpha, first), sensor_cfg))
 
         params = dataclasses.astuple(dataclasses.replace(tissue, user_geometry=None))
-        shapes = [(7, 1), (7, 1), (1, 1), (6, 1), (6, 1), (12, 1), (1, 1), (1, 1), (1, 1), (1, 1)]
+        shapes = [(7, 1), (7, 1), (1, 1), (7, 1), (1, 1), (6, 1), (6, 1), (12, 1), (1, 1), (1, 1),
+                  (1, 1), (1, 1)]
         self._ff = fast_function(("plant_step", float(flange_offset), float(tip_offset), params,
-                                  self._sensor),
+                                  sensor_cfg),
                                  lambda: flat_function("plant_step", law, shapes), sources=_SOURCES)
         self._fill_call = self._ff.fill_call
         self._n = self._ff.y.size
 
-    def __call__(self, q, qd, hh: float, *sensor_inputs) -> list:
-        if self.compiled:   # without sensor inputs the buffer keeps the last ones: a prefix is read
-            return self._fill_call(0, self._n if sensor_inputs else LAYOUT["sensor_offset"].start,
-                                   q, qd, hh, *sensor_inputs)
+    def __call__(self, q, qd, hh: float, previous, h: float, *sensor_inputs) -> list:
+        if self.compiled:
+            return self._fill_call(0, self._n, q, qd, hh, previous, h, *sensor_inputs)
         p, v, pf, pm, vm, J = self._kin(q, qd, hh)
-        y = outputs(self.tissue, list(q), list(qd), p, v, pf, pm, vm, J)
-        if sensor_inputs:
-            off, meas = sensor_update(y[LAYOUT["wrench"]], *sensor_inputs, *self._sensor)
-            y += [*off, *meas]
-        return y
+        return outputs(self.tissue, list(q), list(qd), p, v, pf, pm, vm, J, previous, h,
+                       sensor_inputs, self._sensor)
+
+    def contact_load(self, q, qd, hh: float) -> list:
+        """The contact load ``J_tip^T F`` (N m, 7 joints) at the mid-step prediction ``q + hh qd``."""
+        load = LAYOUT["contact_torque"]
+        if self.compiled:   # the rest of the input keeps the last call's values: only the load is read
+            return self._fill_call(load.start, load.stop, q, qd, hh)
+        _, _, _, pm, vm, J = self._kin(q, qd, hh)
+        return _contact_load(self.tissue, pm, vm, J, PY)
 
 
 def torque_law(saturate: bool):

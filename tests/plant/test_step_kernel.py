@@ -14,6 +14,18 @@ from plant.tissue import TissueParams, contact, stored_energy
 
 KIN = PandaKinematics(0.0, DEFAULT_PROBE_LENGTH)
 HH = 5e-4
+H = 1e-3
+#: the last outputs' tip velocity (m/s), contact force (N) and port energy (J)
+PREVIOUS = (0.01, -0.02, 0.03, 1.5, -0.5, 4.0, 0.125)
+#: an F/T sensor step with noise, drift and a filter state (FTSensor.step_inputs)
+SENSOR_IN = ([0.01, 0.0, -0.02, 0.0, 0.001, 0.0], [1.0, 2.0, 3.0, 0.1, 0.2, 0.3],
+             [0.3, -1.2, 0.5, 2.0, -0.7, 0.1, 1.1, -0.4, 0.9, -2.2, 0.05, 0.6],
+             0.02 * math.sqrt(H), 0.05, 1.0 - math.exp(-2.0 * math.pi * 4.0 * H), 0.0)
+SENSOR = (True, True)
+
+
+def _call(k, q, qd):
+    return k(q, qd, HH, PREVIOUS, H, *SENSOR_IN)
 
 
 def _tip(q):
@@ -47,14 +59,18 @@ def _states(n=40, seed=3):
 @pytest.mark.parametrize("env", sorted(_tissues()))
 def test_compiled_kernel_matches_the_laws_on_floats(env):
     tp = _tissues()[env]
-    k = PandaStepKernel(tp, KIN, 0.0, DEFAULT_PROBE_LENGTH)
+    k = PandaStepKernel(tp, KIN, 0.0, DEFAULT_PROBE_LENGTH, SENSOR)
     assert k.compiled
     contacts = 0
     for q, qd in _states():
-        y_c = np.array(k(q, qd, HH))
+        y_c = np.array(_call(k, q, qd))
+        load_c = k.contact_load(q, qd, HH)
         k.compiled = False
-        y_p = np.array(k(q, qd, HH))
+        y_p = np.array(_call(k, q, qd))
+        load_p = k.contact_load(q, qd, HH)
         k.compiled = True
+        _close(load_c, y_c[LAYOUT["contact_torque"]])
+        _close(load_p, y_p[LAYOUT["contact_torque"]])
         # the last bits may differ: C's hypot against CPython's math.hypot (abdomen, disc-shaped
         # environments), and CasADi forms the flange-to-tip lever from the kinematic chain, where
         # the floats subtract the two rounded positions
@@ -65,24 +81,33 @@ def test_compiled_kernel_matches_the_laws_on_floats(env):
 
 
 def test_kernel_outputs_are_the_plant_laws():
+    from plant.sensor import update
+
     tp = _tissues()["abdomen"]
-    k = PandaStepKernel(tp, KIN, 0.0, DEFAULT_PROBE_LENGTH)
+    k = PandaStepKernel(tp, KIN, 0.0, DEFAULT_PROBE_LENGTH, SENSOR)
     q, qd = _states(1)[0]
-    y = k(q, qd, HH)
+    y = _call(k, q, qd)
     p, v, pf, pm, vm, J = KIN(q, qd, HH)
     f, fn, nrm, pen, stiff = contact(p, v, tp)
     assert pen > 0.0
     np.testing.assert_allclose(y[0:14], [*p, *v, *f, fn, *nrm, pen], rtol=1e-13)
     r = np.subtract(p, pf)
-    np.testing.assert_allclose(y[LAYOUT["wrench"]], [*f, *np.cross(r, f)], rtol=1e-12, atol=1e-12)
+    wrench = [*f, *np.cross(r, f)]
+    np.testing.assert_allclose(y[LAYOUT["wrench"]], wrench, rtol=1e-12, atol=1e-12)
+    offset, meas = update(wrench, *SENSOR_IN, *SENSOR)
+    np.testing.assert_allclose(y[LAYOUT["sensor"]], meas, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(y[LAYOUT["sensor_offset"]], offset, rtol=1e-15)
+    pv = PREVIOUS
+    energy = pv[6] + 0.5 * H * (np.dot(pv[0:3], pv[3:6]) + np.dot(v, f))
     np.testing.assert_allclose(y[LAYOUT["stiffness_energy"]],
-                               [stiff, stored_energy(pen, stiff, tp)], rtol=1e-13)
+                               [stiff, energy, stored_energy(pen, stiff, tp)], rtol=1e-13)
     np.testing.assert_allclose(y[LAYOUT["qd_utilisation"]], np.abs(qd) / QD_MAX, rtol=1e-15)
-    assert y[LAYOUT["power"]][0] == pytest.approx(float(np.dot(v, f)), rel=1e-13)
     fm = contact(pm, vm, tp)[0]
     np.testing.assert_allclose(y[LAYOUT["contact_torque"]], np.reshape(J, (3, 7)).T @ fm,
                                rtol=1e-12, atol=1e-12)
     assert y[LAYOUT["q"]] == list(q) and y[LAYOUT["qd"]] == list(qd)
+    # at initialisation (h = 0) no energy is added
+    assert k(q, qd, HH, PREVIOUS, 0.0, *SENSOR_IN)[LAYOUT["stiffness_energy"]][1] == pv[6]
 
 
 def test_a_user_geometry_runs_the_same_laws_in_python():
@@ -93,19 +118,21 @@ def test_a_user_geometry_runs_the_same_laws_in_python():
 
     user = TissueParams(environment="mine:flat", user_geometry=user_flat,
                         surface_height=flat.surface_height, friction=0.3)
-    ku = PandaStepKernel(user, KIN, 0.0, DEFAULT_PROBE_LENGTH)
-    kb = PandaStepKernel(flat, KIN, 0.0, DEFAULT_PROBE_LENGTH)
+    ku = PandaStepKernel(user, KIN, 0.0, DEFAULT_PROBE_LENGTH, SENSOR)
+    kb = PandaStepKernel(flat, KIN, 0.0, DEFAULT_PROBE_LENGTH, SENSOR)
     assert not ku.compiled and kb.compiled
     for q, qd in _states(10):
-        _close(ku(q, qd, HH), kb(q, qd, HH))
+        _close(_call(ku, q, qd), _call(kb, q, qd))
+        _close(ku.contact_load(q, qd, HH), kb.contact_load(q, qd, HH))
 
 
 def test_no_contact_gives_exact_zeros():
     below = TissueParams(environment="flat", surface_height=_tip(DEFAULT_Q_START)[2] - 0.05)
     k = PandaStepKernel(below, KIN, 0.0, DEFAULT_PROBE_LENGTH)
-    y = k(np.asarray(DEFAULT_Q_START), np.full(7, -0.1), HH)
+    y = k(np.asarray(DEFAULT_Q_START), np.full(7, -0.1), HH, PREVIOUS, H,
+          *SENSOR_IN[0:2], [0.0] * 12, 0.0, 0.0, 1.0, 1.0)
     assert y[13] == 0.0 and y[9] == 0.0
-    for x in (*y[6:9], *y[LAYOUT["wrench"]], *y[LAYOUT["contact_torque"]], y[LAYOUT["power"]][0]):
+    for x in (*y[6:9], *y[LAYOUT["wrench"]], *y[LAYOUT["contact_torque"]], *y[LAYOUT["sensor"]]):
         assert x == 0.0 and math.copysign(1.0, x) == 1.0
 
 
@@ -124,7 +151,7 @@ def test_the_breach_flag_is_the_guards_verdict():
         j = rng.integers(7)
         q[j] = rng.choice([lo[j], hi[j]]) + rng.normal(0.0, 0.01)     # near a joint's bound
         qd = rng.normal(0.0, 0.5, 7) * rng.choice([0.1, 1.0, 4.0])    # at times beyond qd_max or the tip speed
-        y = k(q, qd, HH)
+        y = _call(k, q, qd)
         g = LimitGuard("saturate")
         g.state(q.tolist(), qd.tolist(), y[3:6], 0.0, 1e-3)
         breached = g.time_beyond > 0.0
