@@ -100,12 +100,14 @@ class TissueParams:
 
 def hunt_crossley(d, d_dot, k: float, n: float, c: float, o=PY):
     """Normal force magnitude (N) for penetration d (m) and rate d_dot (m/s); 0 for d <= 0."""
+    d = o.if_else(d <= 0.0, 0.0, d)   # both values of a select are computed: no power of a negative
     f = k * d ** n * (1.0 + c * d_dot)
     return o.if_else(d <= 0.0, 0.0, o.if_else(f > 0.0, f, 0.0))
 
 
 def contact_potential(d, k: float, n: float, o=PY):
     """Elastic energy (J) stored at penetration d: k d^(n+1) / (n+1)."""
+    d = o.if_else(d > 0.0, d, 0.0)
     return o.if_else(d > 0.0, k * d ** (n + 1.0) / (n + 1.0), 0.0)
 
 
@@ -119,6 +121,7 @@ def stored_energy(d, k, tp: TissueParams, o=PY):
     along x) the elastic field is not conservative, so port energy minus stored energy there is
     the dissipation plus the field's own work.
     """
+    d = o.if_else(d <= 0.0, 0.0, d)
     if tp.environment == "force_field":
         return o.if_else(d <= 0.0, 0.0, tp.field_gain * d ** 3 / 3.0)
     return o.if_else(d <= 0.0, 0.0, contact_potential(d, k, tp.exponent, o))

@@ -181,3 +181,16 @@ def test_the_compiled_torque_limits_are_the_law_on_floats(saturate):
         assert law(tuple(tau), tuple(prev), 1e-3) == [*applied, *util, a]
         acted.append(a)
     assert 20 < sum(acted) < 280
+
+
+def test_the_scalar_laws_take_any_penetration():
+    """Both values of a select are computed, so the laws must not fail (nor go complex) where the
+    other branch is taken: a negative penetration gives zero force and energy."""
+    from plant.tissue import contact_potential, hunt_crossley
+
+    for d in (-0.02, -0.0, 0.0):
+        assert hunt_crossley(d, 0.3, 6000.0, 1.5, 5.0) == 0.0
+        assert contact_potential(d, 6000.0, 1.5) == 0.0
+        for env in ("abdomen", "force_field"):
+            assert stored_energy(d, 6000.0, TissueParams(environment=env)) == 0.0
+    assert hunt_crossley(0.01, 0.0, 6000.0, 1.5, 5.0) == 6000.0 * 0.01 ** 1.5
