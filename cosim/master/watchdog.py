@@ -41,11 +41,18 @@ class Watchdog:
         return self
 
     def __exit__(self, *exc):
-        self._stop.set()
-        self._thread.join()
-        # an exception set but not yet delivered must not hit the caller later
-        if self.fired is not None:
-            ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(self.target), None)
+        # a StepTimeout set but not yet delivered must not hit the caller later: it is delivered
+        # here, at the next bytecodes of this thread, and dropped (the run already reports the
+        # timeout). It is not withdrawn with PyThreadState_SetAsyncExc(id, NULL): that leaves
+        # CPython's eval breaker armed, and a profiler started later in the process never returns.
+        try:
+            self._stop.set()
+            self._thread.join()
+            if self.fired is not None:
+                for _ in range(3):
+                    pass
+        except StepTimeout:
+            pass
         return False
 
     def _loop(self):

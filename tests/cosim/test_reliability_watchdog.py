@@ -33,3 +33,20 @@ def test_slow_step_within_the_timeout_is_ok(tmp_path):
     out = tmp_path / "out"        # the same block, a timeout it never reaches: the run is ok
     assert main(["run", str(scenario(tmp_path, "swallow", 5.0)), "--out", str(out), "-q"]) == 0
     assert json.loads((out / "metrics.json").read_text())["status"] == "ok"
+
+
+def test_a_process_profiles_after_a_step_timeout(tmp_path):
+    """After a run whose watchdog fired, the same process still runs (and profiles) code: the
+    watchdog leaves no asynchronous exception and no armed eval breaker behind."""
+    import subprocess
+    import sys
+
+    s = scenario(tmp_path, "swallow", 0.2)
+    code = ("import cProfile, sys\n"
+            "from cosim.cli import main\n"
+            f"assert main(['run', {str(s)!r}, '--out', {str(tmp_path / 'o')!r}, '-q']) == 1\n"
+            "def f():\n    return sum(range(10))\n"
+            "pr = cProfile.Profile(); pr.enable(); f(); pr.disable()\n"
+            "print('profiled')\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and "profiled" in p.stdout, p.stderr[-500:]
