@@ -48,7 +48,7 @@ def jacobi(m: "Master", due: Sequence["Slot"], t: float, h: float) -> None:
 def gauss_seidel(m: "Master", due: Sequence["Slot"], t: float, h: float) -> None:
     """Due components get their inputs, step and are read one after another."""
     if m.plain_sweep:
-        _gauss_seidel_plain(m, due, t, h)
+        _gauss_seidel_rows(m, _plain_rows(due), t, h)
         return
     for p in due:
         hp = p.m * h
@@ -58,27 +58,32 @@ def gauss_seidel(m: "Master", due: Sequence["Slot"], t: float, h: float) -> None
         m._read(p, t + hp)
 
 
-def _gauss_seidel_plain(m: "Master", due: Sequence["Slot"], t: float, h: float) -> None:
+def _plain_rows(due: Sequence["Slot"]) -> list[tuple]:
+    """The due slots with their components' calls bound, for :func:`_gauss_seidel_rows`."""
+    return [(p, p.m, p.comp.write, p.comp.do_step, p.comp.read, p.in_port, p.in_get, p.read_port,
+             p.a, p.b, p.index) for p in due]
+
+
+def _gauss_seidel_rows(m: "Master", rows, t: float, h: float) -> None:
     """:func:`gauss_seidel` with ``Master._write_inputs``, ``_step`` and ``_read`` written out, for
     the plain configuration (:attr:`Master.plain_sweep`: constant extrapolation, no trace, no
-    watchdog): the same calls on the components, without three Python frames per component."""
+    watchdog), over :func:`_plain_rows`: the same calls on the components, without three Python
+    frames per component; the fixed-step loop binds the rows once per run."""
     y, t_last, t_prev = m.y, m.t_last, m.t_prev
-    for p in due:
-        hp = p.m * h
-        c = p.comp
-        if p.in_port is not None:
-            vals = p.held = p.in_get(y)
+    for p, mult, write, step, read, in_port, in_get, read_port, a, b, i in rows:
+        hp = mult * h
+        if in_port is not None:
+            vals = p.held = in_get(y)
             try:
-                c.write(p.in_port, vals)
+                write(in_port, vals)
             except StepFailed:
                 raise
             except Exception as exc:  # noqa: BLE001 - as Master._write_inputs
                 raise StepFailed(p.name, f"setReal(t={t:.9g})", f"{type(exc).__name__}: {exc}") from exc
-        c.do_step(t, hp)
+        step(t, hp)
         p.steps += 1
-        if p.read_port is not None:
-            y[p.a:p.b] = c.read(p.read_port)
-        i = p.index
+        if read_port is not None:
+            y[a:b] = read(read_port)
         t_prev[i] = t_last[i]
         t_last[i] = t + hp
 
@@ -124,15 +129,22 @@ def advance(m: "Master", count: int) -> None:
     k = m.steps
     m.plain_sweep = (m.extrapolation == "constant" and m.trace is None
                      and not {"_write_inputs", "_step", "_read"} & m.__dict__.keys())
-    for k in range(k, min(n, k + count)):
-        comm(t0 + k * h, due[k % L], h)
-        k1 = k + 1
-        m.steps = k1
-        m.t = t0 + k1 * h
-        if k1 % every == 0 or k1 == n:
-            record(m.t)
-        if prog is not None and k1 % pstep == 0:
-            prog(m.t)
+    sweep = m._sweep
+    if m.plain_sweep and sweep is gauss_seidel:   # the components' calls bound once for this run
+        due = [_plain_rows(d) for d in due]
+        m._sweep = _gauss_seidel_rows
+    try:
+        for k in range(k, min(n, k + count)):
+            comm(t0 + k * h, due[k % L], h)
+            k1 = k + 1
+            m.steps = k1
+            m.t = t0 + k1 * h
+            if k1 % every == 0 or k1 == n:
+                record(m.t)
+            if prog is not None and k1 % pstep == 0:
+                prog(m.t)
+    finally:
+        m._sweep = sweep
 
 
 class FixedStep:

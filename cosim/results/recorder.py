@@ -6,6 +6,7 @@ Columns: ``time`` (s) then ``<component>.<variable>``; each field's metadata hol
 """
 from __future__ import annotations
 
+import functools
 import json
 import struct
 from dataclasses import dataclass
@@ -17,6 +18,14 @@ import numpy as np
 from cosim.results.atomic import atomic_path, write_atomic
 
 __all__ = ["Column", "Recorder", "write_json_atomic"]
+
+
+def _call_module():
+    try:
+        from cosim.fmi.runtime import call_module
+    except ImportError:      # an FMU's own copy of the package, without the native pieces
+        return None
+    return call_module()
 
 
 @dataclass(frozen=True)
@@ -45,10 +54,17 @@ class Recorder:
         self._buf = np.empty((self.chunk_rows, self.ncols))
         self._mem = memoryview(self._buf).cast("B")
         self._i = 0
+        native = _call_module()
+        # a row of a list or tuple copied in C (native), else packed with struct
+        self._put = (None if native is None else functools.partial(
+            native.put_row, self._buf, self._buf.ctypes.data, self.chunk_rows, self.ncols))
 
     def append(self, t: float, values: Sequence[float]) -> None:
         i = self._i
-        self._row.pack_into(self._mem, i * self._row.size, t, *values)
+        if self._put is not None and values.__class__ in (list, tuple):
+            self._put(i, t, values)
+        else:
+            self._row.pack_into(self._mem, i * self._row.size, t, *values)
         i += 1
         if i == self.chunk_rows:
             self._chunks.append(self._buf)

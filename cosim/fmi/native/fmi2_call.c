@@ -1,5 +1,5 @@
 /* cosim_fmi2_call: the master's hot FMI 2.0 calls (fmi2SetReal, fmi2DoStep, fmi2GetReal) from C,
- * and a per-instance logger.
+ * a per-instance logger, and the recorder's row copy (put_row).
  *
  * A ctypes call spends most of its cost on its own argument conversion and GIL handling
  * (`python -m benchmarks.plant` prints both call paths' costs). Function pointers, the component and the
@@ -175,11 +175,55 @@ static PyObject *do_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     return PyLong_FromLong((long)st);
 }
 
+/* put_row(owner, base, nrows, ncols, row, t, values): the recorder's row ``row`` of a chunk of
+ * nrows x ncols doubles at address base (owned by ``owner``, the chunk array the caller keeps) set
+ * to t followed by the ncols - 1 values (a list or tuple of floats). */
+static PyObject *put_row(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "put_row(owner, base, nrows, ncols, row, t, values)");
+        return NULL;
+    }
+    double *base = (double *)PyLong_AsVoidPtr(args[1]);
+    Py_ssize_t nrows = PyLong_AsSsize_t(args[2]), ncols = PyLong_AsSsize_t(args[3]);
+    Py_ssize_t row = PyLong_AsSsize_t(args[4]);
+    double t = PyFloat_AsDouble(args[5]);
+    if (PyErr_Occurred())
+        return NULL;
+    if (row < 0 || row >= nrows) {
+        PyErr_SetString(PyExc_IndexError, "put_row: row outside the chunk");
+        return NULL;
+    }
+    PyObject *seq = args[6];
+    if (!PyList_Check(seq) && !PyTuple_Check(seq)) {
+        PyErr_SetString(PyExc_TypeError, "put_row: values must be a list or a tuple");
+        return NULL;
+    }
+    if (PySequence_Fast_GET_SIZE(seq) != ncols - 1) {
+        PyErr_Format(PyExc_ValueError, "put_row: %zd values for %zd columns",
+                     PySequence_Fast_GET_SIZE(seq), ncols - 1);
+        return NULL;
+    }
+    PyObject **items = PySequence_Fast_ITEMS(seq);
+    double *dst = base + row * ncols;
+    dst[0] = t;
+    for (Py_ssize_t i = 0; i < ncols - 1; i++) {
+        PyObject *x = items[i];
+        double d = PyFloat_CheckExact(x) ? PyFloat_AS_DOUBLE(x) : PyFloat_AsDouble(x);
+        if (d == -1.0 && PyErr_Occurred())
+            return NULL;
+        dst[i + 1] = d;
+    }
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"set_real", (PyCFunction)(void (*)(void))set_real, METH_FASTCALL, "fmi2SetReal from a sequence"},
     {"get_real", (PyCFunction)(void (*)(void))get_real, METH_FASTCALL, "fmi2GetReal into a list"},
     {"do_step", (PyCFunction)(void (*)(void))do_step, METH_FASTCALL, "fmi2DoStep, GIL released"},
     {"set_log_dispatch", set_log_dispatch, METH_O, "route FMU log messages; returns the logger's address"},
+    {"put_row", (PyCFunction)(void (*)(void))put_row, METH_FASTCALL, "the recorder's row from a sequence"},
     {NULL, NULL, 0, NULL},
 };
 
