@@ -8,7 +8,8 @@ depends on the state only (``depends_on=()``): no direct feedthrough.
 The contact outputs (``contact.*``, ``tissue.local_stiffness``) are the tissue law of
 :mod:`plant.tissue` evaluated at the end-of-step tip state; ``sensor.*`` is the F/T sensor model of
 :mod:`plant.sensor` applied to the true wrench at the sensor (the probe tip for the probe variant,
-the flange for the Panda).
+the flange for the Panda). The Panda plant computes all of them, with its limit utilisations and
+the next step's contact load, in one compiled call per step (:mod:`plant.step_kernel`).
 
 State (``get_state``/``set_state``): the Exudyn system state (``GetSystemState``: coordinates and
 velocities; the start-of-step acceleration is recomputed from them at every step, see
@@ -457,8 +458,8 @@ class PandaPlant(_PlantBlock):
         v[i[1]] = g.time_saturated
 
     def write_outputs(self, h: float) -> None:
-        """All outputs from the current system state, at the end of a step ``h`` (and the tip
-        kinematics at the coming step's mid-step prediction)."""
+        """All outputs from the current system state, at the end of a step ``h`` (and the contact
+        load at the coming step's mid-step prediction)."""
         self._outputs(h)
 
     def _outputs(self, h, st=None):
