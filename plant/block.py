@@ -32,17 +32,17 @@ import operator
 from cosim.block import Block, BlockError, Variable, real_vector
 
 from plant.limits import MODES, LimitGuard, Reflex
-from plant.tissue import ENVIRONMENTS, TissueParams, contact, load_geometry, stored_energy
+from plant.tissue import (ENVIRONMENTS, TissueParams, contact, load_geometry, port_energy,
+                          stored_energy)
 from plant.sensor import FTSensor
 from plant.step_kernel import LAYOUT, torque_law
 from plant.solver import IncrementalSolver
 
 __all__ = ["ProbePlant", "PandaPlant"]
 
-_K_VALUES, _K_Q, _K_QD, _K_QU, _K_LOAD, _K_OFFSET, _K_SENSOR = (LAYOUT[k] for k in (
-    "values", "q", "qd", "qd_utilisation", "contact_torque", "sensor_offset", "sensor"))
+_K_VALUES, _K_VEL, _K_Q, _K_QD, _K_QU, _K_LOAD, _K_OFFSET, _K_SENSOR = (LAYOUT[k] for k in (
+    "values", "velocity", "q", "qd", "qd_utilisation", "contact_torque", "sensor_offset", "sensor"))
 _K_BREACH = LAYOUT["state_breach"].start
-_K_VEL = slice(3, 6)   # the tip velocity within the first block
 
 
 
@@ -141,6 +141,8 @@ class _PlantBlock(Block):
         self._s_pos, self._s_vel, self._s_cf, self._s_n = (
             _span(i) for i in (self._i_pos, self._i_vel, self._i_cf, self._i_n))
         self._s_sensor = _span(self._i_sf + self._i_st)
+        # what the port energy's trapezoid needs of the last outputs: tip velocity, force, energy
+        self._get_previous = operator.itemgetter(*self._i_vel, *self._i_cf, self._i_pe)
 
     # -- parameter checking ------------------------------------------------------------------
     def _bad(self, name, value, why):
@@ -221,37 +223,6 @@ class _PlantBlock(Block):
                 raise BlockError(f"{self.model_name}: input {self.variables[i].name!r} "
                                  f"must be finite, got {x!r}")
 
-    # -- outputs -----------------------------------------------------------------------------
-    def _write_outputs(self, p, vel, h, sensor_point=None):
-        """Write the tip, contact and sensor outputs for the end-of-step tip state p, vel: the
-        contact law is evaluated once here. ``sensor_point``: None (the sensor sits at the tip), a
-        point or a callable returning it (queried only when the contact force is non-zero: the
-        torque of a zero force is zero about any point)."""
-        v = self.values
-        f, fn, nrm, pen, k = contact(p, vel, self.tissue)
-        iv, icf = self._i_vel, self._i_cf
-        f0, f1, f2 = f
-        if h > 0.0:  # trapezoid of xi_dot . F_e between the previous and this step's end state
-            p_old = (v[iv[0]] * v[icf[0]] + v[iv[1]] * v[icf[1]] + v[iv[2]] * v[icf[2]])
-            p_new = vel[0] * f0 + vel[1] * f1 + vel[2] * f2
-            v[self._i_pe] += 0.5 * h * (p_old + p_new)
-        v[self._i_se] = stored_energy(pen, k, self.tissue)
-        v[self._s_pos] = p
-        v[self._s_vel] = vel
-        v[self._s_cf] = f
-        v[self._s_n] = nrm
-        v[self._i_fn] = fn
-        v[self._i_pen] = pen
-        v[self._i_k] = k
-        if sensor_point is None or not (f0 or f1 or f2):
-            true6 = (f0, f1, f2, 0.0, 0.0, 0.0)
-        else:  # torque of the tip force about the sensor point: (p_tip - p_s) x F
-            if callable(sensor_point):
-                sensor_point = sensor_point()
-            rx, ry, rz = p[0] - sensor_point[0], p[1] - sensor_point[1], p[2] - sensor_point[2]
-            true6 = (f0, f1, f2, ry * f2 - rz * f1, rz * f0 - rx * f2, rx * f1 - ry * f0)
-        v[self._s_sensor] = self.sensor.measure(true6, h)
-
     # -- state -------------------------------------------------------------------------------
     def get_internal_state(self):
         if not self.initialized:
@@ -309,6 +280,22 @@ class ProbePlant(_PlantBlock):
         """All outputs from the current system state, at the end of a step ``h``."""
         p, vel = self.model.tip()
         self._write_outputs(p, vel, h)
+
+    def _write_outputs(self, p, vel, h):
+        """Write the tip, contact and sensor outputs for the end-of-step tip state p, vel (the
+        sensor sits at the tip: it measures the contact force and no torque)."""
+        v = self.values
+        f, fn, nrm, pen, k = contact(p, vel, self.tissue)
+        v[self._i_pe] = port_energy(self._get_previous(v), vel, f, h)
+        v[self._i_se] = stored_energy(pen, k, self.tissue)
+        v[self._s_pos] = p
+        v[self._s_vel] = vel
+        v[self._s_cf] = f
+        v[self._s_n] = nrm
+        v[self._i_fn] = fn
+        v[self._i_pen] = pen
+        v[self._i_k] = k
+        v[self._s_sensor] = self.sensor.measure((*f, 0.0, 0.0, 0.0), h)
 
     def _exact_step(self, t, h):
         """Exact tracking: the tip moves along the held command from the time it arrived."""
@@ -417,8 +404,6 @@ class PandaPlant(_PlantBlock):
         if self._s_values.stop - self._s_values.start != _K_VALUES.stop or self._s_q.start != (
                 self._s_pos.start + LAYOUT["q"].start):
             raise BlockError("the outputs from probe.position to robot.qd are not the step kernel's first block")
-        # what the port energy's trapezoid needs of the last outputs: tip velocity, force, energy
-        self._get_previous = operator.itemgetter(*self._i_vel, *self._i_cf, self._i_pe)
         self._end_state = None   # (q, qd, v_tip) of the last outputs if beyond a limit, else None
 
     def initialize(self, t0):
@@ -432,8 +417,7 @@ class PandaPlant(_PlantBlock):
             self._bad("limits.mode", mode, f"must be one of {', '.join(MODES)}")
         self.guard = LimitGuard(mode, torque_law(mode == "saturate"))
         self._check_inputs()
-        self.model = PandaModel(self.tissue, q0, length,
-                                sensor=(self.sensor.active, self.sensor.cutoff > 0.0))
+        self.model = PandaModel(self.tissue, q0, length, sensor=self.sensor.config)
         self.model.substep = 1e-3 / self.substeps
         self.apply_inputs()
         self.guard.prev = None   # the first step's torque has no predecessor to rate-check against

@@ -102,11 +102,16 @@ class FTSensor:
         self.out = out
         self.started = True
 
+    @property
+    def config(self) -> tuple:
+        """``(active, filtered)``: noise or drift on, a cut-off set (:func:`update`'s fixed part)."""
+        return self.active, self.cutoff > 0.0
+
     def measure(self, true6, h: float) -> list[float]:
         """Advance the sensor by h (s) and return the 6 measured channels for true values true6."""
-        offset, out = update(true6, *self.step_inputs(h), self.active, self.cutoff > 0.0)
-        self.commit(list(offset), list(out))
-        return self.out
+        offset, out = update(true6, *self.step_inputs(h), *self.config)
+        self.commit(offset, out)
+        return out
 
     def get_state(self):
         # the random stream's position: the block's start state and how far into it we are

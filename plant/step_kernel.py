@@ -28,12 +28,13 @@ from pathlib import Path
 from cosim.ops import PY, scalar_ops
 from plant.limits import QD_MAX, state_breached, torque_limits
 from plant.sensor import update as sensor_update
-from plant.tissue import TissueParams, contact, stored_energy
+from plant.tissue import TissueParams, contact, port_energy, stored_energy
 
 __all__ = ["PandaStepKernel", "LAYOUT", "torque_law"]
 
 #: name -> slice of the kernel's output vector
-LAYOUT = {"values": slice(0, 37), "tip_contact": slice(0, 14), "sensor": slice(14, 20),
+LAYOUT = {"values": slice(0, 37), "tip_contact": slice(0, 14), "velocity": slice(3, 6),
+          "sensor": slice(14, 20),
           "stiffness_energy": slice(20, 23), "q": slice(23, 30), "qd": slice(30, 37),
           "qd_utilisation": slice(37, 44), "contact_torque": slice(44, 51),
           "state_breach": slice(51, 52), "sensor_offset": slice(52, 58), "wrench": slice(58, 64)}
@@ -76,10 +77,7 @@ def outputs(tissue: TissueParams, q, qd, p, v, pf, pm, vm, J, previous, h, senso
     wrench = [f0, f1, f2, *[o.if_else(hit, t, 0.0) for t in
                             (ry * f2 - rz * f1, rz * f0 - rx * f2, rx * f1 - ry * f0)]]
     offset, meas = sensor_update(wrench, *sensor_inputs, *sensor, o)
-    # port energy: trapezoid of xi_dot . F_e between the previous and this step's end state
-    p_old = previous[0] * previous[3] + previous[1] * previous[4] + previous[2] * previous[5]
-    p_new = v[0] * f0 + v[1] * f1 + v[2] * f2
-    energy = o.if_else(h > 0.0, previous[6] + 0.5 * h * (p_old + p_new), previous[6])
+    energy = port_energy(previous, v, f, h, o)
     load = _contact_load(tissue, pm, vm, J, o)
     return [p[0], p[1], p[2], v[0], v[1], v[2], f0, f1, f2, fn, nrm[0], nrm[1], nrm[2], pen,
             *meas, k, energy, stored_energy(pen, k, tissue, o),

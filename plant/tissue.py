@@ -66,7 +66,7 @@ from dataclasses import dataclass
 from cosim.ops import PY, scalar_ops
 
 __all__ = ["ENVIRONMENTS", "TissueParams", "hunt_crossley", "geometry", "contact",
-           "superellipse_radius", "abdomen_stiffness", "contact_potential", "stored_energy",
+           "superellipse_radius", "abdomen_stiffness", "contact_potential", "stored_energy", "port_energy",
            "load_geometry"]
 
 ENVIRONMENTS = ("none", "flat", "force_field", "irregular", "abdomen")
@@ -125,6 +125,15 @@ def stored_energy(d, k, tp: TissueParams, o=PY):
     if tp.environment == "force_field":
         return o.if_else(d <= 0.0, 0.0, tp.field_gain * d ** 3 / 3.0)
     return o.if_else(d <= 0.0, 0.0, contact_potential(d, k, tp.exponent, o))
+
+
+def port_energy(previous, v, f, h, o=PY):
+    """The contact's port energy (J) after a step of ``h`` (s): ``previous`` holds the last
+    step's tip velocity (m/s), contact force (N) and port energy (J), ``v`` and ``f`` this step's;
+    the trapezoid of ``xi_dot . F_e`` over the step is added (nothing at ``h = 0``, the start)."""
+    p_old = previous[0] * previous[3] + previous[1] * previous[4] + previous[2] * previous[5]
+    p_new = v[0] * f[0] + v[1] * f[1] + v[2] * f[2]
+    return o.if_else(h > 0.0, previous[6] + 0.5 * h * (p_old + p_new), previous[6])
 
 
 def superellipse_radius(nu, a: float, b: float, m: float, o=PY):

@@ -16,17 +16,12 @@ class _BlockPort(list):
     ``real_inputs``: every reference is a Real input of the block (set by :meth:`BlockComponent.real_port`)."""
 
     real_inputs = False
+    #: the port's consecutive references as (destination slice, first, last + 1 position in the
+    #: port), for a port of Real inputs
+    runs: list = []
 
     def __init__(self, vrs):
         super().__init__(vrs)
-        # consecutive references as (destination slice, first, last + 1 position in the port)
-        self.runs = []
-        a = 0
-        for k in range(1, len(self) + 1):
-            if k == len(self) or not (isinstance(self[k], int) and self[k] == self[k - 1] + 1):
-                if isinstance(self[a], int):
-                    self.runs.append((slice(self[a], self[a] + k - a), a, k))
-                a = k
         if len(self) == 1:
             i = self[0]
             self.get = lambda v, i=i: (v[i],)
@@ -69,6 +64,12 @@ class BlockComponent(Component):
         var, n = self.block.variables, len(self.block.variables)
         port.real_inputs = all(isinstance(i, int) and 0 <= i < n and var[i].causality == "input"
                                and var[i].type == "Real" for i in port)
+        if port.real_inputs:
+            port.runs, a = [], 0
+            for k in range(1, len(port) + 1):
+                if k == len(port) or port[k] != port[k - 1] + 1:
+                    port.runs.append((slice(port[a], port[a] + k - a), a, k))
+                    a = k
         return port
 
     def write(self, port, vals):
