@@ -26,6 +26,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Sequence
 
 from cosim.components import StepFailed
+from cosim.master.native_loop import runner
 
 if TYPE_CHECKING:
     from cosim.master.core import Master
@@ -129,12 +130,26 @@ def advance(m: "Master", count: int) -> None:
     k = m.steps
     m.plain_sweep = (m.extrapolation == "constant" and m.trace is None
                      and not {"_write_inputs", "_step", "_read"} & m.__dict__.keys())
+    stop = min(n, k + count)
+    native = runner(m) if m.plain_sweep and m._sweep is gauss_seidel else None
+    if native is not None:       # every component an FMU on the C call path: the loop in C
+        while m.steps < stop:
+            k1 = m.steps
+            nxt = min(stop, (k1 // pstep + 1) * pstep) if prog is not None else stop
+            more = native(nxt)
+            if prog is not None and m.steps % pstep == 0:
+                prog(m.t)
+            if not more:
+                break
+        k = m.steps
+        if k >= stop:
+            return
     sweep = m._sweep
     if m.plain_sweep and sweep is gauss_seidel:   # the components' calls bound once for this run
         due = [_plain_rows(d) for d in due]
         m._sweep = _gauss_seidel_rows
     try:
-        for k in range(k, min(n, k + count)):
+        for k in range(k, stop):
             comm(t0 + k * h, due[k % L], h)
             k1 = k + 1
             m.steps = k1

@@ -73,6 +73,19 @@ class Recorder:
             self._i = i
         self.rows += 1
 
+    def native_chunk(self) -> tuple[np.ndarray, int]:
+        """``(chunk, row)``: the chunk a native writer fills from row ``row`` on; it then reports
+        the rows it wrote with :meth:`native_rows`."""
+        return self._buf, self._i
+
+    def native_rows(self, count: int) -> None:
+        """``count`` rows written into the chunk by a native writer (at most up to its end)."""
+        self._i += count
+        self.rows += count
+        if self._i == self.chunk_rows:
+            self._chunks.append(self._buf)
+            self._new_chunk()
+
     def array(self) -> np.ndarray:
         """All rows so far, shape (rows, 1 + columns)."""
         parts = self._chunks + [self._buf[: self._i]]

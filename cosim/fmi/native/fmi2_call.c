@@ -14,6 +14,7 @@
 
 #include <stdarg.h>
 #include <stdio.h>
+#include <stdint.h>
 #include <string.h>
 
 #include "fmi2Functions.h"
@@ -218,12 +219,138 @@ static PyObject *put_row(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     Py_RETURN_NONE;
 }
 
+/* -- the fixed-step loop over FMU rows ---------------------------------------------------------
+ * run_rows(owner, spec, t0, h, k_stop, n_total, every) -> code: the plain Gauss-Seidel sweep of
+ * cosim.master.fixed_step (constant extrapolation, every due component an FMU on this call path)
+ * for base steps k .. k_stop - 1, with the master's checks after each sweep and its recorder row.
+ * ``spec`` is a tuple of addresses (int) of the caller's arrays (cosim/master/native_loop.py
+ * builds them and ``owner`` keeps them alive):
+ *   0 rows_ptr  (R x 8 uint64: setReal, getReal, doStep, component, in vr, in values, out vr, out values)
+ *   1 rows_int  (R x 6 int64: n_in, first input slot in in_slots, n_out, a (y offset), m, no_set_prior)
+ *   2 in_slots  (int64: the inputs' positions in y)
+ *   3 due_off   (L + 1 int64), 4 due_rows (int64): rows due at k with k % L == i are
+ *                due_rows[due_off[i] .. due_off[i + 1]]
+ *   5 y         (N doubles: the master's signal vector), 6 n (N)
+ *   7 lim_slot (int64), 8 lim_lo, 9 lim_hi (doubles: -inf / +inf for no bound), 10 n_limits
+ *   11 rec_map (int64: y position of each recorded column), 12 rec_base, 13 rec_rows, 14 rec_cols
+ *   15 t_last, 16 t_prev (R doubles), 17 counts (R int64: doStep calls)
+ *   18 state (int64: [k, recorder row, rows recorded, failed row, failed call, status], in/out), 19 L
+ * Codes: 0 reached k_stop; 1 an FMI call failed (state: row, call 0 set / 1 step / 2 get, status;
+ * state k: the step); 2 the sweep of step k is done and the master must check it (a non-finite
+ * sum of y or a safety limit crossed; not counted, not recorded); 3 the recorder's chunk is full
+ * (after step k - 1's row). A pending signal (Ctrl-C) raises with state k the steps done. */
+static PyObject *run_rows(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 7 || !PyTuple_Check(args[1]) || PyTuple_GET_SIZE(args[1]) != 20) {
+        PyErr_SetString(PyExc_TypeError, "run_rows(owner, spec (20 addresses), t0, h, k_stop, n_total, every)");
+        return NULL;
+    }
+    void *a[20];
+    if (!addresses(PySequence_Fast_ITEMS(args[1]), 20, a))
+        return NULL;
+    double t0 = PyFloat_AsDouble(args[2]), h = PyFloat_AsDouble(args[3]);
+    long long k_stop = PyLong_AsLongLong(args[4]), n_total = PyLong_AsLongLong(args[5]);
+    long long every = PyLong_AsLongLong(args[6]);
+    if (PyErr_Occurred())
+        return NULL;
+    const unsigned long long *rp = (const unsigned long long *)a[0];
+    const long long *ri = (const long long *)a[1], *in_slots = (const long long *)a[2];
+    const long long *due_off = (const long long *)a[3], *due_rows = (const long long *)a[4];
+    double *y = (double *)a[5];
+    long long n = (long long)(size_t)a[6], nl = (long long)(size_t)a[10];
+    const long long *lim_slot = (const long long *)a[7];
+    const double *lo = (const double *)a[8], *hi = (const double *)a[9];
+    const long long *rec_map = (const long long *)a[11];
+    double *rec = (double *)a[12];
+    long long rec_rows = (long long)(size_t)a[13], rec_cols = (long long)(size_t)a[14];
+    double *t_last = (double *)a[15], *t_prev = (double *)a[16];
+    long long *counts = (long long *)a[17], *st = (long long *)a[18];
+    long long L = (long long)(size_t)a[19];
+    if (L < 1 || every < 1) {
+        PyErr_SetString(PyExc_ValueError, "run_rows: period and record interval must be >= 1");
+        return NULL;
+    }
+    for (long long k = st[0]; k < k_stop; k++) {
+        if (PyErr_CheckSignals() != 0)
+            return NULL;
+        double t = t0 + (double)k * h;
+        long long i = k % L;
+        for (long long d = due_off[i]; d < due_off[i + 1]; d++) {
+            long long r = due_rows[d];
+            const unsigned long long *p = rp + 8 * r;
+            const long long *q = ri + 6 * r;
+            fmi2Component c = (fmi2Component)(uintptr_t)p[3];
+            double hp = (double)q[4] * h;
+            fmi2Status s;
+            if (q[0] > 0) {
+                fmi2Real *buf = (fmi2Real *)(uintptr_t)p[5];
+                const long long *sl = in_slots + q[1];
+                for (long long j = 0; j < q[0]; j++)
+                    buf[j] = y[sl[j]];
+                s = ((fmi2SetRealTYPE *)(uintptr_t)p[0])(c, (const fmi2ValueReference *)(uintptr_t)p[4],
+                                                        (size_t)q[0], buf);
+                if (s > fmi2Warning) {
+                    st[0] = k; st[3] = r; st[4] = 0; st[5] = s;
+                    return PyLong_FromLong(1);
+                }
+            }
+            Py_BEGIN_ALLOW_THREADS
+            s = ((fmi2DoStepTYPE *)(uintptr_t)p[2])(c, t, hp, q[5] ? fmi2True : fmi2False);
+            Py_END_ALLOW_THREADS
+            if (s > fmi2Warning) {
+                st[0] = k; st[3] = r; st[4] = 1; st[5] = s;
+                return PyLong_FromLong(1);
+            }
+            counts[r]++;
+            if (q[2] > 0) {
+                fmi2Real *buf = (fmi2Real *)(uintptr_t)p[7];
+                s = ((fmi2GetRealTYPE *)(uintptr_t)p[1])(c, (const fmi2ValueReference *)(uintptr_t)p[6],
+                                                        (size_t)q[2], buf);
+                if (s > fmi2Warning) {
+                    st[0] = k; st[3] = r; st[4] = 2; st[5] = s;
+                    return PyLong_FromLong(1);
+                }
+                memcpy(y + q[3], buf, (size_t)q[2] * sizeof(double));
+            }
+            t_prev[r] = t_last[r];
+            t_last[r] = t + hp;
+        }
+        /* the master's checks: the sum as Python's sum() over a list of floats, then the limits */
+        double sum = 0.0;
+        for (long long j = 0; j < n; j++)
+            sum += y[j];
+        int check = (sum - sum != 0.0);
+        for (long long j = 0; j < nl && !check; j++) {
+            double x = y[lim_slot[j]];
+            check = x > hi[j] || x < lo[j];
+        }
+        if (check) {
+            st[0] = k;
+            return PyLong_FromLong(2);
+        }
+        long long k1 = k + 1;
+        st[0] = k1;
+        if (k1 % every == 0 || k1 == n_total) {
+            double *dst = rec + st[1] * rec_cols;
+            dst[0] = t0 + (double)k1 * h;
+            for (long long j = 0; j < rec_cols - 1; j++)
+                dst[j + 1] = y[rec_map[j]];
+            st[2]++;
+            if (++st[1] == rec_rows)
+                return PyLong_FromLong(3);
+        }
+    }
+    return PyLong_FromLong(0);
+}
+
 static PyMethodDef methods[] = {
     {"set_real", (PyCFunction)(void (*)(void))set_real, METH_FASTCALL, "fmi2SetReal from a sequence"},
     {"get_real", (PyCFunction)(void (*)(void))get_real, METH_FASTCALL, "fmi2GetReal into a list"},
     {"do_step", (PyCFunction)(void (*)(void))do_step, METH_FASTCALL, "fmi2DoStep, GIL released"},
     {"set_log_dispatch", set_log_dispatch, METH_O, "route FMU log messages; returns the logger's address"},
     {"put_row", (PyCFunction)(void (*)(void))put_row, METH_FASTCALL, "the recorder's row from a sequence"},
+    {"run_rows", (PyCFunction)(void (*)(void))run_rows, METH_FASTCALL, "the plain fixed-step loop over FMU rows"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -1,0 +1,190 @@
+"""The plain fixed-step Gauss-Seidel loop run in C when every component is an FMU on the C call path.
+
+:func:`cosim.master.fixed_step.advance` hands a run to :func:`runner` when the master's loop is
+plain (constant extrapolation, no trace, no watchdog, no power bonds, every recorded column a Real
+signal, no retract in progress, nothing wrapped on the instances) and every component is a
+:class:`cosim.components.fmu.CCallPath`.
+``cosim_fmi2_call.run_rows`` (``cosim/fmi/native/fmi2_call.c``) then does, per base step, what
+:func:`cosim.master.fixed_step._gauss_seidel_rows` and :meth:`Master._comm_step` do: each due
+FMU's fmi2SetReal of its inputs gathered from ``y``, fmi2DoStep and fmi2GetReal into ``y``, the
+sum of ``y`` and the safety limits, and the recorder's row, for many steps per call. The same FMI
+calls with the same values in the same order: results are bit for bit those of the Python loop.
+
+Whatever needs Python returns to it: a failed FMI call (raised as the StepFailed the Python loop
+raises), a step whose signals must be checked (a non-finite sum or a crossed limit: the master's
+own checks then run on it), a full recorder chunk, the progress callback, a signal (Ctrl-C). The
+master's own state (``y``, the slots' step counts, held inputs and sample times) is written back
+whenever the loop returns.
+"""
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Callable
+
+import numpy as np
+
+from cosim.components import StepFailed
+
+if TYPE_CHECKING:
+    from cosim.master.core import Master
+
+__all__ = ["runner"]
+
+_CALLS = ("setReal", "doStep", "getReal")
+#: calls that, wrapped on an instance (instrumentation, tests), keep the loop in Python
+_WRAPPED_CALLS = {"write", "do_step", "read"}
+_WRAPPED_MASTER = {"_comm_step", "_record"}
+
+
+def _module():
+    try:
+        from cosim.fmi.runtime import call_module
+    except ImportError:
+        return None
+    mod = call_module()
+    return mod if hasattr(mod, "run_rows") else None
+
+
+def runner(m: "Master") -> Callable[[int], None] | None:
+    """``run(k_stop)``: the base steps from ``m.steps`` to ``k_stop`` in C, or None when the loop
+    must stay in Python (see the module docstring)."""
+    from cosim.components.fmu import CCallPath
+
+    mon = m._monitor
+    plan = m.plan
+    if (m.scheme != "gauss-seidel" or not m.plain_sweep or m.bonds or plan.int_cols
+            or mon._retract_until is not None or len(plan.real_pos) != len(plan.columns)
+            or _WRAPPED_MASTER & m.__dict__.keys()
+            or not all(isinstance(p.comp, CCallPath) and not _WRAPPED_CALLS & vars(p.comp).keys()
+                       for p in m.plans)):
+        return None
+    mod = _module()
+    if mod is None:
+        return None
+    return _Loop(m, mod).run
+
+
+class _Loop:
+    """The arrays ``run_rows`` reads and writes, and the write-back into the master."""
+
+    def __init__(self, m: "Master", mod):
+        self.m, self.mod = m, mod
+        slots = m.plans
+        R = len(slots)
+        self.rows_ptr = np.zeros((R, 8), dtype=np.uint64)
+        self.rows_int = np.zeros((R, 6), dtype=np.int64)
+        ins: list[int] = []
+        for r, p in enumerate(slots):
+            c = p.comp
+            ip, rp = p.in_port, p.read_port
+            self.rows_ptr[r] = (c._set_fn, c._get_fn, c._step_fn, c._c,
+                                ip.vr_addr if ip else 0, ip.val_addr if ip else 0,
+                                rp.vr_addr if rp else 0, rp.val_addr if rp else 0)
+            self.rows_int[r] = (ip.n if ip else 0, len(ins), rp.n if rp else 0, p.a, p.m,
+                                1 if c.no_set_prior else 0)
+            ins += p.in_slots
+        self.in_slots = np.array(ins or [0], dtype=np.int64)
+        pos = {id(p): r for r, p in enumerate(slots)}
+        off, due = [0], []
+        for d in m.due:
+            due += [pos[id(p)] for p in d]
+            off.append(len(due))
+        self.due_off = np.array(off, dtype=np.int64)
+        self.due_rows = np.array(due or [0], dtype=np.int64)
+        self.y = np.zeros(max(m.nslots, 1))
+        lims = m._limits
+        self.lim_slot = np.array([s for s, *_ in lims] or [0], dtype=np.int64)
+        self.lim_lo = np.array([-math.inf if lo is None else lo for _, lo, *_ in lims] or [0.0])
+        self.lim_hi = np.array([math.inf if hi is None else hi for _, _, hi, *_ in lims] or [0.0])
+        self.n_limits = len(lims)
+        self.rec_map = np.array(m.plan.rec_slots or [0], dtype=np.int64)
+        self.t_last = np.zeros(R)
+        self.t_prev = np.zeros(R)
+        self.counts = np.zeros(R, dtype=np.int64)
+        self.state = np.zeros(6, dtype=np.int64)
+        self.slots = slots
+
+    def _spec(self, chunk) -> tuple:
+        m = self.m
+        a = lambda x: x.ctypes.data   # noqa: E731
+        return (a(self.rows_ptr), a(self.rows_int), a(self.in_slots), a(self.due_off),
+                a(self.due_rows), a(self.y), m.nslots, a(self.lim_slot), a(self.lim_lo),
+                a(self.lim_hi), self.n_limits, a(self.rec_map), chunk.ctypes.data,
+                chunk.shape[0], chunk.shape[1], a(self.t_last), a(self.t_prev), a(self.counts),
+                a(self.state), m.period)
+
+    def run(self, k_stop: int) -> bool:
+        """Base steps ``m.steps .. k_stop - 1``; the master's state is current on return and on
+        any exception. False: a retract began, the rest of the run is the Python loop's."""
+        m = self.m
+        rec = m.recorder
+        self.y[:m.nslots] = m.y
+        for r, p in enumerate(self.slots):
+            tp = m.t_prev[p.index]
+            self.t_last[r], self.t_prev[r] = m.t_last[p.index], math.nan if tp is None else tp
+        self.counts[:] = 0
+        while m.steps < k_stop:
+            chunk, row = rec.native_chunk()
+            self.state[:] = (m.steps, row, 0, 0, 0, 0)
+            try:
+                code = self.mod.run_rows(self, self._spec(chunk), m.t0, m.h, k_stop, m.n_steps(),
+                                         m.record_every)
+            finally:
+                self._write_back()
+            if code == 1:
+                self._failed()
+            elif code == 2:
+                self._check_in_python()
+                if m._monitor._retract_until is not None:   # checked every step from now on
+                    return False
+        return True
+
+    def _write_back(self) -> None:
+        m, st = self.m, self.state
+        k = int(st[0])
+        m.y[:] = self.y[:m.nslots].tolist()
+        m.recorder.native_rows(int(st[2]))
+        for r, p in enumerate(self.slots):
+            if p.in_port is not None:      # the values last written (by this loop or before it)
+                p.held = p.in_port.doubles.tolist()
+            n = int(self.counts[r])
+            if n:
+                p.steps += n
+                i = p.index
+                m.t_last[i] = float(self.t_last[r])
+                tp = float(self.t_prev[r])
+                m.t_prev[i] = None if math.isnan(tp) else tp
+        self.counts[:] = 0
+        m.steps = k
+        m.t = m.t0 + k * m.h
+
+    def _failed(self) -> None:
+        """The FMI call that failed, raised as the Python loop raises it (a NaN that reached this
+        component blamed on its producer first)."""
+        m, st = self.m, self.state
+        p = self.slots[int(st[3])]
+        call = int(st[4])
+        t = m.t0 + int(st[0]) * m.h
+        what = (f"doStep(t={t:.9g}, h={p.m * m.h:.9g})" if call == 1 else _CALLS[call])
+        exc = StepFailed(p.name, what, p.comp._reason())
+        try:
+            m._nonfinite(t, m.h, exc)
+        finally:
+            m.steps, m.t = int(st[0]), t
+        raise exc
+
+    def _check_in_python(self) -> None:
+        """Step ``m.steps``'s sweep is done: the master's checks, then its count and row."""
+        m = self.m
+        k = m.steps
+        t = m.t0 + k * m.h
+        s = sum(m.y)
+        if s - s != 0.0:
+            m._nonfinite(t, m.h)
+        if m._limits:
+            m._monitor.check(m.y, t + m.h)
+        k1 = k + 1
+        m.steps = k1
+        m.t = m.t0 + k1 * m.h
+        if k1 % m.record_every == 0 or k1 == m.n_steps():
+            m._record(m.t)
