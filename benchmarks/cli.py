@@ -139,7 +139,8 @@ def _print_bench(r: dict, echo) -> None:
             echo("master overhead (trivial FMUs)   n/a (benchmarks.master missing)")
         elif v is not None:
             echo(f"master overhead (trivial FMUs)   {v['overhead_us_per_step_per_component']:7.1f} us per step "
-                 f"per FMU above the {v.get('floor', 'ctypes')} floor (master {v['master_us_per_step']:.1f} vs floor "
+                 f"per FMU above the {v.get('floor', 'ctypes')} floor, a Python loop (negative: the master's "
+                 f"loop in C is faster; master {v['master_us_per_step']:.1f} vs floor "
                  f"{v['direct_us_per_step']:.1f} us/step for 2 FMUs; bare fmpy loop "
                  f"{v['fmpy_loop_us_per_step_per_fmu']:.1f} us/step/FMU; {v['source']})")
 

@@ -9,8 +9,9 @@ shell of :class:`tests.support.blocks.Integrator`) into a temporary folder, conn
 2. ``ctypes floor``: the same three FMI calls on preallocated arrays straight to the C functions
    through ctypes;
 3. ``C-call floor``: the same three calls through ``cosim_fmi2_call`` (:mod:`cosim.fmi.runtime`),
-   the master's own call path when it compiles (what the FMU itself costs; nothing cheaper is
-   possible from Python);
+   the master's own call path when it compiles, from a Python loop (the cheapest loop written in
+   Python; the master's own loop over FMUs on this path runs in C,
+   :mod:`cosim.master.native_loop`, and may come out below it: a negative overhead);
 4. ``master``: :class:`cosim.master.Master` (Gauss-Seidel and Jacobi, constant extrapolation,
    recording every connected output each step).
 

@@ -366,6 +366,9 @@ class ControllerBlock(Block):
         self._Tin = self._T / self._N
         self._spec = bfnn.make_spec(int(P["bfnn.n_mf"]), int(P["bfnn.n_enhance"]), int(P["bfnn.seed"]))
         nf = self._spec.n_features
+        self._vr_fast_out = self.vrs(*_FAST_OUT)
+        #: the same as runs of consecutive value references: (slice of values, start, stop in y's outputs)
+        self._fast_out_runs = _runs(self._vr_fast_out)
         self._init_inner_layout(nf)
         self._build_laws(P, nf)
         self._vr_plan_out = self.vrs(*_PLAN_OUT)
@@ -374,9 +377,6 @@ class ControllerBlock(Block):
         self._get_force = itemgetter(*self.vrs("sensor.force[*]"))
         self._get_pos = itemgetter(*self.vrs("probe.position[*]"))
         self._get_vel = itemgetter(*self.vrs("probe.velocity[*]"))
-        self._vr_fast_out = self.vrs(*_FAST_OUT)
-        #: the same as runs of consecutive value references: (slice of values, start, stop in y's outputs)
-        self._fast_out_runs = _runs(self._vr_fast_out)
         self._vr_margin = self.vr["blf.margin"]
         self._vr_sliding = self.vr["scan.sliding"]
         self._iv = {k: self.vrs(f"{k}[*]") for k in (
@@ -411,7 +411,6 @@ class ControllerBlock(Block):
         self._y_tau = vout["tau"]
         self._y_outputs = vout.span("e1", "clip")      # written to values in _FAST_OUT order
         self._y_weights = vout.span("W_D", "W_G")
-        self._y_out_span = (self._y_outputs.start, self._y_outputs.stop)
         if (len(self.vrs(*_FAST_IN)) != self._x_inputs.stop - self._x_inputs.start
                 or len(self.vrs(*_FAST_OUT)) != self._y_outputs.stop - self._y_outputs.start
                 or self._x_inputs.start != 0 or self._x_dt != self._x_inputs.stop):
@@ -450,9 +449,12 @@ class ControllerBlock(Block):
                                        compile_c, sources=_SOURCES)
             # one call per inner sample: inputs and dt in, the outputs back, and the new BFNN weights
             # and torques copied into the input the next sample starts from
+            # (and the outputs written straight into values, in _FAST_OUT order)
             xw, yw, yt = self._x_weights, self._y_weights, self._y_tau
-            self._inner_call = self._fast.carrying(
-                [(yw.start, yw.stop, xw.start), (yt.start, yt.stop, self._x_tau_prev.start)])
+            y0 = self._y_outputs.start
+            self._inner_call = self._fast.into(
+                [(yw.start, yw.stop, xw.start), (yt.start, yt.stop, self._x_tau_prev.start)],
+                [(dst.start, y0 + a, y0 + b) for dst, a, b in self._fast_out_runs])
         # the planner (field + planner_step) compiled: only worth it as C code (the in-memory
         # Function's call costs more than NumPy); user plug-in fields that are not CasADi-clean stay NumPy
         field = P["_field"]
@@ -684,9 +686,7 @@ class ControllerBlock(Block):
             v = self.values
             # the inputs and dt lead the buffer; the new BFNN weights (the state's W_* are views of
             # x) and the torques the next sample's rate limit starts from are carried into x
-            yo = self._inner_call(*self._y_out_span, self._get_fast_in(v), tj - st.t_k)
-            for dst, a, b in self._fast_out_runs:
-                v[dst] = yo[a:b]
+            self._inner_call(v, 0, 0, self._get_fast_in(v), tj - st.t_k)
             marg = v[self._vr_margin]
             if marg < st.margin_min:
                 st.margin_min = marg

@@ -261,6 +261,8 @@ class FastFunction:
                        self.y.size)
             self.fill_call = functools.partial(native.fill_call, *buffers)
             self._native_carry = functools.partial(native.fill_call_carry, *buffers)
+            self._native_into = (functools.partial(native.fill_call_into, *buffers)
+                                 if hasattr(native, "fill_call_into") else None)
 
     def fill_call(self, lo: int, hi: int, *inputs) -> list:
         """Write ``inputs`` (floats, float64 arrays or sequences of floats) one after another into
@@ -293,6 +295,26 @@ class FastFunction:
             return out
 
         return fill_call
+
+    def into(self, carry, runs) -> Callable:
+        """``call(target, lo, hi, *inputs)``: the :meth:`carrying` call that also writes
+        ``y[a:b]`` into the list ``target`` at ``d`` for every ``(d, a, b)`` of ``runs`` (a law's
+        outputs straight into a block's values) and returns ``y[lo:hi]``."""
+        carry = tuple((int(a), int(b), int(c)) for a, b, c in carry)
+        runs = tuple((int(d), int(a), int(b)) for d, a, b in runs)
+        native = getattr(self, "_native_into", None)
+        if native is not None:
+            return functools.partial(native, carry, runs)
+        carrying = self.carrying(carry)
+
+        def call(target, lo, hi, *inputs):
+            out = carrying(lo, hi, *inputs)
+            y = self.y
+            for d, a, b in runs:
+                target[d:d + b - a] = y[a:b].tolist()
+            return out
+
+        return call
 
     def _call_vm(self):
         self.y[:] = self.function(self.x).full().ravel()

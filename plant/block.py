@@ -40,9 +40,19 @@ from plant.solver import IncrementalSolver
 
 __all__ = ["ProbePlant", "PandaPlant"]
 
-_K_VALUES, _K_VEL, _K_Q, _K_QD, _K_QU, _K_LOAD, _K_OFFSET, _K_SENSOR = (LAYOUT[k] for k in (
-    "values", "velocity", "q", "qd", "qd_utilisation", "contact_torque", "sensor_offset", "sensor"))
-_K_BREACH = LAYOUT["state_breach"].start
+_K_VALUES, _K_VEL, _K_QU, _K_SENSOR = (LAYOUT[k] for k in (
+    "values", "velocity", "qd_utilisation", "sensor"))
+#: what the plant reads back of the kernel's outputs (the rest goes straight into its values):
+#: the mid-step contact load, the breach flag and the sensor's offsets, relative to _K_BACK.start
+_K_BACK = slice(LAYOUT["contact_torque"].start, LAYOUT["sensor_offset"].stop)
+_K_LOAD, _K_BREACH, _K_OFFSET = (slice(LAYOUT["contact_torque"].start - _K_BACK.start,
+                                       LAYOUT["contact_torque"].stop - _K_BACK.start),
+                                 LAYOUT["state_breach"].start - _K_BACK.start,
+                                 slice(LAYOUT["sensor_offset"].start - _K_BACK.start,
+                                       LAYOUT["sensor_offset"].stop - _K_BACK.start))
+if LAYOUT["contact_torque"].stop != LAYOUT["state_breach"].start or \
+        LAYOUT["state_breach"].stop != LAYOUT["sensor_offset"].start:
+    raise AssertionError("plant.step_kernel.LAYOUT: load, breach and offsets must be adjacent")
 
 
 
@@ -401,6 +411,9 @@ class PandaPlant(_PlantBlock):
             _span(i) for i in (self._i_q, self._i_qd, self._i_ta, self._i_qu, self._i_tu))
         # the kernel's first block is the outputs from probe.position to robot.qd, in value order
         self._s_values = slice(self._s_pos.start, self._s_qd.stop)
+        a = self._s_values.start
+        self._s_sensor = slice(a + _K_SENSOR.start, a + _K_SENSOR.stop)
+        self._s_vel = slice(a + _K_VEL.start, a + _K_VEL.stop)
         if self._s_values.stop - self._s_values.start != _K_VALUES.stop or self._s_q.start != (
                 self._s_pos.start + LAYOUT["q"].start):
             raise BlockError("the outputs from probe.position to robot.qd are not the step kernel's first block")
@@ -418,6 +431,11 @@ class PandaPlant(_PlantBlock):
         self.guard = LimitGuard(mode, torque_law(mode == "saturate"))
         self._check_inputs()
         self.model = PandaModel(self.tissue, q0, length, sensor=self.sensor.config)
+        # the kernel's outputs from probe.position to robot.qd and the utilisations written
+        # straight into values
+        self._kernel_into = self.model.step_kernel.writer(
+            [(self._s_values.start, _K_VALUES.start, _K_VALUES.stop),
+             (self._s_qu.start, _K_QU.start, _K_QU.stop)])
         self.model.substep = 1e-3 / self.substeps
         self.apply_inputs()
         self.guard.prev = None   # the first step's torque has no predecessor to rate-check against
@@ -455,12 +473,11 @@ class PandaPlant(_PlantBlock):
             st = m.mbs.systemData.GetSystemState()
         hh = 0.5 * m.substep
         sensor, v = self.sensor, self.values
-        y = m.step_kernel(st[0], st[1], hh, self._get_previous(v), h, *sensor.step_inputs(h))
+        y = self._kernel_into(v, _K_BACK.start, _K_BACK.stop, st[0], st[1], hh,
+                              self._get_previous(v), h, *sensor.step_inputs(h))
         self._mid = (hh, y[_K_LOAD])
-        sensor.commit(y[_K_OFFSET], y[_K_SENSOR])
-        v[self._s_values] = y[_K_VALUES]
-        v[self._s_qu] = y[_K_QU]
-        self._end_state = (y[_K_Q], y[_K_QD], y[_K_VEL]) if y[_K_BREACH] else None
+        sensor.commit(y[_K_OFFSET], v[self._s_sensor])
+        self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel]) if y[_K_BREACH] else None
 
     def step(self, t, h):
         self._check_inputs()

@@ -135,6 +135,21 @@ class PandaStepKernel:
         return outputs(self.tissue, list(q), list(qd), p, v, pf, pm, vm, J, previous, h,
                        sensor_inputs, self._sensor)
 
+    def writer(self, runs):
+        """``write(target, lo, hi, q, qd, hh, previous, h, *sensor_inputs)``: the kernel's
+        outputs ``y[a:b]`` written into the list ``target`` at ``d`` for every ``(d, a, b)`` of
+        ``runs`` (one C call when compiled); returns ``y[lo:hi]``."""
+        if self.compiled:
+            return self._ff.into((), runs)
+
+        def write(target, lo, hi, *inputs):
+            y = self(*inputs)
+            for d, a, b in runs:
+                target[d:d + b - a] = y[a:b]
+            return y[lo:hi]
+
+        return write
+
     def contact_load(self, q, qd, hh: float) -> list:
         """The contact load ``J_tip^T F`` (N m, 7 joints) at the mid-step prediction ``q + hh qd``."""
         load = LAYOUT["contact_torque"]

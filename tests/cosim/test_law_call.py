@@ -107,3 +107,36 @@ def test_a_carry_outside_the_buffers_is_refused(fast):
         fast.carrying([(0, 4, 5)])(0, 1, 1.0)
     with pytest.raises(ValueError, match="outside"):
         fast.carrying([(2, 5, 0)])(0, 1, 1.0)
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_an_into_call_writes_outputs_into_a_list(monkeypatch, native):
+    """into: y[a:b] lands in target[d:], the rest of target untouched, y[lo:hi] returned, the
+    carry as in carrying; the same with and without the native caller."""
+    if not native:
+        monkeypatch.setattr("cosim.codegen._law_call_module", lambda: None)
+    elif runtime.law_call_module() is None:
+        pytest.skip(f"native law caller not built: {runtime.last_reason}")
+    ff = FastFunction(_law())
+    if ff.backend != "c":
+        pytest.skip("no C compiler for the generated law")
+    xs = [0.3, -2.0, 0.7, 1.5, 3.0, 0.25]
+    want = _law()(xs).full().ravel().tolist()
+    call = ff.into([(3, 4, 5)], [(1, 0, 2), (5, 3, 4)])    # y[0:2] -> t[1:3], y[3] -> t[5]
+    target = ["keep"] * 7
+    out = call(target, 2, 3, xs[0:5])                      # x[5] stays 0.0, then y[3] -> x[5]
+    want = _law()(xs[0:5] + [0.0]).full().ravel().tolist()
+    assert out == want[2:3]
+    assert target == ["keep", want[0], want[1], "keep", "keep", want[3], "keep"]
+    assert ff.x[5] == want[3]
+
+
+def test_an_into_range_outside_the_list_or_output_is_refused(fast):
+    if runtime.law_call_module() is None:
+        pytest.skip(f"native law caller not built: {runtime.last_reason}")
+    with pytest.raises(ValueError, match="outside"):
+        fast.into((), [(2, 0, 2)])([0.0] * 3, 0, 1, 1.0)     # t[2:4] of a 3-list
+    with pytest.raises(ValueError, match="outside"):
+        fast.into((), [(0, 3, 5)])([0.0] * 9, 0, 1, 1.0)     # y has 4 values
+    with pytest.raises(TypeError, match="list"):
+        fast.into((), [(0, 0, 1)])((0.0,), 0, 1, 1.0)

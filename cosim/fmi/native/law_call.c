@@ -131,14 +131,50 @@ static int carry_over(PyObject *carry, double *x, Py_ssize_t nx, const double *y
     return 1;
 }
 
-/* The common part of fill_call and fill_call_carry: args from the law on (law, arg, res, iw, w,
- * x, nx, y, ny, [carry,] lo, hi, *inputs). */
-static PyObject *fill_eval(PyObject *const *args, Py_ssize_t nargs, int with_carry)
+/* Write y[a:b] as floats into target[d:d + b - a] for each (d, a, b) of runs (a tuple of int
+ * triples), within the list's and the output's sizes; 0 with an exception set otherwise. */
+static int scatter(PyObject *runs, PyObject *target, const double *y, Py_ssize_t ny)
+{
+    if (!PyTuple_Check(runs) || !PyList_Check(target)) {
+        PyErr_SetString(PyExc_TypeError, "into: a tuple of (to, y_from, y_to) and a list expected");
+        return 0;
+    }
+    Py_ssize_t nt = PyList_GET_SIZE(target);
+    for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(runs); i++) {
+        PyObject *t = PyTuple_GET_ITEM(runs, i);
+        if (!PyTuple_Check(t) || PyTuple_GET_SIZE(t) != 3) {
+            PyErr_SetString(PyExc_TypeError, "into: a tuple of (to, y_from, y_to) expected");
+            return 0;
+        }
+        Py_ssize_t d = PyLong_AsSsize_t(PyTuple_GET_ITEM(t, 0));
+        Py_ssize_t a = PyLong_AsSsize_t(PyTuple_GET_ITEM(t, 1));
+        Py_ssize_t b = PyLong_AsSsize_t(PyTuple_GET_ITEM(t, 2));
+        if (PyErr_Occurred())
+            return 0;
+        if (a < 0 || a > b || b > ny || d < 0 || d + (b - a) > nt) {
+            PyErr_SetString(PyExc_ValueError, "into: a range outside the output or the list");
+            return 0;
+        }
+        for (Py_ssize_t j = a; j < b; j++) {
+            PyObject *f = PyFloat_FromDouble(y[j]);
+            if (f == NULL)
+                return 0;
+            PyList_SetItem(target, d + j - a, f);   /* steals f, releases the old item */
+        }
+    }
+    return 1;
+}
+
+/* The common part of fill_call, fill_call_carry and fill_call_into: args from the law on (law,
+ * arg, res, iw, w, x, nx, y, ny, [carry,] [runs, target,] lo, hi, *inputs). */
+static PyObject *fill_eval(PyObject *const *args, Py_ssize_t nargs, int with_carry, int with_into)
 {
     void *a[6];
-    Py_ssize_t head = with_carry ? 12 : 11;
+    Py_ssize_t head = 11 + (with_carry ? 1 : 0) + (with_into ? 2 : 0);
     if (nargs < head) {
-        PyErr_SetString(PyExc_TypeError, with_carry
+        PyErr_SetString(PyExc_TypeError, with_into
+                        ? "fill_call_into(owner, law, arg, res, iw, w, x, nx, y, ny, carry, runs, target, lo, hi, *inputs)"
+                        : with_carry
                         ? "fill_call_carry(owner, law, arg, res, iw, w, x, nx, y, ny, carry, lo, hi, *inputs)"
                         : "fill_call(owner, law, arg, res, iw, w, x, nx, y, ny, lo, hi, *inputs)");
         return NULL;
@@ -167,6 +203,8 @@ static PyObject *fill_eval(PyObject *const *args, Py_ssize_t nargs, int with_car
     }
     if (carry != NULL && !carry_over(carry, x, nx, y, ny))
         return NULL;
+    if (with_into && !scatter(args[head - 4], args[head - 3], y, ny))
+        return NULL;
     PyObject *out = PyList_New(hi - lo);
     if (out == NULL)
         return NULL;
@@ -191,7 +229,7 @@ static PyObject *fill_call(PyObject *self, PyObject *const *args, Py_ssize_t nar
         PyErr_SetString(PyExc_TypeError, "fill_call(owner, ...)");
         return NULL;
     }
-    return fill_eval(args + 1, nargs - 1, 0);
+    return fill_eval(args + 1, nargs - 1, 0, 0);
 }
 
 /* fill_call_carry(owner, law, arg, res, iw, w, x, nx, y, ny, carry, lo, hi, *inputs): fill_call,
@@ -204,7 +242,20 @@ static PyObject *fill_call_carry(PyObject *self, PyObject *const *args, Py_ssize
         PyErr_SetString(PyExc_TypeError, "fill_call_carry(owner, ...)");
         return NULL;
     }
-    return fill_eval(args + 1, nargs - 1, 1);
+    return fill_eval(args + 1, nargs - 1, 1, 0);
+}
+
+/* fill_call_into(owner, law, arg, res, iw, w, x, nx, y, ny, carry, runs, target, lo, hi, *inputs):
+ * fill_call_carry, and then y[a:b] is written into the list target at d for each (d, a, b) of
+ * runs (a law's outputs straight into a block's values). */
+static PyObject *fill_call_into(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs < 1) {
+        PyErr_SetString(PyExc_TypeError, "fill_call_into(owner, ...)");
+        return NULL;
+    }
+    return fill_eval(args + 1, nargs - 1, 1, 1);
 }
 
 static PyMethodDef methods[] = {
@@ -213,6 +264,8 @@ static PyMethodDef methods[] = {
      "fill the law's input, evaluate it, return a part of its output as a list"},
     {"fill_call_carry", (PyCFunction)(void (*)(void))fill_call_carry, METH_FASTCALL,
      "fill_call, then copy parts of the output back into the input"},
+    {"fill_call_into", (PyCFunction)(void (*)(void))fill_call_into, METH_FASTCALL,
+     "fill_call_carry, then write parts of the output into a list"},
     {NULL, NULL, 0, NULL},
 };
 
