@@ -443,15 +443,20 @@ class PandaPlant(_PlantBlock):
         self.model.hold_contact_torque(self._mid[1])  # before the solver's initial accelerations
         self.solver = IncrementalSolver(self.model.mbs, self.substeps, pre_step=self.model.pre_step)
 
-    def apply_inputs(self, t: float = 0.0, h: float = 0.0) -> None:
+    def apply_inputs(self, t: float = 0.0, h: float = 0.0, load=None) -> None:
         """Hand the current joint torques to the Exudyn model, held over the coming step
-        ``[t, t + h]`` (clipped in saturate mode; a breach in reflex mode raises BlockError)."""
+        ``[t, t + h]`` (clipped in saturate mode; a breach in reflex mode raises BlockError);
+        with ``load``, the contact load (N m) of the step's first internal step, applied with
+        them."""
         tau = self._get_tau(self.values)
         try:
-            applied, util = self.guard.torques(tau, t, h)
+            applied, util, total = self.guard.torques(tau, t, h, load)
         except Reflex as exc:
             raise BlockError(f"{self.model_name}: {exc}") from None
-        self.model.set_inputs(applied)
+        if load is None:
+            self.model.set_inputs(applied)
+        else:
+            self.model.apply_load(applied, load, total)
         v, g = self.values, self.guard
         v[self._s_ta] = applied
         v[self._s_tu] = util
@@ -483,14 +488,14 @@ class PandaPlant(_PlantBlock):
         self._check_inputs()
         v = self.values
         m = self.model
-        self.apply_inputs(t, h)
         m.substep = h / self.substeps
         mid = self._mid
         if mid is None or mid[0] != 0.5 * m.substep:  # another step size, or restored: recompute
             q = [v[i] for i in self._i_q]
             qd = [v[i] for i in self._i_qd]
             mid = (0.5 * m.substep, m.step_kernel.contact_load(q, qd, 0.5 * m.substep))
-        m.hold_contact_torque(mid[1])  # the first internal step's contact load, before the restart
+        # the torques and the first internal step's contact load, before the restart
+        self.apply_inputs(t, h, mid[1])
         self._outputs(h, self.solver.advance(t, h))
         self._check_state(t + h, h)
 

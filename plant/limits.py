@@ -28,6 +28,7 @@ margins the report shows.
 from __future__ import annotations
 
 import math
+from operator import add
 
 from cosim.block import safety_message
 from cosim.ops import PY
@@ -39,6 +40,7 @@ MODES = ("reflex", "saturate")
 
 TAU_MAX = tuple(float(x) for x in LIMITS["tau_max"])
 _RATE_MAX = tuple(float(x) for x in LIMITS["tau_rate_max"])
+_NO_LOAD = (0.0,) * 7
 QD_MAX = tuple(float(x) for x in LIMITS["qd_max"])
 _Q_MIN = tuple(float(x) for x in LIMITS["q_min"])
 _Q_MAX = tuple(float(x) for x in LIMITS["q_max"])
@@ -114,23 +116,30 @@ class LimitGuard:
     def set_state(self, s):
         self.prev, self.time_saturated, self.time_beyond, self.saturated = s
 
-    def torques(self, tau, t: float, h: float):
-        """``(applied, utilisation)`` for commanded ``tau`` (N m) over the step ``[t, t + h]``:
-        the torques to apply (7-tuple) and ``|tau_j| / tau_max_j`` (list); raises :class:`Reflex`
-        in reflex mode on a torque or torque-rate breach. ``h = 0`` (initialisation: the inputs held
-        before the first step) checks nothing and clips only the torque."""
+    def torques(self, tau, t: float, h: float, load=None):
+        """``(applied, utilisation, total)`` for commanded ``tau`` (N m) over the step
+        ``[t, t + h]``: the torques to apply (7-tuple), ``|tau_j| / tau_max_j`` (list) and, given
+        a joint ``load`` (N m, 7), ``applied_j + load_j`` (list; else None); raises
+        :class:`Reflex` in reflex mode on a torque or torque-rate breach. ``h = 0``
+        (initialisation: the inputs held before the first step) checks nothing and clips only the
+        torque."""
         prev = self.prev
         if h <= 0:
             util = [abs(x) / m for x, m in zip(tau, TAU_MAX)]
-            if self.mode == "reflex":
-                return tuple(tau), util
-            return tuple(min(m, max(-m, x)) for x, m in zip(tau, TAU_MAX)), util
+            applied = (tuple(tau) if self.mode == "reflex"
+                       else tuple(min(m, max(-m, x)) for x, m in zip(tau, TAU_MAX)))
+            return applied, util, None if load is None else list(map(add, applied, load))
         saturate = self.mode == "saturate"
+        total = None
         if self.law is not None and prev is not None:
-            y = self.law(tau, prev, h)
+            y = self.law(tau, prev, h, _NO_LOAD if load is None else load)
             applied, util, acted = y[0:7], y[7:14], y[14]
+            if load is not None:
+                total = y[15:22]
         else:
             applied, util, acted = torque_limits(tau, prev, h, saturate)
+            if load is not None:
+                total = list(map(add, applied, load))
         if saturate:
             self.saturated = bool(acted)
             if acted:
@@ -138,7 +147,7 @@ class LimitGuard:
         elif acted:
             self._reflex(tau, prev, t, h)
         self.prev = tuple(applied)
-        return self.prev, util
+        return self.prev, util, total
 
     def _reflex(self, tau, prev, t, h):
         """Raise :class:`Reflex` naming the first joint beyond its torque or torque-rate limit."""

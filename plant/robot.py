@@ -177,6 +177,17 @@ class PandaModel:
             self._apply()
         self._fresh = True
 
+    def apply_load(self, tau, tau_c, total) -> None:
+        """:meth:`set_inputs` and :meth:`hold_contact_torque` in one: joint torques ``tau`` (N m,
+        a 7-tuple, held over the step), the first internal step's contact load ``tau_c`` and
+        ``total``, their sum per joint, as the limit guard's law computed it."""
+        self._tau = tau
+        if self.contact_on:
+            self._tau_c = tau_c
+        self._dirty = False
+        self.mbs.SetObjectParameter(self.tree, "jointForceVector", total)
+        self._fresh = True
+
     def set_inputs(self, tau) -> None:
         """Joint torques (N m), held over the step (applied with the contact load)."""
         tau = tuple(tau)

@@ -160,21 +160,23 @@ class PandaStepKernel:
 
 
 def torque_law(saturate: bool):
-    """:func:`plant.limits.torque_limits` compiled for the steps after the first:
-    ``law(tau, prev, h)`` -> ``[*applied, *utilisation, acted]`` (15 floats), or None without a C
+    """:func:`plant.limits.torque_limits` compiled for the steps after the first, with the joint
+    load: ``law(tau, prev, h, load)`` -> ``[*applied, *utilisation, acted, *(applied + load)]``
+    (22 floats; ``load`` the contact load, N m, the sum what the joints get), or None without a C
     compiler (the guard then evaluates the law on floats)."""
     import casadi as ca
 
     from cosim.codegen import fast_function, flat_function
 
-    def law(tau, prev, h):
+    def law(tau, prev, h, load):
         applied, util, acted = torque_limits(tau, prev, h, saturate, scalar_ops(tau))
-        return ca.vertcat(*applied, *util, acted)
+        return ca.vertcat(*applied, *util, acted, *[applied[j] + load[j] for j in range(7)])
 
     ff = fast_function(("plant_torque_limits", bool(saturate)),
-                       lambda: flat_function("plant_torque_limits", law, [(7, 1), (7, 1), (1, 1)]),
+                       lambda: flat_function("plant_torque_limits", law,
+                                             [(7, 1), (7, 1), (1, 1), (7, 1)]),
                        sources=_SOURCES)
     if ff.backend != "c":
         return None
     fill_call = ff.fill_call
-    return lambda tau, prev, h: fill_call(0, 15, tau, prev, h)
+    return lambda tau, prev, h, load: fill_call(0, 22, tau, prev, h, load)

@@ -109,10 +109,12 @@ def test_mass_matrix_newton_matches_per_step_jacobians():
 def test_internal_substeps_refresh_the_contact_load_in_the_pre_step(monkeypatch):
     """plant.substeps = 2: the second internal step's contact load comes from the pre-step (state
     read from Exudyn); the trajectory stays within the discretisation error of one substep."""
-    calls = []
-    orig = PandaModel._set_contact_torque
+    calls = []   # contact loads set: with the torques at a step's start, alone in the pre-step
+    orig, orig_load = PandaModel._set_contact_torque, PandaModel.apply_load
     monkeypatch.setattr(PandaModel, "_set_contact_torque",
                         lambda self, tau_c: (calls.append(1), orig(self, tau_c))[1])
+    monkeypatch.setattr(PandaModel, "apply_load",
+                        lambda self, *a: (calls.append(1), orig_load(self, *a))[1])
     _, (n1, j1), d1 = _liver_scan(STOP, False)
     assert len(calls) == STEPS + 1                 # once per step (and once at initialisation)
     calls.clear()

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from operator import add
 
 import numpy as np
 import pytest
@@ -178,7 +179,9 @@ def test_the_compiled_torque_limits_are_the_law_on_floats(saturate):
         if rng.random() < 0.2:
             tau[rng.integers(7)] = rng.choice([-1.0, 1.0]) * (TAU_MAX[0] + rng.normal(0.0, 1.0))
         applied, util, a = torque_limits(tuple(tau), tuple(prev), 1e-3, saturate)
-        assert law(tuple(tau), tuple(prev), 1e-3) == [*applied, *util, a]
+        load = tuple(rng.normal(0.0, 2.0, 7))
+        assert law(tuple(tau), tuple(prev), 1e-3, load) == [*applied, *util, a,
+                                                             *map(add, applied, load)]
         acted.append(a)
     assert 20 < sum(acted) < 280
 
