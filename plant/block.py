@@ -410,6 +410,8 @@ class PandaPlant(_PlantBlock):
         self._s_q, self._s_qd, self._s_ta, self._s_qu, self._s_tu = (
             _span(i) for i in (self._i_q, self._i_qd, self._i_ta, self._i_qu, self._i_tu))
         # the kernel's first block is the outputs from probe.position to robot.qd, in value order
+        if self._i_in != self._i_tau:
+            raise BlockError("the Panda plant's inputs must be its 7 joint torques (step checks them so)")
         self._s_values = slice(self._s_pos.start, self._s_qd.stop)
         a = self._s_values.start
         self._s_sensor = slice(a + _K_SENSOR.start, a + _K_SENSOR.stop)
@@ -443,12 +445,13 @@ class PandaPlant(_PlantBlock):
         self.model.hold_contact_torque(self._mid[1])  # before the solver's initial accelerations
         self.solver = IncrementalSolver(self.model.mbs, self.substeps, pre_step=self.model.pre_step)
 
-    def apply_inputs(self, t: float = 0.0, h: float = 0.0, load=None) -> None:
-        """Hand the current joint torques to the Exudyn model, held over the coming step
-        ``[t, t + h]`` (clipped in saturate mode; a breach in reflex mode raises BlockError);
-        with ``load``, the contact load (N m) of the step's first internal step, applied with
-        them."""
-        tau = self._get_tau(self.values)
+    def apply_inputs(self, t: float = 0.0, h: float = 0.0, load=None, tau=None) -> None:
+        """Hand the current joint torques (``tau``: those of values, if already read) to the
+        Exudyn model, held over the coming step ``[t, t + h]`` (clipped in saturate mode; a breach
+        in reflex mode raises BlockError); with ``load``, the contact load (N m) of the step's
+        first internal step, applied with them."""
+        if tau is None:
+            tau = self._get_tau(self.values)
         try:
             applied, util, total = self.guard.torques(tau, t, h, load)
         except Reflex as exc:
@@ -485,8 +488,11 @@ class PandaPlant(_PlantBlock):
         self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel]) if y[_K_BREACH] else None
 
     def step(self, t, h):
-        self._check_inputs()
         v = self.values
+        tau = self._get_tau(v)
+        s = sum(tau)            # the torques are the plant's inputs: _check_inputs' sum
+        if s - s != 0.0:
+            self._check_inputs()
         m = self.model
         m.substep = h / self.substeps
         mid = self._mid
@@ -495,7 +501,7 @@ class PandaPlant(_PlantBlock):
             qd = [v[i] for i in self._i_qd]
             mid = (0.5 * m.substep, m.step_kernel.contact_load(q, qd, 0.5 * m.substep))
         # the torques and the first internal step's contact load, before the restart
-        self.apply_inputs(t, h, mid[1])
+        self.apply_inputs(t, h, mid[1], tau)
         self._outputs(h, self.solver.advance(t, h))
         self._check_state(t + h, h)
 
