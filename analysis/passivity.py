@@ -124,10 +124,24 @@ def passivity_index(sys, n_freq: int = 1500, channel: int | None = None) -> dict
     res = {"nu": float(vals[i]), "omega_at_min_rad_s": float(w[i]), "passive": bool(vals[i] >= -1e-12)}
     try:
         import cvxopt  # noqa: F401
-        res["ispassive_kyp"] = bool(control.ispassive(sys))
+        res["ispassive_kyp"] = bool(control.ispassive(_balanced(sys)))
     except (ImportError, ValueError):   # no cvxopt / an ill-conditioned LMI
         res["ispassive_kyp"] = None
     return res
+
+
+def _balanced(sys):
+    """``sys`` in diagonally scaled state coordinates (``scipy.linalg.matrix_balance``): the same
+    port, so the same passivity, with the state matrix's rows and columns of comparable norm. The
+    robot port mixes the servo's 2e4 1/s^2 with the planner's O(1) gains; unscaled, the KYP LMI
+    is ill conditioned, and whether cvxopt still solves it depends on the machine's floating-point
+    paths."""
+    from scipy.linalg import matrix_balance
+
+    if not sys.nstates:
+        return sys
+    A, T = matrix_balance(np.asarray(sys.A, dtype=float), permute=False)
+    return control.ss(A, np.linalg.solve(T, sys.B), np.asarray(sys.C) @ T, sys.D, sys.dt)
 
 
 def analyse_ports(cfg: StabilityConfig, master: str | None = None) -> dict:
