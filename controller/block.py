@@ -255,9 +255,6 @@ class _Plan(NamedTuple):
 
 
 #: compiled planner: input slices the planner sample fills, output positions it reads
-_PLAN_X_VECTORS = PLAN_IN.span("xi_a", "F_d")
-_PLAN_X_CORR = PLAN_IN["corr"]
-_PLAN_X_REST = PLAN_IN.span("E", "v_max")
 #: v_max of the planner when no speed bound is set (m/s): the bound never acts
 _NO_SPEED_LIMIT = 1e9
 _PLAN_Y_XA_DOT = PLAN_OUT["xa_dot"]
@@ -372,6 +369,7 @@ class ControllerBlock(Block):
         self._init_inner_layout(nf)
         self._build_laws(P, nf)
         self._vr_plan_out = self.vrs(*_PLAN_OUT)
+        self._plan_out_runs = _runs(self._vr_plan_out)
         self._vr_retract, self._vr_retract_speed = self.vr["safety.retract"], self.vr["safety.retract_speed"]
         self._get_fast_in = itemgetter(*self.vrs(*_FAST_IN))
         self._get_force = itemgetter(*self.vrs("sensor.force[*]"))
@@ -595,14 +593,12 @@ class ControllerBlock(Block):
     def _plan_compiled(self, xl, F_plan, F_d, xi_dot, F_e, v_max) -> _Plan:
         """Step 3 as one C call: the compiled field + planner_step (+ the port power)."""
         st, fp = self._st, self._fast_plan
-        x = fp.x
-        x[_PLAN_X_VECTORS] = (*xl, *F_plan, *F_d)
-        x[_PLAN_X_CORR] = st.corr.reshape(9)
-        x[_PLAN_X_REST] = (st.tank, *xi_dot, *F_e, v_max)
-        y = fp()
-        yl = y.tolist()
+        # the input in its layout's order (PLAN_IN): xi_a, F_e, F_d, corr (row-major), E, xi_dot,
+        # F_meas, v_max
+        yl = fp.fill_call(0, fp.y.size, xl, F_plan, F_d, st.corr.reshape(9), float(st.tank),
+                          xi_dot, F_e, float(v_max))
         lam_norm, P_ref, P_star, P_tot, E_next, a, pp = _plan_scalars(yl)
-        return _Plan(yl[_PLAN_Y_XA_DOT], lam_norm, y[_PLAN_Y_CORR].reshape(3, 3).copy(),
+        return _Plan(yl[_PLAN_Y_XA_DOT], lam_norm, np.array(yl[_PLAN_Y_CORR]).reshape(3, 3),
                      P_ref, P_star, P_tot, E_next, a, pp)
 
     def _plan_numpy(self, xi_a, F_plan, F_d, xi_dot, F_e, v_max) -> _Plan:
@@ -664,8 +660,8 @@ class ControllerBlock(Block):
                 + [mag, meas, meas - mag if c else 0.0, 1.0 if c else 0.0,
                    plan.lambda_norm, float(plan.P_tot), st.po_energy, float(plan.P_ref),
                    float(plan.P_star), plan.port_power, st.port_energy, st.tank, float(plan.a)])
-        for i, x in zip(self._vr_plan_out, vals):
-            v[i] = x
+        for dst, a, b in self._plan_out_runs:
+            v[dst] = vals[a:b]
         # advance the reference
         st.xi_a = np.array([xl[0] + T * xdl[0], xl[1] + T * xdl[1], xl[2] + T * xdl[2]])
         if self._fast is not None and self._fast_views:
