@@ -506,15 +506,17 @@ class ControllerBlock(Block):
         self.values[self.vr[name]] = float(x)
 
     def step(self, t: float, h: float) -> None:
-        Tin, st = self._Tin, self._st
-        tol = 1e-9 * Tin
-        while self._t0 + st.k * Tin <= t + tol:
-            tj = self._t0 + st.k * Tin
-            if st.k % self._N == 0:
-                self._planner_sample(self._t0 + st.kp * self._T)
+        Tin, st, t0 = self._Tin, self._st, self._t0
+        t_end = t + 1e-9 * Tin
+        k = st.k
+        tj = t0 + k * Tin
+        while tj <= t_end:
+            if k % self._N == 0:
+                self._planner_sample(t0 + st.kp * self._T)
                 st.kp += 1
             self._control_sample(tj)
-            st.k += 1
+            k = st.k = k + 1
+            tj = t0 + k * Tin
 
     # -- one planner sample (module docstring, steps 1-4) ------------------------------------
     # 3-vectors as tuples/lists here (NumPy's per-operation cost on 3 elements dominates this

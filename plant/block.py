@@ -414,8 +414,9 @@ class PandaPlant(_PlantBlock):
             raise BlockError("the Panda plant's inputs must be its 7 joint torques (step checks them so)")
         self._s_values = slice(self._s_pos.start, self._s_qd.stop)
         a = self._s_values.start
-        self._s_sensor = slice(a + _K_SENSOR.start, a + _K_SENSOR.stop)
-        self._s_vel = slice(a + _K_VEL.start, a + _K_VEL.stop)
+        if (self._s_sensor != slice(a + _K_SENSOR.start, a + _K_SENSOR.stop)
+                or self._s_vel != slice(a + _K_VEL.start, a + _K_VEL.stop)):
+            raise BlockError("the sensor's and the tip velocity's outputs are not where the step kernel writes them")
         if self._s_values.stop - self._s_values.start != _K_VALUES.stop or self._s_q.start != (
                 self._s_pos.start + LAYOUT["q"].start):
             raise BlockError("the outputs from probe.position to robot.qd are not the step kernel's first block")
@@ -434,10 +435,12 @@ class PandaPlant(_PlantBlock):
         self._check_inputs()
         self.model = PandaModel(self.tissue, q0, length, sensor=self.sensor.config)
         # the kernel's outputs from probe.position to robot.qd and the utilisations written
-        # straight into values
-        self._kernel_into = self.model.step_kernel.writer(
+        # straight into values; what the next step starts from (the port energy's previous
+        # outputs, the sensor's offsets and channels) carried in the kernel when compiled
+        self._kernel_full, self._kernel_carried = self.model.step_kernel.writers(
             [(self._s_values.start, _K_VALUES.start, _K_VALUES.stop),
              (self._s_qu.start, _K_QU.start, _K_QU.stop)])
+        self._carried = False
         self.model.substep = 1e-3 / self.substeps
         self.apply_inputs()
         self.guard.prev = None   # the first step's torque has no predecessor to rate-check against
@@ -481,8 +484,14 @@ class PandaPlant(_PlantBlock):
             st = m.mbs.systemData.GetSystemState()
         hh = 0.5 * m.substep
         sensor, v = self.sensor, self.values
-        y = self._kernel_into(v, _K_BACK.start, _K_BACK.stop, st[0], st[1], hh,
-                              self._get_previous(v), h, *sensor.step_inputs(h))
+        if self._carried:
+            y = self._kernel_carried(v, _K_BACK.start, _K_BACK.stop, st[0], st[1], hh, h,
+                                     *sensor.step_noise(h))
+        else:    # the first step, or after a restore: everything from values and the sensor
+            y = self._kernel_full(v, _K_BACK.start, _K_BACK.stop, st[0], st[1], hh, h,
+                                  *sensor.step_noise(h), self._get_previous(v), sensor.offset,
+                                  sensor.out)
+            self._carried = self._kernel_carried is not None
         self._mid = (hh, y[_K_LOAD])
         sensor.commit(y[_K_OFFSET], v[self._s_sensor])
         self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel]) if y[_K_BREACH] else None
@@ -503,11 +512,10 @@ class PandaPlant(_PlantBlock):
         # the torques and the first internal step's contact load, before the restart
         self.apply_inputs(t, h, mid[1], tau)
         self._outputs(h, self.solver.advance(t, h))
-        self._check_state(t + h, h)
+        if self._end_state is not None:     # the step kernel found a limit breached
+            self._check_state(t + h, h)
 
     def _check_state(self, t, h):
-        if self._end_state is None:     # the step kernel found no limit breached
-            return
         try:
             self.guard.state(*self._end_state, t, h)
         except Reflex as exc:
@@ -519,6 +527,7 @@ class PandaPlant(_PlantBlock):
         return None if s is None else (s, self.guard.get_state())
 
     def set_internal_state(self, state):
+        self._carried = False   # the kernel's carried inputs are read again from the restored state
         if state is None:
             return
         super().set_internal_state(state[0])

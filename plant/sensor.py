@@ -80,6 +80,11 @@ class FTSensor:
         """Advance the sensor's random stream by one step of h (s) and return what
         :func:`update` needs besides the true wrench: ``(offset, out, normals, dr, noise_std,
         alpha, first)``; hand its result to :meth:`commit`."""
+        return (self.offset, self.out, *self.step_noise(h))
+
+    def step_noise(self, h: float) -> tuple:
+        """:meth:`step_inputs` without the sensor's state (``offset``, ``out``): ``(normals, dr,
+        noise_std, alpha, first)``."""
         if h != self._h:
             self._h = h
             self._sqrt_h = math.sqrt(h) if h > 0.0 else 0.0
@@ -93,8 +98,8 @@ class FTSensor:
             w = self._buf[k:k + 12]
         else:
             w = _NO_NORMALS
-        return (self.offset, self.out, w, self.drift_rate * self._sqrt_h, self.noise_std,
-                self._alpha, 0.0 if self.started else 1.0)
+        return (w, self.drift_rate * self._sqrt_h, self.noise_std, self._alpha,
+                0.0 if self.started else 1.0)
 
     def commit(self, offset, out) -> None:
         """Take the step's result of :func:`update` (offsets and measured channels)."""

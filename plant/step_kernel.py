@@ -23,6 +23,7 @@ the step; the true wrench at the flange (N, N m, W).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from pathlib import Path
 
 from cosim.ops import PY, scalar_ops
@@ -38,6 +39,17 @@ LAYOUT = {"values": slice(0, 37), "tip_contact": slice(0, 14), "velocity": slice
           "stiffness_energy": slice(20, 23), "q": slice(23, 30), "qd": slice(30, 37),
           "qd_utilisation": slice(37, 44), "contact_torque": slice(44, 51),
           "state_breach": slice(51, 52), "sensor_offset": slice(52, 58), "wrench": slice(58, 64)}
+
+#: where the compiled kernel's input holds what one step hands the next: the port energy's
+#: previous outputs (tip velocity, contact force, port energy), the sensor's offsets and channels
+_X_CARRIED = {"previous": 32, "offset": 39, "out": 45}
+#: (y from, y to, x at): the carry of :meth:`PandaStepKernel.writers`, from the outputs of LAYOUT
+_CARRY = ((LAYOUT["velocity"].start, LAYOUT["velocity"].stop, _X_CARRIED["previous"]),
+          (LAYOUT["velocity"].stop, LAYOUT["velocity"].stop + 3, _X_CARRIED["previous"] + 3),
+          (LAYOUT["stiffness_energy"].start + 1, LAYOUT["stiffness_energy"].start + 2,
+           _X_CARRIED["previous"] + 6),
+          (LAYOUT["sensor_offset"].start, LAYOUT["sensor_offset"].stop, _X_CARRIED["offset"]),
+          (LAYOUT["sensor"].start, LAYOUT["sensor"].stop, _X_CARRIED["out"]))
 
 _HERE = Path(__file__).resolve().parent
 #: what the kernel is written in (its on-disk cache is keyed by these sources)
@@ -113,42 +125,52 @@ class PandaStepKernel:
         kin = _law(float(flange_offset), float(tip_offset))
         sensor_cfg = self._sensor
 
-        def law(q, qd, hh, previous, h, offset, out, w, dr, ns, alpha, first):
+        # the input in the order of the step's own values first and, last, what one step
+        # hands the next (:data:`_X_CARRIED`)
+        def law(q, qd, hh, h, w, dr, ns, alpha, first, previous, offset, out):
             p, v, pf, pm, vm, Jm = kin(q, qd, hh)
             J = [Jm[r, c] for r in range(3) for c in range(7)]
             return ca.vertcat(*outputs(tissue, q, qd, p, v, pf, pm, vm, J, previous, h,
                                        (offset, out, w, dr, ns, alpha, first), sensor_cfg))
 
         params = dataclasses.astuple(dataclasses.replace(tissue, user_geometry=None))
-        shapes = [(7, 1), (7, 1), (1, 1), (7, 1), (1, 1), (6, 1), (6, 1), (12, 1), (1, 1), (1, 1),
-                  (1, 1), (1, 1)]
+        shapes = [(7, 1), (7, 1), (1, 1), (1, 1), (12, 1), (1, 1), (1, 1), (1, 1), (1, 1),
+                  (7, 1), (6, 1), (6, 1)]
         self._ff = fast_function(("plant_step", float(flange_offset), float(tip_offset), params,
                                   sensor_cfg),
                                  lambda: flat_function("plant_step", law, shapes), sources=_SOURCES)
+        if self._ff.x.size != _X_CARRIED["out"] + 6:
+            raise AssertionError("plant.step_kernel: _X_CARRIED does not match the kernel's input")
         self._fill_call = self._ff.fill_call
         self._n = self._ff.y.size
 
     def __call__(self, q, qd, hh: float, previous, h: float, *sensor_inputs) -> list:
         if self.compiled:
-            return self._fill_call(0, self._n, q, qd, hh, previous, h, *sensor_inputs)
+            offset, out, *noise = sensor_inputs
+            return self._fill_call(0, self._n, q, qd, hh, h, *noise, previous, offset, out)
         p, v, pf, pm, vm, J = self._kin(q, qd, hh)
         return outputs(self.tissue, list(q), list(qd), p, v, pf, pm, vm, J, previous, h,
                        sensor_inputs, self._sensor)
 
-    def writer(self, runs):
-        """``write(target, lo, hi, q, qd, hh, previous, h, *sensor_inputs)``: the kernel's
-        outputs ``y[a:b]`` written into the list ``target`` at ``d`` for every ``(d, a, b)`` of
-        ``runs`` (one C call when compiled); returns ``y[lo:hi]``."""
+    def writers(self, runs):
+        """``(full, carried)``: ``full(target, lo, hi, q, qd, hh, h, *noise, previous, offset,
+        out)`` evaluates the kernel (``noise``: :meth:`plant.sensor.FTSensor.step_noise`; the
+        rest as for a call), writes its outputs ``y[a:b]`` into the list ``target`` at ``d`` for
+        every ``(d, a, b)`` of ``runs`` and returns ``y[lo:hi]``; ``carried(target, lo, hi, q, qd,
+        hh, h, *noise)`` does the same where ``previous``, ``offset`` and ``out`` are those the
+        last evaluation produced, which the compiled kernel keeps in its input (one C call each;
+        ``carried`` is None on floats)."""
         if self.compiled:
-            return self._ff.into((), runs)
+            call = self._ff.into(_CARRY, runs)
+            return call, call
 
-        def write(target, lo, hi, *inputs):
-            y = self(*inputs)
+        def full(target, lo, hi, q, qd, hh, h, w, dr, ns, alpha, first, previous, offset, out):
+            y = self(q, qd, hh, previous, h, offset, out, w, dr, ns, alpha, first)
             for d, a, b in runs:
                 target[d:d + b - a] = y[a:b]
             return y[lo:hi]
 
-        return write
+        return full, None
 
     def contact_load(self, q, qd, hh: float) -> list:
         """The contact load ``J_tip^T F`` (N m, 7 joints) at the mid-step prediction ``q + hh qd``."""
@@ -178,5 +200,4 @@ def torque_law(saturate: bool):
                        sources=_SOURCES)
     if ff.backend != "c":
         return None
-    fill_call = ff.fill_call
-    return lambda tau, prev, h, load: fill_call(0, 22, tau, prev, h, load)
+    return functools.partial(ff.fill_call, 0, 22)
