@@ -103,6 +103,20 @@ overflow:
     return 0;
 }
 
+/* The i-th item of ranges (a tuple of int triples) into v; 0 with an exception naming ``what``
+ * (the triple's meaning) otherwise. */
+static int triple(PyObject *ranges, Py_ssize_t i, const char *what, Py_ssize_t v[3])
+{
+    PyObject *t = PyTuple_GET_ITEM(ranges, i);
+    if (!PyTuple_Check(t) || PyTuple_GET_SIZE(t) != 3) {
+        PyErr_Format(PyExc_TypeError, "a tuple of %s triples expected", what);
+        return 0;
+    }
+    for (int k = 0; k < 3; k++)
+        v[k] = PyLong_AsSsize_t(PyTuple_GET_ITEM(t, k));
+    return !PyErr_Occurred();
+}
+
 /* Copy y[a:b] to x[c:c+b-a] for each (a, b, c) of carry (a tuple of int triples), within the
  * buffers' sizes; 0 with an exception set otherwise. */
 static int carry_over(PyObject *carry, double *x, Py_ssize_t nx, const double *y, Py_ssize_t ny)
@@ -112,16 +126,10 @@ static int carry_over(PyObject *carry, double *x, Py_ssize_t nx, const double *y
         return 0;
     }
     for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(carry); i++) {
-        PyObject *t = PyTuple_GET_ITEM(carry, i);
-        if (!PyTuple_Check(t) || PyTuple_GET_SIZE(t) != 3) {
-            PyErr_SetString(PyExc_TypeError, "carry: a tuple of (y_from, y_to, x_at) expected");
+        Py_ssize_t v[3];
+        if (!triple(carry, i, "carry (y_from, y_to, x_at)", v))
             return 0;
-        }
-        Py_ssize_t a = PyLong_AsSsize_t(PyTuple_GET_ITEM(t, 0));
-        Py_ssize_t b = PyLong_AsSsize_t(PyTuple_GET_ITEM(t, 1));
-        Py_ssize_t c = PyLong_AsSsize_t(PyTuple_GET_ITEM(t, 2));
-        if (PyErr_Occurred())
-            return 0;
+        Py_ssize_t a = v[0], b = v[1], c = v[2];
         if (a < 0 || a > b || b > ny || c < 0 || c + (b - a) > nx) {
             PyErr_SetString(PyExc_ValueError, "carry: a range outside the law's buffers");
             return 0;
@@ -141,16 +149,10 @@ static int scatter(PyObject *runs, PyObject *target, const double *y, Py_ssize_t
     }
     Py_ssize_t nt = PyList_GET_SIZE(target);
     for (Py_ssize_t i = 0; i < PyTuple_GET_SIZE(runs); i++) {
-        PyObject *t = PyTuple_GET_ITEM(runs, i);
-        if (!PyTuple_Check(t) || PyTuple_GET_SIZE(t) != 3) {
-            PyErr_SetString(PyExc_TypeError, "into: a tuple of (to, y_from, y_to) expected");
+        Py_ssize_t v[3];
+        if (!triple(runs, i, "into (to, y_from, y_to)", v))
             return 0;
-        }
-        Py_ssize_t d = PyLong_AsSsize_t(PyTuple_GET_ITEM(t, 0));
-        Py_ssize_t a = PyLong_AsSsize_t(PyTuple_GET_ITEM(t, 1));
-        Py_ssize_t b = PyLong_AsSsize_t(PyTuple_GET_ITEM(t, 2));
-        if (PyErr_Occurred())
-            return 0;
+        Py_ssize_t d = v[0], a = v[1], b = v[2];
         if (a < 0 || a > b || b > ny || d < 0 || d + (b - a) > nt) {
             PyErr_SetString(PyExc_ValueError, "into: a range outside the output or the list");
             return 0;
@@ -165,12 +167,15 @@ static int scatter(PyObject *runs, PyObject *target, const double *y, Py_ssize_t
     return 1;
 }
 
-/* The common part of fill_call, fill_call_carry and fill_call_into: args from the law on (law,
- * arg, res, iw, w, x, nx, y, ny, [carry,] [runs, target,] lo, hi, *inputs). */
+/* The common part of fill_call, fill_call_carry and fill_call_into: (owner, law, arg, res, iw,
+ * w, x, nx, y, ny, [carry,] [runs, target,] lo, hi, *inputs); the owner only keeps the buffers
+ * alive. */
 static PyObject *fill_eval(PyObject *const *args, Py_ssize_t nargs, int with_carry, int with_into)
 {
     void *a[6];
     Py_ssize_t head = 11 + (with_carry ? 1 : 0) + (with_into ? 2 : 0);
+    args++;
+    nargs--;
     if (nargs < head) {
         PyErr_SetString(PyExc_TypeError, with_into
                         ? "fill_call_into(owner, law, arg, res, iw, w, x, nx, y, ny, carry, runs, target, lo, hi, *inputs)"
@@ -225,11 +230,7 @@ static PyObject *fill_eval(PyObject *const *args, Py_ssize_t nargs, int with_car
 static PyObject *fill_call(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
-    if (nargs < 1) {
-        PyErr_SetString(PyExc_TypeError, "fill_call(owner, ...)");
-        return NULL;
-    }
-    return fill_eval(args + 1, nargs - 1, 0, 0);
+    return fill_eval(args, nargs, 0, 0);
 }
 
 /* fill_call_carry(owner, law, arg, res, iw, w, x, nx, y, ny, carry, lo, hi, *inputs): fill_call,
@@ -238,11 +239,7 @@ static PyObject *fill_call(PyObject *self, PyObject *const *args, Py_ssize_t nar
 static PyObject *fill_call_carry(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
-    if (nargs < 1) {
-        PyErr_SetString(PyExc_TypeError, "fill_call_carry(owner, ...)");
-        return NULL;
-    }
-    return fill_eval(args + 1, nargs - 1, 1, 0);
+    return fill_eval(args, nargs, 1, 0);
 }
 
 /* fill_call_into(owner, law, arg, res, iw, w, x, nx, y, ny, carry, runs, target, lo, hi, *inputs):
@@ -251,11 +248,7 @@ static PyObject *fill_call_carry(PyObject *self, PyObject *const *args, Py_ssize
 static PyObject *fill_call_into(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
-    if (nargs < 1) {
-        PyErr_SetString(PyExc_TypeError, "fill_call_into(owner, ...)");
-        return NULL;
-    }
-    return fill_eval(args + 1, nargs - 1, 1, 1);
+    return fill_eval(args, nargs, 1, 1);
 }
 
 static PyMethodDef methods[] = {
