@@ -147,13 +147,13 @@ def test_bench_prints_each_goal_beside_its_ratio():
 @pytest.mark.skipif(not (SCENARIO_DIR / "liver-scan.yaml").is_file(), reason="liver-scan not present")
 def test_profile_of_the_main_job_sees_the_python_inside_the_fmus():
     """--profile --fmu: every component as its FMU, and the profile reaches the blocks' code
-    behind the master's C loop and the FMUs' C calls (the plant's step kernel, the controller's
-    inner sample)."""
+    behind the master's C loop and the FMUs' C calls (the plant's outputs from its step kernel,
+    the controller's inner sample)."""
     r = B.profile_cosim("liver-scan", stop_time=0.02, top=400, use="fmu")
     where = [row["where"] for row in r["top"]]
     assert r["steps"] == 20 and r["failed"] is None
     assert any("cosim_fmi2_call.run_rows" in w for w in where)    # the master's loop in C
-    assert any(w.startswith("plant/step_kernel.py") for w in where)
+    assert any(w.startswith("plant/block.py") and "_outputs" in w for w in where)   # the step kernel's caller
     assert any(w.startswith("controller/block.py") and "_control_sample" in w for w in where)
     blocks = B.profile_cosim("liver-scan", stop_time=0.02, top=400)
     assert not any("cosim_fmi2_call" in row["where"] for row in blocks["top"])
