@@ -409,9 +409,9 @@ class PandaPlant(_PlantBlock):
                                             "limits.time_beyond")]
         self._s_q, self._s_qd, self._s_ta, self._s_qu, self._s_tu = (
             _span(i) for i in (self._i_q, self._i_qd, self._i_ta, self._i_qu, self._i_tu))
-        # the kernel's first block is the outputs from probe.position to robot.qd, in value order
         if self._i_in != self._i_tau:
             raise BlockError("the Panda plant's inputs must be its 7 joint torques (step checks them so)")
+        # the kernel's first block is the outputs from probe.position to robot.qd, in value order
         self._s_values = slice(self._s_pos.start, self._s_qd.stop)
         a = self._s_values.start
         if (self._s_sensor != slice(a + _K_SENSOR.start, a + _K_SENSOR.stop)

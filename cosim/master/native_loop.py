@@ -167,10 +167,7 @@ class _Loop:
         t = m.t0 + int(st[0]) * m.h
         what = (f"doStep(t={t:.9g}, h={p.m * m.h:.9g})" if call == 1 else _CALLS[call])
         exc = StepFailed(p.name, what, p.comp._reason())
-        try:
-            m._nonfinite(t, m.h, exc)
-        finally:
-            m.steps, m.t = int(st[0]), t
+        m._nonfinite(t, m.h, exc)
         raise exc
 
     def _check_in_python(self) -> None:
