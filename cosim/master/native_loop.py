@@ -58,10 +58,13 @@ def runner(m: "Master") -> Callable[[int], None] | None:
             or not all(isinstance(p.comp, CCallPath) and not _WRAPPED_CALLS & vars(p.comp).keys()
                        for p in m.plans)):
         return None
-    mod = _module()
-    if mod is None:
-        return None
-    return _Loop(m, mod).run
+    loop = m.__dict__.get("_native_loop")
+    if loop is None:        # built once per master: its components, ports and limits are fixed
+        mod = _module()
+        if mod is None:
+            return None
+        loop = m._native_loop = _Loop(m, mod)
+    return loop.run
 
 
 class _Loop:

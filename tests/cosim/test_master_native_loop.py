@@ -187,3 +187,20 @@ def test_sigterm_in_the_c_loop_fails_the_run_with_its_rows(tmp_path, fmus):
     m = json.loads((out / "metrics.json").read_text())
     assert m["status"] == "failed" and m["reason"] == "interrupted (SIGTERM)" and m["steps"] > 100
     assert pq.read_table(out / "results.parquet").num_rows == m["steps"] + 1
+
+
+def test_stepping_a_step_at_a_time_is_one_run(tmp_path, fmus, monkeypatch):
+    """advance(1) over and over (an interactive caller) gives the run's table, in C each time."""
+    p = scenario(tmp_path, fmus, stop=0.3)
+    whole, _, _ = run(p, True, monkeypatch)
+    sc = load_scenario(str(p))
+    system = build_system(sc)
+    try:
+        m = Master.from_scenario(sc, system)
+        m.initialize()
+        for _ in range(m.n_steps()):
+            m.advance(1)
+        assert m._native_loop is not None and m.steps == 30
+        assert m.recorder.array().tobytes() == whole.recorder.array().tobytes()
+    finally:
+        system.terminate()
