@@ -45,11 +45,9 @@ _K_VALUES, _K_VEL, _K_QU, _K_SENSOR = (LAYOUT[k] for k in (
 #: what the plant reads back of the kernel's outputs (the rest goes straight into its values):
 #: the mid-step contact load, the breach flag and the sensor's offsets, relative to _K_BACK.start
 _K_BACK = slice(LAYOUT["contact_torque"].start, LAYOUT["sensor_offset"].stop)
-_K_LOAD, _K_BREACH, _K_OFFSET = (slice(LAYOUT["contact_torque"].start - _K_BACK.start,
-                                       LAYOUT["contact_torque"].stop - _K_BACK.start),
-                                 LAYOUT["state_breach"].start - _K_BACK.start,
-                                 slice(LAYOUT["sensor_offset"].start - _K_BACK.start,
-                                       LAYOUT["sensor_offset"].stop - _K_BACK.start))
+_K_LOAD, _K_OFFSET = (slice(LAYOUT[k].start - _K_BACK.start, LAYOUT[k].stop - _K_BACK.start)
+                      for k in ("contact_torque", "sensor_offset"))
+_K_BREACH = LAYOUT["state_breach"].start - _K_BACK.start
 if LAYOUT["contact_torque"].stop != LAYOUT["state_breach"].start or \
         LAYOUT["state_breach"].stop != LAYOUT["sensor_offset"].start:
     raise AssertionError("plant.step_kernel.LAYOUT: load, breach and offsets must be adjacent")

@@ -97,6 +97,12 @@ def _event(signal, value, bound, t, what):
     return f"{safety_message(signal, value, bound, t)}; reflex: {what}, the arm is stopped"
 
 
+def _joint_load(applied, load):
+    """``applied_j + load_j`` (N m) per joint, or None without a load (the compiled torque law
+    sums them itself)."""
+    return None if load is None else list(map(add, applied, load))
+
+
 class LimitGuard:
     """Limit checks and torque saturation of one Panda plant (see the module docstring)."""
 
@@ -128,7 +134,7 @@ class LimitGuard:
             util = [abs(x) / m for x, m in zip(tau, TAU_MAX)]
             applied = (tuple(tau) if self.mode == "reflex"
                        else tuple(min(m, max(-m, x)) for x, m in zip(tau, TAU_MAX)))
-            return applied, util, None if load is None else list(map(add, applied, load))
+            return applied, util, _joint_load(applied, load)
         saturate = self.mode == "saturate"
         total = None
         if self.law is not None and prev is not None:
@@ -138,8 +144,7 @@ class LimitGuard:
                 total = y[15:22]
         else:
             applied, util, acted = torque_limits(tau, prev, h, saturate)
-            if load is not None:
-                total = list(map(add, applied, load))
+            total = _joint_load(applied, load)
         if saturate:
             self.saturated = bool(acted)
             if acted:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from itertools import accumulate
 from pathlib import Path
 
 from cosim.ops import PY, scalar_ops
@@ -40,16 +41,20 @@ LAYOUT = {"values": slice(0, 37), "tip_contact": slice(0, 14), "velocity": slice
           "qd_utilisation": slice(37, 44), "contact_torque": slice(44, 51),
           "state_breach": slice(51, 52), "sensor_offset": slice(52, 58), "wrench": slice(58, 64)}
 
-#: where the compiled kernel's input holds what one step hands the next: the port energy's
-#: previous outputs (tip velocity, contact force, port energy), the sensor's offsets and channels
-_X_CARRIED = {"previous": 32, "offset": 39, "out": 45}
+#: the compiled kernel's input, in order: the step's own values first and, last, what one step
+#: hands the next (the port energy's previous outputs: tip velocity, contact force, port energy;
+#: the sensor's offsets and channels), which :meth:`PandaStepKernel.writers` carries
+_INPUT = (("q", 7), ("qd", 7), ("hh", 1), ("h", 1), ("w", 12), ("dr", 1), ("ns", 1), ("alpha", 1),
+          ("first", 1), ("previous", 7), ("offset", 6), ("out", 6))
+#: name -> where it starts in the kernel's input
+_X = dict(zip((k for k, _ in _INPUT), accumulate((n for _, n in _INPUT), initial=0)))
 #: (y from, y to, x at): the carry of :meth:`PandaStepKernel.writers`, from the outputs of LAYOUT
-_CARRY = ((LAYOUT["velocity"].start, LAYOUT["velocity"].stop, _X_CARRIED["previous"]),
-          (LAYOUT["velocity"].stop, LAYOUT["velocity"].stop + 3, _X_CARRIED["previous"] + 3),
+_CARRY = ((LAYOUT["velocity"].start, LAYOUT["velocity"].stop, _X["previous"]),
+          (LAYOUT["velocity"].stop, LAYOUT["velocity"].stop + 3, _X["previous"] + 3),
           (LAYOUT["stiffness_energy"].start + 1, LAYOUT["stiffness_energy"].start + 2,
-           _X_CARRIED["previous"] + 6),
-          (LAYOUT["sensor_offset"].start, LAYOUT["sensor_offset"].stop, _X_CARRIED["offset"]),
-          (LAYOUT["sensor"].start, LAYOUT["sensor"].stop, _X_CARRIED["out"]))
+           _X["previous"] + 6),
+          (LAYOUT["sensor_offset"].start, LAYOUT["sensor_offset"].stop, _X["offset"]),
+          (LAYOUT["sensor"].start, LAYOUT["sensor"].stop, _X["out"]))
 
 _HERE = Path(__file__).resolve().parent
 #: what the kernel is written in (its on-disk cache is keyed by these sources)
@@ -125,8 +130,7 @@ class PandaStepKernel:
         kin = _law(float(flange_offset), float(tip_offset))
         sensor_cfg = self._sensor
 
-        # the input in the order of the step's own values first and, last, what one step
-        # hands the next (:data:`_X_CARRIED`)
+        # the input in the order of _INPUT
         def law(q, qd, hh, h, w, dr, ns, alpha, first, previous, offset, out):
             p, v, pf, pm, vm, Jm = kin(q, qd, hh)
             J = [Jm[r, c] for r in range(3) for c in range(7)]
@@ -134,13 +138,10 @@ class PandaStepKernel:
                                        (offset, out, w, dr, ns, alpha, first), sensor_cfg))
 
         params = dataclasses.astuple(dataclasses.replace(tissue, user_geometry=None))
-        shapes = [(7, 1), (7, 1), (1, 1), (1, 1), (12, 1), (1, 1), (1, 1), (1, 1), (1, 1),
-                  (7, 1), (6, 1), (6, 1)]
+        shapes = [(n, 1) for _, n in _INPUT]
         self._ff = fast_function(("plant_step", float(flange_offset), float(tip_offset), params,
                                   sensor_cfg),
                                  lambda: flat_function("plant_step", law, shapes), sources=_SOURCES)
-        if self._ff.x.size != _X_CARRIED["out"] + 6:
-            raise AssertionError("plant.step_kernel: _X_CARRIED does not match the kernel's input")
         self._fill_call = self._ff.fill_call
         self._n = self._ff.y.size
 

@@ -265,11 +265,7 @@ class Master:
         except StepFailed as exc:   # a NaN that reached a consumer is its producer's failure
             self._nonfinite(t, h, exc)
             raise
-        s = sum(self.y)
-        if s - s != 0.0:            # NaN or inf among the outputs just read
-            self._nonfinite(t, h)
-        if self._limits:
-            self._monitor.check(self.y, t + h)
+        self._check_outputs(t, h)
         if bonds:
             y = self.y
             for (name, sf, sv, pf, jf, pv, jv), (f0, v0) in zip(bonds, before):
@@ -279,6 +275,15 @@ class Master:
                 self.residual[name] += abs(r)
                 self.residual_signed[name] += r
                 self._last_residual += abs(r)
+
+    def _check_outputs(self, t: float, h: float) -> None:
+        """The checks on the outputs a sweep over ``[t, t + h]`` read: non-finite values (a
+        failure of their component), then the safety limits."""
+        s = sum(self.y)
+        if s - s != 0.0:            # NaN or inf among the outputs just read
+            self._nonfinite(t, h)
+        if self._limits:
+            self._monitor.check(self.y, t + h)
 
     def _record(self, t: float) -> None:
         y = self.y

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from cosim.components import StepFailed
+from cosim.fmi.runtime import call_module
 
 if TYPE_CHECKING:
     from cosim.master.core import Master
@@ -33,16 +34,7 @@ __all__ = ["runner"]
 _CALLS = ("setReal", "doStep", "getReal")
 #: calls that, wrapped on an instance (instrumentation, tests), keep the loop in Python
 _WRAPPED_CALLS = {"write", "do_step", "read"}
-_WRAPPED_MASTER = {"_comm_step", "_record"}
-
-
-def _module():
-    try:
-        from cosim.fmi.runtime import call_module
-    except ImportError:
-        return None
-    mod = call_module()
-    return mod if hasattr(mod, "run_rows") else None
+_WRAPPED_MASTER = {"_comm_step", "_check_outputs", "_record"}
 
 
 def runner(m: "Master") -> Callable[[int], None] | None:
@@ -53,17 +45,15 @@ def runner(m: "Master") -> Callable[[int], None] | None:
     mon = m._monitor
     plan = m.plan
     if (m.scheme != "gauss-seidel" or not m.plain_sweep or m.bonds or plan.int_cols
-            or mon._retract_until is not None or len(plan.real_pos) != len(plan.columns)
+            or mon._retract_until is not None
             or _WRAPPED_MASTER & m.__dict__.keys()
             or not all(isinstance(p.comp, CCallPath) and not _WRAPPED_CALLS & vars(p.comp).keys()
                        for p in m.plans)):
         return None
     loop = m.__dict__.get("_native_loop")
     if loop is None:        # built once per master: its components, ports and limits are fixed
-        mod = _module()
-        if mod is None:
-            return None
-        loop = m._native_loop = _Loop(m, mod)
+        # every component on the C call path: the call module is there
+        loop = m._native_loop = _Loop(m, call_module())
     return loop.run
 
 
@@ -177,12 +167,7 @@ class _Loop:
         """Step ``m.steps``'s sweep is done: the master's checks, then its count and row."""
         m = self.m
         k = m.steps
-        t = m.t0 + k * m.h
-        s = sum(m.y)
-        if s - s != 0.0:
-            m._nonfinite(t, m.h)
-        if m._limits:
-            m._monitor.check(m.y, t + m.h)
+        m._check_outputs(m.t0 + k * m.h, m.h)
         k1 = k + 1
         m.steps = k1
         m.t = m.t0 + k1 * m.h
