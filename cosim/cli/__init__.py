@@ -4,7 +4,8 @@ Each command module exposes ``register(app)``; packages above the framework add 
 points of the group ``cosim.commands`` (``stability`` from :mod:`analysis.cli`, ``bench`` from
 :mod:`benchmarks.cli`), so the framework imports neither. Library code never reads ``sys.argv``; errors become
 exit codes here: :class:`InputError` -> 2 (one line, no traceback), :class:`SimulationFailed` -> 1,
-an interrupt (SIGINT, SIGTERM, SIGHUP) anywhere -> 1, never 0.
+an interrupt (SIGINT, SIGTERM, SIGHUP) anywhere -> 1, never 0; one that lands once ``cosim run``'s
+folder is complete and ``ok`` ends the process by that signal instead (the folder stands).
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from importlib.metadata import entry_points
 
 import typer
 
+from cosim.cli.run import begin_command, interrupt_exit_code
 from cosim.errors import InputError, SimulationFailed
 
 COMMAND_MODULES = ("build", "run", "scenarios", "report", "sweep", "export", "vars", "plot")
@@ -51,6 +53,7 @@ for _ep in entry_points(group="cosim.commands"):
 
 
 def main(argv: list[str] | None = None) -> int:
+    begin_command()
     try:
         rv = app(args=argv, standalone_mode=False)
     except InputError as exc:
@@ -62,8 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     except typer.Exit as exc:
         return exc.exit_code
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 1
+        return interrupt_exit_code()
     except Exception as exc:  # click usage errors carry their own exit code
         code = getattr(exc, "exit_code", None)
         if code is not None:
@@ -72,9 +74,8 @@ def main(argv: list[str] | None = None) -> int:
                 show()
             return 2 if code == 2 else code
         raise
-    if rv == INTERRUPTED:     # Typer's code for a KeyboardInterrupt it caught: an interrupted run is a failed one
-        print("interrupted", file=sys.stderr)
-        return 1
+    if rv == INTERRUPTED:     # Typer's code for a KeyboardInterrupt it caught
+        return interrupt_exit_code()
     return rv if isinstance(rv, int) else 0
 
 

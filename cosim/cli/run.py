@@ -27,6 +27,8 @@ def _progress_bar(total: float, t0: float, quiet: bool):
 
 _FMU_CODES: set = set()
 _PENDING: list[str] = []
+_RECEIVED: list[int] = []      # the signals received by this command, in order
+_THIS_RUN: dict = {}           # "out": the output folder of this command's run, once known
 
 
 def _inside_fmu(frame) -> bool:
@@ -51,6 +53,7 @@ def _on_signal(signum, frame):
     from cosim.master import note_interrupt
 
     if signum != signal.SIGALRM:
+        _RECEIVED.append(signum)
         msg = f"interrupted ({signal.Signals(signum).name})"
         if not _PENDING:
             note_interrupt(msg)
@@ -81,6 +84,35 @@ def _install_signal_handlers() -> dict:
         if sig is not None:
             old[sig] = signal.signal(sig, _on_signal)
     return old
+
+
+def begin_command() -> None:
+    """Forget the signals and the run of a previous command in this process."""
+    from cosim.results.out_folder import COMPLETED
+
+    _RECEIVED.clear()
+    _THIS_RUN.clear()
+    COMPLETED.clear()
+
+
+def interrupt_exit_code() -> int:
+    """The exit code of a command ended by an interrupt: 1 (the run failed; its folder says so),
+    unless the run's folder was already complete and says ``ok`` (the signal landed while the
+    summary printed, at shut-down): then -N for the signal N received, which
+    :func:`cosim.fmi.runtime.exit_process` turns into the process ending by that signal, as an
+    interrupted program ends, and the folder stands."""
+    import signal
+
+    from cosim.results.out_folder import COMPLETED, read_status
+
+    out = _THIS_RUN.get("out")
+    if out is None or out.resolve() not in {p.resolve() for p in COMPLETED} or read_status(out) != "ok":
+        print("interrupted", file=sys.stderr)
+        return 1
+    signum = _RECEIVED[-1] if _RECEIVED else signal.SIGINT
+    print(f"interrupted ({signal.Signals(signum).name}) after the run completed: {out} is complete",
+          file=sys.stderr)
+    return -signum
 
 
 def _print_prediction(pred: dict) -> None:
@@ -143,6 +175,7 @@ def _run(scenario, step_size, stop_time, master, adaptive, set_, use, controller
     if out is None:
         sc0 = load_scenario(scenario, list(set_ or []))
         out = default_out(sc0.name, source=str(sc0.path or scenario))
+    _THIS_RUN["out"] = Path(out)
     ov = list(set_ or [])
     prog_state = {}
 

@@ -219,6 +219,17 @@ def _remove_all() -> None:
         remove_now(_REMOVE_AT_EXIT[-1])
 
 
+def _die_by_signal(signum: int) -> None:
+    import signal
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    signal.signal(signum, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signum})
+    os.kill(os.getpid(), signum)
+    os._exit(128 + signum)      # a signal whose default action does not end the process
+
+
 def exit_process(code: int) -> None:
     """End a command-line process with ``code``.
 
@@ -226,8 +237,13 @@ def exit_process(code: int) -> None:
     library (SIGABRT, heap corruption while tearing down the Python objects it hosts), turning a
     finished run's exit code into -6. Every result file is already written atomically at this
     point, so the process flushes its streams and leaves without finalisation.
+
+    A negative ``code`` -N ends the process by signal N (its default action), as a program
+    interrupted by that signal ends, so a shell sees 128 + N and stops its loop on Ctrl-C.
     """
     _remove_all()
+    if code < 0:
+        _die_by_signal(-code)
     if _fmu_opened:
         sys.stdout.flush()
         sys.stderr.flush()

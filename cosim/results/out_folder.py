@@ -12,6 +12,9 @@ leave the runs folder. :class:`RunFolder` (``RunFolder.open(out)``) then
   ``metrics.json`` replaces it atomically once the run's files are written, so a folder whose
   ``metrics.json`` says ``running`` is visibly incomplete (killed hard) and one that says
   ``failed`` names why (:meth:`RunFolder.mark_failed`).
+
+:data:`COMPLETED` lists the folders this process finished (:meth:`RunFolder.complete`), so a command
+interrupted after its folder was complete can say so instead of calling the run failed.
 """
 from __future__ import annotations
 
@@ -25,10 +28,13 @@ from typing import Any, Iterator
 
 from cosim.errors import InputError
 
-__all__ = ["LOCK_NAME", "RunFolder", "default_out", "signals_deferred"]
+__all__ = ["COMPLETED", "LOCK_NAME", "RunFolder", "default_out", "signals_deferred"]
 
 LOCK_NAME = ".cosim.lock"
 RUNNING = "running"
+
+#: folders whose final metrics and every file this process wrote (in order of completion)
+COMPLETED: list[Path] = []
 
 
 def default_out(name: str | None, root: Path | str = "reports", source: str = "scenario") -> Path:
@@ -137,6 +143,10 @@ class RunFolder:
                 return False
         self.metrics = m
         return True
+
+    def complete(self) -> None:
+        """Note that every file of the run is written and ``metrics.json`` holds its final word."""
+        COMPLETED.append(self.path)
 
     def release(self) -> None:
         """Drop the lock (the lock file stays: removing it would let two runs lock two files)."""

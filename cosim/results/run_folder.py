@@ -163,6 +163,7 @@ def write_run(result: "RunResult", scenario, out: Path, write_report: bool = Tru
             except Exception as exc:  # noqa: BLE001 - the report is derived from the files above
                 print(f"warning: cosim.report.write_report failed: {type(exc).__name__}: {exc}",
                       file=sys.stderr)
+        folder.complete()
     except KeyboardInterrupt as exc:
         reason = f"{exc or 'interrupted (SIGINT)'} while writing {stage}"
         folder.mark_failed(reason, stats)

@@ -51,6 +51,40 @@ def test_interrupt_while_building_leaves_previous_run_and_exits_1(tmp_path, monk
     assert metrics(out) == before and (out / "results.parquet").is_file()   # untouched, complete
 
 
+def test_interrupt_after_the_folder_is_complete_ends_by_the_signal(tmp_path, monkeypatch, capsys):
+    """An interrupt while the summary prints leaves the complete ok folder standing and reports the
+    signal (-N), not a failed run (1): exit 1 always comes with a folder that says failed."""
+    import cosim.cli.conventions as conventions
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt("interrupted (SIGINT)")
+
+    monkeypatch.setattr(conventions, "run_summary", boom)
+    out = tmp_path / "out"
+    assert main(["run", TWO_MASS, "--out", str(out), *SHORT]) == -signal.SIGINT
+    assert f"after the run completed: {out} is complete" in capsys.readouterr().err
+    assert metrics(out)["status"] == "ok" and (out / "report.html").is_file()
+
+
+def test_a_signal_after_the_folder_is_complete_kills_the_process_by_it(tmp_path):
+    """The console entry turns -N into death by signal N, as an interrupted program ends."""
+    out = tmp_path / "out"
+    code = ("import os, signal, sys\n"
+            "import cosim.cli.conventions as c\n"
+            "def late(*a, **k):\n"
+            "    os.kill(os.getpid(), signal.SIGTERM)\n"
+            "    signal.pthread_sigmask(signal.SIG_SETMASK, set())\n"
+            "    return []\n"
+            "c.run_summary = late\n"
+            "from cosim.cli import entry\n"
+            f"sys.argv = ['cosim', 'run', {TWO_MASS!r}, '--out', {str(out)!r}, '--stop-time', '0.05', '-q']\n"
+            "entry()\n")
+    p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert p.returncode == -signal.SIGTERM, (p.returncode, p.stderr)
+    assert "Traceback" not in p.stderr and "is complete" in p.stderr
+    assert metrics(out)["status"] == "ok"
+
+
 @pytest.mark.parametrize("stage", ["provenance", "report"])
 def test_interrupt_while_writing_marks_the_run_failed(tmp_path, monkeypatch, capsys, stage):
     import cosim.report as report
