@@ -46,11 +46,12 @@ def _inside_fmu(frame) -> bool:
 
 
 def _on_signal(signum, frame):
-    """Raise KeyboardInterrupt in the master, never inside an FMU's Python code: there it is
-    deferred (re-checked every 2 ms with SIGALRM) until the FMU call has returned."""
+    """Raise KeyboardInterrupt in the master, never inside an FMU's Python code nor while the
+    master holds interrupts (:func:`cosim.master.interrupts.holding_interrupts`): there it is
+    deferred (re-checked every 2 ms with SIGALRM) until the FMU call or the held block is done."""
     import signal
 
-    from cosim.master import note_interrupt
+    from cosim.master.interrupts import interrupts_held, note_interrupt
 
     if signum != signal.SIGALRM:
         _RECEIVED.append(signum)
@@ -60,7 +61,7 @@ def _on_signal(signum, frame):
         _PENDING.append(msg)
     if not _PENDING:
         return
-    if _inside_fmu(frame):
+    if _inside_fmu(frame) or interrupts_held():
         signal.signal(signal.SIGALRM, _on_signal)
         signal.setitimer(signal.ITIMER_REAL, 0.002)
         return

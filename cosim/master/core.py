@@ -18,6 +18,7 @@ from cosim.components import StepFailed
 from cosim.errors import InputError
 from cosim.master.adaptive import Adaptive
 from cosim.master.fixed_step import SWEEPS, FixedStep, advance, extrapolated, n_steps
+from cosim.master.interrupts import _INTERRUPTS, note_interrupt
 from cosim.master.plan import Plan, Slot, select_columns
 from cosim.master.result import RunResult
 from cosim.master.safety import SafetyMonitor, SafetyStop, component_safety_event
@@ -25,15 +26,6 @@ from cosim.results.recorder import Recorder
 from cosim.system import System
 
 __all__ = ["Master", "note_interrupt"]
-
-#: reasons noted by signal handlers (``cosim run``): a signal raised inside an FMU's Python code
-#: surfaces as a failed FMI call of that FMU, which is then reported as the interrupt it was.
-_INTERRUPTS: list[str] = []
-
-
-def note_interrupt(reason: str) -> None:
-    """Called by a signal handler before it raises KeyboardInterrupt (see ``cosim run``)."""
-    _INTERRUPTS.append(reason)
 
 
 def _check_experiment(start_time, stop_time, step_size, scheme, extrapolation) -> None:

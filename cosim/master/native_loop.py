@@ -14,7 +14,8 @@ Whatever needs Python returns to it: a failed FMI call (raised as the StepFailed
 raises), a step whose signals must be checked (a non-finite sum or a crossed limit: the master's
 own checks then run on it), a full recorder chunk, the progress callback, a signal (Ctrl-C). The
 master's own state (``y``, the slots' step counts, held inputs and sample times) is written back
-whenever the loop returns.
+whenever the loop returns, with interrupts held (:mod:`cosim.master.interrupts`), so a signal
+that lands meanwhile cannot leave the recorder's rows ahead of the master's count.
 """
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ import numpy as np
 
 from cosim.components import StepFailed
 from cosim.fmi.runtime import call_module
+from cosim.master.interrupts import holding_interrupts
 
 if TYPE_CHECKING:
     from cosim.master.core import Master
@@ -123,7 +125,8 @@ class _Loop:
                 code = self.mod.run_rows(self, self._spec(chunk), m.t0, m.h, k_stop, m.n_steps(),
                                          m.record_every)
             finally:
-                self._write_back()
+                with holding_interrupts():     # the counts, rows and held values agree
+                    self._write_back()
             if code == 1:
                 self._failed()
             elif code == 2:

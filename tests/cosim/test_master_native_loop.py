@@ -189,6 +189,36 @@ def test_sigterm_in_the_c_loop_fails_the_run_with_its_rows(tmp_path, fmus):
     assert pq.read_table(out / "results.parquet").num_rows == m["steps"] + 1
 
 
+def test_a_signal_during_the_write_back_waits_for_it(tmp_path, fmus, monkeypatch):
+    """A SIGTERM whose handler would run between the recorder's rows and the master's count (the
+    C loop's write-back) is raised after it: the table keeps one row per counted step."""
+    import cosim.cli.run as cli_run
+    from cosim.results.recorder import Recorder
+
+    real, sent = Recorder.native_rows, []
+
+    def rows_then_signal(self, n):
+        real(self, n)
+        if not sent and self.rows > 1000:
+            sent.append(self.rows)
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    monkeypatch.setattr(Recorder, "native_rows", rows_then_signal)
+    p = scenario(tmp_path, fmus, stop=100.0, h=0.001)
+    old = cli_run._install_signal_handlers()
+    try:
+        res, m, calls = run(p, True, monkeypatch)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        for sig, h in old.items():
+            signal.signal(sig, h)
+    assert sent and calls >= 1
+    assert res.status == "failed" and res.reason == "interrupted (SIGTERM)"
+    assert m.recorder.rows == m.steps + 1 >= sent[0]
+    # raised in an FMU's own Python code, the interrupt fails that FMU's call mid-sweep
+    assert all(m.steps <= n <= m.steps + 1 for n in res.component_steps.values())
+
+
 def test_stepping_a_step_at_a_time_is_one_run(tmp_path, fmus, monkeypatch):
     """advance(1) over and over (an interactive caller) gives the run's table, in C each time."""
     p = scenario(tmp_path, fmus, stop=0.3)
