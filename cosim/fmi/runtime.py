@@ -231,21 +231,28 @@ def _die_by_signal(signum: int) -> None:
 
 
 def exit_process(code: int) -> None:
-    """End a command-line process with ``code``.
+    """End a command-line process with ``code``, without the interpreter's finalisation: every
+    result file is already written atomically at this point, and finalisation can change the code.
 
-    When pythonfmu FMUs were loaded, the interpreter's own finalisation can abort in their native
-    library (SIGABRT, heap corruption while tearing down the Python objects it hosts), turning a
-    finished run's exit code into -6. Every result file is already written atomically at this
-    point, so the process flushes its streams and leaves without finalisation.
+    * When pythonfmu FMUs were loaded, finalisation can abort in their native library (SIGABRT,
+      heap corruption while tearing down the Python objects it hosts): -6 for a finished run.
+    * CPython (``python -m``, or a script that ends without ``SystemExit``) kills itself with
+      SIGINT (-2) at exit once a KeyboardInterrupt has left an ``exec`` of source text
+      (``dataclasses`` and ``namedtuple`` build their methods so), even when the interrupt was
+      then handled: a run interrupted while writing, recorded as failed, would not exit 1.
 
-    A negative ``code`` -N ends the process by signal N (its default action), as a program
-    interrupted by that signal ends, so a shell sees 128 + N and stops its loop on Ctrl-C.
+    So the streams are flushed, the ``atexit`` handlers run (none when FMUs were loaded) and the
+    process leaves with ``os._exit``. A negative ``code`` -N ends the process by signal N (its
+    default action), as a program interrupted by that signal ends, so a shell sees 128 + N and
+    stops its loop on Ctrl-C.
     """
     _remove_all()
     if code < 0:
         _die_by_signal(-code)
-    if _fmu_opened:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
-    sys.exit(code)
+    if not _fmu_opened:
+        import atexit
+
+        atexit._run_exitfuncs()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

@@ -85,6 +85,28 @@ def test_a_signal_after_the_folder_is_complete_kills_the_process_by_it(tmp_path)
     assert metrics(out)["status"] == "ok"
 
 
+def test_an_interrupt_handled_inside_exec_still_exits_1(tmp_path):
+    """CPython run with ``-m`` kills itself with SIGINT at exit once a KeyboardInterrupt has left
+    an ``exec`` of source text, handled or not; an interrupt landing in such code while writing
+    (a dataclass being built) is a failed run all the same: exit 1, not -2."""
+    out = tmp_path / "out"
+    (tmp_path / "cut_entry.py").write_text(
+        "import sys\n"
+        "import cosim.results.recorder as r\n"
+        "def cut(*a, **k):\n"
+        "    exec(\"raise KeyboardInterrupt('interrupted (SIGTERM)')\")\n"
+        "r.Recorder.write_parquet = cut\n"
+        "from cosim.cli import entry\n"
+        f"sys.argv = ['cosim', 'run', {TWO_MASS!r}, '--out', {str(out)!r}, '--stop-time', '0.05', '-q']\n"
+        "entry()\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ["PYTHONPATH"]])}
+    p = subprocess.run([sys.executable, "-m", "cut_entry"], cwd=ROOT, env=env, capture_output=True,
+                       text=True, timeout=300)
+    assert p.returncode == 1, (p.returncode, p.stderr)
+    assert "interrupted (SIGTERM) while writing results.parquet" in p.stderr
+    assert metrics(out)["status"] == "failed"
+
+
 @pytest.mark.parametrize("stage", ["provenance", "report"])
 def test_interrupt_while_writing_marks_the_run_failed(tmp_path, monkeypatch, capsys, stage):
     import cosim.report as report
