@@ -6,53 +6,36 @@ points of the group ``cosim.commands`` (``stability`` from :mod:`analysis.cli`, 
 exit codes here: :class:`InputError` -> 2 (one line, no traceback), :class:`SimulationFailed` -> 1,
 an interrupt (SIGINT, SIGTERM, SIGHUP) anywhere -> 1, never 0; one that lands once ``cosim run``'s
 folder is complete and ``ok`` ends the process by that signal instead (the folder stands).
+
+The application and its commands (:mod:`cosim.cli.commands`, ``cosim.cli.app``) load inside
+:func:`main`, so an interrupt while they import is an interrupted command like any other.
 """
 from __future__ import annotations
 
-import importlib
 import sys
-from importlib.metadata import entry_points
 
-import typer
-
-from cosim.cli.run import begin_command, interrupt_exit_code
 from cosim.errors import InputError, SimulationFailed
 
-COMMAND_MODULES = ("build", "run", "scenarios", "report", "sweep", "export", "vars", "plot")
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
-                  context_settings={"help_option_names": ["-h", "--help"]},
-                  help="Co-simulation workbench for compliant robot-tissue contact.")
+def __getattr__(name: str):
+    if name == "app":       # the Typer application, loaded with its commands
+        from cosim.cli.commands import app
 
-
-def _print_version(value: bool) -> None:
-    if value:
-        from cosim.cli.conventions import version_line
-
-        typer.echo(version_line())
-        raise typer.Exit(0)
-
-
-@app.callback()
-def _root(version: bool = typer.Option(False, "--version", is_eager=True, callback=_print_version,
-                                       help="print the package version and git commit, then exit"),
-          log_level: str = typer.Option("warning", "--log-level",
-                                        help="debug | info | warning | error"),
-          verbose: int = typer.Option(0, "--verbose", "-v", count=True,
-                                      help="more detail (-v: info, -vv: debug)")) -> None:
-    """Co-simulation workbench for compliant robot-tissue contact."""
-    from cosim.cli.conventions import configure_logging
-
-    configure_logging(log_level, verbose)
-
-
-for _name in COMMAND_MODULES:
-    importlib.import_module(f"cosim.cli.{_name}").register(app)
-for _ep in entry_points(group="cosim.commands"):
-    _ep.load()(app)
+        return app
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def main(argv: list[str] | None = None) -> int:
+    try:
+        import cosim.fmi.runtime  # noqa: F401 - entry's exit, loaded while interrupts are handled
+        from cosim.cli.commands import app
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 1
+    import typer
+
+    from cosim.cli.run import begin_command, interrupt_exit_code
+
     begin_command()
     try:
         rv = app(args=argv, standalone_mode=False)
@@ -85,9 +68,10 @@ INTERRUPTED = 130
 
 def entry() -> None:
     """Console-script entry (``cosim``, ``python -m cosim``): :func:`main`, then a safe exit."""
-    from cosim.fmi.runtime import exit_process
+    code = main()
+    from cosim.fmi.runtime import exit_process   # loaded by main
 
-    exit_process(main())
+    exit_process(code)
 
 
 if __name__ == "__main__":

@@ -38,6 +38,20 @@ def test_typer_interrupt_code_is_not_dropped(monkeypatch, capsys):
     assert "interrupted" in capsys.readouterr().err
 
 
+def test_interrupt_while_the_commands_import_exits_1_without_traceback(monkeypatch, capsys):
+    """Ctrl-C right after the command starts (its modules loading): exit 1, one line."""
+    class Cut:
+        def find_spec(self, name, path=None, target=None):
+            if name == "cosim.cli.commands":
+                raise KeyboardInterrupt
+            return None
+
+    monkeypatch.delitem(sys.modules, "cosim.cli.commands", raising=False)
+    monkeypatch.setattr(sys, "meta_path", [Cut(), *sys.meta_path])
+    assert main(["list"]) == 1
+    assert capsys.readouterr().err == "interrupted\n"
+
+
 def test_interrupt_while_building_leaves_previous_run_and_exits_1(tmp_path, monkeypatch):
     out = tmp_path / "out"
     assert main(["run", TWO_MASS, "--out", str(out), *SHORT]) == 0
