@@ -171,6 +171,8 @@ class Block:
 
     def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None:
         v, ok = self.values, self.settable_real
+        if len(values) != len(vrs):
+            raise BlockError(f"{self.model_name}: {len(values)} Real values for {len(vrs)} references")
         for i, x in zip(vrs, values):
             if not (0 <= i < len(ok) and ok[i]):
                 raise BlockError(self._not_settable(i, "Real"))

@@ -7,6 +7,7 @@ from operator import itemgetter
 
 from cosim.components.base import Component, StepFailed, VarInfo
 from cosim.errors import InputError
+from cosim.fmi.runtime import call_module
 
 __all__ = ["BlockComponent"]
 
@@ -19,6 +20,9 @@ class _BlockPort(list):
     #: the port's consecutive references as (destination slice, first, last + 1 position in the
     #: port), for a port of Real inputs
     runs: list = []
+    #: ``cosim_fmi2_call.put_inputs`` (the same write in C), or None: :meth:`BlockComponent.write`
+    #: then writes in Python
+    put = None
 
     def __init__(self, vrs):
         super().__init__(vrs)
@@ -70,12 +74,20 @@ class BlockComponent(Component):
                 if k == len(port) or port[k] != port[k - 1] + 1:
                     port.runs.append((slice(port[a], port[a] + k - a), a, k))
                     a = k
+            mod = call_module()
+            port.put = None if mod is None else mod.put_inputs
         return port
 
     def write(self, port, vals):
         """``set_real(port, vals)``; a port of Real inputs (always settable) skips the per-value
         reference check, and a NaN among the values still goes to ``set_real``'s error."""
         if port.__class__ is _BlockPort and port.real_inputs:
+            put = port.put
+            if put is not None:
+                if put(self.block.values, port.runs, vals, len(port)):
+                    return
+                self.block.set_real(port, vals)
+                return
             xs = list(map(float, vals))
             s = sum(xs)
             if s == s and len(xs) == len(port):     # no NaN (NaN != NaN; +inf and -inf sum to NaN)

@@ -219,6 +219,89 @@ static PyObject *put_row(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     Py_RETURN_NONE;
 }
 
+/* put_inputs(values, runs, vals, n) -> bool: an in-process block's Real inputs written as
+ * cosim.components.inprocess writes them in Python: every value as float(), their sum (sum() over
+ * floats) not NaN and n values, then values[dst] = xs[a:b] for every (dst, a, b) of runs (dst a
+ * slice of the list values, step 1). False, with nothing written, for a NaN or another count: the
+ * caller then hands the values to the block's set_real. */
+static PyObject *put_inputs(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 4 || !PyList_Check(args[0]) || !PyList_Check(args[1])) {
+        PyErr_SetString(PyExc_TypeError, "put_inputs(values: list, runs: list, vals, n)");
+        return NULL;
+    }
+    PyObject *values = args[0], *runs = args[1];
+    Py_ssize_t n = PyLong_AsSsize_t(args[3]);
+    if (n == -1 && PyErr_Occurred())
+        return NULL;
+    PyObject *seq = PySequence_Fast(args[2], "put_inputs: vals must be a sequence");
+    if (seq == NULL)
+        return NULL;
+    Py_ssize_t m = PySequence_Fast_GET_SIZE(seq);
+    PyObject **items = PySequence_Fast_ITEMS(seq), *stack[64];
+    PyObject **xs = m <= 64 ? stack : PyMem_Malloc((size_t)m * sizeof(PyObject *));
+    PyObject *result = NULL;
+    Py_ssize_t done = 0;
+    if (xs == NULL) {
+        PyErr_NoMemory();
+        goto out;
+    }
+    double sum = 0.0;
+    for (; done < m; done++) {
+        PyObject *x = items[done];
+        if (PyFloat_CheckExact(x))
+            Py_INCREF(x);
+        else if ((x = PyNumber_Float(x)) == NULL)
+            goto out;
+        xs[done] = x;
+        sum += PyFloat_AS_DOUBLE(x);
+    }
+    if (!(sum == sum) || m != n) {
+        result = Py_False;
+        Py_INCREF(result);
+        goto out;
+    }
+    Py_ssize_t size = PyList_GET_SIZE(values), nr = PyList_GET_SIZE(runs);
+    for (Py_ssize_t r = 0; r < nr; r++) {       /* checked before anything is written */
+        PyObject *run = PyList_GET_ITEM(runs, r);
+        Py_ssize_t start, stop, step, a, b;
+        if (!PyTuple_Check(run) || PyTuple_GET_SIZE(run) != 3 || !PySlice_Check(PyTuple_GET_ITEM(run, 0))
+            || PySlice_Unpack(PyTuple_GET_ITEM(run, 0), &start, &stop, &step) < 0
+            || (a = PyLong_AsSsize_t(PyTuple_GET_ITEM(run, 1))) < 0
+            || (b = PyLong_AsSsize_t(PyTuple_GET_ITEM(run, 2))) < 0) {
+            if (!PyErr_Occurred())
+                PyErr_SetString(PyExc_TypeError, "put_inputs: a run is (slice, a, b)");
+            goto out;
+        }
+        if (step != 1 || start < 0 || stop - start != b - a || stop > size || b > m) {
+            PyErr_SetString(PyExc_ValueError, "put_inputs: a run outside the values or the inputs");
+            goto out;
+        }
+    }
+    for (Py_ssize_t r = 0; r < nr; r++) {
+        PyObject *run = PyList_GET_ITEM(runs, r);
+        Py_ssize_t start, stop, step;
+        PySlice_Unpack(PyTuple_GET_ITEM(run, 0), &start, &stop, &step);
+        Py_ssize_t a = PyLong_AsSsize_t(PyTuple_GET_ITEM(run, 1));
+        for (Py_ssize_t j = 0; j < stop - start; j++) {
+            PyObject *old = PyList_GET_ITEM(values, start + j);
+            Py_INCREF(xs[a + j]);
+            PyList_SET_ITEM(values, start + j, xs[a + j]);
+            Py_XDECREF(old);
+        }
+    }
+    result = Py_True;
+    Py_INCREF(result);
+out:
+    for (Py_ssize_t i = 0; i < done; i++)
+        Py_DECREF(xs[i]);
+    if (xs != stack)
+        PyMem_Free(xs);
+    Py_DECREF(seq);
+    return result;
+}
+
 /* -- the fixed-step loop over FMU rows ---------------------------------------------------------
  * run_rows(owner, spec, t0, h, k_stop, n_total, every) -> code: the plain Gauss-Seidel sweep of
  * cosim.master.fixed_step (constant extrapolation, every due component an FMU on this call path)
@@ -350,6 +433,8 @@ static PyMethodDef methods[] = {
     {"do_step", (PyCFunction)(void (*)(void))do_step, METH_FASTCALL, "fmi2DoStep, GIL released"},
     {"set_log_dispatch", set_log_dispatch, METH_O, "route FMU log messages; returns the logger's address"},
     {"put_row", (PyCFunction)(void (*)(void))put_row, METH_FASTCALL, "the recorder's row from a sequence"},
+    {"put_inputs", (PyCFunction)(void (*)(void))put_inputs, METH_FASTCALL,
+     "an in-process block's Real inputs from a sequence"},
     {"run_rows", (PyCFunction)(void (*)(void))run_rows, METH_FASTCALL, "the plain fixed-step loop over FMU rows"},
     {NULL, NULL, 0, NULL},
 };
