@@ -156,4 +156,6 @@ def test_profile_of_the_main_job_sees_the_python_inside_the_fmus():
     assert any(w.startswith("plant/block.py") and "_outputs" in w for w in where)   # the step kernel's caller
     assert any(w.startswith("controller/block.py") and "_control_sample" in w for w in where)
     blocks = B.profile_cosim("liver-scan", stop_time=0.02, top=400)
-    assert not any("cosim_fmi2_call" in row["where"] for row in blocks["top"])
+    where = [row["where"] for row in blocks["top"]]
+    assert not any("cosim_fmi2_call.run_rows" in w for w in where)      # in-process: the Python loop
+    assert any("cosim_fmi2_call.put_inputs" in w for w in where)        # with its ports written in C
