@@ -86,15 +86,14 @@ class BlockComponent(Component):
             if put is not None:
                 if put(self.block.values, port.runs, vals, len(port)):
                     return
-                self.block.set_real(port, vals)
-                return
-            xs = list(map(float, vals))
-            s = sum(xs)
-            if s == s and len(xs) == len(port):     # no NaN (NaN != NaN; +inf and -inf sum to NaN)
-                v = self.block.values
-                for dst, a, b in port.runs:
-                    v[dst] = xs[a:b]
-                return
+            else:
+                xs = list(map(float, vals))
+                s = sum(xs)
+                if s == s and len(xs) == len(port):  # no NaN (NaN != NaN; +inf and -inf sum to NaN)
+                    v = self.block.values
+                    for dst, a, b in port.runs:
+                        v[dst] = xs[a:b]
+                    return
         self.block.set_real(port, vals)
 
     def read(self, port):
