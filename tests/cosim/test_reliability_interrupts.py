@@ -87,7 +87,6 @@ def test_a_signal_after_the_folder_is_complete_kills_the_process_by_it(tmp_path)
             "import cosim.cli.conventions as c\n"
             "def late(*a, **k):\n"
             "    os.kill(os.getpid(), signal.SIGTERM)\n"
-            "    signal.pthread_sigmask(signal.SIG_SETMASK, set())\n"
             "    return []\n"
             "c.run_summary = late\n"
             "from cosim.cli import entry\n"
