@@ -65,8 +65,12 @@ def _print_bench(r: dict, echo) -> None:
     echo(f"  {r['plant'] + ' alone (recorded inputs, no master)':<50}  {pa['wall_s']:9.4f} s  "
          f"{r['plant_alone_us_per_step']:9.1f} us/step")
     if "solvesteps_us_per_step" in r:
-        echo(f"  {'Exudyn step alone (restart + SolveSteps, floor)':<50}  {pa['solvesteps_wall_s']:9.4f} s  "
-             f"{r['solvesteps_us_per_step']:9.1f} us/step")
+        echo(f"  {'Exudyn step alone (restart + SolveSteps, floor)':<50}  {r['solvesteps_wall_s']:9.4f} s  "
+             f"{r['solvesteps_us_per_step']:9.1f} us/step (best of its replays)")
+    if "in_run_solvesteps_us_per_step" in r:
+        fr = r["floor_in_run"]
+        echo(f"  {'Exudyn step inside the main job (timed run)':<50}  {fr['wall_s']:9.4f} s  "
+             f"{r['in_run_solvesteps_us_per_step']:9.1f} us/step (the same physics among the rest)")
     for n in r["components"]:
         if n == r["plant"]:
             continue
@@ -98,6 +102,9 @@ def _print_bench(r: dict, echo) -> None:
         x = r["ratio_cosim_all_fmu_solvesteps"]
         echo(f"ratio co-sim(all FMUs) / Exudyn step {x:7.3f}   goal <= {B.GOAL_FLOOR_RATIO:g}   "
              f"{_ok(x <= B.GOAL_FLOOR_RATIO)}  (the main job against the physics floor)")
+    if r.get("ratio_cosim_all_fmu_in_run_solvesteps") is not None:
+        echo(f"ratio co-sim(all FMUs) / its own Exudyn steps {r['ratio_cosim_all_fmu_in_run_solvesteps']:7.3f}"
+             f"   (the same run's physics: what the floor ratio is without the cache share)")
     rf = r["realtime_factor"]
     g = B.GOAL_REALTIME_FACTOR
     echo(f"realtime factor (sim s / wall s) {rf:7.2f}   goal >= {g:<4g}  {_ok(rf >= g)}")

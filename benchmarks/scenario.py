@@ -352,6 +352,33 @@ def _exudyn_share(sc, name: str, cap: dict) -> float:
     return acc[0]
 
 
+def _cosim_in_run_floor(sc) -> dict:
+    """An instrumented co-sim run: wall time inside the plant's Exudyn step (every
+    ``IncrementalSolver.advance``, FMUs included: their shells run the same module in this
+    process). The same physics as the isolated floor, paid in the main job's own run: it differs
+    from the floor by what the rest of the step does to the caches."""
+    from plant import solver as plant_solver
+
+    cls = plant_solver.IncrementalSolver
+    advance = cls.advance
+    acc = [0.0, 0]
+
+    def timed(self, t, h, before=None):
+        t0 = _now()
+        try:
+            return advance(self, t, h, before)
+        finally:
+            acc[0] += _now() - t0
+            acc[1] += 1
+
+    cls.advance = timed
+    try:
+        r = _cosim(sc)
+    finally:
+        cls.advance = advance
+    return {"wall_s": acc[0], "steps": acc[1], "cosim_wall_s": r["wall_s"]}
+
+
 def _monolithic(sc, with_controller: bool = True) -> dict:
     """One Exudyn solve: plant model + controller block's step in a PreStepUserFunction.
 
@@ -585,6 +612,7 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
                            "error": first_error,
                            "truncated_to_s": truncated}
     best: dict[str, dict] = {}
+    floor_replays: list[float] = []     # s, the plant's Exudyn steps of each repeat's replay
 
     def keep(key, r):
         if key not in best or r["wall_s"] < best[key]["wall_s"]:
@@ -599,6 +627,11 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
         if sc_all is not None:
             say(f"repeat {rep + 1}: co-sim (all FMUs)")
             keep("cosim_all_fmu", _cosim(sc_all))
+            if exu_plant:
+                say(f"repeat {rep + 1}: co-sim (all FMUs), its Exudyn steps timed")
+                inrun = _cosim_in_run_floor(sc_all)
+                if inrun["steps"]:
+                    keep("floor_in_run", inrun)
         say(f"repeat {rep + 1}: monolithic")
         try:
             keep("monolithic", _monolithic(sc_block) if exu_plant else _direct_loop(sc_block))
@@ -610,7 +643,11 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
             res["monolithic_error"] = str(exc)
         for n in names:
             say(f"repeat {rep + 1}: {n} alone")
-            keep(f"alone:{n}", _alone(sc_block, n, cap))
+            r = _alone(sc_block, n, cap)
+            keep(f"alone:{n}", r)
+            if n == pn and "solvesteps_wall_s" in r:   # the floor: the best of its own replays
+                floor_replays.append(r["solvesteps_wall_s"])
+                keep("floor", {"wall_s": r["solvesteps_wall_s"], "steps": r["steps"]})
     say("prediction before the run (fresh processes)")
     res["prediction_s"] = prediction_cost(sc)
     say("instrumented co-sim run (time split)")
@@ -629,9 +666,12 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
     pa = best[f"alone:{pn}"]
     res["ratio_cosim_plant_alone"] = cs["wall_s"] / pa["wall_s"] if pa["wall_s"] > 0 else None
     res["plant_alone_us_per_step"] = pa["wall_s"] / max(pa["steps"], 1) * 1e6
-    if "solvesteps_wall_s" in pa:
-        res["solvesteps_us_per_step"] = pa["solvesteps_wall_s"] / max(pa["steps"], 1) * 1e6
-        res["ratio_cosim_solvesteps"] = cs["wall_s"] / pa["solvesteps_wall_s"]
+    floor = best.get("floor")
+    res["floor_replays_s"] = floor_replays
+    if floor is not None:
+        res["solvesteps_wall_s"] = floor["wall_s"]
+        res["solvesteps_us_per_step"] = floor["wall_s"] / max(floor["steps"], 1) * 1e6
+        res["ratio_cosim_solvesteps"] = cs["wall_s"] / floor["wall_s"]
     if "cosim_fmu" in best:
         cf = best["cosim_fmu"]
         res["realtime_factor_fmu"] = cf["sim_s"] / cf["wall_s"]
@@ -641,8 +681,12 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
     if "cosim_all_fmu" in best:
         ca = best["cosim_all_fmu"]
         res["realtime_factor_all_fmu"] = ca["sim_s"] / ca["wall_s"]
-        if "solvesteps_wall_s" in pa:
-            res["ratio_cosim_all_fmu_solvesteps"] = ca["wall_s"] / pa["solvesteps_wall_s"]
+        if floor is not None:
+            res["ratio_cosim_all_fmu_solvesteps"] = ca["wall_s"] / floor["wall_s"]
+        fr = best.get("floor_in_run")
+        if fr is not None:
+            res["in_run_solvesteps_us_per_step"] = fr["wall_s"] / fr["steps"] * 1e6
+            res["ratio_cosim_all_fmu_in_run_solvesteps"] = ca["wall_s"] / fr["wall_s"]
         res["ratio_cosim_all_fmu_monolithic"] = (ca["wall_s"] / best["monolithic"]["wall_s"]
                                                  if "monolithic" in best else None)
     alone_sum = sum(best[f"alone:{n}"]["wall_s"] for n in names)

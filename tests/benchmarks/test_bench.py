@@ -86,14 +86,20 @@ def test_bench_liver_scan_with_every_component_as_its_fmu(tmp_path):
     """--fmu: the plant FMU row and the all-FMU row (the main job's configuration), with their
     ratios to the monolithic run (FMUs built into a temporary folder when fmus/ has none)."""
     js = tmp_path / "b.json"
-    p = _cosim("bench", "liver-scan", "--stop-time", "0.02", "--repeat", "1", "--trivial-steps", "0",
+    p = _cosim("bench", "liver-scan", "--stop-time", "0.02", "--repeat", "2", "--trivial-steps", "0",
                "--fmu", "--json", str(js))
     assert p.returncode == 0, p.stderr
     for line in ("co-sim (master; plant=fmu, controller=block", "co-sim (master; plant=fmu, controller=fmu",
                  "ratio co-sim(FMU) / monolithic", "ratio co-sim(all FMUs) / monolithic",
-                 "realtime factor (plant FMU)", "realtime factor (all FMUs)"):
+                 "realtime factor (plant FMU)", "realtime factor (all FMUs)",
+                 "Exudyn step inside the main job", "ratio co-sim(all FMUs) / its own Exudyn steps"):
         assert line in p.stdout, line
     r = json.loads(js.read_text())
+    # the floor is the best of the repeats' replays, not the replay of the best plant-alone run
+    assert len(r["floor_replays_s"]) == 2 and r["solvesteps_wall_s"] == min(r["floor_replays_s"])
+    assert r["ratio_cosim_all_fmu_solvesteps"] == r["cosim_all_fmu"]["wall_s"] / min(r["floor_replays_s"])
+    # the in-run floor times the plant FMU's own Exudyn steps, one per communication step
+    assert r["floor_in_run"]["steps"] == 20 and 0 < r["floor_in_run"]["wall_s"] < r["floor_in_run"]["cosim_wall_s"]
     assert r["cosim_all_fmu"]["sources"] == {"plant": "fmu", "controller": "fmu"}
     assert r["cosim_all_fmu"]["steps"] == r["cosim"]["steps"] == 20
     assert r["cosim_fmu"]["sources"]["controller"] == "block"
@@ -130,6 +136,7 @@ def test_bench_prints_each_goal_beside_its_ratio():
          "ratio_cosim_direct": 0.1 / 0.09, "alone:plant": {"wall_s": 0.08, "steps": 2000,
                                                            "solvesteps_wall_s": 0.05},
          "alone:controller": {"wall_s": 0.01, "steps": 2000}, "plant_alone_us_per_step": 40.0,
+         "solvesteps_wall_s": 0.05,
          "solvesteps_us_per_step": 25.0, "component_us_per_own_step": {"controller": 5.0},
          "ratio_cosim_plant_alone": 1.25, "ratio_cosim_solvesteps": 2.0,
          "ratio_cosim_all_fmu_solvesteps": 2.0, "realtime_factor": 20.0,
