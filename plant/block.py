@@ -502,8 +502,48 @@ class PandaPlant(_PlantBlock):
             self._check_inputs()
         m = self.model
         m.substep = h / self.substeps
+        hh = 0.5 * m.substep
+        mid = self._mid
+        g = self.guard
+        law = g.law
+        if not self._carried or law is None or g.prev is None or mid[0] != hh:
+            self._step_general(t, h, tau)
+            return
+        # the per-step path: apply_inputs and _outputs written out for the compiled laws, the
+        # same calls and writes (tests/plant/test_plant_step_paths.py holds the two paths equal)
+        load = mid[1]
+        y = law(tau, g.prev, h, load)
+        if y[14] or g.saturated:    # a clip or breach now, or a clip flag to clear
+            try:
+                g.account(y[14], tau, g.prev, t, h)
+            except Reflex as exc:
+                raise BlockError(f"{self.model_name}: {exc}") from None
+        g.prev = applied = tuple(y[0:7])
+        m.apply_load(applied, load, y[15:22])
+        v[self._s_ta] = applied
+        v[self._s_tu] = y[7:14]
+        i = self._i_lim
+        v[i[0]] = 1.0 if g.saturated else 0.0
+        v[i[1]] = g.time_saturated
+        st = self.solver.advance(t, h)
+        sensor = self.sensor
+        y = self._kernel_carried(v, _K_BACK.start, _K_BACK.stop, st[0], st[1], hh, h,
+                                 *sensor.step_noise(h))
+        self._mid = (hh, y[_K_LOAD])
+        sensor.commit(y[_K_OFFSET], v[self._s_sensor])
+        if y[_K_BREACH]:     # the step kernel found a limit breached
+            self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel])
+            self._check_state(t + h, h)
+        else:
+            self._end_state = None
+
+    def _step_general(self, t, h, tau):
+        """A step through :meth:`apply_inputs` and :meth:`_outputs`: the first step, the first
+        after a restore or a change of step size, and every step on the float laws."""
+        m = self.model
         mid = self._mid
         if mid is None or mid[0] != 0.5 * m.substep:  # another step size, or restored: recompute
+            v = self.values
             q = [v[i] for i in self._i_q]
             qd = [v[i] for i in self._i_qd]
             mid = (0.5 * m.substep, m.step_kernel.contact_load(q, qd, 0.5 * m.substep))

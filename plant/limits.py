@@ -135,24 +135,29 @@ class LimitGuard:
             applied = (tuple(tau) if self.mode == "reflex"
                        else tuple(min(m, max(-m, x)) for x, m in zip(tau, TAU_MAX)))
             return applied, util, _joint_load(applied, load)
-        saturate = self.mode == "saturate"
-        total = None
         if self.law is not None and prev is not None:
             y = self.law(tau, prev, h, _NO_LOAD if load is None else load)
-            applied, util, acted = y[0:7], y[7:14], y[14]
-            if load is not None:
-                total = y[15:22]
-        else:
-            applied, util, acted = torque_limits(tau, prev, h, saturate)
-            total = _joint_load(applied, load)
-        if saturate:
+            if y[14] or self.saturated:   # a clip or breach now, or a clip flag to clear
+                self.account(y[14], tau, prev, t, h)
+            self.prev = tuple(y[0:7])
+            return self.prev, y[7:14], None if load is None else y[15:22]
+        applied, util, acted = torque_limits(tau, prev, h, self.mode == "saturate")
+        self.account(acted, tau, prev, t, h)
+        self.prev = tuple(applied)
+        return self.prev, util, _joint_load(applied, load)
+
+    def account(self, acted, tau, prev, t, h) -> None:
+        """A step's clip or breach (``acted``, from :func:`torque_limits` of ``tau`` after
+        ``prev`` over the step ``[t, t + h]``): counted in saturate mode, :class:`Reflex` in
+        reflex mode. Whoever evaluates the compiled ``law`` itself calls this when ``acted`` or
+        ``saturated`` is set, then sets ``prev`` to the applied torques (a 7-tuple), as
+        :meth:`torques` does."""
+        if self.mode == "saturate":
             self.saturated = bool(acted)
             if acted:
                 self.time_saturated += h
         elif acted:
             self._reflex(tau, prev, t, h)
-        self.prev = tuple(applied)
-        return self.prev, util, total
 
     def _reflex(self, tau, prev, t, h):
         """Raise :class:`Reflex` naming the first joint beyond its torque or torque-rate limit."""
