@@ -100,8 +100,10 @@ def _print_bench(r: dict, echo) -> None:
         echo(f"ratio co-sim(all FMUs) / monolithic {x:7.3f}   goal <= 1.15  {_ok(x <= 1.15)}")
     if r.get("ratio_cosim_all_fmu_solvesteps") is not None:
         x = r["ratio_cosim_all_fmu_solvesteps"]
+        per = r.get("ratio_cosim_all_fmu_solvesteps_per_repeat") or []
+        spread = f"; one repeat alone {min(per):.3f}-{max(per):.3f}" if len(per) > 1 else ""
         echo(f"ratio co-sim(all FMUs) / Exudyn step {x:7.3f}   goal <= {B.GOAL_FLOOR_RATIO:g}   "
-             f"{_ok(x <= B.GOAL_FLOOR_RATIO)}  (the main job against the physics floor)")
+             f"{_ok(x <= B.GOAL_FLOOR_RATIO)}  (the main job against the physics floor{spread})")
     if r.get("ratio_cosim_all_fmu_in_run_solvesteps") is not None:
         echo(f"ratio co-sim(all FMUs) / its own Exudyn steps {r['ratio_cosim_all_fmu_in_run_solvesteps']:7.3f}"
              f"   (the same run's physics: what the floor ratio is without the cache share)")

@@ -613,6 +613,7 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
                            "truncated_to_s": truncated}
     best: dict[str, dict] = {}
     floor_replays: list[float] = []     # s, the plant's Exudyn steps of each repeat's replay
+    main_job_runs: list[float] = []     # s, each repeat's main job (every component as its FMU)
 
     def keep(key, r):
         if key not in best or r["wall_s"] < best[key]["wall_s"]:
@@ -626,7 +627,9 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
             keep("cosim_fmu", _cosim(sc_fmu))
         if sc_all is not None:
             say(f"repeat {rep + 1}: co-sim (all FMUs)")
-            keep("cosim_all_fmu", _cosim(sc_all))
+            r = _cosim(sc_all)
+            main_job_runs.append(r["wall_s"])
+            keep("cosim_all_fmu", r)
             if exu_plant:
                 say(f"repeat {rep + 1}: co-sim (all FMUs), its Exudyn steps timed")
                 inrun = _cosim_in_run_floor(sc_all)
@@ -668,6 +671,7 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
     res["plant_alone_us_per_step"] = pa["wall_s"] / max(pa["steps"], 1) * 1e6
     floor = best.get("floor")
     res["floor_replays_s"] = floor_replays
+    res["main_job_runs_s"] = main_job_runs
     if floor is not None:
         res["solvesteps_wall_s"] = floor["wall_s"]
         res["solvesteps_us_per_step"] = floor["wall_s"] / max(floor["steps"], 1) * 1e6
@@ -683,6 +687,9 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
         res["realtime_factor_all_fmu"] = ca["sim_s"] / ca["wall_s"]
         if floor is not None:
             res["ratio_cosim_all_fmu_solvesteps"] = ca["wall_s"] / floor["wall_s"]
+            # each repeat's main job against its own replay: how far one repeat alone may stray
+            res["ratio_cosim_all_fmu_solvesteps_per_repeat"] = [
+                m / f for m, f in zip(main_job_runs, floor_replays) if f > 0]
         fr = best.get("floor_in_run")
         if fr is not None:
             res["in_run_solvesteps_us_per_step"] = fr["wall_s"] / fr["steps"] * 1e6

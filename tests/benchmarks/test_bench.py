@@ -98,6 +98,9 @@ def test_bench_liver_scan_with_every_component_as_its_fmu(tmp_path):
     # the floor is the best of the repeats' replays, not the replay of the best plant-alone run
     assert len(r["floor_replays_s"]) == 2 and r["solvesteps_wall_s"] == min(r["floor_replays_s"])
     assert r["ratio_cosim_all_fmu_solvesteps"] == r["cosim_all_fmu"]["wall_s"] / min(r["floor_replays_s"])
+    per = r["ratio_cosim_all_fmu_solvesteps_per_repeat"]
+    assert per == [m / f for m, f in zip(r["main_job_runs_s"], r["floor_replays_s"])]
+    assert min(r["main_job_runs_s"]) == r["cosim_all_fmu"]["wall_s"] and "one repeat alone" in p.stdout
     # the in-run floor times the plant FMU's own Exudyn steps, one per communication step
     assert r["floor_in_run"]["steps"] == 20 and 0 < r["floor_in_run"]["wall_s"] < r["floor_in_run"]["cosim_wall_s"]
     assert r["cosim_all_fmu"]["sources"] == {"plant": "fmu", "controller": "fmu"}
