@@ -191,16 +191,26 @@ class Block:
     get_integer = get_boolean = get_string = get_real
 
     def set_integer(self, vrs, values):
-        for i, x in zip(vrs, values):
-            self.values[i] = int(x)
+        self._set_typed("Integer", int, vrs, values)
 
     def set_boolean(self, vrs, values):
-        for i, x in zip(vrs, values):
-            self.values[i] = bool(x)
+        self._set_typed("Boolean", bool, vrs, values)
 
     def set_string(self, vrs, values):
+        self._set_typed("String", str, vrs, values)
+
+    def _set_typed(self, typ: str, convert, vrs, values) -> None:
+        """``set_real``'s checks for the other types: as many values as references, each an input
+        or parameter of type ``typ``; nothing is written unless every reference passes."""
+        if len(values) != len(vrs):
+            raise BlockError(f"{self.model_name}: {len(values)} {typ} values for {len(vrs)} references")
+        var = self.variables
+        for i in vrs:
+            if not (0 <= i < len(var) and var[i].type == typ and var[i].causality != "output"):
+                raise BlockError(self._not_settable(i, typ))
+        v = self.values
         for i, x in zip(vrs, values):
-            self.values[i] = str(x)
+            v[i] = convert(x)
 
     def set_by_name(self, **values: Any) -> None:
         """Convenience for tests and scripts: ``blk.set_by_name(**{"tissue.stiffness": 900.0})``."""

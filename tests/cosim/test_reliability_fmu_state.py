@@ -100,6 +100,9 @@ SCRIPT = textwrap.dedent("""
     out.append(s.getString([vr["fault"]])[0] == b"none")
     s.setReal([vr["u"]], [2.0])                          # an input still is
     s.doStep(0.01, 0.01)
+    y1 = s.getReal([vr["y"]])[0]
+    out.append(refused(s.setInteger, [vr["y"]], [5]))    # another type's setter on a Real output
+    out.append(s.getReal([vr["y"]])[0] == y1)            # nothing stored
     print(out)
 """)
 
@@ -114,7 +117,7 @@ def test_fmi_state_and_handles(tmp_path):
                        text=True, timeout=120)
     assert p.returncode == 0, (p.returncode, p.stderr[-2000:])     # no signal 11
     flags = eval(p.stdout.strip().splitlines()[-1])
-    assert flags == [True] * len(flags) and len(flags) == 11, flags
+    assert flags == [True] * len(flags) and len(flags) == 13, flags
     assert not marker.exists()
 
 
@@ -131,3 +134,38 @@ def test_in_process_block_refuses_outputs_and_non_reals():
         b.set_real([99], [1.0])
     b.set_real([b.vr["u"]], [2.0])
     assert b.values[b.vr["u"]] == 2.0
+
+
+@pytest.mark.parametrize("setter, value", [("set_integer", 1), ("set_boolean", True),
+                                           ("set_string", "x")])
+def test_in_process_block_refuses_what_the_other_typed_setters_may_not_write(setter, value):
+    """set_integer, set_boolean and set_string check as set_real does: the type, the causality,
+    the reference and the count; a refused call writes nothing."""
+    from cosim.block import BlockError
+    from tests.support.blocks import Faulty
+
+    b = Faulty()
+    typ = setter.split("_")[1].capitalize()
+    before = list(b.values)
+    with pytest.raises(BlockError, match=f"'y' is a Real output; set{typ} writes"):
+        getattr(b, setter)([b.vr["y"]], [value])
+    with pytest.raises(BlockError, match=f"'u' is a Real input; set{typ} writes"):
+        getattr(b, setter)([b.vr["u"]], [value])
+    for vr in (99, -1):
+        with pytest.raises(BlockError, match=f"no variable with value reference {vr}"):
+            getattr(b, setter)([vr], [value])
+    with pytest.raises(BlockError, match=f"2 {typ} values for 1 references"):
+        getattr(b, setter)([b.vr["u"]], [value, value])
+    assert b.values == before
+
+
+def test_in_process_block_sets_a_string_parameter_and_refuses_a_mixed_call():
+    from cosim.block import BlockError
+    from tests.support.blocks import Faulty
+
+    b = Faulty()
+    b.set_string([b.vr["fault"]], ["none"])
+    assert b.values[b.vr["fault"]] == "none"
+    with pytest.raises(BlockError, match="'y' is a Real output"):
+        b.set_string([b.vr["fault"], b.vr["y"]], ["nan", "x"])
+    assert b.values[b.vr["fault"]] == "none"          # the good reference before the bad one too
