@@ -201,16 +201,18 @@ class Block:
 
     def _set_typed(self, typ: str, convert, vrs, values) -> None:
         """``set_real``'s checks for the other types: as many values as references, each an input
-        or parameter of type ``typ``; nothing is written unless every reference passes."""
+        or parameter of type ``typ``; nothing is written unless every reference and every value
+        passes."""
         if len(values) != len(vrs):
             raise BlockError(f"{self.model_name}: {len(values)} {typ} values for {len(vrs)} references")
         var = self.variables
         for i in vrs:
             if not (0 <= i < len(var) and var[i].type == typ and var[i].causality != "output"):
                 raise BlockError(self._not_settable(i, typ))
+        xs = [convert(x) for x in values]
         v = self.values
-        for i, x in zip(vrs, values):
-            v[i] = convert(x)
+        for i, x in zip(vrs, xs):
+            v[i] = x
 
     def set_by_name(self, **values: Any) -> None:
         """Convenience for tests and scripts: ``blk.set_by_name(**{"tissue.stiffness": 900.0})``."""

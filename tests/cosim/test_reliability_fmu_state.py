@@ -169,3 +169,14 @@ def test_in_process_block_sets_a_string_parameter_and_refuses_a_mixed_call():
     with pytest.raises(BlockError, match="'y' is a Real output"):
         b.set_string([b.vr["fault"], b.vr["y"]], ["nan", "x"])
     assert b.values[b.vr["fault"]] == "none"          # the good reference before the bad one too
+
+
+def test_a_value_the_typed_setter_cannot_convert_leaves_every_reference_as_it_was():
+    from plant.block import PandaPlant
+
+    b = PandaPlant()
+    seed = b.vr["sensor.seed"]
+    b.set_integer([seed], [7])
+    with pytest.raises(ValueError):
+        b.set_integer([seed, seed], [5, "five"])
+    assert b.values[seed] == 7
