@@ -212,9 +212,12 @@ def register(app: typer.Typer) -> None:
                  f"{r['rss_growth_total_MB']:+.1f} MB")
             rec = r["recorder_chunks_allocated_MB"]   # what the recorder actually allocated
             ok = r["rss_growth_MB"] - rec <= max(5.0, 0.02 * r["samples"][0]["rss_MB"])
+            # a run that stopped early says nothing of the time it did not reach
+            verdict = (f"INCOMPLETE (over {r['stop_time_s']:g} of {r['asked_time_s']:g} s)"
+                       if r.get("failed") else _ok(ok))
             echo(f"non-recorder RSS growth {r['rss_growth_MB'] - rec:+.1f} MB: "
                  f"{'flat' if ok else 'GROWS'}   goal flat (<= max(5 MB, 2 % of the first sample))  "
-                 f"{_ok(ok)} (recorder memory grows linearly with kept rows: "
+                 f"{verdict} (recorder memory grows linearly with kept rows: "
                  f"{r['recorder_columns'] * 8} B per row)")
         elif profile:
             T = 2.0 if stop_time is None else stop_time

@@ -898,6 +898,7 @@ def memory_check(scenario: str, *, stop_time: float = 600.0, step_size=None, ove
     cr = m.recorder.chunk_rows
     rec_alloc = (rows[-1][3] // cr - first_after[3] // cr) * cr * ncols * 8
     return {"scenario": sc.name, "stop_time_s": m.t - m.t0, "steps": m.steps, "wall_s": wall,
+            "asked_time_s": sc.experiment.stop_time - sc.experiment.start_time,
             "failed": failed, "sources": {k: c.kind for k, c in system.components.items()},
             "record_every": int(record_every), "recorder_columns": ncols,
             "samples": [{"t_s": t, "steps": k, "rss_MB": r / 2**20, "recorder_rows": rr, "wall_s": w}

@@ -69,6 +69,17 @@ def test_bench_memory_prints_rss_samples():
     assert "RSS growth after the first chunk" in p.stdout and "non-recorder RSS growth" in p.stdout
 
 
+@pytest.mark.skipif(not (SCENARIO_DIR / "liver-scan.yaml").is_file(), reason="liver-scan not present")
+def test_bench_memory_of_a_run_that_stops_early_is_incomplete_not_ok():
+    """liver-scan past its lift-off: the free arm trips a joint-velocity reflex at 46.2 s; the
+    memory verdict covers only that and says so."""
+    p = _cosim("bench", "liver-scan", "--memory", "--no-fmu", "--stop-time", "50")
+    assert p.returncode == 0, p.stderr
+    assert "note: the run failed at t = 46.2" in p.stdout
+    assert "INCOMPLETE (over 46.2" in p.stdout and "of 50 s)" in p.stdout
+    assert "  OK (recorder memory" not in p.stdout
+
+
 def test_bench_bad_input_exit_2():
     p = _cosim("bench", TWO_MASS, "--stop-time", "-1")
     assert p.returncode == 2 and "--stop-time" in p.stderr
