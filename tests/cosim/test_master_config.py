@@ -12,7 +12,7 @@ import yaml
 
 from cosim.errors import InputError
 from cosim.scenario.schema import load_scenario, register_section, SECTIONS
-from tests.support import FAILING_AT_50MS, TWO_MASS
+from tests.support import FAILING_AT_50MS, TWO_MASS, first_stderr_line
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -189,7 +189,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_results(tmp_path):
     out = tmp_path / "out"
     p = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", TWO_MASS, "--stop-time", "1e4",
                           "--out", str(out)], cwd=ROOT, stderr=subprocess.PIPE, text=True)
-    first = p.stderr.readline()          # printed once built, just before stepping
+    first = first_stderr_line(p)          # printed once built, just before stepping
     assert first.startswith(f"running {TWO_MASS}"), first
     time.sleep(0.5)
     p.send_signal(signal.SIGINT)

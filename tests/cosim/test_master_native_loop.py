@@ -27,6 +27,7 @@ from cosim.fmi.runtime import call_module
 from cosim.master import Master
 from cosim.scenario.schema import load_scenario
 from cosim.system import build_system
+from tests.support import first_stderr_line
 
 pytestmark = [pytest.mark.fmu,
               pytest.mark.skipif(call_module() is None, reason="no C compiler: no native call module")]
@@ -178,7 +179,7 @@ def test_sigterm_in_the_c_loop_fails_the_run_with_its_rows(tmp_path, fmus):
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(p), "--out", str(out)],
                             cwd=ROOT, stderr=subprocess.PIPE, text=True)
-    first = proc.stderr.readline()
+    first = first_stderr_line(proc)
     assert first.startswith("running"), first
     time.sleep(1.0)
     os.kill(proc.pid, signal.SIGTERM)

@@ -17,7 +17,7 @@ import cosim.system as system_mod
 from cosim.cli import main
 from cosim.errors import InputError
 from cosim.results.out_folder import LOCK_NAME, RunFolder, default_out
-from tests.support import TWO_MASS
+from tests.support import TWO_MASS, first_stderr_line
 
 ROOT = Path(__file__).resolve().parents[2]
 SHORT = ["--stop-time", "0.05", "-q"]
@@ -70,7 +70,7 @@ def test_concurrent_cli_runs_do_not_interleave(tmp_path):
     out = tmp_path / "out"
     a = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", TWO_MASS, "--stop-time", "1e4",
                           "--out", str(out)], cwd=ROOT, stderr=subprocess.PIPE, text=True)
-    assert a.stderr.readline().startswith("running")
+    assert first_stderr_line(a).startswith("running")
     b = subprocess.run([sys.executable, "-m", "cosim.cli", "run", TWO_MASS, "--stop-time", "0.05",
                         "--out", str(out), "-q"], cwd=ROOT, capture_output=True, text=True, timeout=120)
     a.send_signal(signal.SIGTERM)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
-from tests.support import TWO_MASS
+from tests.support import TWO_MASS, first_stderr_line
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def start(out, *extra):
     p = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", TWO_MASS, "--stop-time", "1e4",
                           "--out", str(out), *extra], cwd=ROOT, stderr=subprocess.PIPE, text=True)
-    first = p.stderr.readline()          # printed once built, just before stepping
+    first = first_stderr_line(p)          # printed once built, just before stepping
     assert first.startswith(f"running {TWO_MASS}"), first
     return p
 
@@ -79,7 +79,7 @@ def test_sigterm_inside_an_fmu_is_reported_as_the_interrupt(tmp_path):
     out = tmp_path / "out"
     p = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(sc), "--out", str(out)],
                          cwd=ROOT, stderr=subprocess.PIPE, text=True)
-    assert p.stderr.readline().startswith("running")
+    assert first_stderr_line(p).startswith("running")
     time.sleep(0.5)
     os.kill(p.pid, signal.SIGTERM)
     _, err = p.communicate(timeout=60)

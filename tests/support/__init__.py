@@ -17,3 +17,20 @@ system:
     - {from: src.y, to: f.u}
 experiment: {stop_time: 0.1, step_size: 0.01}
 """
+
+
+def first_stderr_line(proc, timeout: float = 120.0) -> str:
+    """The first line ``proc`` (a Popen with ``stderr=PIPE, text=True``) writes to stderr, or
+    AssertionError after ``timeout`` s with the child killed (a child that never starts stepping
+    fails its test instead of blocking it)."""
+    import threading
+
+    line: list[str] = []
+    reader = threading.Thread(target=lambda: line.append(proc.stderr.readline()), daemon=True)
+    reader.start()
+    reader.join(timeout)
+    if reader.is_alive():
+        proc.kill()
+        proc.wait()
+        raise AssertionError(f"no line on stderr within {timeout} s: {proc.args}")
+    return line[0]
