@@ -29,14 +29,19 @@ _FMU_CODES: set = set()
 _PENDING: list[str] = []
 _RECEIVED: list[int] = []      # the signals received by this command, in order
 _THIS_RUN: dict = {}           # "out": the output folder of this command's run, once known
+_INTERRUPTS_API: list = []     # interrupts_held, note_interrupt (cosim.master.interrupts)
 
 
 def _inside_fmu(frame) -> bool:
     """True if ``frame`` is Python code an FMU runs in this interpreter (pythonfmu), called from an
     :class:`FMUComponent` method: an exception raised there would cross the FMU's C boundary."""
     if not _FMU_CODES:
-        from cosim.components import FMUComponent
-        _FMU_CODES.update(v.__code__ for v in vars(FMUComponent).values() if hasattr(v, "__code__"))
+        # no import here: a signal may land while cosim.components itself is importing, and
+        # before FMUComponent exists no FMU can be running
+        fmu_component = getattr(sys.modules.get("cosim.components"), "FMUComponent", None)
+        if fmu_component is None:
+            return False
+        _FMU_CODES.update(v.__code__ for v in vars(fmu_component).values() if hasattr(v, "__code__"))
     depth = 0
     while frame is not None:
         if frame.f_code in _FMU_CODES:
@@ -51,8 +56,7 @@ def _on_signal(signum, frame):
     deferred (re-checked every 2 ms with SIGALRM) until the FMU call or the held block is done."""
     import signal
 
-    from cosim.master.interrupts import interrupts_held, note_interrupt
-
+    interrupts_held, note_interrupt = _INTERRUPTS_API
     if signum != signal.SIGALRM:
         _RECEIVED.append(signum)
         msg = f"interrupted ({signal.Signals(signum).name})"
@@ -79,6 +83,11 @@ def _install_signal_handlers() -> dict:
     _PENDING.clear()
     if threading.current_thread() is not threading.main_thread():
         return old
+    # imported now, never inside the handler: a signal landing in the middle of an import would
+    # otherwise import into a half-initialised package
+    from cosim.master.interrupts import interrupts_held, note_interrupt
+
+    _INTERRUPTS_API[:] = [interrupts_held, note_interrupt]
     old[signal.SIGALRM] = signal.getsignal(signal.SIGALRM)
     for name in ("SIGINT", "SIGTERM", "SIGHUP"):
         sig = getattr(signal, name, None)

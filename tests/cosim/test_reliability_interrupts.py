@@ -226,3 +226,26 @@ def test_disk_full_during_checkpoints_keeps_the_run_going(tmp_path, monkeypatch,
     assert len(tried) > 1 and err.count("warning: checkpoint") == 1 and "Traceback" not in err
     m = metrics(out)
     assert m["status"] == "ok" and m["steps"] == 300 and (out / "results.parquet").is_file()
+
+
+def test_a_signal_while_cosim_components_imports_is_the_interrupt(monkeypatch):
+    """The handler imports nothing: a SIGTERM landing while ``cosim.components`` is still being
+    imported (no FMUComponent yet, so no FMU can be running) raises the interrupt, not an
+    ImportError from a half-initialised package."""
+    import types
+
+    import cosim.cli.run as cli_run
+
+    old = cli_run._install_signal_handlers()
+    try:
+        half = types.ModuleType("cosim.components")       # as sys.modules holds it mid-import
+        monkeypatch.setitem(sys.modules, "cosim.components", half)
+        monkeypatch.setattr(cli_run, "_FMU_CODES", set())
+        with pytest.raises(KeyboardInterrupt, match=r"interrupted \(SIGTERM\)"):
+            cli_run._on_signal(signal.SIGTERM, sys._getframe())
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+        cli_run._PENDING.clear()
+        from cosim.master.interrupts import _INTERRUPTS
+        _INTERRUPTS.clear()
