@@ -51,7 +51,7 @@ def test_installed_package_builds_into_the_working_folder(tmp_path):
         return r.stdout
 
     where = subprocess.run([sys.executable, "-c", "import cosim; print(cosim.__file__)"], env=env,
-                           cwd=work, capture_output=True, text=True).stdout.strip()
+                           cwd=work, capture_output=True, text=True, timeout=120).stdout.strip()
     assert where.startswith(str(site)), where
     info = next(site.glob("cosim_tissue-*.dist-info"))
     _licence_in((info / "METADATA").read_text())

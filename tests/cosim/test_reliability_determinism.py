@@ -51,7 +51,8 @@ def test_across_processes_is_bitwise_identical(tmp_path):
     for k in range(2):
         out = tmp_path / f"p{k}"
         subprocess.run([sys.executable, "-m", "cosim.cli", "run", "case2", "--stop-time", "1",
-                        "--no-criteria", "--out", str(out), "-q"], cwd=ROOT, check=True, capture_output=True)
+                        "--no-criteria", "--out", str(out), "-q"], cwd=ROOT, check=True, capture_output=True,
+                       timeout=300)
         outs.append(out)
     t0, t1 = (pq.read_table(o / "results.parquet") for o in outs)
     assert t0.schema.names == t1.schema.names

@@ -84,7 +84,8 @@ def test_concurrent_cli_runs_do_not_interleave(tmp_path):
 def test_the_lock_is_released_when_the_holder_dies(tmp_path):
     out = tmp_path / "out"
     subprocess.run([sys.executable, "-c", "import os, sys; from cosim.results.out_folder import "
-                    "RunFolder; RunFolder.open(sys.argv[1]); os._exit(0)", str(out)], check=True)
+                    "RunFolder; RunFolder.open(sys.argv[1]); os._exit(0)", str(out)], check=True,
+                   timeout=120)
     assert (out / LOCK_NAME).is_file()
     RunFolder.open(out).release()                      # the kernel dropped the dead holder's lock
 
