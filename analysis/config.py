@@ -144,15 +144,16 @@ _SOURCES = tuple(str(Path(__file__).resolve().parents[1] / d) for d in ("analysi
 
 
 def disk_cached(name: str, text: str | None, compute, dump=lambda v: v, load=lambda d: d):
-    """``compute()``, remembered on disk as ``cosim.codegen.cache_dir("stability")/<name>-<key>.json``
+    """``compute()``, remembered on disk as ``cosim.compile_cache.cache_dir("stability")/<name>-<key>.json``
     with ``key`` the digest of ``text`` and of the code the analysis runs (``_SOURCES``);
     ``dump``/``load`` convert the value to and from JSON data. ``text`` None: not cached. An
     unreadable entry is computed again and rewritten; a read-only cache costs time, not results."""
     import hashlib
     import json
 
-    from cosim.codegen import cache_dir, sources_digest
-    from cosim.results.atomic import write_atomic
+    from cosim.codegen import sources_digest
+    from cosim.compile_cache import cache_dir
+    from cosim.atomic import write_atomic
 
     if text is None:
         return compute()

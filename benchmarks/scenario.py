@@ -728,7 +728,7 @@ def master_overhead(steps: int = 5000, kinds: Sequence[str] = ("block", "fmu")) 
     with :mod:`benchmarks.master` (the master engineer's benchmark): overhead = (master - ctypes
     floor) / steps / FMU, the fmpy-loop figure beside it.
     """
-    from cosim.scenario.schema import ROOT
+    from cosim.paths import ROOT
 
     out: dict[str, Any] = {"steps": steps}
     h = 1e-3

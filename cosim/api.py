@@ -224,7 +224,8 @@ def compare(runs: Sequence[Run | Path | str], labels: Sequence[str] | None = Non
 
 def scenarios() -> dict[str, str]:
     """The named scenarios: name -> one-line description."""
-    from cosim.scenario.schema import SCENARIO_DIR, load_scenario
+    from cosim.paths import SCENARIO_DIR
+    from cosim.scenario.schema import load_scenario
 
     return {p.stem: load_scenario(p).description for p in sorted(SCENARIO_DIR.glob("*.yaml"))}
 

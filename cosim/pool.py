@@ -349,6 +349,6 @@ def worker_main() -> int:
 
 
 if __name__ == "__main__":
-    from cosim.fmi.runtime import exit_process
+    from cosim.process import exit_process
 
     exit_process(worker_main())

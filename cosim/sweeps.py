@@ -43,7 +43,8 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from cosim.errors import InputError
-from cosim.results.atomic import atomic_path, write_atomic
+from cosim.paths import ROOT
+from cosim.atomic import atomic_path, write_atomic
 from cosim.scenario.overrides import parse_scalar, split_assignment
 
 __all__ = ["Param", "parse_grid", "make_runs", "run_sweep", "gather", "write_report",
@@ -53,7 +54,6 @@ __all__ = ["Param", "parse_grid", "make_runs", "run_sweep", "gather", "write_rep
 STATUS_BY_EXIT = {0: "ok", 1: "failed", 2: "bad-input", 3: "ok"}
 #: where the runs go: long-lived local workers (default) or fresh subprocesses on Dask
 BACKENDS = ("pool", "dask")
-ROOT = Path(__file__).resolve().parent.parent
 
 
 @dataclass
@@ -383,7 +383,7 @@ def run_sweep(scenario: str, grid: Sequence[str], *, out: Path | str, samples: i
              "scheduler": scheduler,           # None: local workers (or the caller's client)
              "backend": "dask" if dask else "pool",
              "runs": [{"id": r["id"], "set": r["set"]} for r in runs]}
-    from cosim.results.recorder import write_json_atomic
+    from cosim.atomic import write_json_atomic
     write_json_atomic(out / "sweep.json", index)
 
     todo = [r for r in runs if _complete_metrics(out / "runs" / r["id"]) is None]
@@ -683,7 +683,7 @@ def throughput(scenario: str, grid: Sequence[str], *, workers: Sequence[int] = (
 
 if __name__ == "__main__":
     if len(sys.argv) >= 4 and sys.argv[1] == "--child":
-        from cosim.fmi.runtime import exit_process
+        from cosim.process import exit_process
 
         exit_process(_child_main(sys.argv[2:]))
     print("usage: python -m cosim.sweeps --child SCENARIO OUT [key=value ...]", file=sys.stderr)

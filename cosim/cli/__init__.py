@@ -27,7 +27,7 @@ def __getattr__(name: str):
 
 def main(argv: list[str] | None = None) -> int:
     try:
-        import cosim.fmi.runtime  # noqa: F401 - entry's exit, loaded while interrupts are handled
+        import cosim.process  # noqa: F401 - entry's exit, loaded while interrupts are handled
         from cosim.cli.commands import app
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
@@ -69,7 +69,7 @@ INTERRUPTED = 130
 def entry() -> None:
     """Console-script entry (``cosim``, ``python -m cosim``): :func:`main`, then a safe exit."""
     code = main()
-    from cosim.fmi.runtime import exit_process   # loaded by main
+    from cosim.process import exit_process   # loaded by main
 
     exit_process(code)
 

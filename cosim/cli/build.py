@@ -38,7 +38,8 @@ def warm_caches() -> tuple[list[str], list[str]]:
     kinematics generate is compiled into the cache now; otherwise the first ``cosim run`` of each
     compiles it (~2 s) inside its timed wall. Returns (warmed, failures as 'name: reason')."""
     from cosim.master import Master
-    from cosim.scenario.schema import SCENARIO_DIR, load_scenario
+    from cosim.paths import SCENARIO_DIR
+    from cosim.scenario.schema import load_scenario
     from cosim.system import build_system
 
     warmed, failed = [], []

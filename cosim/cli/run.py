@@ -109,7 +109,7 @@ def interrupt_exit_code() -> int:
     """The exit code of a command ended by an interrupt: 1 (the run failed; its folder says so),
     unless the run's folder was already complete and says ``ok`` (the signal landed while the
     summary printed, at shut-down): then -N for the signal N received, which
-    :func:`cosim.fmi.runtime.exit_process` turns into the process ending by that signal, as an
+    :func:`cosim.process.exit_process` turns into the process ending by that signal, as an
     interrupted program ends, and the folder stands."""
     import signal
 

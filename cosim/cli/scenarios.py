@@ -6,7 +6,8 @@ import typer
 
 def scenario_lines() -> list[str]:
     """``name  description`` for every scenario file in cosim/scenarios/ (descriptions shortened)."""
-    from cosim.scenario.schema import SCENARIO_DIR, load_scenario
+    from cosim.paths import SCENARIO_DIR
+    from cosim.scenario.schema import load_scenario
 
     lines = []
     paths = sorted(SCENARIO_DIR.glob("*.yaml"))

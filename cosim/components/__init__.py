@@ -14,6 +14,7 @@ from pathlib import Path
 from cosim.components.base import Component, StepFailed, VarInfo
 from cosim.components.fmu import CCallPath, FMUComponent, extracted_fmu
 from cosim.components.inprocess import BlockComponent
+from cosim.paths import ROOT
 
 __all__ = ["VarInfo", "Component", "BlockComponent", "FMUComponent", "CCallPath", "StepFailed",
            "extracted_fmu", "open_component", "resolve_fmu_path"]
@@ -39,8 +40,6 @@ def open_component(name: str, spec, scenario_dir: Path | None, prefer: str | Non
 
 
 def resolve_fmu_path(p: str, scenario_dir: Path | None) -> Path:
-    from cosim.scenario.schema import ROOT
-
     q = Path(os.path.expandvars(os.path.expanduser(p)))
     if q.is_absolute():
         return q

@@ -17,6 +17,7 @@ from typing import Any
 
 from cosim.components.base import Component, StepFailed, VarInfo
 from cosim.errors import InputError
+from cosim import process
 from cosim.fmi import runtime as fmu_runtime
 
 __all__ = ["FMUComponent", "CCallPath", "extracted_fmu"]
@@ -41,16 +42,16 @@ def extracted_fmu(path: Path, label: str = "") -> tuple[str, Any]:
         from cosim.fmi.archive import check_extracted
 
         d = extract(p)
-        fmu_runtime.remove_at_exit(d)        # the extracted copy goes when the process ends
+        process.remove_at_exit(d)        # the extracted copy goes when the process ends
         try:
             md = read_model_description(p)
             check_extracted(d, md, label or p)   # before any of its code is loaded
         except BaseException:
-            fmu_runtime.remove_now(d)
+            process.remove_now(d)
             raise
         _EXTRACTED[key] = d
         _MODEL_DESC[d] = md
-        fmu_runtime.note_fmu_opened()
+        process.note_fmu_opened()
     return d, _MODEL_DESC[d]
 
 

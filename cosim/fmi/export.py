@@ -30,7 +30,7 @@ from pythonfmu.variables import Real, Integer, Boolean, String
 
 from cosim.block import Block
 from cosim.fmi import runtime as fmu_runtime
-from cosim.results.atomic import atomic_path
+from cosim.atomic import atomic_path
 
 _PYFMU_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 PROJECT_PACKAGES = ("cosim", "robots", "plant", "controller")

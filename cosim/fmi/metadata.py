@@ -23,8 +23,8 @@ DIST = "cosim-tissue"
 FMU_PACKAGES = ("numpy", "scipy", "casadi", "exudyn", "pythonfmu")
 #: the parts of the ``cosim`` package an FMU runs (the block contract, the law backends, the C
 #: code cache); the CLI, sweeps, reports, scenarios and the master stay out of its resources
-COSIM_RESOURCES = ("__init__.py", "block.py", "ops.py", "codegen.py", "errors.py",
-                   "results/__init__.py", "results/atomic.py")
+COSIM_RESOURCES = ("__init__.py", "block.py", "ops.py", "codegen.py", "compile_cache.py", "errors.py",
+                   "atomic.py")
 
 
 def requirements() -> list[str]:

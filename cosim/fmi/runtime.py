@@ -1,5 +1,4 @@
-"""Compiled FMI 2.0 pieces (``cosim/fmi/native/``), built once with the system C compiler and cached,
-and the process exit that FMUs hosting Python need.
+"""Compiled FMI 2.0 pieces (``cosim/fmi/native/``), built once with the system C compiler and cached.
 
 * :func:`runtime_library`: the linux64 binary of the project's Python FMUs (``fmi2_pyslave.c``).
   It drives the same pythonfmu shell class as pythonfmu's binary, with bound methods cached per
@@ -12,7 +11,6 @@ and the process exit that FMUs hosting Python need.
   fmi2DoStep / fmi2GetReal from C instead of ctypes, for any FMU.
 * :func:`law_call_module`: ``cosim_law_call`` (``law_call.c``), a compiled law's input filled and
   the law evaluated in one call instead of NumPy slices and ctypes (:mod:`cosim.codegen`).
-* :func:`exit_process`: a command's exit, without interpreter finalisation once an FMU is loaded.
 
 The compiled pieces are built against this interpreter's headers and the FMI 2.0 headers in
 ``native/third_party``: at install as extensions (``setup.py``, kept beside this module with a
@@ -36,7 +34,6 @@ _CFLAGS = ["-O2", "-fPIC", "-shared", "-Wall"]
 #: why the last build returned None (for ``cosim build``'s message)
 last_reason: str | None = None
 _module = None
-_fmu_opened = False     # see note_fmu_opened
 
 
 #: the FMI 2.0 headers both sources compile against (the standard's, as fmpy ships them)
@@ -120,7 +117,7 @@ def libpython_flags() -> list[str]:
 def _compile(source: str, stem: str, suffix: str = ".so", link: Sequence[str] = ()) -> Path | None:
     global last_reason
     # imported here: every command imports this module for exit_process, and codegen loads CasADi
-    from cosim.codegen import CompileError, cache_dir, compile_cached, find_compiler
+    from cosim.compile_cache import CompileError, cache_dir, compile_cached, find_compiler
 
     last_reason = None
     if os.environ.get("COSIM_FMU_RUNTIME", "") == "pythonfmu":
@@ -183,76 +180,3 @@ def _load_extension(source: str, stem: str):
     mod = importlib.util.module_from_spec(spec)
     loader.exec_module(mod)
     return mod
-
-
-def note_fmu_opened() -> None:
-    """Record that an FMU is loaded into this process (:func:`exit_process` then skips the
-    interpreter's finalisation)."""
-    global _fmu_opened
-    _fmu_opened = True
-
-
-_REMOVE_AT_EXIT: list[str] = []
-
-
-def remove_at_exit(folder: str) -> None:
-    """Remove ``folder`` (an extracted FMU) when the process ends: :func:`exit_process`, or the
-    interpreter's exit for library use."""
-    if not _REMOVE_AT_EXIT:
-        import atexit
-
-        atexit.register(_remove_all)
-    _REMOVE_AT_EXIT.append(folder)
-
-
-def remove_now(folder: str) -> None:
-    import shutil
-
-    shutil.rmtree(folder, ignore_errors=True)
-    if folder in _REMOVE_AT_EXIT:
-        _REMOVE_AT_EXIT.remove(folder)
-
-
-def _remove_all() -> None:
-    # a loaded library stays mapped after its file is removed (Linux), so this is safe at exit
-    while _REMOVE_AT_EXIT:
-        remove_now(_REMOVE_AT_EXIT[-1])
-
-
-def _die_by_signal(signum: int) -> None:
-    import signal
-
-    sys.stdout.flush()
-    sys.stderr.flush()
-    signal.signal(signum, signal.SIG_DFL)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signum})
-    os.kill(os.getpid(), signum)
-    os._exit(128 + signum)      # a signal whose default action does not end the process
-
-
-def exit_process(code: int) -> None:
-    """End a command-line process with ``code``, without the interpreter's finalisation: every
-    result file is already written atomically at this point, and finalisation can change the code.
-
-    * When pythonfmu FMUs were loaded, finalisation can abort in their native library (SIGABRT,
-      heap corruption while tearing down the Python objects it hosts): -6 for a finished run.
-    * CPython (``python -m``, or a script that ends without ``SystemExit``) kills itself with
-      SIGINT (-2) at exit once a KeyboardInterrupt has left an ``exec`` of source text
-      (``dataclasses`` and ``namedtuple`` build their methods so), even when the interrupt was
-      then handled: a run interrupted while writing, recorded as failed, would not exit 1.
-
-    So the streams are flushed, the ``atexit`` handlers run (none when FMUs were loaded) and the
-    process leaves with ``os._exit``. A negative ``code`` -N ends the process by signal N (its
-    default action), as a program interrupted by that signal ends, so a shell sees 128 + N and
-    stops its loop on Ctrl-C.
-    """
-    _remove_all()
-    if code < 0:
-        _die_by_signal(-code)
-    if not _fmu_opened:
-        import atexit
-
-        atexit._run_exitfuncs()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)

@@ -1,6 +1,6 @@
 """The scenario's ``safety:`` section and the master's generic limit monitor (no physics here).
 
-Schema (strict keys, :func:`cosim.scenario.typed.load_typed`; forces in N, lengths in m, times in s)::
+Schema (strict keys, :func:`cosim.typed.load_typed`; forces in N, lengths in m, times in s)::
 
     safety:
       enabled: true                       # false = section kept but nothing watched

@@ -130,7 +130,7 @@ def load_run(run_dir: Path | str) -> RunData:
             if p.suffix == ".json":
                 scenario = _read_json(p)
             else:
-                from cosim.scenario.typed import read_yaml_file
+                from cosim.typed import read_yaml_file
                 scenario = read_yaml_file(p, "resolved scenario")   # bounded: the folder may be shared
             break
     if scenario is not None and not isinstance(scenario, dict):

@@ -13,7 +13,7 @@ import plotly.io as pio
 from plotly.offline import get_plotlyjs
 
 from cosim.results.metrics import METRIC_KEYS, flatten
-from cosim.results.atomic import write_atomic
+from cosim.atomic import write_atomic
 from cosim.report import plots
 from cosim.report.data import RunData, load_run
 from cosim.report.prediction import panel as prediction_panel

@@ -1,6 +1,6 @@
 """Acceptance criteria: the scenario's ``criteria:`` section and the run's verdict.
 
-Schema (a list; strict keys, :func:`cosim.scenario.typed.load_typed`)::
+Schema (a list; strict keys, :func:`cosim.typed.load_typed`)::
 
     criteria:
       - {metric: force_rms_error_N, max: 1.0, why: "paper: error within 1 N"}

@@ -19,7 +19,7 @@ from typing import Sequence
 import numpy as np
 
 from cosim.errors import InputError
-from cosim.results.atomic import atomic_path
+from cosim.atomic import atomic_path
 
 __all__ = ["Var", "variables", "select", "load_columns", "write_csv", "write_mat", "read_mat"]
 

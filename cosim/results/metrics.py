@@ -446,7 +446,7 @@ def compute(results: Any, scenario: Mapping[str, Any] | None = None,
 def _with_verdict(m: dict[str, Any], scenario: Mapping[str, Any]) -> dict[str, Any]:
     """``verdict`` and ``criteria`` of the scenario's ``criteria:`` section over ``m``."""
     from cosim.results.criteria import CriterionSpec, evaluate
-    from cosim.scenario.typed import load_typed
+    from cosim.typed import load_typed
 
     section = scenario.get("criteria") if isinstance(scenario, Mapping) else None
     specs = load_typed(list[CriterionSpec], section or [], "scenario", "criteria")

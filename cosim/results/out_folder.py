@@ -122,7 +122,7 @@ class RunFolder:
         self.started = True
 
     def write_metrics(self, metrics: dict[str, Any]) -> None:
-        from cosim.results.recorder import write_json_atomic
+        from cosim.atomic import write_json_atomic
 
         write_json_atomic(self.path / "metrics.json", metrics)
 

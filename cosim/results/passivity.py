@@ -73,7 +73,7 @@ def _spec(section: Any) -> PassivitySpec:
         return section
     if not section:
         return PassivitySpec()
-    from cosim.scenario.typed import load_typed
+    from cosim.typed import load_typed
     return load_typed(PassivitySpec, dict(section), "scenario", "passivity")
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 from xml.etree import ElementTree
 
-from cosim.results.atomic import write_atomic
+from cosim.atomic import write_atomic
 
 PACKAGES = ("numpy", "scipy", "fmpy", "exudyn", "casadi", "pythonfmu", "control", "pyarrow",
             "plotly", "jinja2", "pyyaml", "typer", "dask")

@@ -2,7 +2,7 @@
 
 Columns: ``time`` (s) then ``<component>.<variable>``; each field's metadata holds ``unit`` and
 ``description``. The file is written to a temporary file beside it and renamed when complete
-(:mod:`cosim.results.atomic`), so a reader never sees a half-written table; a failed run still writes the rows recorded so far.
+(:mod:`cosim.atomic`), so a reader never sees a half-written table; a failed run still writes the rows recorded so far.
 """
 from __future__ import annotations
 
@@ -15,9 +15,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from cosim.results.atomic import atomic_path, write_atomic
+from cosim.atomic import atomic_path, write_atomic
 
-__all__ = ["Column", "Recorder", "write_json_atomic"]
+__all__ = ["Column", "Recorder"]
 
 
 def _call_module():
@@ -125,17 +125,3 @@ class Recorder:
             pq.write_table(table, part, use_dictionary=False)
         return path
 
-
-def write_json_atomic(path: Path, obj: Any) -> Path:
-    path = Path(path)
-    return write_atomic(path, json.dumps(obj, indent=2, sort_keys=False, default=_jsonable) + "\n")
-
-
-def _jsonable(x):
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, Path):
-        return str(x)
-    raise TypeError(f"not JSON serialisable: {type(x).__name__}")

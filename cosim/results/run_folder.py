@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from cosim.errors import InputError
-from cosim.results.atomic import write_atomic
+from cosim.atomic import write_atomic
 
 if TYPE_CHECKING:
     from cosim.master import RunResult
@@ -128,7 +128,7 @@ def write_run(result: "RunResult", scenario, out: Path, write_report: bool = Tru
     import yaml
 
     from cosim.results.provenance import write_provenance
-    from cosim.results.recorder import write_json_atomic
+    from cosim.atomic import write_json_atomic
 
     result.out_dir = out
     stats = result.stats()

@@ -27,8 +27,8 @@ def parse_scalar(text: str) -> Any:
     """A ``--set`` value: YAML scalar syntax (``900``, ``1e-3``, ``true``, ``[1, 2]``, ``abc``)."""
     import yaml
 
-    # imported here: cosim.scenario.typed re-exports this function
-    from cosim.scenario.typed import load_yaml
+    # imported here: cosim.typed re-exports this function
+    from cosim.typed import load_yaml
 
     try:
         return load_yaml(text)

@@ -76,21 +76,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from cosim.scenario.overrides import apply_overrides
-from cosim.scenario.typed import check_range, load_typed, read_yaml_file, to_plain
 from cosim.errors import InputError
+from cosim.paths import SCENARIO_DIR
+from cosim.scenario.overrides import apply_overrides
+from cosim.typed import check_range, load_typed, read_yaml_file, to_plain
 
 __all__ = ["Scenario", "ComponentSpec", "ConnectionSpec", "BondSpec", "SystemSpec",
            "ExperimentSpec", "AdaptiveSpec", "load_scenario", "resolve_scenario_path",
-           "register_section", "SECTIONS", "SCENARIO_DIR", "ROOT"]
+           "register_section", "SECTIONS"]
 
 #: largest ``step_multiple`` of a component, and most base steps of one run: beyond them a run
 #: allocates without bound or never ends, so they are refused as bad input up front
 MAX_STEP_MULTIPLE = 100_000
 MAX_STEPS = 1e10
 
-SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
-ROOT = Path(__file__).resolve().parents[2]
 
 #: free sections: top-level key -> type (``dict[str, Any]`` = free mapping, or a dataclass)
 SECTIONS: dict[str, Any] = {k: dict[str, Any] for k in

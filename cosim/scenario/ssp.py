@@ -13,9 +13,9 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
-from cosim.scenario.typed import to_plain
+from cosim.typed import to_plain
 from cosim.errors import InputError
-from cosim.results.atomic import atomic_path
+from cosim.atomic import atomic_path
 
 __all__ = ["export_ssd", "export_ssp", "import_ssd", "import_ssp"]
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from benchmarks import scenario as B
-from cosim.scenario.schema import SCENARIO_DIR
+from cosim.paths import SCENARIO_DIR
 from tests.support import TWO_MASS
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -11,7 +11,8 @@ import pytest
 from cosim.cli import main
 from cosim.errors import InputError
 from cosim.results.criteria import CriterionSpec, evaluate
-from cosim.scenario.schema import SCENARIO_DIR, load_scenario
+from cosim.paths import SCENARIO_DIR
+from cosim.scenario.schema import load_scenario
 
 TRIVIAL = """name: crit-demo
 system:

@@ -19,7 +19,7 @@ HOST = Path(__file__).resolve().parents[1] / "support" / "native" / "fmi2_host.c
 
 @pytest.fixture(scope="module")
 def host(tmp_path_factory):
-    from cosim.codegen import find_compiler
+    from cosim.compile_cache import find_compiler
 
     cc = find_compiler()
     if cc is None or runtime.runtime_library() is None or not runtime.libpython_flags():

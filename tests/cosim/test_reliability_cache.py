@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from cosim import codegen
+from cosim import compile_cache
 
 pytestmark = pytest.mark.skipif(not (shutil.which("cc") or shutil.which("gcc")), reason="no C compiler")
 
@@ -64,7 +64,7 @@ def test_corrupt_entries_are_rebuilt_not_loaded(tmp_path):
         b2, lib2 = run(cache)
         assert b2 == "c" and lib2 == lib, what                  # the fast path, rebuilt
         assert lib.read_bytes() == good, what
-        assert codegen.verify_cached(lib), what
+        assert compile_cache.verify_cached(lib), what
 
 
 def test_index_pointing_outside_the_cache_is_ignored(tmp_path):
@@ -86,9 +86,9 @@ def test_verify_cached_says_no_to_a_changed_file(tmp_path):
     cg = ca.CodeGenerator("f.c", {"with_header": False})
     cg.add(ca.Function("vf", [x], [2 * x]))
     src = Path(cg.generate(str(tmp_path) + os.sep))
-    lib = codegen.compile_cached(src, tmp_path / "c", "vf", cc=codegen.find_compiler(),
+    lib = compile_cache.compile_cached(src, tmp_path / "c", "vf", cc=compile_cache.find_compiler(),
                                  flags=["-O1", "-fPIC", "-shared"])
-    assert codegen.verify_cached(lib) and codegen.verify_cached(lib, tmp_path / "c")
-    assert not codegen.verify_cached(lib, tmp_path / "other")
+    assert compile_cache.verify_cached(lib) and compile_cache.verify_cached(lib, tmp_path / "c")
+    assert not compile_cache.verify_cached(lib, tmp_path / "other")
     lib.write_bytes(lib.read_bytes() + b"\0")
-    assert not codegen.verify_cached(lib)
+    assert not compile_cache.verify_cached(lib)

@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cosim.cli import main
-from cosim.scenario.typed import YAML_MAX_BYTES, load_yaml
+from cosim.typed import YAML_MAX_BYTES, load_yaml
 from tests.support import TWO_MASS
 
 N = int(os.environ.get("FUZZ_EXAMPLES", "100"))
@@ -127,7 +127,7 @@ def test_zz_report_counts(capsys):
 def test_a_file_read_again_is_parsed_from_its_current_bytes_into_a_new_copy(tmp_path):
     """The parse cache is keyed by the file's bytes: an edit is seen, and callers never share a
     document."""
-    from cosim.scenario.typed import read_yaml_file
+    from cosim.typed import read_yaml_file
 
     p = tmp_path / "s.yaml"
     p.write_text("a: {b: 1}\n")

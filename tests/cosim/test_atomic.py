@@ -1,4 +1,4 @@
-"""cosim.results.atomic: unique temporary names beside the target, rename on success, no debris."""
+"""cosim.atomic: unique temporary names beside the target, rename on success, no debris."""
 from __future__ import annotations
 
 import os
@@ -6,7 +6,7 @@ import threading
 
 import pytest
 
-from cosim.results.atomic import atomic_path, temp_name, write_atomic
+from cosim.atomic import atomic_path, temp_name, write_atomic
 
 
 def test_write_atomic_writes_text_and_bytes(tmp_path):

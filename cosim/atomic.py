@@ -8,13 +8,14 @@ and every version that lands is complete. A failed write removes its temporary f
 """
 from __future__ import annotations
 
+import json
 import os
 import secrets
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
 
-__all__ = ["atomic_path", "write_atomic", "temp_name"]
+__all__ = ["atomic_path", "write_atomic", "write_json_atomic", "temp_name"]
 
 
 def temp_name(path: Path) -> Path:
@@ -59,3 +60,21 @@ def write_atomic(path: Path | str, data: bytes | str, encoding: str | None = Non
         else:
             tmp.write_text(data, encoding=encoding)
     return path
+
+
+def write_json_atomic(path: Path | str, obj: Any) -> Path:
+    """``obj`` as indented JSON (NumPy scalars and arrays, paths as plain values), atomically."""
+    path = Path(path)
+    return write_atomic(path, json.dumps(obj, indent=2, sort_keys=False, default=_jsonable) + "\n")
+
+
+def _jsonable(x):
+    import numpy as np
+
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, Path):
+        return str(x)
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
