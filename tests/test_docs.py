@@ -100,7 +100,7 @@ def test_python_api_page_runs(tmp_path, monkeypatch):
 
 def test_scenario_page_describes_every_schema_key():
     from cosim.scenario import schema as scenario
-    from cosim.results.metrics import MetricsConfig
+    from cosim.results.metrics.config import MetricsConfig
 
     text = (DOCS / "scenarios.md").read_text()
     specs = [scenario.Scenario, scenario.SystemSpec, scenario.ComponentSpec, scenario.ExperimentSpec,
@@ -116,6 +116,13 @@ def test_scenario_page_describes_every_schema_key():
         if f"{key}:" not in text and f"`{key}`" not in text:
             missing.append(key)
     assert not missing, f"keys not described in docs/scenarios.md: {missing}"
+
+
+def test_metric_reference_is_up_to_date():
+    from cosim.docgen import metrics_markdown
+
+    assert (DOCS / "metrics.md").read_text() == metrics_markdown(), \
+        "docs/metrics.md is stale: run `python -m cosim.docgen metrics > docs/metrics.md`"
 
 
 def test_parameter_reference_is_up_to_date():

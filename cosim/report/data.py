@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from cosim.errors import InputError
-from cosim.results.metrics import as_columns
+from cosim.results.columns import as_columns
 
 RESULTS = "results.parquet"
 METRICS = "metrics.json"
@@ -151,9 +151,10 @@ def load_run(run_dir: Path | str) -> RunData:
     metrics = _read_json(run_dir / METRICS) if (run_dir / METRICS).is_file() else None
     computed = False
     if metrics is None:
+        from cosim.results.criteria import judge
         from cosim.results.metrics import compute
         try:
-            metrics = compute(columns, scenario or {}, stats or {})
+            metrics = judge(compute(columns, scenario or {}, stats or {}), scenario or {})
             computed = True
         except InputError as exc:
             notes.append(f"metrics could not be computed: {exc}")

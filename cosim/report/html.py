@@ -12,7 +12,8 @@ import jinja2
 import plotly.io as pio
 from plotly.offline import get_plotlyjs
 
-from cosim.results.metrics import METRIC_KEYS, flatten
+from cosim.results.columns import flatten
+from cosim.results.metrics.definitions import METRIC_KEYS, METRICS
 from cosim.atomic import write_atomic
 from cosim.report import plots
 from cosim.report.data import RunData, load_run
@@ -20,67 +21,9 @@ from cosim.report.prediction import panel as prediction_panel
 
 TEMPLATE_DIR = Path(__file__).resolve().parents[1] / "templates"
 
-METRIC_UNITS = {
-    "step_size_s": "s", "sim_time_s": "s", "wall_time_s": "s", "realtime_factor": "1",
-    "force_rms_error_N": "N", "force_abs_error_p95_N": "N", "force_settle_time_s": "s",
-    "force_within_1N_fraction": "1", "tracking_error_max_m": "m", "barrier_margin_min_m": "m",
-    "po_energy_J": "J", "max_contact_force_N": "N",
-    "port_energy_delivered_J": "J", "port_energy_delivered_max_J": "J",
-    "environment_stored_energy_J": "J", "environment_dissipated_J": "J", "passivity_budget_J": "J",
-    "passivity_margin_min_J": "J", "force_below_desired_fraction": "1",
-    "force_error_dominant_frequency_Hz": "Hz", "force_error_oscillation_amplitude_N": "N",
-    "force_error_sign_change_rate_Hz": "1/s",
-}
-METRIC_HELP = {
-    "status": "ok or failed",
-    "master": "master algorithm",
-    "step_size_s": "communication step",
-    "sim_time_s": "simulated time",
-    "wall_time_s": "wall-clock time of the run",
-    "realtime_factor": "simulated s per wall s",
-    "steps": "communication steps",
-    "force_rms_error_N": "RMS of F_e − F_d along the normal, evaluation window",
-    "force_abs_error_p95_N": "95th percentile of |F_e − F_d|, evaluation window",
-    "force_settle_time_s": "per setpoint change: time until |error| ≤ band and stays",
-    "force_within_1N_fraction": "fraction of window samples with |F_e − F_d| ≤ 1 N",
-    "tracking_error_max_m": "max over run and axes of |e₁|",
-    "barrier_margin_min_m": "min over run and axes of γ − |e₁| (< 0: violated)",
-    "po_energy_J": "the observer's view: ∫P_tot dt (eq. 28: commanded velocities, filtered force, planner rate)",
-    "port_energy_delivered_J": "true port energy the probe delivered to the tissue, −∫ξ̇·F_e dt, at the end",
-    "port_energy_delivered_max_J": "its maximum over the run",
-    "environment_stored_energy_J": "tissue's elastic energy at the end",
-    "environment_dissipated_J": "delivered − change of stored: the tissue's dissipation (or field work)",
-    "passivity_budget_J": "S(0): initial kinetic energy + energy-tank budget",
-    "passivity_margin_min_J": "min over t of S(0) − delivered(t) (< 0: not passive)",
-    "passivity_verdict": "passive if the margin never falls below 0",
-    "force_below_desired_fraction": "fraction of contact samples with F_e < F_d",
-    "force_error_dominant_frequency_Hz": "largest spectral peak of F_e − F_d, evaluation window",
-    "force_error_oscillation_amplitude_N": "amplitude of that peak",
-    "force_error_sign_change_rate_Hz": "sign changes of F_e − F_d per s (±0.1 N hysteresis)",
-    "verdict": "the scenario's acceptance criteria: pass, fail or null (none)",
-    "criteria": "each criterion: value, bounds, passed",
-    "max_contact_force_N": "max |F| of the tissue contact force",
-}
-METRIC_UNITS.update({
-    "scan_start_s": "s", "scan_end_s": "s", "scan_force_rms_error_N": "N", "scan_force_max_error_N": "N",
-    "scan_distance_m": "m", "scan_speed_mean_m_s": "m/s", "scan_speed_max_m_s": "m/s",
-    "scan_contact_losses": "1", "scan_contact_loss_time_s": "s", "joint_torque_utilisation_max": "1",
-    "joint_velocity_utilisation_max": "1", "limits_time_saturated_s": "s",
-})
-METRIC_HELP.update({
-    "scan_start_s": "start of the sliding segment (shaded in the plots)",
-    "scan_end_s": "end of the sliding segment",
-    "scan_force_rms_error_N": "RMS of F_e − F_d along the normal while sliding",
-    "scan_force_max_error_N": "max |F_e − F_d| while sliding",
-    "scan_distance_m": "distance slid in contact (tangential tip speed integrated)",
-    "scan_speed_mean_m_s": "mean tangential tip speed in contact while sliding",
-    "scan_speed_max_m_s": "max tangential tip speed in contact while sliding",
-    "scan_contact_losses": "contact losses while sliding",
-    "scan_contact_loss_time_s": "time out of contact while sliding",
-    "joint_torque_utilisation_max": "per joint: max |τ| / τ_max (Panda limits)",
-    "joint_velocity_utilisation_max": "per joint: max |q̇| / q̇_max (Panda limits)",
-    "limits_time_saturated_s": "time with a torque or torque-rate clip in the plant (saturate mode)",
-})
+#: the report's unit and one line for each metric, from their definitions
+METRIC_UNITS = {m.key: m.unit for m in METRICS if m.unit}
+METRIC_HELP = {m.key: m.summary for m in METRICS}
 NOT_RECORDED = "not recorded"
 PROVENANCE_PACKAGES = ("numpy", "scipy", "fmpy", "exudyn", "casadi", "pythonfmu", "control",
                        "pyarrow", "plotly", "jinja2", "pyyaml", "typer")
@@ -231,7 +174,8 @@ def _safety_lines(run: RunData) -> list[str]:
 
 def _window_info(run: RunData) -> str | None:
     """Where the evaluation window of the force metrics starts, in words."""
-    from cosim.results.metrics import first_contact_time, load_config
+    from cosim.results.metrics.config import load_config
+    from cosim.results.metrics.signals import first_contact_time
     try:
         cfg = load_config((run.scenario or {}).get("metrics"))
     except Exception:

@@ -15,7 +15,8 @@ from markupsafe import Markup
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from cosim.results.metrics import DEFAULT_GAMMA_M, MetricsConfig, find_gamma, vector_columns
+from cosim.results.columns import vector_columns
+from cosim.results.metrics.config import DEFAULT_GAMMA_M, MetricsConfig, find_gamma
 from cosim.report.data import RunData
 
 MAX_POINTS = 5000
@@ -67,7 +68,7 @@ def _missing(*names: str) -> Markup:
 
 
 def _cfg(run: RunData) -> MetricsConfig:
-    from cosim.results.metrics import load_config
+    from cosim.results.metrics.config import load_config
     try:
         return load_config((run.scenario or {}).get("metrics"))
     except Exception:
@@ -178,7 +179,7 @@ def probe_path(run: RunData):
     idx = _path_index(len(c["time"]))
     fig.add_trace(go.Scatter(x=c[pos[a]][idx], y=c[pos[b]][idx], mode="lines", name="probe tip",
                              line=dict(color=COLORS[0], width=2)))
-    from cosim.results.metrics import contact_force_magnitude
+    from cosim.results.metrics.signals import contact_force_magnitude
     mag = contact_force_magnitude(c, cfg)
     if mag is not None:
         inc = np.flatnonzero(mag > cfg.contact_threshold_N)
@@ -248,8 +249,8 @@ def passivity(run: RunData):
 
 
 def passivity_margin(run: RunData):
-    """The physical verdict over time: S(0) − E_out(t) at the true port (cosim.results.passivity)."""
-    from cosim.results.passivity import margin_series
+    """The physical verdict over time: S(0) − E_out(t) at the true port (cosim.results.metrics.energy)."""
+    from cosim.results.metrics.energy import margin_series
 
     s = margin_series(run.columns, (run.scenario or {}).get("passivity"))
     if s is None:
@@ -295,7 +296,7 @@ def barrier_margin(run: RunData):
 
 
 def _has_gamma(scenario) -> bool:
-    from cosim.results.metrics import flatten
+    from cosim.results.columns import flatten
     return any("blf.gamma" in k for k in flatten(scenario or {}))
 
 

@@ -2,7 +2,7 @@
 
 Predicted: the ``prediction`` of metrics.json (:mod:`cosim.prediction`), made before the run.
 Observed: the run's oscillation metrics over its evaluation window
-(:mod:`cosim.results.oscillation`) and a verdict on them: the run *oscillates* when the force error's
+(:mod:`cosim.results.metrics.oscillation`) and a verdict on them: the run *oscillates* when the force error's
 spectral amplitude or its sign-change rate exceeds its threshold; else it *does not hold the force*
 when the RMS force error does (an unstable loop that chatters at the surface, barely touching, has
 a large error that neither crosses zero nor rings). The thresholds are the ``max`` of the

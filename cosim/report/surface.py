@@ -19,7 +19,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from cosim.results.metrics import flatten
+from cosim.results.columns import flatten
 
 # defaults of plant.tissue.TissueParams (used when a scenario leaves a geometry parameter out)
 DEFAULTS = {"surface_height": 0.0, "field_radius": 2.0, "field_center": [0.0, 0.0],

@@ -7,7 +7,7 @@ Schema (a list; strict keys, :func:`cosim.typed.load_typed`)::
       - {metric: barrier_margin_min_m, min: 0.0}
       - {metric: passivity_verdict, equals: passive}
 
-``metric`` is any key of :data:`cosim.results.metrics.METRIC_KEYS` (an unknown key is an input
+``metric`` is any key of :data:`cosim.results.metrics.definitions.METRIC_KEYS` (an unknown key is an input
 error naming the file and the key); a criterion has ``min`` and/or ``max`` (numbers, inclusive
 bounds) or ``equals`` (a string or number, compared exactly). A list-valued metric
 (``force_settle_time_s``) passes when every entry passes.
@@ -26,8 +26,9 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 from cosim.errors import InputError
+from cosim.results.metrics.definitions import METRIC_KEYS
 
-__all__ = ["CriterionSpec", "evaluate", "describe", "report_verdict"]
+__all__ = ["CriterionSpec", "evaluate", "judge", "describe", "report_verdict"]
 
 
 @dataclass
@@ -40,7 +41,6 @@ class CriterionSpec:
     why: str = ""                               #: the claim or bound it encodes (shown in the report)
 
     def validate(self, file, key):
-        from cosim.results.metrics import METRIC_KEYS
         if self.metric not in METRIC_KEYS or self.metric in ("verdict", "criteria"):
             raise InputError(f"{file}: {key}.metric: unknown metric {self.metric!r}; known: "
                              f"{', '.join(k for k in METRIC_KEYS if k not in ('verdict', 'criteria'))}")
@@ -94,6 +94,19 @@ def evaluate(metrics: Mapping[str, Any], criteria: Sequence[Any] | None) -> tupl
         rows.append({"metric": c.metric, "value": value, "min": c.min, "max": c.max,
                      "equals": c.equals, "why": c.why, "passed": bool(passed)})
     return ("pass" if all(r["passed"] for r in rows) else "fail"), rows
+
+
+def judge(metrics: dict[str, Any], scenario: Mapping[str, Any] | None) -> dict[str, Any]:
+    """``metrics`` with ``verdict`` and ``criteria`` set by the scenario's ``criteria:`` section
+    (both ``None`` without one); the section is loaded strictly (an unknown metric is an
+    :class:`~cosim.errors.InputError` naming it)."""
+    from cosim.results.metrics import to_json_safe
+    from cosim.typed import load_typed
+
+    section = scenario.get("criteria") if isinstance(scenario, Mapping) else None
+    specs = load_typed(list[CriterionSpec], section or [], "scenario", "criteria")
+    metrics["verdict"], metrics["criteria"] = evaluate(to_json_safe(metrics), specs)
+    return metrics
 
 
 def describe(row: Mapping[str, Any]) -> str:

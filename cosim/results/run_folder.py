@@ -77,8 +77,8 @@ def run_metrics(result: "RunResult", scenario, stats: dict[str, Any], criteria: 
     """metrics.json's content: the master's keys, the failure, the safety events, then the
     derived metrics (a failure to derive them is noted, not raised: the run's results count).
     ``criteria=False`` skips the scenario's acceptance criteria (``verdict`` null)."""
-    from cosim.results import metrics as metrics_mod
-    from cosim.results.metrics import METRIC_KEYS
+    from cosim.results.criteria import judge
+    from cosim.results.metrics import METRIC_KEYS, compute, to_json_safe
 
     metrics: dict[str, Any] = {k: stats[k] for k in _MASTER_KEYS}
     metrics.update({k: None for k in METRIC_KEYS if k not in metrics})
@@ -93,7 +93,7 @@ def run_metrics(result: "RunResult", scenario, stats: dict[str, Any], criteria: 
         sc = scenario.to_dict()
         if not criteria:
             sc.pop("criteria", None)
-        extra = metrics_mod.to_json_safe(metrics_mod.compute(result.data(), sc, stats))
+        extra = to_json_safe(judge(compute(result.data(), sc, stats), sc))
     except InputError:
         raise
     except Exception as exc:  # noqa: BLE001 - derived output must not lose the run's results

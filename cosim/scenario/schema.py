@@ -99,10 +99,10 @@ SECTIONS: dict[str, Any] = {k: dict[str, Any] for k in
 def _register_own() -> None:
     from cosim.master.safety import SafetySpec
     from cosim.results.criteria import CriterionSpec
-    from cosim.results.passivity import PassivitySpec
+    from cosim.results.metrics.energy import PassivitySpec
     SECTIONS["safety"] = SafetySpec
     SECTIONS["criteria"] = list[CriterionSpec]   # acceptance criteria (cosim/results/criteria.py)
-    SECTIONS["passivity"] = PassivitySpec        # port passivity signals (cosim/results/passivity.py)
+    SECTIONS["passivity"] = PassivitySpec        # port passivity signals (cosim/results/metrics/energy.py)
 
 
 def register_section(name: str, tp: Any = dict[str, Any]) -> None:
@@ -286,7 +286,7 @@ def load_scenario(path_or_name: str | Path, overrides: dict[str, Any] | list[str
         if req not in data:
             raise InputError(f"{file}: {req}: missing required key")
     if data.get("metrics") is not None:   # the metrics part validates its own section early
-        from cosim.results.metrics import load_config as metrics_config
+        from cosim.results.metrics.config import load_config as metrics_config
 
         metrics_config(data["metrics"], source=file)
     sc = Scenario(

@@ -8,7 +8,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cosim.results import metrics as M
+from cosim.results import metrics
+from cosim.results.metrics.config import find_gamma
+from cosim.results.metrics.force import setpoint_changes
 from cosim.errors import InputError
 
 FM, FD = "plant.contact.force_normal", "controller.force.desired_normal"
@@ -20,7 +22,7 @@ def grid(t_end=10.0, h=0.01):
 
 
 def test_keys_exactly_design_section_5():
-    assert M.METRIC_KEYS == (
+    assert metrics.METRIC_KEYS == (
         "status", "master", "step_size_s", "sim_time_s", "wall_time_s", "realtime_factor", "steps",
         "force_rms_error_N", "force_abs_error_p95_N", "force_settle_time_s", "force_within_1N_fraction",
         "tracking_error_max_m", "barrier_margin_min_m", "po_energy_J",
@@ -38,9 +40,9 @@ def test_keys_exactly_design_section_5():
 
 def test_all_keys_present_and_null_without_signals():
     t = grid()
-    m = M.compute({"time": t}, {}, {})
-    assert list(m) == list(M.METRIC_KEYS)
-    for k in M.METRIC_KEYS:
+    m = metrics.compute({"time": t}, {}, {})
+    assert list(m) == list(metrics.METRIC_KEYS)
+    for k in metrics.METRIC_KEYS:
         if k not in ("step_size_s", "sim_time_s", "steps"):
             assert m[k] is None, k
     assert m["steps"] == len(t) - 1
@@ -50,13 +52,13 @@ def test_all_keys_present_and_null_without_signals():
 
 
 def test_empty_results_all_keys():
-    m = M.compute({}, None, None)
-    assert list(m) == list(M.METRIC_KEYS) and all(v is None for v in m.values())
+    m = metrics.compute({}, None, None)
+    assert list(m) == list(metrics.METRIC_KEYS) and all(v is None for v in m.values())
 
 
 def test_stats_are_copied_and_realtime_factor_derived():
     t = grid()
-    m = M.compute({"time": t}, {}, {"status": "failed", "master": "jacobi", "step_size_s": 0.01,
+    m = metrics.compute({"time": t}, {}, {"status": "failed", "master": "jacobi", "step_size_s": 0.01,
                                    "sim_time_s": 8.0, "wall_time_s": 2.0, "steps": 800})
     assert (m["status"], m["master"], m["steps"]) == ("failed", "jacobi", 800)
     assert m["realtime_factor"] == pytest.approx(4.0)
@@ -67,7 +69,7 @@ def test_rms_p95_within_on_a_known_error_whole_run():
     t = np.arange(1000) * 0.01
     f_d = np.full(t.size, 5.0)
     err = np.where(np.arange(t.size) < 200, 2.0, 0.0)  # 20 % of the samples at +2 N
-    m = M.compute({"time": t, FM: f_d + err, FD: f_d}, {"metrics": {"evaluation_start": "start"}})
+    m = metrics.compute({"time": t, FM: f_d + err, FD: f_d}, {"metrics": {"evaluation_start": "start"}})
     assert m["force_rms_error_N"] == pytest.approx(math.sqrt(0.2 * 4.0))
     assert m["force_abs_error_p95_N"] == pytest.approx(2.0)
     assert m["force_within_1N_fraction"] == pytest.approx(0.8)
@@ -79,13 +81,13 @@ def test_window_starts_settle_after_contact():
     f_d = np.full(t.size, 4.0)
     f_e = np.where(t >= 2.0, 4.5, 0.0)
     f_e[(t >= 2.0) & (t < 3.0)] = 20.0  # contact transient, before the window (2 s + 1 s)
-    m = M.compute({"time": t, FM: f_e, FD: f_d}, {})
+    m = metrics.compute({"time": t, FM: f_e, FD: f_d}, {})
     assert m["force_rms_error_N"] == pytest.approx(0.5)
     assert m["force_abs_error_p95_N"] == pytest.approx(0.5)
     assert m["force_within_1N_fraction"] == 1.0
     assert m["max_contact_force_N"] == pytest.approx(20.0)  # abs(force_normal) without the vector
     # a different delay moves the window into the transient
-    m2 = M.compute({"time": t, FM: f_e, FD: f_d}, {"metrics": {"settle_after_contact_s": 0.5}})
+    m2 = metrics.compute({"time": t, FM: f_e, FD: f_d}, {"metrics": {"settle_after_contact_s": 0.5}})
     assert m2["force_within_1N_fraction"] == pytest.approx(1 - 50 / 751, abs=1e-9)
 
 
@@ -93,13 +95,13 @@ def test_absolute_evaluation_start():
     t = grid(10.0, 0.01)
     f_d = np.full(t.size, 4.0)
     f_e = np.where(t < 5.0, 0.0, 4.0 + 0.25)
-    m = M.compute({"time": t, FM: f_e, FD: f_d}, {"metrics": {"evaluation_start": 5.0}})
+    m = metrics.compute({"time": t, FM: f_e, FD: f_d}, {"metrics": {"evaluation_start": 5.0}})
     assert m["force_rms_error_N"] == pytest.approx(0.25)
 
 
 def test_no_contact_gives_null_force_window_metrics():
     t = grid()
-    m = M.compute({"time": t, FM: np.zeros(t.size), FD: np.full(t.size, 3.0)}, {})
+    m = metrics.compute({"time": t, FM: np.zeros(t.size), FD: np.full(t.size, 3.0)}, {})
     assert m["force_rms_error_N"] is None and m["force_within_1N_fraction"] is None
     assert m["force_settle_time_s"] == []
     assert m["max_contact_force_N"] == 0.0
@@ -114,7 +116,7 @@ def test_settle_times_exponential_and_never():
     err[s1] = -4.0 * np.exp(-(t[s1] - 5.0) / tau)  # back within 1 N after tau*ln 4
     err[t >= 15.0] = -3.0                           # never settles
     f_e = np.where(t >= 0.5, f_d + err, 0.0)
-    m = M.compute({"time": t, FM: f_e, FD: f_d}, {})
+    m = metrics.compute({"time": t, FM: f_e, FD: f_d}, {})
     st1, st2 = m["force_settle_time_s"]
     assert st1 == pytest.approx(tau * math.log(4.0), abs=h)
     assert st2 is None
@@ -125,18 +127,18 @@ def test_settle_time_zero_when_the_error_stays_in_band_and_reentry_counts():
     f_d = np.where(t < 5.0, 2.0, 4.0)
     err = np.zeros(t.size)
     err[(t > 6.0) & (t < 7.0)] = 1.5  # leaves the band 1 s after the change, back at t = 7.0
-    m = M.compute({"time": t, FM: f_d + err, FD: f_d}, {})
+    m = metrics.compute({"time": t, FM: f_d + err, FD: f_d}, {})
     (s,) = m["force_settle_time_s"]
     assert s == pytest.approx(2.0)
-    m = M.compute({"time": t, FM: f_d + 0.2, FD: f_d}, {})
+    m = metrics.compute({"time": t, FM: f_d + 0.2, FD: f_d}, {})
     assert m["force_settle_time_s"] == [0.0]
 
 
 def test_ramped_setpoint_change_counts_once():
     t = np.arange(0, 10.0001, 0.01)
     f_d = np.clip((t - 2.0) * 10.0, 0.0, 5.0) + 3.0  # 0.1 N per sample for 0.5 s: one change
-    assert M.setpoint_changes(t, f_d, 0.05) == [201]
-    assert M.setpoint_changes(t, f_d, 0.15) == []
+    assert setpoint_changes(t, f_d, 0.05) == [201]
+    assert setpoint_changes(t, f_d, 0.15) == []
 
 
 def test_margin_column_and_e1_fallback_with_scenario_gamma():
@@ -144,19 +146,19 @@ def test_margin_column_and_e1_fallback_with_scenario_gamma():
     e1 = {f"controller.blf.e1[{i + 1}]": np.full(t.size, v) for i, v in enumerate((0.03, -0.01, 0.045))}
     e1["controller.blf.e1[2]"][3] = -0.02
     sc = {"system": {"components": {"controller": {"parameters": {"blf.gamma[1]": 0.1}}}}}
-    m = M.compute({"time": t, **e1}, sc)
+    m = metrics.compute({"time": t, **e1}, sc)
     assert m["tracking_error_max_m"] == pytest.approx(0.045)
     assert m["barrier_margin_min_m"] == pytest.approx(0.05 - 0.045)
-    m = M.compute({"time": t, **e1}, {"controller": {"blf.gamma": [0.1, 0.1, 0.2]}})
+    m = metrics.compute({"time": t, **e1}, {"controller": {"blf.gamma": [0.1, 0.1, 0.2]}})
     assert m["barrier_margin_min_m"] == pytest.approx(0.07)  # 0.1 - 0.03
-    m = M.compute({"time": t, **e1, "controller.blf.margin": np.linspace(0.04, -0.01, t.size)}, sc)
+    m = metrics.compute({"time": t, **e1, "controller.blf.margin": np.linspace(0.04, -0.01, t.size)}, sc)
     assert m["barrier_margin_min_m"] == pytest.approx(-0.01)
 
 
 def test_find_gamma_defaults_and_list():
-    assert M.find_gamma({}) == [0.05, 0.05, 0.05]
-    assert M.find_gamma({"a": {"blf.gamma": 0.2}}) == [0.2, 0.2, 0.2]
-    assert M.find_gamma({"p": {"blf.gamma[3]": 0.07}}) == [0.05, 0.05, 0.07]
+    assert find_gamma({}) == [0.05, 0.05, 0.05]
+    assert find_gamma({"a": {"blf.gamma": 0.2}}) == [0.2, 0.2, 0.2]
+    assert find_gamma({"p": {"blf.gamma[3]": 0.07}}) == [0.05, 0.05, 0.07]
 
 
 def test_force_below_desired_fraction_over_contact_phase_and_po_energy():
@@ -169,23 +171,23 @@ def test_force_below_desired_fraction_over_contact_phase_and_po_energy():
     fd = np.full(t.size, 5.0)
     fe[:500] = 0.0                               # free space: not counted
     fe[500:650] = 4.0                            # 150 of 500 contact samples below F_d
-    m = M.compute({"time": t, "controller.po.power": p, "plant.contact.force_normal": fe,
+    m = metrics.compute({"time": t, "controller.po.power": p, "plant.contact.force_normal": fe,
                    "controller.force.desired_normal": fd, **force}, {})
     assert m["force_below_desired_fraction"] == pytest.approx(0.3)
     assert m["max_contact_force_N"] == pytest.approx(5.0)
     # energy: trapezoid of P_tot without an energy column ...
-    m = M.compute({"time": t, "controller.po.power": np.full(t.size, 2.0)}, {})
+    m = metrics.compute({"time": t, "controller.po.power": np.full(t.size, 2.0)}, {})
     assert m["po_energy_J"] == pytest.approx(2.0 * 9.99)
     assert m["force_below_desired_fraction"] is None  # no force signals
     # ... or the last value of the energy column
-    m = M.compute({"time": t, "controller.po.power": p, "controller.po.energy": np.linspace(0, -3, t.size)}, {})
+    m = metrics.compute({"time": t, "controller.po.power": p, "controller.po.energy": np.linspace(0, -3, t.size)}, {})
     assert m["po_energy_J"] == pytest.approx(-3.0)
 
 
 def test_custom_signal_names():
     t = grid()
     data = {"time": t, "x.fe": np.full(t.size, 6.0), "x.fd": np.full(t.size, 5.0)}
-    m = M.compute(data, {"metrics": {"force_measured": "x.fe", "force_desired": "x.fd",
+    m = metrics.compute(data, {"metrics": {"force_measured": "x.fe", "force_desired": "x.fd",
                                      "evaluation_start": "start"}})
     assert m["force_rms_error_N"] == pytest.approx(1.0)
     assert m["max_contact_force_N"] == pytest.approx(6.0)
@@ -196,7 +198,7 @@ def test_pyarrow_table_equals_dict():
     f_d = np.where(t < 5, 3.0, 7.0)
     f_e = np.where(t > 1, f_d + 0.3 * np.sin(t), 0.0)
     d = {"time": t, FM: f_e, FD: f_d}
-    assert M.compute(pa.table(d), {}) == M.compute(d, {})
+    assert metrics.compute(pa.table(d), {}) == metrics.compute(d, {})
 
 
 def test_scenario_object_with_to_dict():
@@ -204,7 +206,7 @@ def test_scenario_object_with_to_dict():
         def to_dict(self):
             return {"metrics": {"evaluation_start": "start"}}
     t = grid()
-    m = M.compute({"time": t, FM: np.full(t.size, 2.0), FD: np.zeros(t.size)}, Sc())
+    m = metrics.compute({"time": t, FM: np.full(t.size, 2.0), FD: np.zeros(t.size)}, Sc())
     assert m["force_rms_error_N"] == pytest.approx(2.0)
 
 
@@ -217,20 +219,20 @@ def test_scenario_object_with_to_dict():
 ])
 def test_loader_is_strict(section, word):
     with pytest.raises(InputError, match=word.replace(".", r"\.")) as exc:
-        M.load_config(section, "scenarios/x.yaml")
+        metrics.load_config(section, "scenarios/x.yaml")
     assert "scenarios/x.yaml" in str(exc.value)
     with pytest.raises(InputError):
-        M.compute({"time": grid()}, {"metrics": section})
+        metrics.compute({"time": grid()}, {"metrics": section})
 
 
 def test_loader_accepts_known_keys():
-    cfg = M.load_config({"settle_band_N": 0.5, "evaluation_start": 2, "e1_prefix": "c.e"})
+    cfg = metrics.load_config({"settle_band_N": 0.5, "evaluation_start": 2, "e1_prefix": "c.e"})
     assert cfg.settle_band_N == 0.5 and cfg.evaluation_start == 2.0 and cfg.e1_prefix == "c.e"
-    assert M.load_config(None) == M.MetricsConfig()
+    assert metrics.load_config(None) == metrics.MetricsConfig()
 
 
 def test_to_json_safe():
-    out = M.to_json_safe({"a": float("nan"), "b": [1.0, float("inf")], "c": np.float64(2.0)})
+    out = metrics.to_json_safe({"a": float("nan"), "b": [1.0, float("inf")], "c": np.float64(2.0)})
     assert out == {"a": None, "b": [1.0, None], "c": 2.0}
 
 
@@ -241,9 +243,35 @@ def test_properties(errs, f_d0):
     e = np.asarray(errs)
     t = np.arange(e.size) * 0.01
     f_d = np.full(e.size, f_d0)
-    m = M.compute({"time": t, FM: f_d + e, FD: f_d}, {"metrics": {"evaluation_start": "start"}})
-    assert list(m) == list(M.METRIC_KEYS)
+    m = metrics.compute({"time": t, FM: f_d + e, FD: f_d}, {"metrics": {"evaluation_start": "start"}})
+    assert list(m) == list(metrics.METRIC_KEYS)
     assert 0.0 <= m["force_within_1N_fraction"] <= 1.0
     assert m["force_rms_error_N"] >= 0
     assert m["force_abs_error_p95_N"] <= np.max(np.abs(e)) + 1e-9
     assert m["force_rms_error_N"] <= np.max(np.abs(e)) + 1e-9
+
+
+def test_each_family_computes_exactly_the_keys_it_defines():
+    """A full synthetic run fills every key; each family module fills the keys its definitions
+    name and no other (so a metric is added in its definition and its family, nowhere else)."""
+    import importlib
+
+    from cosim.results.metrics.config import MetricsConfig
+    from cosim.results.metrics.definitions import FAMILIES, METRICS
+    from cosim.results.metrics.signals import RunSignals
+
+    t = np.linspace(0.0, 4.0, 4001)
+    fd = np.where(t > 1.0, 5.0, 0.0)
+    cols = {"time": t, FM: fd + 0.1 * np.sin(40 * t), FD: fd,
+            "controller.blf.e1[1]": 0.01 * np.sin(t), "controller.po.power": np.cos(t),
+            "plant.contact.port_energy": -0.1 * t, "plant.contact.stored_energy": 0.01 * t,
+            "controller.scan.sliding": (t > 2.0).astype(float), "plant.limits.time_saturated": 0 * t,
+            **{f"plant.contact.force[{i}]": (fd if i == 3 else 0 * t) for i in (1, 2, 3)},
+            **{f"plant.probe.velocity[{i}]": (0.02 + 0 * t if i == 1 else 0 * t) for i in (1, 2, 3)},
+            **{f"plant.limits.tau_utilisation[{j}]": 0.1 * j + 0 * t for j in range(1, 8)},
+            **{f"plant.limits.qd_utilisation[{j}]": 0.05 * j + 0 * t for j in range(1, 8)}}
+    signals = RunSignals.of(cols, MetricsConfig(), {}, {"status": "ok"})
+    for family in FAMILIES[:-1]:
+        got = set(importlib.import_module(f"cosim.results.metrics.{family}").compute(signals))
+        want = {m.key for m in METRICS if m.family == family}
+        assert got == want, family

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from cosim.master import run_scenario
-from cosim.results import oscillation as O
+from cosim.results.metrics.oscillation import SIGN_HYSTERESIS_N, oscillation_of, sign_changes
 
 CTRL = "components.controller.parameters."
 
@@ -15,16 +15,16 @@ CTRL = "components.controller.parameters."
 def test_spectral_peak_and_sign_changes_of_a_sine():
     t = np.arange(0, 4.0, 0.001)
     e = 0.8 * np.sin(2 * np.pi * 12.5 * t) + 0.02 * np.cos(2 * np.pi * 200 * t)
-    m = O.compute(t, e)
+    m = oscillation_of(t, e)
     assert m["force_error_dominant_frequency_Hz"] == pytest.approx(12.5, abs=0.3)
     assert m["force_error_oscillation_amplitude_N"] == pytest.approx(0.8, rel=0.05)
     assert m["force_error_sign_change_rate_Hz"] == pytest.approx(25.0, rel=0.02)
     # noise within the hysteresis does not count as sign changes
     rng = np.random.default_rng(0)
-    quiet = O.compute(t, 0.02 * rng.standard_normal(t.size))     # 5 sigma inside the hysteresis
+    quiet = oscillation_of(t, 0.02 * rng.standard_normal(t.size))     # 5 sigma inside the hysteresis
     assert quiet["force_error_sign_change_rate_Hz"] == 0.0
     assert quiet["force_error_oscillation_amplitude_N"] < 0.01
-    assert O.compute(t[:4], e[:4])["force_error_dominant_frequency_Hz"] is None
+    assert oscillation_of(t[:4], e[:4])["force_error_dominant_frequency_Hz"] is None
 
 
 @pytest.fixture(scope="module")

@@ -9,8 +9,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from cosim.master import run_scenario
-from cosim.results import passivity as P
-from cosim.results.metrics import as_columns
+from cosim.results.metrics import energy
+from cosim.results.columns import as_columns
 
 DAMPING = """name: damping-probe
 description: probe on a flat Hunt-Crossley patch, commanded by a viscous velocity gain
@@ -81,8 +81,8 @@ def test_negative_damping_is_not_passive_and_damping_is(tmp_path):
     assert passive["passivity_verdict"] == "passive"
     assert passive["port_energy_delivered_J"] == pytest.approx(0.0376, rel=0.05)
     # the plant's integrated port energy equals the trapezoid of the recorded true signals
-    s_plant = P.margin_series(cols, {"tank_J": 1.0})
-    s_rec = P.margin_series({k: v for k, v in cols.items() if k != "plant.contact.port_energy"},
+    s_plant = energy.margin_series(cols, {"tank_J": 1.0})
+    s_rec = energy.margin_series({k: v for k, v in cols.items() if k != "plant.contact.port_energy"},
                             {"tank_J": 1.0})
     assert np.allclose(s_plant["delivered"], s_rec["delivered"], atol=1e-9)
     assert s_plant["margin"][-1] == pytest.approx(1.0 - s_plant["delivered"][-1])
@@ -100,7 +100,7 @@ def test_margin_series_budget_from_tank_column_and_initial_storage():
     t = np.arange(5) * 0.1
     cols = {"time": t, "plant.contact.port_energy": np.array([0.0, -0.2, -0.6, -1.1, -1.0]),
             "controller.tank.energy": np.array([0.8, 0.7, 0.6, 0.5, 0.4])}
-    s = P.margin_series(cols, {"initial_storage_J": 0.25})
+    s = energy.margin_series(cols, {"initial_storage_J": 0.25})
     assert s["budget"] == pytest.approx(1.05)                   # kinetic + first tank value
     assert np.allclose(s["margin"], [1.05, 0.85, 0.45, -0.05, 0.05])
-    assert P.margin_series({"time": t}) is None                 # no port signals
+    assert energy.margin_series({"time": t}) is None                 # no port signals

@@ -1,4 +1,4 @@
-"""Scan metrics (cosim.results.scan) on a synthetic run folder whose numbers are known, the report's
+"""Scan metrics (cosim.results.metrics.scan) on a synthetic run folder whose numbers are known, the report's
 mark of the sliding segment, and ``null`` where they do not apply."""
 import json
 
@@ -8,7 +8,7 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from cosim.results import metrics as M
+from cosim.results import metrics
 from tests.support.synthetic import make_run
 
 H = 1e-3
@@ -46,7 +46,7 @@ def _scan_folder(path):
 
 def test_scan_metrics_have_the_known_numbers(tmp_path):
     d = _scan_folder(tmp_path / "run")
-    m = M.compute(pq.read_table(d / "results.parquet"), yaml.safe_load((d / "resolved.yaml").read_text()))
+    m = metrics.compute(pq.read_table(d / "results.parquet"), yaml.safe_load((d / "resolved.yaml").read_text()))
     assert m["scan_start_s"] == pytest.approx(2.0) and m["scan_end_s"] == pytest.approx(7.999)
     # 6000 samples: 1000 at +0.3 N, 200 at -5 N, the rest 0
     assert m["scan_force_rms_error_N"] == pytest.approx(np.sqrt((1000 * 0.09 + 200 * 25.0) / 6000))
@@ -66,12 +66,12 @@ def test_scan_metrics_are_null_without_a_sliding_segment(tmp_path):
     tab = pq.read_table(d / "results.parquet")
     cols = {n: tab.column(n).to_numpy() for n in tab.column_names}
     cols["controller.scan.sliding"] = np.zeros_like(cols["time"])      # never sliding
-    m = M.compute(cols)
-    assert all(m[k] is None for k in M.METRIC_KEYS if k.startswith("scan_"))
+    m = metrics.compute(cols)
+    assert all(m[k] is None for k in metrics.METRIC_KEYS if k.startswith("scan_"))
     del cols["controller.scan.sliding"]                                 # no signal at all
     del cols["plant.limits.time_saturated"]
-    m = M.compute(cols)
-    assert all(m[k] is None for k in M.METRIC_KEYS if k.startswith("scan_"))
+    m = metrics.compute(cols)
+    assert all(m[k] is None for k in metrics.METRIC_KEYS if k.startswith("scan_"))
     assert m["limits_time_saturated_s"] is None
     assert m["joint_torque_utilisation_max"] is not None
 
@@ -80,7 +80,7 @@ def test_report_marks_the_sliding_segment(tmp_path):
     from cosim.report import write_report as build_report
 
     d = _scan_folder(tmp_path / "run")
-    m = M.to_json_safe(M.compute(pq.read_table(d / "results.parquet")))
+    m = metrics.to_json_safe(metrics.compute(pq.read_table(d / "results.parquet")))
     (d / "metrics.json").write_text(json.dumps(m))
     mark = '"text":"sliding segment","x":2.0'                 # the shaded band's label in the plots
     assert build_report(d).read_text().count(mark) == 2       # force and force-error plots

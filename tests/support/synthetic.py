@@ -44,6 +44,7 @@ def make_run(run_dir: Path | str, *, duration_s: float = 20.0, h: float = 1e-3,
     import yaml
 
     from cosim.results import metrics as M
+    from cosim.results.criteria import judge
 
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -136,6 +137,6 @@ def make_run(run_dir: Path | str, *, duration_s: float = 20.0, h: float = 1e-3,
         (run_dir / "surface.json").write_text(json.dumps({"x": xs.tolist(), "z": surface_z(xs).tolist()}))
     if write_metrics:
         data = {k: v[0] for k, v in cols.items()}
-        met = M.to_json_safe(M.compute(data, scenario, stats))
+        met = M.to_json_safe(judge(M.compute(data, scenario, stats), scenario))
         (run_dir / "metrics.json").write_text(json.dumps(met, indent=2))
     return run_dir

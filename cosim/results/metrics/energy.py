@@ -1,4 +1,5 @@
-"""Physical passivity at the probe–tissue port, from the plant's true signals (docs/design.md,
+"""Energy: the controller's passivity observer, and physical passivity at the probe–tissue port
+from the plant's true signals (docs/design.md,
 Passivity observer and physical passivity).
 
 Port and sign
@@ -39,13 +40,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["PassivitySpec", "PASSIVITY_KEYS", "margin_series", "compute"]
+from cosim.results.columns import vector_columns
+from cosim.results.metrics.signals import RunSignals
 
-PASSIVITY_KEYS: tuple[str, ...] = (
-    "port_energy_delivered_J", "port_energy_delivered_max_J", "environment_stored_energy_J",
-    "environment_dissipated_J", "passivity_budget_J", "passivity_margin_min_J",
-    "passivity_verdict", "force_below_desired_fraction",
-)
+__all__ = ["PassivitySpec", "margin_series", "compute"]
 
 
 @dataclass
@@ -78,7 +76,6 @@ def _spec(section: Any) -> PassivitySpec:
 
 
 def _vector(cols, prefix):
-    from cosim.results.metrics import vector_columns
     names = vector_columns(cols, prefix)
     return np.column_stack([np.nan_to_num(cols[c]) for c in names]) if names else None
 
@@ -113,25 +110,35 @@ def margin_series(cols: Mapping[str, np.ndarray], section: Any = None) -> dict[s
             "stored": stored, "tolerance": spec.tolerance_J}
 
 
-def compute(cols: Mapping[str, np.ndarray], scenario: Mapping[str, Any], cfg, t_contact) -> dict[str, Any]:
-    """The :data:`PASSIVITY_KEYS` of a run (``None`` where the signals are absent).
+def compute(run: RunSignals) -> dict[str, Any]:
+    """The passivity observer's energy (``po_energy_J``: the last value of the ``po_energy`` column,
+    else the trapezoidal integral of ``po_power``), the port's passivity keys (``None`` where the
+    signals are absent) and ``force_below_desired_fraction``: the fraction of contact-phase samples
+    (from first contact to the end) with ``F_e < F_d`` along the normal. Near equilibrium the
+    observer's ``P_tot`` is about ``-K_r F_d e_f``, so this is also where the observer reads
+    "non-passive"."""
+    m: dict[str, Any] = _port(run)
+    cols, cfg, time = run.cols, run.cfg, run.time
+    if cfg.po_energy in cols:
+        en = cols[cfg.po_energy][np.isfinite(cols[cfg.po_energy])]
+        m["po_energy_J"] = float(en[-1]) if en.size else None
+    elif cfg.po_power in cols and time.size > 1:
+        p = np.nan_to_num(cols[cfg.po_power])
+        m["po_energy_J"] = float(np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(time)))
+    return m
 
-    ``force_below_desired_fraction`` is the fraction of contact-phase samples (from first contact
-    ``t_contact`` to the end) with ``F_e < F_d`` along the normal: near equilibrium the observer's
-    ``P_tot`` is about ``-K_r F_d e_f``, so this is also where the observer reads "non-passive".
-    """
-    m: dict[str, Any] = {k: None for k in PASSIVITY_KEYS}
-    time = cols.get("time")
-    if time is None or time.size == 0:
-        return m
-    if cfg.force_measured in cols and cfg.force_desired in cols:
-        e = cols[cfg.force_measured] - cols[cfg.force_desired]
+
+def _port(run: RunSignals) -> dict[str, Any]:
+    m: dict[str, Any] = {}
+    cols, time = run.cols, run.time
+    if run.force_error is not None:
+        e = run.force_error
         phase = np.isfinite(e)
-        if t_contact is not None:
-            phase &= time >= t_contact
+        if run.t_contact is not None:
+            phase &= time >= run.t_contact
         if phase.any():
             m["force_below_desired_fraction"] = float(np.mean(e[phase] < 0.0))
-    s = margin_series(cols, scenario.get("passivity"))
+    s = margin_series(cols, run.scenario.get("passivity"))
     if s is None:
         return m
     d = s["delivered"]

@@ -17,11 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["OSCILLATION_KEYS", "SIGN_HYSTERESIS_N", "compute", "sign_changes"]
+from cosim.results.metrics.signals import RunSignals
 
-OSCILLATION_KEYS: tuple[str, ...] = ("force_error_dominant_frequency_Hz",
-                                     "force_error_oscillation_amplitude_N",
-                                     "force_error_sign_change_rate_Hz")
+__all__ = ["SIGN_HYSTERESIS_N", "compute", "oscillation_of", "sign_changes"]
 
 #: N: the error must cross from below -h to above +h (or back) to count as a sign change
 SIGN_HYSTERESIS_N = 0.1
@@ -40,9 +38,19 @@ def sign_changes(e: np.ndarray, h: float = SIGN_HYSTERESIS_N) -> int:
     return n
 
 
-def compute(time: np.ndarray, e: np.ndarray) -> dict[str, float | None]:
-    """The :data:`OSCILLATION_KEYS` of the window samples ``time`` (s, uniform) and ``e`` (N)."""
-    m: dict[str, float | None] = {k: None for k in OSCILLATION_KEYS}
+def compute(run: RunSignals) -> dict[str, float | None]:
+    """The oscillation metrics over the run's evaluation window (none without one)."""
+    if run.window is None:
+        return {}
+    return oscillation_of(run.time[run.window], run.force_error[run.window])
+
+
+def oscillation_of(time: np.ndarray, e: np.ndarray) -> dict[str, float | None]:
+    """The oscillation metrics of the samples ``time`` (s, uniform) and ``e`` (N); ``None`` where
+    there are too few samples."""
+    m: dict[str, float | None] = {"force_error_dominant_frequency_Hz": None,
+                                  "force_error_oscillation_amplitude_N": None,
+                                  "force_error_sign_change_rate_Hz": None}
     ok = np.isfinite(e)
     time, e = time[ok], e[ok]
     if time.size < 8:

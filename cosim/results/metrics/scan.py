@@ -1,5 +1,4 @@
-"""Scan and actuator-limit metrics of a run (keys appended to ``METRIC_KEYS``; ``None`` where they do
-not apply), computed from the results table only.
+"""The sliding segment of a scan (``None`` where it does not apply), from the results table only.
 
 Sliding segment: the samples where the ``sliding_signal`` column (default
 ``controller.scan.sliding``, 1 while the planner is scanning) is above 0.5; ``scan_start_s`` and
@@ -15,50 +14,25 @@ Sliding segment: the samples where the ``sliding_signal`` column (default
   ``|v - (v . n) n|`` with ``n`` the ``contact_normal_prefix`` columns (the whole speed without
   them); ``scan_speed_mean_m_s`` / ``scan_speed_max_m_s`` over the in-contact samples,
   ``scan_distance_m`` its integral over them (rectangle rule on the uniform grid, m).
-
-Actuator limits (columns ``<utilisation prefix>[j]``, j = 1..7; ``None`` without them):
-``joint_torque_utilisation_max`` and ``joint_velocity_utilisation_max`` are per-joint lists of the
-maximum over the run, ``limits_time_saturated_s`` the last value of ``limits_time_saturated``
-(s).
 """
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
-__all__ = ["SCAN_KEYS", "compute_scan"]
+from cosim.results.columns import vector
+from cosim.results.metrics.signals import RunSignals
 
-SCAN_KEYS: tuple[str, ...] = (
-    "scan_start_s", "scan_end_s", "scan_force_rms_error_N", "scan_force_max_error_N",
-    "scan_distance_m", "scan_speed_mean_m_s", "scan_speed_max_m_s", "scan_contact_losses",
-    "scan_contact_loss_time_s", "joint_torque_utilisation_max", "joint_velocity_utilisation_max",
-    "limits_time_saturated_s",
-)
+__all__ = ["compute"]
 
 
-def _vec(cols, prefix, n):
-    names = [f"{prefix}[{i}]" for i in range(1, n + 1)]
-    if not all(c in cols for c in names):
-        return None
-    return np.column_stack([np.asarray(cols[c], dtype=float) for c in names])
-
-
-def compute_scan(cols: Mapping[str, np.ndarray], cfg: Any, contact_mag: np.ndarray | None) -> dict:
-    """The :data:`SCAN_KEYS` metrics (see the module docstring); ``cfg`` is the run's
-    :class:`cosim.results.metrics.MetricsConfig`, ``contact_mag`` the contact force magnitude (N)."""
-    m: dict[str, Any] = {k: None for k in SCAN_KEYS}
+def compute(run: RunSignals) -> dict[str, Any]:
+    """The scan metrics (see the module docstring)."""
+    m: dict[str, Any] = {}
+    cols, cfg, contact_mag = run.cols, run.cfg, run.contact_magnitude
     time = np.asarray(cols["time"], dtype=float)
     h = float(np.median(np.diff(time))) if time.size > 1 else 0.0
-
-    for key, prefix in (("joint_torque_utilisation_max", cfg.torque_utilisation_prefix),
-                        ("joint_velocity_utilisation_max", cfg.velocity_utilisation_prefix)):
-        u = _vec(cols, prefix, 7)
-        if u is not None and u.size:
-            m[key] = [float(x) for x in np.nanmax(u, axis=0)]
-    if cfg.time_saturated in cols and len(cols[cfg.time_saturated]):
-        m["limits_time_saturated_s"] = float(cols[cfg.time_saturated][-1])
-
     sl = cols.get(cfg.sliding_signal)
     if sl is None:
         return m
@@ -78,10 +52,10 @@ def compute_scan(cols: Mapping[str, np.ndarray], cfg: Any, contact_mag: np.ndarr
         m["scan_contact_loss_time_s"] = float(np.count_nonzero(~inc) * h)
     else:
         inc = np.ones(int(seg.sum()), bool)
-    v = _vec(cols, cfg.velocity_prefix, 3)
+    v = vector(cols, cfg.velocity_prefix, 3)
     if v is not None:
         v = v[seg]
-        n = _vec(cols, cfg.contact_normal_prefix, 3)
+        n = vector(cols, cfg.contact_normal_prefix, 3)
         if n is not None:
             n = n[seg]
             v = v - np.sum(v * n, axis=1, keepdims=True) * n
