@@ -157,7 +157,7 @@ def study() -> None:
     """Convergence, energy residual and adaptive-vs-fixed numbers on the two-mass oscillator."""
     import numpy as np
 
-    from cosim.master import run_scenario
+    from cosim.runs import run_scenario
 
     two_mass_exact = _demoblocks().two_mass_exact
 

@@ -106,7 +106,7 @@ class Run:
 
     def save(self, folder: Path | str, report: bool = True) -> Path:
         """Write the run folder (as ``cosim run --out folder`` does) and return its path."""
-        from cosim.results.run_folder import write_run
+        from cosim.runs.folder import write_run
 
         if self._result is None:
             raise InputError("Run.save: only a run made by cosim.run can be saved; this one was loaded")
@@ -161,8 +161,8 @@ def run(scenario: str | Path, set: Mapping[str, Any] | Sequence[str] | None = No
     ``check`` a failed run raises
     :class:`RunFailed` and a failed verdict :class:`CriteriaFailed`; without, the run is returned.
     """
-    from cosim.master import run_scenario
-    from cosim.results.run_folder import run_metrics
+    from cosim.runs.folder import run_metrics
+    from cosim.runs.scenario import run_scenario
 
     if use is not None and use not in ("fmu", "block"):
         raise InputError(f"use: expected fmu or block, got {use!r}")
@@ -239,13 +239,13 @@ def sweep(scenario: str | Path, grid: Mapping[str, Sequence[Any]] | Sequence[str
     import pandas as pd
     import pyarrow.parquet as pq
 
-    from cosim import sweeps as S
+    from cosim.sweeps import run_sweep
 
     specs = list(grid) if not isinstance(grid, Mapping) else \
         [f"{k}=" + ",".join(str(v) for v in vals) for k, vals in grid.items()]
     with tempfile.TemporaryDirectory(prefix="cosim_sweep_") as tmp:
         folder = Path(out) if out is not None else Path(tmp)
-        S.run_sweep(str(scenario), specs, out=folder, samples=samples, seed=seed, workers=workers,
+        run_sweep(str(scenario), specs, out=folder, samples=samples, seed=seed, workers=workers,
                     stop_time=stop_time, sets=list(set), html=out is not None)
         return pq.read_table(folder / "sweep.parquet").to_pandas()
 

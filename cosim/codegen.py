@@ -141,40 +141,40 @@ class FastFunction:
         return self._f
 
     def _bind(self, so: str, name: str) -> None:
-        import ctypes as C
+        import ctypes
 
-        lib = C.CDLL(so)
+        lib = ctypes.CDLL(so)
         fn = getattr(lib, name)
         work = getattr(lib, f"{name}_work")
-        ll = C.c_longlong
+        ll = ctypes.c_longlong
         sz = [ll(0) for _ in range(4)]
-        if work(*[C.byref(s) for s in sz]) != 0:
+        if work(*[ctypes.byref(s) for s in sz]) != 0:
             raise OSError("work query failed")
         sz_arg, sz_res, sz_iw, sz_w = (max(int(s.value), 1) for s in sz)
         for what, buf in (("in", self.x), ("out", self.y)):     # a dense column of the buffer's size
             spf = getattr(lib, f"{name}_sparsity_{what}")
-            spf.restype = C.POINTER(ll)
+            spf.restype = ctypes.POINTER(ll)
             spf.argtypes = [ll]
             sp = spf(0)
             if (sp[0], sp[1]) != (buf.size, 1):
                 raise OSError(f"{so}: {what}put sparsity {sp[0]}x{sp[1]}, expected {buf.size}x1")
-        dp = C.POINTER(C.c_double)
+        dp = ctypes.POINTER(ctypes.c_double)
         self._arg = (dp * sz_arg)()
         self._res = (dp * sz_res)()
         self._arg[0] = self.x.ctypes.data_as(dp)
         self._res[0] = self.y.ctypes.data_as(dp)
         self._iw = (ll * sz_iw)()
-        self._w = (C.c_double * sz_w)()
-        fn.restype = C.c_int
-        fn.argtypes = [C.c_void_p, C.c_void_p, C.c_void_p, C.c_void_p, C.c_int]
+        self._w = (ctypes.c_double * sz_w)()
+        fn.restype = ctypes.c_int
+        fn.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
         self._lib, self._fn = lib, fn
-        a, r, iw, w = (C.addressof(self._arg), C.addressof(self._res), C.addressof(self._iw),
-                       C.addressof(self._w))
+        a, r, iw, w = (ctypes.addressof(self._arg), ctypes.addressof(self._res),
+                       ctypes.addressof(self._iw), ctypes.addressof(self._w))
         self._call = lambda: fn(a, r, iw, w, 0)
         native = _law_call_module()
         if native is not None:   # the same law and buffers, called from C instead of ctypes
             # the bound calls hold self, the buffers' owner: a kept ``fill_call`` keeps them alive
-            law = C.cast(fn, C.c_void_p).value
+            law = ctypes.cast(fn, ctypes.c_void_p).value
             self._call = functools.partial(native.call, self, law, a, r, iw, w)
             buffers = (self, law, a, r, iw, w, self.x.ctypes.data, self.x.size, self.y.ctypes.data,
                        self.y.size)

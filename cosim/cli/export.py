@@ -3,7 +3,7 @@
 * ``cosim export DIR --format csv|mat [--vars PATTERN] [--out FILE]``: DIR holds
   ``results.parquet`` (:mod:`cosim.results.export`); default ``DIR/results.csv`` or ``.mat``.
 * ``cosim export SCENARIO --ssp OUT.ssp`` (or ``OUT.ssd``): the scenario's system as SSP 1.0
-  (:mod:`cosim.scenario.ssp`).
+  (:mod:`cosim.interop.ssp_export`).
 
 The target decides which: a folder with ``results.parquet`` is a run, anything else a scenario.
 """
@@ -34,7 +34,7 @@ def register(app: typer.Typer) -> None:
                 raise InputError(f"{target}: a run folder; --ssp exports a scenario")
             if fmt is not None or pattern:
                 raise InputError("--format/--vars are for run folders, not with --ssp")
-            from cosim.scenario.ssp import export_ssp
+            from cosim.interop.ssp_export import export_ssp
 
             for line in export_ssp(target, ssp, list(set_ or [])):
                 typer.echo(line)

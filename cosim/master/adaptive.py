@@ -15,23 +15,37 @@ exact coupling, a measure of the energy the coupling creates or destroys (ECCO, 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Any, Sequence
 
 from cosim.errors import InputError
-
-if TYPE_CHECKING:
-    from cosim.master.core import Master
+from cosim.master.algorithm import Algorithm
+from cosim.master.fixed_step import FixedStep
 
 __all__ = ["Adaptive"]
 
 
-class Adaptive:
-    """The adaptive algorithm for an :class:`~cosim.scenario.schema.AdaptiveSpec` ``spec``."""
+class Adaptive(Algorithm):
+    """The adaptive algorithm for an :class:`~cosim.scenario.schema.AdaptiveSpec` ``spec``, each of
+    its communication steps the exchange of the fixed-step algorithm ``coupling``."""
 
-    def __init__(self, spec):
-        self.spec = spec
+    def __init__(self, spec, coupling: FixedStep):
+        self.spec, self.coupling = spec, coupling
+        self.name = coupling.name
 
-    def _grid(self, m: "Master") -> tuple[float, int]:
+    def setup(self, m) -> None:
+        """Adaptive mode steps every component by the same macro step."""
+        bad = [n for n, k in m.system.multiples.items() if k != 1]
+        if bad:
+            raise InputError(f"experiment.adaptive: multi-rate components {bad} are not "
+                             f"supported in adaptive mode (step_multiple must be 1)")
+
+    def exchange(self, m, due: Sequence[Any], t: float, h: float) -> None:
+        self.coupling.exchange(m, due, t, h)
+
+    def advance(self, m, count: int) -> None:
+        raise NotImplementedError("the adaptive step runs to the stop time (run)")
+
+    def _grid(self, m) -> tuple[float, int]:
         """The grid unit (s) and the run length in units."""
         unit = self.spec.h_min if self.spec.h_min is not None else m.h
         n_end = round((m.t_end - m.t0) / unit)
@@ -40,7 +54,7 @@ class Adaptive:
                              f"is no integer multiple of h_min {unit!r} s")
         return unit, n_end
 
-    def _error_slots(self, m: "Master") -> list[int]:
+    def _error_slots(self, m) -> list[int]:
         """Positions in ``y`` whose step-doubling difference is the error (default: all)."""
         if not self.spec.variables:
             return list(range(m.nslots))
@@ -52,7 +66,7 @@ class Adaptive:
             out.append(m.slot[(c, var)])
         return out
 
-    def run(self, m: "Master") -> tuple[float, float]:
+    def run(self, m) -> tuple[float, float]:
         """Step to the stop time; returns the smallest and largest step used (s)."""
         a = self.spec
         unit, n_end = self._grid(m)
@@ -71,24 +85,24 @@ class Adaptive:
             t = m.t0 + n * unit
             m.t = t
             if n_end - n < 2:   # one unit left: a plain step of h_min
-                m._comm_step(t, plans, unit)
+                m.communication_step(t, plans, unit)
                 n += 1
                 m.steps += 1
                 m.t = m.t0 + n * unit
-                m._record(m.t)
+                m.point_reached(m.t)
                 used_min = min(used_min, unit)
                 continue
             k = min(k, (n_end - n) - ((n_end - n) % 2))
             H = k * unit
             s0 = m.save_state()
-            m._comm_step(t, plans, H)
+            m.communication_step(t, plans, H)
             big = [m.y[s] for s in err_slots]
             m.restore_state(s0)
-            m._last_residual = 0.0
+            m.step_residual = 0.0
             half = (k // 2) * unit
-            m._comm_step(t, plans, half)
+            m.communication_step(t, plans, half)
             y_mid, t_mid = list(m.y), m.t0 + (n + k // 2) * unit
-            m._comm_step(t_mid, plans, half)
+            m.communication_step(t_mid, plans, half)
             y = m.y
             err = 0.0
             for s, yb in zip(err_slots, big):
@@ -96,17 +110,17 @@ class Adaptive:
                 if e > err:
                     err = e
             if etol is not None:
-                err = max(err, m._last_residual / etol)
+                err = max(err, m.step_residual / etol)
             if err <= 1.0 or k <= 2:
                 m.free_state(s0)
                 y_end = list(y)
                 m.y[:] = y_mid
-                m._record(t_mid)
+                m.point_reached(t_mid)
                 m.y[:] = y_end
                 n += k
                 m.steps += 2
                 m.t = m.t0 + n * unit
-                m._record(m.t)
+                m.point_reached(m.t)
                 used_min, used_max = min(used_min, half), max(used_max, half)
                 fac = a.max_growth if err == 0 else min(a.max_growth, a.safety * err ** -expo)
             else:

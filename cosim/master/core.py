@@ -1,12 +1,12 @@
 """The co-simulation master: owns time and component state, exchanges signals, knows no physics.
 
-:class:`Master` holds the signal vector ``y`` (every exchanged Real, by :class:`~.plan.Plan`), does
-one communication step (:meth:`Master._comm_step`: a sweep of :mod:`.fixed_step` plus the checks the
-loop makes after it) and leaves the stepping to an algorithm with one method,
-``run(master) -> (h_min_used, h_max_used)``: :class:`~.fixed_step.FixedStep` (Jacobi or
-Gauss-Seidel, constant or linear extrapolation, multi-rate) or :class:`~.adaptive.Adaptive`
-(step doubling with rollback, ECCO-like energy criterion). The loop's monitors are the safety
-limits (:mod:`.safety`) and the per-call timeout (:mod:`.watchdog`). Times are in s.
+:class:`Master` holds the signal vector ``y`` (every exchanged Real, by :class:`~.plan.Plan`) and
+offers its algorithm the primitives of :class:`~.algorithm.MasterView`: the exchanges of one
+component, one communication step (the algorithm's exchange, then the master's checks and its
+step observers), the output points, state save and restore. The algorithm
+(:mod:`.algorithm`: Jacobi, Gauss-Seidel or the adaptive step, :mod:`.registry`) decides the
+steps. What watches the run is an observer (:mod:`.observers`): the recorder and the safety
+limits (:mod:`.safety`); the per-call timeout is :mod:`.watchdog`. Times are in s.
 """
 from __future__ import annotations
 
@@ -16,12 +16,14 @@ from typing import Callable, Sequence
 
 from cosim.components import StepFailed
 from cosim.errors import InputError
-from cosim.master.adaptive import Adaptive
-from cosim.master.fixed_step import SWEEPS, FixedStep, advance, extrapolated, n_steps
+from cosim.master.fixed_step import extrapolated, n_steps
 from cosim.master.interrupts import _INTERRUPTS, note_interrupt
+from cosim.master.observers import Observer, RecordingObserver
 from cosim.master.plan import Plan, Slot, select_columns
+from cosim.master.registry import algorithm_for
 from cosim.master.result import RunResult
 from cosim.master.safety import SafetyMonitor, SafetyStop, component_safety_event
+from cosim.master.schemes import DEFAULT_SCHEME, check_scheme
 from cosim.results.recorder import Recorder
 from cosim.system import System
 
@@ -29,8 +31,7 @@ __all__ = ["Master", "note_interrupt"]
 
 
 def _check_experiment(start_time, stop_time, step_size, scheme, extrapolation) -> None:
-    if scheme not in SWEEPS:
-        raise InputError(f"master: unknown scheme {scheme!r} (jacobi | gauss-seidel)")
+    check_scheme(scheme, "master")
     if extrapolation not in ("constant", "linear"):
         raise InputError(f"extrapolation: unknown {extrapolation!r} (constant | linear)")
     if not (step_size > 0 and math.isfinite(step_size)):
@@ -44,14 +45,6 @@ def _check_step_timeout(step_timeout) -> None:
         raise InputError(f"experiment.step_timeout_s: must be positive, got {step_timeout!r}")
 
 
-def _check_adaptive(system: System) -> None:
-    """Adaptive mode steps every component by the same macro step."""
-    bad = [n for n, m in system.multiples.items() if m != 1]
-    if bad:
-        raise InputError(f"experiment.adaptive: multi-rate components {bad} are not "
-                         f"supported in adaptive mode (step_multiple must be 1)")
-
-
 class Master:
     """Fixed-step / multi-rate / adaptive master over a built :class:`System`.
 
@@ -60,7 +53,7 @@ class Master:
     system : the components and connections.
     start_time, stop_time, step_size : s; ``step_size`` is the base communication step (and
         ``h_min``'s default in adaptive mode).
-    scheme : ``jacobi`` | ``gauss-seidel`` (:mod:`cosim.master.fixed_step`).
+    scheme : a coupling scheme of :mod:`cosim.master.schemes` (``jacobi`` | ``gauss-seidel``).
     extrapolation : ``constant`` | ``linear``.
     record : list of (component, variable) to record (default: all outputs).
     adaptive : a :class:`cosim.scenario.schema.AdaptiveSpec` with ``enabled`` True, or None
@@ -71,6 +64,8 @@ class Master:
     step_timeout : s one component call (doStep) may take; see :mod:`cosim.master.watchdog`.
     safety : a :class:`cosim.master.safety.SafetySpec` (limits watched after every communication
         step).
+    observers : further :class:`~cosim.master.observers.Observer` s, told after the recorder and
+        the safety monitor.
 
     Faults (any of them ends the run as ``failed`` naming component, time and reason): a failed
     or raising doStep/setReal/getReal, a non-finite (NaN/inf) output read by the master (a failure
@@ -78,18 +73,19 @@ class Master:
     """
 
     def __init__(self, system: System, *, start_time: float = 0.0, stop_time: float,
-                 step_size: float, scheme: str = "gauss-seidel", extrapolation: str = "constant",
+                 step_size: float, scheme: str = DEFAULT_SCHEME, extrapolation: str = "constant",
                  record: Sequence[tuple[str, str]] | None = None, adaptive=None,
                  trace: list | None = None, progress: Callable[[float], None] | None = None,
-                 record_every: int = 1, step_timeout: float | None = None, safety=None):
+                 record_every: int = 1, step_timeout: float | None = None, safety=None,
+                 observers: Sequence[Observer] = ()):
         _check_experiment(start_time, stop_time, step_size, scheme, extrapolation)
         self.system = system
         self.t0, self.t_end, self.h = float(start_time), float(stop_time), float(step_size)
-        self.scheme, self.extrapolation = scheme, extrapolation
+        self.extrapolation = extrapolation
         self.trace, self.progress, self.record_every = trace, progress, int(record_every)
         self.adaptive = adaptive if adaptive is not None and adaptive.enabled else None
-        if self.adaptive is not None:
-            _check_adaptive(system)
+        self.algorithm = algorithm_for(scheme, self.adaptive)
+        self.algorithm.setup(self)
         for c in system.components.values():   # adaptive: rejected steps are rolled back with setFMUstate
             c.no_set_prior = self.adaptive is None
         self.record_pairs = list(record) if record is not None else select_columns(system, [])
@@ -100,16 +96,28 @@ class Master:
         self._monitor = SafetyMonitor(safety, system.components, self.h)
         self.safety, self.safety_events = self._monitor.spec, self._monitor.events
         self._use_plan(Plan(system, self.record_pairs, self._monitor.signals))
-        self._sweep = SWEEPS[scheme]
-        self.algorithm = FixedStep() if self.adaptive is None else Adaptive(self.adaptive)
+        #: the exchange of the current communication step: the algorithm's, or the form its loop
+        #: binds for the run (:meth:`cosim.master.fixed_step.FixedStep.bound_exchange`)
+        self.exchange = self.algorithm.exchange
+        self.extra_observers = list(observers)
+        self._observe([self._monitor] if self._limits else [], self.extra_observers)
         self.steps = 0
         self.rejected = 0
         self.t = self.t0
-        self._last_residual = 0.0
+        #: J, the bonds' energy residual of the last communication step (adaptive criterion)
+        self.step_residual = 0.0
         self._initialized = False
-        #: set by the fixed-step loop: the sweep may inline the per-component calls
-        #: (:func:`cosim.master.fixed_step.gauss_seidel`)
-        self.plain_sweep = False
+
+    def _observe(self, before: list[Observer], after: list[Observer]) -> None:
+        """The observers in the order they are told: ``before`` the recorder, then ``after``; only
+        the hooks an observer overrides are called."""
+        self.observers = [*before, self._recording, *after]
+        self._initialized_hooks = [o.initialized for o in self.observers
+                                   if type(o).initialized is not Observer.initialized]
+        self._step_hooks = [o.step_done for o in self.observers
+                            if type(o).step_done is not Observer.step_done]
+        self._point_hooks = [o.point_reached for o in self.observers
+                             if type(o).point_reached is not Observer.point_reached]
 
     def _use_plan(self, plan: Plan) -> None:
         """Take the plan's slots, schedule and record layout; allocate the signal vectors."""
@@ -128,12 +136,17 @@ class Master:
         self.order_plans, self.init_plans = plan.order, plan.init_order
         self.period, self.due = plan.period, plan.due
         self.recorder = Recorder(plan.columns)
-        self._row = [0.0] * len(plan.columns)
+        self._recording = RecordingObserver(self.recorder, plan)
         self.bonds = plan.bonds
         self.residual = {b.name: 0.0 for b in self.bonds}
         self.residual_signed = {b.name: 0.0 for b in self.bonds}
 
     # ------------------------------------------------------------------------------------------
+    @property
+    def scheme(self) -> str:
+        """The coupling scheme of the run (its algorithm's name)."""
+        return self.algorithm.name
+
     @classmethod
     def from_scenario(cls, scenario, system: System, **kw) -> "Master":
         ex = scenario.experiment
@@ -147,8 +160,8 @@ class Master:
     # -- initialisation -------------------------------------------------------------------------
     def initialize(self) -> None:
         """setup -> enter init -> inputs from upstream (or the connection's initial) -> exit init, in
-        ``system.init_order`` (default ``system.order``); then read every output at t0 and record
-        the first row."""
+        ``system.init_order`` (default ``system.order``); then read every output at t0 and tell the
+        observers (the recorder's first row)."""
         done = set()
         watched = self._watchdog is not None
         for p in self.init_plans:
@@ -166,16 +179,18 @@ class Master:
                 self._write(p, vals, self.t0)
             c.exit_initialization()
             self._cur = None
-            self._read(p, self.t0)
+            self.read(p, self.t0)
             done.add(p.index)
         for p in self.plans:
-            self._read(p, self.t0)
+            self.read(p, self.t0)
             self.t_prev[p.index] = None
         self._initialized = True
-        self._record(self.t0)
+        for hook in self._initialized_hooks:
+            hook(self)
 
-    # -- hot loop pieces ------------------------------------------------------------------------
-    def _read(self, p: Slot, t: float) -> None:
+    # -- the exchange primitives of one component (the algorithm's, :mod:`.algorithm`) ----------
+    def read(self, p: Slot, t: float) -> None:
+        """Read slot ``p``'s outputs into ``y`` (their sample time ``t``, s)."""
         if p.read_port is not None:
             a, b = p.a, p.b
             if self.extrapolation == "linear":
@@ -185,7 +200,8 @@ class Master:
         self.t_prev[i] = self.t_last[i]
         self.t_last[i] = t
 
-    def _write_inputs(self, p: Slot, t: float, h: float) -> None:
+    def write_inputs(self, p: Slot, t: float, h: float) -> None:
+        """Write slot ``p``'s inputs for its step ``[t, t + h]`` (held over it)."""
         if self.extrapolation == "constant":
             vals = p.in_get(self.y)
         else:
@@ -208,14 +224,15 @@ class Master:
         except Exception as exc:  # noqa: BLE001
             raise StepFailed(p.name, f"setReal(t={t:.9g})", f"{type(exc).__name__}: {exc}") from exc
 
-    def _step(self, p: Slot, t: float, h: float) -> None:
+    def step(self, p: Slot, t: float, h: float) -> None:
+        """Step slot ``p``'s component over ``[t, t + h]``."""
         p.comp.do_step(t, h)
         p.steps += 1
         if self.trace is not None:
             self.trace.append(("step", p.name, t, h))
 
     def _step_watched(self, p: Slot, t: float, h: float) -> None:
-        """:meth:`_step` under the watchdog (``step_timeout``): marks the call in progress."""
+        """:meth:`step` under the watchdog (``step_timeout``): marks the call in progress."""
         self._cur = (p, t, _time.perf_counter())
         try:
             p.comp.do_step(t, h)
@@ -245,15 +262,16 @@ class Master:
                     raise StepFailed(p.name, f"getReal(t={t + h:.9g})",
                                      f"non-finite output {var} = {y[s]!r}") from cause
 
-    def _comm_step(self, t: float, due: Sequence[Slot], h: float) -> None:
-        """One communication step from ``t``; a due component steps ``p.m * h``. Then the checks:
-        non-finite outputs, safety limits, energy residual of the bonds."""
+    def communication_step(self, t: float, due: Sequence[Slot], h: float) -> None:
+        """One communication step from ``t``: the exchange of the due components (a due component
+        steps ``p.m * h``), then the checks: non-finite outputs (a failure of their component), the
+        step observers (the safety limits), the energy residual of the bonds."""
         bonds = self.bonds
         if bonds:
             y = self.y
             before = [(y[sf], y[sv]) for _, sf, sv, *_ in bonds]
         try:
-            self._sweep(self, due, t, h)
+            self.exchange(self, due, t, h)
         except StepFailed as exc:   # a NaN that reached a consumer is its producer's failure
             self._nonfinite(t, h, exc)
             raise
@@ -266,32 +284,21 @@ class Master:
                 r = 0.5 * h * (uF * (v0 + y[sv]) - uV * (f0 + y[sf]))
                 self.residual[name] += abs(r)
                 self.residual_signed[name] += r
-                self._last_residual += abs(r)
+                self.step_residual += abs(r)
 
     def _check_outputs(self, t: float, h: float) -> None:
-        """The checks on the outputs a sweep over ``[t, t + h]`` read: non-finite values (a
-        failure of their component), then the safety limits."""
+        """The checks on the outputs an exchange over ``[t, t + h]`` read: non-finite values (a
+        failure of their component), then the step observers (the safety limits)."""
         s = sum(self.y)
         if s - s != 0.0:            # NaN or inf among the outputs just read
             self._nonfinite(t, h)
-        if self._limits:
-            self._monitor.check(self.y, t + h)
+        for hook in self._step_hooks:
+            hook(self, t, h)
 
-    def _record(self, t: float) -> None:
-        y = self.y
-        plan = self.plan
-        if plan.all_real_in_order:
-            self.recorder.append(t, y)
-            return
-        if plan.rec_get is not None:
-            self.recorder.append(t, plan.rec_get(y))
-            return
-        row = self._row
-        for j, s in zip(plan.real_pos, plan.rec_slots):
-            row[j] = y[s]
-        for j, p, vi in plan.int_cols:
-            row[j] = float(getattr(p.comp, f"get_{vi.type.lower()}")([vi.vr])[0])
-        self.recorder.append(t, row)
+    def point_reached(self, t: float) -> None:
+        """``t`` (s) is a point of the run's output grid: tell the output observers."""
+        for hook in self._point_hooks:
+            hook(self, t)
 
     # -- state for rollback ---------------------------------------------------------------------
     def save_state(self):
@@ -326,7 +333,7 @@ class Master:
 
     def advance(self, count: int) -> None:
         """Do ``count`` base communication steps of the fixed-step schedule from the current one."""
-        advance(self, count)
+        self.algorithm.advance(self, count)
 
     def run(self) -> RunResult:
         """Initialise (if needed), step to the stop time, terminate. Never raises on a failed step
@@ -339,13 +346,13 @@ class Master:
         if self.step_timeout is not None:
             from cosim.master.watchdog import Watchdog
             wd = self._watchdog = Watchdog(self, self.step_timeout)
-            self._step = self._step_watched
+            self.step = self._step_watched
         try:
             if wd is not None:
                 wd.__enter__()
             try:
                 if not self._initialized:
-                    self.initialize()
+                    self.algorithm.initialize(self)
                     s = sum(self.y)
                     if s - s != 0.0:
                         self._nonfinite(self.t0, 0.0)
@@ -367,12 +374,12 @@ class Master:
             if self.adaptive is None and self._monitor.breach_t is not None:   # keep the breaching row
                 self.steps += 1
                 self.t = self._monitor.breach_t
-                self._record(self.t)
+                self.point_reached(self.t)
             t_failed = self.t
         except KeyboardInterrupt as exc:
             if self.adaptive is None and self.record_every == 1 and self.recorder.rows == self.steps:
                 self.t = self.t0 + self.steps * self.h   # interrupted after the step, before its row
-                self._record(self.t)
+                self.point_reached(self.t)
             status, reason, t_failed = "failed", str(exc) or "interrupted (Ctrl-C)", self.t
         except Exception as exc:  # noqa: BLE001 - StepTimeout delivered in master code, others
             from cosim.master.watchdog import StepTimeout

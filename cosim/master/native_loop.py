@@ -1,11 +1,12 @@
 """The plain fixed-step Gauss-Seidel loop run in C when every component is an FMU on the C call path.
 
-:func:`cosim.master.fixed_step.advance` hands a run to :func:`runner` when the master's loop is
-plain (constant extrapolation, no trace, no watchdog, no power bonds, every recorded column a Real
-signal, no retract in progress, nothing wrapped on the instances) and every component is a
+:meth:`cosim.master.fixed_step.GaussSeidel.advance` hands a run to :func:`runner` when the
+master's loop is plain (constant extrapolation, no trace, no watchdog, no power bonds, every
+recorded column a Real signal, no retract in progress, nothing wrapped on the instances, no
+observer beyond the recorder and the safety monitor) and every component is a
 :class:`cosim.components.fmu.CCallPath`.
-``cosim_fmi2_call.run_rows`` (``cosim/fmi/native/fmi2_call.c``) then does, per base step, what
-:func:`cosim.master.fixed_step._gauss_seidel_rows` and :meth:`Master._comm_step` do: each due
+``cosim_fmi2_call.run_rows`` (``cosim/fmi/native/fmi2_call.c``) then does, per base step, what the
+Gauss-Seidel exchange and :meth:`Master.communication_step` with those two observers do: each due
 FMU's fmi2SetReal of its inputs gathered from ``y``, fmi2DoStep and fmi2GetReal into ``y``, the
 sum of ``y`` and the safety limits, and the recorder's row, for many steps per call. The same FMI
 calls with the same values in the same order: results are bit for bit those of the Python loop.
@@ -20,7 +21,7 @@ that lands meanwhile cannot leave the recorder's rows ahead of the master's coun
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Callable
+from typing import Callable
 
 import numpy as np
 
@@ -28,25 +29,22 @@ from cosim.components import StepFailed
 from cosim.fmi.runtime import call_module
 from cosim.master.interrupts import holding_interrupts
 
-if TYPE_CHECKING:
-    from cosim.master.core import Master
-
 __all__ = ["runner"]
 
 _CALLS = ("setReal", "doStep", "getReal")
 #: calls that, wrapped on an instance (instrumentation, tests), keep the loop in Python
 _WRAPPED_CALLS = {"write", "do_step", "read"}
-_WRAPPED_MASTER = {"_comm_step", "_check_outputs", "_record"}
+_WRAPPED_MASTER = {"communication_step", "_check_outputs", "point_reached"}
 
 
-def runner(m: "Master") -> Callable[[int], None] | None:
-    """``run(k_stop)``: the base steps from ``m.steps`` to ``k_stop`` in C, or None when the loop
-    must stay in Python (see the module docstring)."""
+def runner(m) -> Callable[[int], None] | None:
+    """``run(k_stop)``: the plain Gauss-Seidel loop's base steps from ``m.steps`` to ``k_stop`` in
+    C, or None when the loop must stay in Python (see the module docstring)."""
     from cosim.components.fmu import CCallPath
 
     mon = m._monitor
     plan = m.plan
-    if (m.scheme != "gauss-seidel" or not m.plain_sweep or m.bonds or plan.int_cols
+    if (m.bonds or plan.int_cols or m.extra_observers
             or mon._retract_until is not None
             or _WRAPPED_MASTER & m.__dict__.keys()
             or not all(isinstance(p.comp, CCallPath) and not _WRAPPED_CALLS & vars(p.comp).keys()
@@ -62,7 +60,7 @@ def runner(m: "Master") -> Callable[[int], None] | None:
 class _Loop:
     """The arrays ``run_rows`` reads and writes, and the write-back into the master."""
 
-    def __init__(self, m: "Master", mod):
+    def __init__(self, m, mod):
         self.m, self.mod = m, mod
         slots = m.plans
         R = len(slots)
@@ -167,7 +165,7 @@ class _Loop:
         raise exc
 
     def _check_in_python(self) -> None:
-        """Step ``m.steps``'s sweep is done: the master's checks, then its count and row."""
+        """Step ``m.steps``'s exchange is done: the master's checks, then its count and row."""
         m = self.m
         k = m.steps
         m._check_outputs(m.t0 + k * m.h, m.h)
@@ -175,4 +173,4 @@ class _Loop:
         m.steps = k1
         m.t = m.t0 + k1 * m.h
         if k1 % m.record_every == 0 or k1 == m.n_steps():
-            m._record(m.t)
+            m.point_reached(m.t)

@@ -40,6 +40,7 @@ from typing import Literal
 
 from cosim.block import safety_message
 from cosim.errors import InputError
+from cosim.master.observers import Observer
 
 __all__ = ["LimitSpec", "SafetySpec", "SafetyStop", "SafetyMonitor", "resolved_limits",
            "component_safety_event"]
@@ -139,8 +140,9 @@ class SafetyStop(Exception):
         self.component, self.reason = component, reason
 
 
-class SafetyMonitor:
-    """The limits of a ``safety:`` section, checked on the values the master has just read.
+class SafetyMonitor(Observer):
+    """The limits of a ``safety:`` section, checked on the values the master has just read: an
+    observer of every communication step (:meth:`step_done`).
 
     Parameters
     ----------
@@ -190,6 +192,9 @@ class SafetyMonitor:
         returns the limits as checked (empty: nothing to check)."""
         self._limits = [(index[(c, v)], lim.min, lim.max, lim.signal, c) for c, v, lim in self._watched]
         return self._limits
+
+    def step_done(self, master, t: float, h: float) -> None:
+        self.check(master.y, t + h)
 
     def check(self, y, t: float) -> None:
         """Check ``y`` at the new communication point ``t`` (s); raise :class:`SafetyStop` to end

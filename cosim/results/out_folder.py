@@ -28,13 +28,28 @@ from typing import Any, Iterator
 
 from cosim.errors import InputError
 
-__all__ = ["COMPLETED", "LOCK_NAME", "RunFolder", "default_out", "signals_deferred"]
+__all__ = ["COMPLETED", "LOCK_NAME", "RUN_FILES", "RunFolder", "clear_run_files", "default_out",
+           "signals_deferred"]
 
 LOCK_NAME = ".cosim.lock"
 RUNNING = "running"
 
 #: folders whose final metrics and every file this process wrote (in order of completion)
 COMPLETED: list[Path] = []
+
+#: files of a previous run that a new run into the same folder removes first
+RUN_FILES = ("results.parquet", "results.partial.parquet", "metrics.json", "stats.json",
+             "resolved.yaml", "report.html", "provenance.json")
+
+def clear_run_files(out: Path) -> None:
+    """Remove a previous run's files so a crash cannot leave an old, complete-looking table."""
+    for n in RUN_FILES:
+        try:
+            (out / n).unlink()
+        except FileNotFoundError:
+            pass
+        except IsADirectoryError:
+            raise InputError(f"--out {str(out)!r}: {n} is a directory") from None
 
 
 def default_out(name: str | None, root: Path | str = "reports", source: str = "scenario") -> Path:
@@ -107,12 +122,11 @@ class RunFolder:
         return cls(path, fd)
 
     def start(self, clear=None) -> None:
-        """Clear the previous run (``clear(path)``, default
-        :func:`cosim.results.run_folder.clear_run_files`) and write ``metrics.json`` =
+        """Clear the previous run (``clear(path)``, default :func:`clear_run_files`) and write ``metrics.json`` =
         ``{"status": "running"}``: called once the run is about to start, so bad input found while
         building leaves the previous run untouched."""
         if clear is None:
-            from cosim.results.run_folder import clear_run_files as clear
+            clear = clear_run_files
         try:
             clear(self.path)
             _remove_debris(self.path)

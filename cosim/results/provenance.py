@@ -55,7 +55,7 @@ _PINNED: dict[str, Any] = {}
 
 def pin_process_state() -> None:
     """Record this process's package versions and git state once, for every later :func:`collect`:
-    a long-lived sweep worker (:mod:`cosim.pool`) runs the code it imported when it started, so
+    a long-lived sweep worker (:mod:`cosim.sweeps.pool`) runs the code it imported when it started, so
     that is the state its runs came from, and each run is spared a git call and the metadata scan."""
     _PINNED["packages"] = package_versions()
     _PINNED["git"] = git_state()

@@ -269,10 +269,10 @@ def load_scenario(path_or_name: str | Path, overrides: dict[str, Any] | list[str
     """Load, override and type-check a scenario. Errors are :class:`InputError` naming file and key."""
     path = resolve_scenario_path(path_or_name)
     file = str(path)
-    if path.suffix in (".ssd", ".ssp"):   # SSP 1.0 system structure (cosim.scenario.ssp)
-        from cosim.scenario import ssp
+    if path.suffix in (".ssd", ".ssp"):   # SSP 1.0 system structure (cosim.scenario.ssd)
+        from cosim.scenario import ssd
 
-        data = (ssp.import_ssp if path.suffix == ".ssp" else ssp.import_ssd)(path)
+        data = (ssd.import_ssp if path.suffix == ".ssp" else ssd.import_ssd)(path)
     else:
         data = read_yaml_file(path, "scenario") or {}
     if not isinstance(data, dict):

@@ -119,10 +119,10 @@ def test_run_without_criteria_has_null_verdict(tmp_path):
 def test_sweep_records_the_verdict_per_run(tmp_path, report):
     """0.05 s at 0.01 s is 5 steps (fails 'steps >= 10'), 0.2 s is 20 (passes); the failing run
     exits 3 (through ``cosim run`` or the sweep's own child) and stays status ok."""
-    from cosim import sweeps as S
+    from cosim.sweeps import run_sweep
 
     out = tmp_path / "sw"
-    S.run_sweep(str(_scenario(tmp_path)), ["experiment.stop_time=0.05,0.2"], out=out, workers=1,
+    run_sweep(str(_scenario(tmp_path)), ["experiment.stop_time=0.05,0.2"], out=out, workers=1,
                 report=report, html=False)
     rows = {r["experiment.stop_time"]: r for r in pq.read_table(out / "sweep.parquet").to_pylist()}
     assert rows[0.05]["verdict"] == "fail" and rows[0.05]["exit_code"] == 3

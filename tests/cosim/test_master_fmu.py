@@ -11,7 +11,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from cosim.fmi.export import build_fmu
-from cosim.master import Master, run_scenario
+from cosim.master import Master
+from cosim.runs import run_scenario
 from cosim.scenario.schema import load_scenario
 from cosim.system import build_system
 from tests.support import TWO_MASS

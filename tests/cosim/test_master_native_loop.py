@@ -165,8 +165,7 @@ def test_python_loop_kept_where_c_cannot_follow(tmp_path, fmus, monkeypatch):
     try:
         m = Master.from_scenario(sc, system)
         m.initialize()
-        m.plain_sweep = True
-        assert native_loop.runner(m) is not None
+        assert m.algorithm.plain(m) and native_loop.runner(m) is not None
         c = m.plans[0].comp
         c.do_step = c.do_step          # wrapped on the instance (as instrumentation does)
         assert native_loop.runner(m) is None

@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim.master import Master, run_scenario
+from cosim.master import Master
+from cosim.runs import run_scenario
 from demoblocks import two_mass_exact
 from cosim.scenario.schema import load_scenario
 from cosim.system import build_system
@@ -215,17 +216,18 @@ experiment: {{start_time: {t0!r}, stop_time: {t0 + n * h!r}, step_size: {h!r}}}
     assert t[-1] >= sc.experiment.stop_time - 1e-9 * h
 
 
-def test_plain_sweep_matches_the_method_sweep_bit_for_bit():
-    """The fixed-step loop's inlined Gauss-Seidel sweep (constant extrapolation, no trace, no
-    watchdog) gives the table and step counts of the sweep through the master's methods."""
+def test_plain_exchange_matches_the_method_exchange_bit_for_bit():
+    """The fixed-step loop's bound Gauss-Seidel exchange (constant extrapolation, no trace, no
+    watchdog) gives the table and step counts of the exchange through the master's primitives."""
     sc = load_scenario(TWO_MASS, dict(FAST, **{"experiment.stop_time": 0.3}))
     out = []
     for plain in (True, False):
         m = Master.from_scenario(sc, build_system(sc))
         if not plain:
-            m._read = m._read   # an instance attribute: the loop keeps the method sweep
+            m.read = m.read     # an instance attribute: the loop keeps the master's primitives
+        assert m.algorithm.plain(m) is plain
         res = m.run()
-        assert m.plain_sweep is plain and res.status == "ok"
+        assert res.status == "ok"
         out.append((res.recorder.array(), res.component_steps))
     assert out[0][1] == out[1][1]
     assert out[0][0].tobytes() == out[1][0].tobytes()

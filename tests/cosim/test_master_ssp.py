@@ -1,9 +1,10 @@
 """SSP .ssd export/import of a scenario's system round-trips."""
 import yaml
 
-from cosim.master import run_scenario
+from cosim.runs import run_scenario
 from cosim.scenario.schema import load_scenario
-from cosim.scenario.ssp import export_ssd, import_ssd
+from cosim.interop.ssp_export import export_ssd
+from cosim.scenario.ssd import import_ssd
 from tests.support import MULTIRATE
 
 

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from cosim.master import run_scenario
+from cosim.runs import run_scenario
 from cosim.results.metrics.oscillation import SIGN_HYSTERESIS_N, oscillation_of, sign_changes
 
 CTRL = "components.controller.parameters."

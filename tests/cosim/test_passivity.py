@@ -8,7 +8,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from cosim.master import run_scenario
+from cosim.runs import run_scenario
 from cosim.results.metrics import energy
 from cosim.results.columns import as_columns
 

@@ -11,8 +11,10 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from cosim import sweeps as S
-from cosim.pool import WorkerPool
+from cosim.sweeps import run_sweep
+from cosim.sweeps.backends import pool_env
+from cosim.sweeps.pool import WorkerPool
+from cosim.sweeps.run import resolve_scenario
 from tests.support import ROOT
 
 KR = "components.controller.parameters.adapt.K_r"
@@ -43,7 +45,7 @@ def _data(run_dir: Path) -> dict:
 
 def _fresh(scenario: str, out: Path, sets: list[str]) -> dict:
     """The same run in a fresh process (the one-run child of the Dask path)."""
-    p = subprocess.run([sys.executable, "-m", "cosim.sweeps", "--child", scenario, str(out), *sets],
+    p = subprocess.run([sys.executable, "-m", "cosim.runs.exit", scenario, str(out), *sets],
                        cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert p.returncode in (0, 3), p.stderr
     return _data(out)
@@ -58,14 +60,14 @@ def _bitwise_after_other_runs(tmp_path, fixed: list[str]):
     and the last are bitwise the runs of a fresh process (results.parquet holds time and the
     recorded variables: data columns only)."""
     out = tmp_path / "sw"
-    r = S.run_sweep("case2", [f"{SEED}=3,5", f"{KR}=0.35,0.2"], out=out, stop_time=0.3, workers=1,
+    r = run_sweep("case2", [f"{SEED}=3,5", f"{KR}=0.35,0.2"], out=out, stop_time=0.3, workers=1,
                     sets=NOISY + fixed, html=False)
     assert r["executed"] == 4 and r["by_status"] == {"ok": 4}
     runs = json.loads((out / "sweep.json").read_text())["runs"]
     first, last = runs[0], runs[-1]
     for run in (first, last):
         sets = [f"{k}={v}" for k, v in run["set"].items()] + NOISY + fixed + ["experiment.stop_time=0.3"]
-        fresh = _fresh(S._resolve_scenario("case2"), tmp_path / f"fresh-{run['id']}", sets)
+        fresh = _fresh(resolve_scenario("case2"), tmp_path / f"fresh-{run['id']}", sets)
         pooled = _data(out / "runs" / run["id"])
         assert list(pooled) == list(fresh)
         for col in fresh:
@@ -99,8 +101,8 @@ def test_crash_or_hang_kills_only_that_run(tmp_path):
     scen = tmp_path / "fault-demo.yaml"
     scen.write_text(FAULTS)
     out = tmp_path / "sw"
-    with WorkerPool(1, cwd=str(ROOT), env=S.pool_env()) as pool:
-        r = S.run_sweep(str(scen), ["components.sink.parameters.fault=none,exit,segfault,hang,raise,none"],
+    with WorkerPool(1, cwd=str(ROOT), env=pool_env()) as pool:
+        r = run_sweep(str(scen), ["components.sink.parameters.fault=none,exit,segfault,hang,raise,none"],
                         out=out, timeout=3.0, pool=pool, html=False)
         replaced = pool.replaced
     assert r["executed"] == 6 and r["by_status"] == {"ok": 2, "error": 3, "failed": 1}
@@ -151,7 +153,7 @@ def _workers_here() -> list[str]:
     for d in Path("/proc").iterdir():
         try:
             cmd = (d / "cmdline").read_bytes().split(b"\0")
-            if b"cosim.pool" in cmd and (d / "cwd").resolve() == ROOT.resolve():
+            if b"cosim.sweeps.pool" in cmd and (d / "cwd").resolve() == ROOT.resolve():
                 pids.append(d.name)
         except OSError:
             continue

@@ -11,7 +11,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from cosim.master import run_scenario
+from cosim.runs import run_scenario
 from tests.support import TWO_MASS
 
 ROOT = Path(__file__).resolve().parents[2]

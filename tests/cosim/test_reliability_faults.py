@@ -13,7 +13,8 @@ import pytest
 import yaml
 
 from cosim.cli import main
-from cosim.master import Master, run_scenario
+from cosim.master import Master
+from cosim.runs import run_scenario
 from cosim.system import Connection, System
 from tests.support import TWO_MASS
 

@@ -9,7 +9,7 @@ import pytest
 
 from cosim.cli import main
 from cosim.errors import InputError
-from cosim.master import run_scenario
+from cosim.runs import run_scenario
 from cosim.master.safety import SafetySpec, resolved_limits
 from cosim.scenario.schema import load_scenario
 from tests.support import TWO_MASS

@@ -10,7 +10,8 @@ import threading
 
 import pytest
 
-from cosim import sweeps as sweep
+from cosim.paths import ROOT
+from cosim.sweeps import backends
 from cosim.cli import main
 from tests.support import TWO_MASS
 
@@ -48,9 +49,9 @@ def test_http_server_as_scheduler_is_bad_input(tmp_path, http_server, capsys):
 def test_tasks_carry_only_what_runs_need(monkeypatch):
     monkeypatch.setenv("AWS_SECRET_ACCESS_KEY", "do-not-ship")
     monkeypatch.setenv("COSIM_CASADI_CACHE", "/tmp/some-cache")
-    env = sweep.task_env()
+    env = backends.task_env()
     assert "AWS_SECRET_ACCESS_KEY" not in env and env["COSIM_CASADI_CACHE"] == "/tmp/some-cache"
-    assert env["PYTHONPATH"].split(":")[0] == str(sweep.ROOT)
+    assert env["PYTHONPATH"].split(":")[0] == str(ROOT)
     assert set(env) <= {"PYTHONPATH", "XDG_CACHE_HOME", "OMP_NUM_THREADS"} | {
         k for k in env if k.startswith("COSIM_")}
 
@@ -58,12 +59,12 @@ def test_tasks_carry_only_what_runs_need(monkeypatch):
 def test_run_task_returns_plain_data_and_results_are_checked(tmp_path):
     import sys
 
-    r = sweep.run_task([sys.executable, "-c", "import sys; sys.exit(3)"], str(tmp_path), {}, 30)
+    r = backends.run_task([sys.executable, "-c", "import sys; sys.exit(3)"], str(tmp_path), {}, 30)
     assert r == {"returncode": 3, "stderr": "", "args": r["args"], "timeout": None}
-    assert sweep._checked_task_result(r) is r
-    t = sweep.run_task([sys.executable, "-c", "import time; time.sleep(5)"], str(tmp_path), {}, 0.2)
+    assert backends.checked_task_result(r) is r
+    t = backends.run_task([sys.executable, "-c", "import time; time.sleep(5)"], str(tmp_path), {}, 0.2)
     assert t["timeout"] == 0.2 and t["returncode"] is None
     for bad in (subprocess.CompletedProcess(["x"], 0), {"returncode": "0", "stderr": "", "args": [],
                                                         "timeout": None}, None, [1]):
         with pytest.raises(ValueError):
-            sweep._checked_task_result(bad)
+            backends.checked_task_result(bad)

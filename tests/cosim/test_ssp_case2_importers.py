@@ -5,7 +5,7 @@ libcosim's fixed-step algorithm initialises every FMU, reads and propagates outp
 Initialization Mode (each FMU computes them from the inputs set so far), then steps all FMUs on
 the outputs of the previous communication point: cosim's Jacobi scheme with its initialisation in
 ``init_order``, which the archive's start values reproduce (docs/design.md, SSP exchange).
-fmpy's simulator steps the same way once :func:`cosim.scenario.ssp_fmpy.simulate_ssp` gives it
+fmpy's simulator steps the same way once :func:`cosim.interop.fmpy_ssp.simulate_ssp` gives it
 the archive's parameter values, String ones included, and the start values of the connectors.
 """
 import numpy as np
@@ -91,7 +91,7 @@ def test_the_comparison_fails_against_the_gauss_seidel_run(case2, libcosim_run):
 def test_fmpys_own_simulator_cannot_set_case2s_string_parameters(case2):
     from fmpy.ssp.simulation import simulate_ssp
 
-    from cosim.scenario.ssp_fmpy import parameter_set
+    from cosim.interop.fmpy_ssp import parameter_set
 
     ps = parameter_set(case2[0])
     by_name = {p.name: p for p in ps.parameters}
@@ -104,7 +104,7 @@ def test_fmpys_own_simulator_cannot_set_case2s_string_parameters(case2):
 def test_fmpys_simulator_agrees_with_cosims_jacobi_run_on_case2(case2):
     import fmpy.ssp.simulation as sim
 
-    from cosim.scenario.ssp_fmpy import simulate_ssp
+    from cosim.interop.fmpy_ssp import simulate_ssp
 
     own = sim.set_value, sim.instantiate_fmu
     r = simulate_ssp(case2[0], stop_time=STEPS * 1e-3, step_size=1e-3)

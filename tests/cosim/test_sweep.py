@@ -9,7 +9,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from cosim import sweeps as S
+from cosim.sweeps import backends, make_runs, parse_grid, run_sweep
 from cosim.errors import InputError
 from tests.support import TWO_MASS
 
@@ -47,7 +47,7 @@ def client():
 def test_grid_2x2_parquet_report_and_resume(tmp_path, client):
     out = tmp_path / "sw"
     grid = [f"{K}=5,10", f"{SUB}=2,4"]
-    r = S.run_sweep(TWO_MASS, grid, out=out, stop_time=0.05, client=client)
+    r = run_sweep(TWO_MASS, grid, out=out, stop_time=0.05, client=client)
     assert r["runs"] == 4 and r["executed"] == 4 and r["skipped"] == 0
     assert r["by_status"] == {"ok": 4}
     t = pq.read_table(out / "sweep.parquet")
@@ -65,12 +65,12 @@ def test_grid_2x2_parquet_report_and_resume(tmp_path, client):
     html = (out / "sweep.html").read_text()
     assert "Plotly" in html and "<script src=" not in html      # plotly.js inline, nothing external
     # resume: everything complete, nothing executed
-    r2 = S.run_sweep(TWO_MASS, grid, out=out, stop_time=0.05, client=client)
+    r2 = run_sweep(TWO_MASS, grid, out=out, stop_time=0.05, client=client)
     assert r2["executed"] == 0 and r2["skipped"] == 4
     # one run's metrics lost: exactly that one is executed again
     victim = out / "runs" / index["runs"][2]["id"] / "metrics.json"
     victim.unlink()
-    r3 = S.run_sweep(TWO_MASS, grid, out=out, stop_time=0.05, client=client)
+    r3 = run_sweep(TWO_MASS, grid, out=out, stop_time=0.05, client=client)
     assert r3["executed"] == 1 and r3["skipped"] == 3 and victim.is_file()
     assert pq.read_table(out / "sweep.parquet").num_rows == 4
 
@@ -79,7 +79,7 @@ def test_failures_are_recorded_with_error(tmp_path, client):
     scen = tmp_path / "fail-demo.yaml"
     scen.write_text(FAILING)
     out = tmp_path / "sw"
-    r = S.run_sweep(str(scen), ["components.sink.parameters.fail_at=0.05,10",
+    r = run_sweep(str(scen), ["components.sink.parameters.fail_at=0.05,10",
                                 "experiment.step_size=0.01,-1"], out=out, client=client, html=True)
     assert r["executed"] == 4
     rows = {(row["components.sink.parameters.fail_at"], row["experiment.step_size"]): row
@@ -97,10 +97,10 @@ def test_failures_are_recorded_with_error(tmp_path, client):
 
 
 def test_monte_carlo_reproducible_for_a_seed():
-    ps = S.parse_grid([f"{K}=5:15", "components.plant.parameters.sensor.seed=0:100"], ranges=True)
-    a = S.make_runs(ps, samples=6, seed=42)
-    b = S.make_runs(ps, samples=6, seed=42)
-    c = S.make_runs(ps, samples=6, seed=43)
+    ps = parse_grid([f"{K}=5:15", "components.plant.parameters.sensor.seed=0:100"], ranges=True)
+    a = make_runs(ps, samples=6, seed=42)
+    b = make_runs(ps, samples=6, seed=42)
+    c = make_runs(ps, samples=6, seed=43)
     assert a == b and a != c
     assert len({r["id"] for r in a}) == 6
     for r in a:
@@ -110,7 +110,7 @@ def test_monte_carlo_reproducible_for_a_seed():
 
 
 def test_grid_is_cartesian_product():
-    runs = S.make_runs(S.parse_grid([f"{K}=1,2,3", f"{SUB}=4,5"]))
+    runs = make_runs(parse_grid([f"{K}=1,2,3", f"{SUB}=4,5"]))
     assert len(runs) == 6
     assert {(r["values"][K], r["values"][SUB]) for r in runs} == {(a, b) for a in (1, 2, 3) for b in (4, 5)}
 
@@ -120,8 +120,8 @@ def test_grid_is_cartesian_product():
                                          ("a.b=3:1", True), ("a.b=x:y", True)])
 def test_bad_grid_spec_raises_naming_it(spec, ranges):
     with pytest.raises(InputError, match="--grid"):
-        ps = S.parse_grid([spec], ranges=ranges)
-        S.make_runs(ps)
+        ps = parse_grid([spec], ranges=ranges)
+        make_runs(ps)
 
 
 def _cosim(*args, timeout=120):
@@ -181,21 +181,6 @@ def test_cli_sweep_on_an_existing_scheduler(tmp_path):
 
 @pytest.mark.parametrize("address", ["nonsense", "tcp://127.0.0.1:1"])
 def test_unreachable_scheduler_is_an_input_error(tmp_path, monkeypatch, address):
-    monkeypatch.setattr(S, "SCHEDULER_TIMEOUT_S", 1.0)
+    monkeypatch.setattr(backends, "SCHEDULER_TIMEOUT_S", 1.0)
     with pytest.raises(InputError, match=r"--scheduler .*cannot connect"):
-        S.run_sweep(TWO_MASS, [f"{K}=5"], out=tmp_path / "x", scheduler=address, html=False)
-
-
-@pytest.mark.slow
-def test_throughput_alternates_passes_and_keeps_each_counts_best(tmp_path):
-    r = S.throughput(TWO_MASS, [f"{K}=900,1100"], stop_time=0.02, out=tmp_path, repeat=2)
-    assert r["repeat"] == 2 and set(r["workers"]) == {1, 2}
-    for w in (1, 2):
-        v = r["workers"][w]
-        assert v["runs"] == 2 and v["by_status"] == {"ok": 2}
-        assert v["runs_per_s"] == pytest.approx(2 / v["wall_s"])
-        assert (tmp_path / f"workers-{w}" / "pass-1").is_dir()
-        assert (tmp_path / f"workers-{w}" / "pass-2").is_dir()
-        assert v["runs_per_s"] == max(p["runs_per_s"] for p in r["passes"] if p["workers"] == w)
-    assert [p["workers"] for p in r["passes"]] == [1, 2, 1, 2]
-    assert r["ratio"] == pytest.approx(r["workers"][2]["runs_per_s"] / r["workers"][1]["runs_per_s"])
+        run_sweep(TWO_MASS, [f"{K}=5"], out=tmp_path / "x", scheduler=address, html=False)

@@ -5,7 +5,7 @@ import re
 
 import pytest
 
-from cosim import sweeps as S
+from cosim.report.sweep import write_sweep_page
 
 
 def _sweep(tmp_path):
@@ -26,7 +26,7 @@ def _sweep(tmp_path):
         data["force_rms_error_N"].append(0.123456 * (i + 1))
     index = {"mode": "grid", "scenario_name": "demo", "seed": None, "samples": None,
              "grid": ["a=1,2", "b=10,20"], "sets": [], "stop_time": 0.1}
-    return S.write_report(tmp_path, data, index).read_text(encoding="utf-8")
+    return write_sweep_page(tmp_path, data, index).read_text(encoding="utf-8")
 
 
 def _heatmaps(html):

@@ -303,9 +303,9 @@ out:
 }
 
 /* -- the fixed-step loop over FMU rows ---------------------------------------------------------
- * run_rows(owner, spec, t0, h, k_stop, n_total, every) -> code: the plain Gauss-Seidel sweep of
+ * run_rows(owner, spec, t0, h, k_stop, n_total, every) -> code: the plain Gauss-Seidel exchange of
  * cosim.master.fixed_step (constant extrapolation, every due component an FMU on this call path)
- * for base steps k .. k_stop - 1, with the master's checks after each sweep and its recorder row.
+ * for base steps k .. k_stop - 1, with the master's checks after each exchange and its recorder row.
  * ``spec`` is a tuple of addresses (int) of the caller's arrays (cosim/master/native_loop.py
  * builds them and ``owner`` keeps them alive):
  *   0 rows_ptr  (R x 8 uint64: setReal, getReal, doStep, component, in vr, in values, out vr, out values)
@@ -319,7 +319,7 @@ out:
  *   15 t_last, 16 t_prev (R doubles), 17 counts (R int64: doStep calls)
  *   18 state (int64: [k, recorder row, rows recorded, failed row, failed call, status], in/out), 19 L
  * Codes: 0 reached k_stop; 1 an FMI call failed (state: row, call 0 set / 1 step / 2 get, status;
- * state k: the step); 2 the sweep of step k is done and the master must check it (a non-finite
+ * state k: the step); 2 the exchange of step k is done and the master must check it (a non-finite
  * sum of y or a safety limit crossed; not counted, not recorded); 3 the recorder's chunk is full
  * (after step k - 1's row). A pending signal (Ctrl-C) raises with state k the steps done. */
 static PyObject *run_rows(PyObject *self, PyObject *const *args, Py_ssize_t nargs)

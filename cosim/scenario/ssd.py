@@ -1,10 +1,13 @@
-"""SSP 1.0 system structure (``.ssd``) export and import of a scenario's ``system``.
+"""SSP 1.0 system structure (``.ssd``), read and written as data: a scenario's ``system`` to and
+from the XML, and an ``.ssp`` archive's SSD with its FMUs extracted.
 
-FMU components become ``application/x-fmu-sharedlibrary`` components; in-process blocks are written
+FMU components are ``application/x-fmu-sharedlibrary`` components; in-process blocks are written
 with type ``application/x-cosim-block`` and ``source="module:Class"`` (other SSP tools will not run
 them). Connectors are the connected ports; parameters are inline ``ssv:ParameterSet`` bindings.
 Master settings that SSP has no element for (step multiples, Gauss-Seidel order, bonds, initial
 values of connections) go into an ``ssc:Annotation`` of type ``org.cosim.master`` as JSON.
+Nothing here builds or runs a system: the export that initialises one to bind the inputs' start
+values is :mod:`cosim.interop.ssp_export`.
 """
 from __future__ import annotations
 
@@ -13,11 +16,10 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
-from cosim.typed import to_plain
 from cosim.errors import InputError
-from cosim.atomic import atomic_path
+from cosim.typed import to_plain
 
-__all__ = ["export_ssd", "export_ssp", "import_ssd", "import_ssp"]
+__all__ = ["FMU_TYPE", "BLOCK_TYPE", "ssd_tree", "import_ssd", "import_ssp"]
 
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -41,38 +43,6 @@ def _ptype(x: Any) -> str:
         "Real" if isinstance(x, float) else "String"
 
 
-def _system_info(scenario, prefer: dict[str, str], initialise: bool = True):
-    """Variables of each component, the scalar connections (``[*]`` expanded) and each connected
-    input's value at the start time (its source's output after cosim's initialisation, in
-    ``init_order``), from the system built with the given source per component (then terminated).
-
-    The start values go into the SSD as parameter bindings of the inputs: an importer that
-    initialises its components without exchanging values (libcosim) then starts each component
-    from the same inputs as cosim does."""
-    import dataclasses
-
-    from cosim.system import build_system
-
-    comps = {n: dataclasses.replace(c, use=prefer[n]) if n in prefer else c
-             for n, c in scenario.system.components.items()}
-    sc = dataclasses.replace(scenario, system=dataclasses.replace(scenario.system, components=comps))
-    system = build_system(sc)
-    try:
-        variables = {n: dict(c.variables) for n, c in system.components.items()}
-        starts: dict[str, dict[str, float]] = {}
-        if initialise:
-            from cosim.master import Master
-
-            Master.from_scenario(sc, system).initialize()
-            for c in system.connections:
-                src = system.components[c.src]
-                v = src.get_real([src.var(c.src_var).vr])[0]
-                starts.setdefault(c.dst, {})[c.dst_var] = float(v)
-        return variables, list(system.connections), starts
-    finally:
-        system.terminate()
-
-
 def _value(v: Any, typ: str) -> tuple[str, str]:
     if typ == "Real" and isinstance(v, (int, float)) and not isinstance(v, bool):
         return "Real", repr(float(v))
@@ -90,7 +60,7 @@ def _use(spec, typ: str) -> str | None:
     return spec.use if (spec.use or "block") == chosen else chosen
 
 
-def _ssd_tree(scenario, sources: dict[str, tuple[str, str]], variables, connections,
+def ssd_tree(scenario, sources: dict[str, tuple[str, str]], variables, connections,
               starts: dict[str, dict[str, float]]) -> ET.Element:
     """The SSD of ``scenario``: ``sources`` maps component -> (type, source); connectors are every
     input and output (scalars); connections are scalar."""
@@ -150,69 +120,6 @@ def _ssd_tree(scenario, sources: dict[str, tuple[str, str]], variables, connecti
     ET.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=repr(ex.start_time), stopTime=repr(ex.stop_time))
     ET.indent(root)
     return root
-
-
-def export_ssd(scenario, path: Path) -> Path:
-    """Write the scenario's system (and default experiment) as an SSP 1.0 ``.ssd`` file: each
-    component with the source the scenario selects, vector connections as scalar ones."""
-    sources, prefer = {}, {}
-    for name, spec in scenario.system.components.items():
-        is_fmu = spec.fmu is not None and (spec.block is None or spec.use == "fmu")
-        sources[name] = (FMU_TYPE, spec.fmu) if is_fmu else (BLOCK_TYPE, spec.block)
-        prefer[name] = "fmu" if is_fmu else "block"
-    variables, connections, starts = _system_info(scenario, prefer)
-    root = _ssd_tree(scenario, sources, variables, connections, starts)
-    path = Path(path)
-    with atomic_path(path) as part:
-        ET.ElementTree(root).write(part, encoding="UTF-8", xml_declaration=True)
-    return path
-
-
-def export_ssp(scenario_ref, out: Path, overrides: list[str] | dict | None = None) -> list[str]:
-    """``cosim export SCENARIO --ssp OUT``: an ``.ssp`` archive (``SystemStructure.ssd``, the FMUs
-    under ``resources/``; parameter values bound in the SSD) or, for ``OUT.ssd``, the SSD alone.
-    In the archive each component that declares an FMU is that FMU (``cosim build`` makes them);
-    an in-process-only block stays ``application/x-cosim-block``, which only cosim runs.
-    Returns the lines to print."""
-    import zipfile
-
-    from cosim.components import resolve_fmu_path
-    from cosim.scenario.schema import load_scenario
-
-    out = Path(out)
-    scenario = load_scenario(scenario_ref, overrides)
-    if out.suffix == ".ssd":
-        return [str(export_ssd(scenario, out))]
-    if out.suffix != ".ssp":
-        raise InputError(f"--ssp {out}: expected a .ssp or .ssd file name")
-    scen_dir = Path(scenario.path).parent if scenario.path else None
-    sources, prefer, files, notes = {}, {}, {}, []
-    for name, spec in scenario.system.components.items():
-        if spec.fmu is None:
-            sources[name], prefer[name] = (BLOCK_TYPE, spec.block), "block"
-            notes.append(f"note: component {name!r} is an in-process block ({spec.block}); "
-                         f"only cosim runs it")
-            continue
-        fmu = resolve_fmu_path(spec.fmu, scen_dir)
-        if not fmu.is_file():
-            raise InputError(f"{scenario.path or scenario.name}: system.components.{name}.fmu: "
-                             f"{spec.fmu!r} not found (run cosim build)")
-        member = f"resources/{fmu.name}"
-        if files.get(member, fmu) != fmu:
-            member = f"resources/{name}-{fmu.name}"
-        files[member] = fmu
-        sources[name], prefer[name] = (FMU_TYPE, member), "fmu"
-    variables, connections, starts = _system_info(scenario, prefer)
-    root = _ssd_tree(scenario, sources, variables, connections, starts)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out) as part:
-        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr("SystemStructure.ssd", ET.tostring(root, encoding="UTF-8", xml_declaration=True))
-            for member, fmu in files.items():
-                z.write(fmu, member)
-    n_conn = len(connections)
-    return notes + [f"{out}: SSP 1.0 archive, {len(sources)} components ({len(files)} FMUs), "
-                    f"{n_conn} scalar connections"]
 
 
 def import_ssp(path: Path) -> dict[str, Any]:

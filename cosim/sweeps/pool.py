@@ -1,10 +1,10 @@
 """A local pool of long-lived sweep workers: start-up is paid once per worker, not once per run.
 
-* **Worker**: ``python -m cosim.pool``, a child process that imports the framework once and then
+* **Worker**: ``python -m cosim.sweeps.pool``, a child process that imports the framework once and then
   runs one scenario per request it reads from its stdin (one JSON line: scenario, run folder,
   ``key=value`` overrides, report or not), answering one JSON line on its own channel (the
   original stdout; its fd 1 is pointed at stderr, so whatever a component prints cannot corrupt
-  the channel). The answer has the shape of :func:`cosim.sweeps.run_task`'s result (exit code,
+  the channel). The answer has the shape of :func:`cosim.sweeps.backends.run_task`'s result (exit code,
   stderr text, a description of the command, the timeout if it struck), so the sweep reads back
   plain data and checks it the same way.
 * **Isolation**: each run builds its system afresh (new block objects and FMU instances, fresh
@@ -52,7 +52,7 @@ class _Worker:
 
     def __init__(self, cwd: str, env: dict[str, str]):
         self.err = tempfile.TemporaryFile(prefix="cosim_worker_err_")
-        self.proc = subprocess.Popen([sys.executable, "-m", "cosim.pool"], stdin=subprocess.PIPE,
+        self.proc = subprocess.Popen([sys.executable, "-m", "cosim.sweeps.pool"], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, stderr=self.err, cwd=cwd, env=env,
                                      start_new_session=True, bufsize=0)
         self._buf = b""
@@ -272,11 +272,11 @@ def _describe(msg: dict) -> list[str]:
 
 # -- the worker process ------------------------------------------------------------------------
 def _run_request(msg: dict) -> tuple[int, str]:
-    """One run in this process: the exit code ``cosim run`` (or the one-run child) would give,
-    and the run's Python-level stderr."""
+    """One run in this process: the exit code ``cosim run`` would give, and the run's Python-level
+    stderr."""
     import warnings
 
-    from cosim import sweeps as S
+    from cosim.runs.exit import run_to_exit_code
 
     buf = io.StringIO()
     old = sys.stderr
@@ -284,15 +284,8 @@ def _run_request(msg: dict) -> tuple[int, str]:
     try:
         with warnings.catch_warnings():      # restored filters: each run warns afresh
             warnings.simplefilter("default")
-            if msg.get("report"):
-                from cosim.cli import main
-
-                args = ["run", msg["scenario"], "--out", msg["out"], "-q"]
-                for s in msg.get("sets", []):
-                    args += ["--set", s]
-                rc = main(args)
-            else:
-                rc = S._child_main([msg["scenario"], msg["out"], *msg.get("sets", [])])
+            rc = run_to_exit_code(msg["scenario"], msg["out"], msg.get("sets", []),
+                                  bool(msg.get("report")))
     except SystemExit as exc:
         rc = exc.code if isinstance(exc.code, int) else 1
     except BaseException:  # noqa: BLE001 - as an uncaught exception ends a fresh process: exit 1

@@ -10,34 +10,17 @@ from __future__ import annotations
 import sys
 import time as _time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from cosim.errors import InputError
 from cosim.atomic import write_atomic
+from cosim.errors import InputError
+from cosim.master.result import RunResult
 
-if TYPE_CHECKING:
-    from cosim.master import RunResult
-
-__all__ = ["RUN_FILES", "clear_run_files", "checkpointing", "write_run"]
-
-#: files of a previous run that a new run into the same folder removes first
-RUN_FILES = ("results.parquet", "results.partial.parquet", "metrics.json", "stats.json",
-             "resolved.yaml", "report.html", "provenance.json")
+__all__ = ["checkpointing", "run_metrics", "write_run"]
 
 #: the master's own keys in metrics.json: kept as measured, never replaced by derived metrics
 _MASTER_KEYS = ("status", "master", "step_size_s", "sim_time_s", "wall_time_s", "realtime_factor",
                 "steps")
-
-
-def clear_run_files(out: Path) -> None:
-    """Remove a previous run's files so a crash cannot leave an old, complete-looking table."""
-    for n in RUN_FILES:
-        try:
-            (out / n).unlink()
-        except FileNotFoundError:
-            pass
-        except IsADirectoryError:
-            raise InputError(f"--out {str(out)!r}: {n} is a directory") from None
 
 
 def checkpointing(progress, out: Path, scenario):
@@ -73,7 +56,7 @@ def checkpointing(progress, out: Path, scenario):
     return tick
 
 
-def run_metrics(result: "RunResult", scenario, stats: dict[str, Any], criteria: bool = True) -> dict[str, Any]:
+def run_metrics(result: RunResult, scenario, stats: dict[str, Any], criteria: bool = True) -> dict[str, Any]:
     """metrics.json's content: the master's keys, the failure, the safety events, then the
     derived metrics (a failure to derive them is noted, not raised: the run's results count).
     ``criteria=False`` skips the scenario's acceptance criteria (``verdict`` null)."""
@@ -105,7 +88,7 @@ def run_metrics(result: "RunResult", scenario, stats: dict[str, Any], criteria: 
     return metrics
 
 
-def write_run(result: "RunResult", scenario, out: Path, write_report: bool = True,
+def write_run(result: RunResult, scenario, out: Path, write_report: bool = True,
               fmus: dict[str, str] | None = None, folder=None, criteria: bool = True) -> None:
     """results.parquet, resolved.yaml, stats.json, metrics.json (cosim.results.metrics), provenance.json
     (package versions, commit, the GUIDs of the FMUs ``fmus``: component -> path) and report.html.

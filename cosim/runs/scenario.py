@@ -8,7 +8,8 @@ from typing import Any, Callable
 from cosim.errors import InputError, SimulationFailed
 from cosim.master.core import Master
 from cosim.master.result import RunResult
-from cosim.results.run_folder import checkpointing, clear_run_files, write_run
+from cosim.results.out_folder import clear_run_files
+from cosim.runs.folder import checkpointing, write_run
 
 __all__ = ["run_scenario"]
 
@@ -70,7 +71,7 @@ def run_scenario(path_or_name, overrides: dict | list | None = None, out_dir: Pa
     experiment; ``controller`` (``fmu`` | ``python``) picks the source of dual-source components.
     With ``out_dir`` the folder gets ``results.parquet``, ``resolved.yaml``, ``stats.json``,
     ``metrics.json`` and (if :mod:`cosim.report` exists) ``report.html``
-    (:mod:`cosim.results.run_folder`).
+    (:mod:`cosim.runs.folder`).
     ``criteria=False`` skips the scenario's acceptance criteria (``verdict`` null in metrics.json).
     ``prediction`` (default on) asks the ``cosim.predictors`` (:mod:`cosim.prediction`) about the
     resolved scenario before the system is built; the answer goes to ``on_prediction``, to stderr as
@@ -110,12 +111,12 @@ def run_scenario(path_or_name, overrides: dict | list | None = None, out_dir: Pa
 
 
 def _predict(scenario, on_prediction) -> dict:
-    from cosim import prediction as P
+    from cosim import prediction
 
-    pred = P.predict(scenario.to_dict(), str(scenario.path or scenario.name))
+    pred = prediction.predict(scenario.to_dict(), str(scenario.path or scenario.name))
     if on_prediction is not None:
         on_prediction(pred)
-    P.warn_if_unstable(pred)
+    prediction.warn_if_unstable(pred)
     return pred
 
 
