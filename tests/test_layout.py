@@ -233,3 +233,31 @@ def test_an_import_up_the_framework_layers_is_found():
              "cosim.newpart": {"cosim.errors"}}
     assert cosim_layer_violations(graph) == ["cosim.newpart -> cosim.errors: 'newpart' is in no layer",
                                              "cosim.results.metrics.force -> cosim.master.core"]
+
+
+def scheme_literals(root: Path = ROOT) -> list[str]:
+    """Places in the product that spell a coupling scheme's name as a string instead of taking it
+    from :mod:`cosim.master.schemes` (docstrings and help texts aside)."""
+    from cosim.master.schemes import SCHEMES
+
+    out = []
+    for pkg in ALLOWED:
+        for path in sorted((root / pkg).rglob("*.py")):
+            if path.relative_to(root).as_posix() == "cosim/master/schemes.py":
+                continue
+            tree = ast.parse(path.read_text())
+            docs = {id(n.body[0].value) for n in ast.walk(tree)
+                    if isinstance(n, (ast.Module, ast.FunctionDef, ast.ClassDef, ast.AsyncFunctionDef))
+                    and n.body and isinstance(n.body[0], ast.Expr)
+                    and isinstance(n.body[0].value, ast.Constant)}
+            helps = {id(kw.value) for n in ast.walk(tree) if isinstance(n, ast.Call)
+                     for kw in n.keywords if kw.arg == "help"}
+            for node in ast.walk(tree):
+                if (isinstance(node, ast.Constant) and node.value in SCHEMES
+                        and id(node) not in docs | helps):
+                    out.append(f"{path.relative_to(root)}:{node.lineno}: {node.value!r}")
+    return out
+
+
+def test_the_scheme_names_are_spelled_once():
+    assert scheme_literals() == []

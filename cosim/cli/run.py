@@ -141,7 +141,7 @@ def register(app: typer.Typer) -> None:
     def run(scenario: str = typer.Argument(..., help="scenario YAML/SSP path or name in cosim/scenarios/"),
             step_size: Optional[float] = typer.Option(None, "--step-size", help="base communication step (s)"),
             stop_time: Optional[float] = typer.Option(None, "--stop-time", help="stop time (s)"),
-            master: Optional[str] = typer.Option(None, "--master", help="jacobi | gauss-seidel"),
+            master: Optional[str] = typer.Option(None, "--master", help="coupling scheme: jacobi | gauss-seidel"),
             adaptive: bool = typer.Option(False, "--adaptive", help="adaptive communication step"),
             set_: Optional[List[str]] = typer.Option(None, "--set", help="override key=value (dotted)"),
             use: Optional[str] = typer.Option(None, "--use",
@@ -173,12 +173,13 @@ def _run(scenario, step_size, stop_time, master, adaptive, set_, use, controller
          prediction=True):
     from cosim import api
     from cosim.cli.conventions import component_source, run_summary
+    from cosim.master.schemes import check_scheme
     from cosim.results.criteria import report_verdict
     from cosim.results.out_folder import default_out
     from cosim.scenario.schema import load_scenario
 
-    if master is not None and master not in ("jacobi", "gauss-seidel"):
-        raise InputError(f"--master: expected jacobi or gauss-seidel, got {master!r}")
+    if master is not None:
+        check_scheme(master, "--master")
     source = component_source(use, controller)
     if step_size is not None and not step_size > 0:
         raise InputError(f"--step-size: must be positive, got {step_size!r}")

@@ -77,6 +77,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from cosim.errors import InputError
+from cosim.master.schemes import DEFAULT_SCHEME, check_scheme
 from cosim.paths import SCENARIO_DIR
 from cosim.scenario.overrides import apply_overrides
 from cosim.typed import check_range, load_typed, read_yaml_file, to_plain
@@ -195,7 +196,7 @@ class ExperimentSpec:
     stop_time: float
     step_size: float                          #: base communication step (s)
     start_time: float = 0.0
-    master: Literal["jacobi", "gauss-seidel"] = "gauss-seidel"
+    master: str = DEFAULT_SCHEME              #: coupling scheme (cosim.master.schemes)
     extrapolation: Literal["constant", "linear"] = "constant"
     adaptive: AdaptiveSpec = field(default_factory=AdaptiveSpec)
     record_every: int = 1                     #: record every n-th communication point
@@ -204,6 +205,7 @@ class ExperimentSpec:
 
     def validate(self, file, key):
         k = f"{key}." if key else ""
+        check_scheme(self.master, f"{file}: {k}master")
         for n in ("start_time", "stop_time"):
             if not math.isfinite(getattr(self, n)):
                 raise InputError(f"{file}: {k}{n}: must be finite, got {getattr(self, n)!r}")

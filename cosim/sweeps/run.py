@@ -1,7 +1,7 @@
 """A parameter sweep of a scenario on local workers or Dask: grid or Monte-Carlo, resumable, one
 Parquet.
 
-* **Runs** (:mod:`.plan`): a grid or Monte-Carlo samples over dotted ``--set`` keys; every run gets
+* **Runs** (:mod:`.grid`): a grid or Monte-Carlo samples over dotted ``--set`` keys; every run gets
   a stable id and its own folder ``<out>/runs/<id>``.
 * **Where runs go** (``backend``, :mod:`.backends`, docs/design.md, Sweeps): by default on
   long-lived local worker processes (:mod:`.pool`): each worker imports once and runs many
@@ -33,7 +33,7 @@ from cosim.atomic import write_json_atomic
 from cosim.errors import InputError
 from cosim.sweeps.backends import (BACKENDS, checked_task_result, run_on_dask, run_on_pool,
                                    task_env)
-from cosim.sweeps.plan import make_runs, parse_grid
+from cosim.sweeps.grid import make_runs, parse_grid
 from cosim.sweeps.table import complete_metrics, gather
 
 __all__ = ["STATUS_BY_EXIT", "run_sweep", "resolve_scenario"]

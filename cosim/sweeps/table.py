@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Sequence
 
 from cosim.atomic import atomic_path
-from cosim.sweeps.plan import Param
+from cosim.sweeps.grid import Param
 
 __all__ = ["complete_metrics", "gather"]
 
