@@ -127,7 +127,7 @@ def _rate_clip(cmd, tau, clip: tuple, h):
     ``clip = (J, M, rate)``: the tip's W x and z rows of the Jacobian at the working pose (2x7,
     m/rad), the arm's mass matrix there (7x7, kg m^2) and the joints' torque-rate bound (7, N m/s,
     ``limits.rate_scale tau_rate_max``). The demand ``J^T cmd`` moves at most ``rate h`` from the
-    last sample's ``tau`` (controller/block.py :func:`actuator_limits`); the clipped torques act on
+    last sample's ``tau`` (:func:`controller.torque_loop.actuator_limits`); the clipped torques act on
     the tip as the force ``(J M^-1 J^T)^-1 J M^-1 tau`` (``cmd`` itself while nothing clips)."""
     J = ca.DM(np.array(clip[0:14]).reshape(2, 7))
     JMi = ca.mtimes(J, ca.DM(np.linalg.inv(np.array(clip[14:63]).reshape(7, 7))))

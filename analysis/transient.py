@@ -1,7 +1,7 @@
 """First contact through the torque-rate limit: the reduced torque loop simulated, not linearised.
 
 The Panda's controller clips the change of each joint torque to ``limits.rate_scale tau_rate_max``
-per inner sample (controller/block.py :func:`actuator_limits`). At the working point nothing clips,
+per inner sample (:func:`controller.torque_loop.actuator_limits`). At the working point nothing clips,
 so the linearisation (:mod:`analysis.sampled`) does not see the limit. At first contact the force
 error is the whole F_d: the planner's rate and with it the tan-BLF's task force step each planner
 sample, the clip turns the steps into ramps, and a loop that is damped in the small can settle on a

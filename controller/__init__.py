@@ -1,16 +1,26 @@
 """The paper's planner and controller (robust passivity-based DS + tan-BLF/BFNN).
 
-Modules (each law written once, evaluated on NumPy and on CasADi SX/MX via :mod:`.backend`):
+Modules (each law written once on the :mod:`cosim.ops` namespace, evaluated on NumPy and on
+CasADi symbols):
 
-``backend``  the ops namespace (``ops(*args)``), ``casadi_function`` to compile a law.
-``ds``       nominal fields: ds1 (eq. 34), ds2 (35), limit_cycle (37-38 as a polar field),
-             line (40); registry + ``"module:function"`` plug-ins.
-``laws``     robust term (9), adaptive DS (8), PO (22, 23, 28) and port power, potential factor
-             Xi_P (31-33, resolved), learning step (29-30, resolved), energy tank, planner_step.
-``blf``      tan-BLF: Y (4), virtual control, barrier term, control force (3, sign-checked: -F_e).
-``bfnn``     broad fuzzy neural network regressor and weight laws (5-6).
-``panda``    Panda kinematics/Jacobian/gravity from Exudyn's ManipulatorPANDA (stdDH), torque map.
-``block``    ControllerBlock (ports of docs/interfaces.md), sampled at ``controller.rate``.
+``ds``           nominal fields: ds1 (eq. 34), ds2 (35), limit_cycle (37-38 as a polar field),
+                 line (40); registry + ``"module:function"`` plug-ins.
+``laws``         robust term (9), adaptive DS (8), PO (22, 23, 28) and port power, potential factor
+                 Xi_P (31-33, resolved), learning step (29-30, resolved), energy tank, planner_step.
+``blf``          tan-BLF: Y (4), virtual control, barrier term, control force (3, sign-checked: -F_e).
+``bfnn``         broad fuzzy neural network regressor and weight laws (5-6).
+``panda``        Panda kinematics/Jacobian/gravity from ``robots.panda`` (stdDH), torque map.
+``torque_loop``  the inner (torque-mode) sample: tracking error, BLF + BFNN force, torque map,
+                 actuator limits and anti-windup.
+
+The block and what it is built from:
+
+``parameters``   the parameter table and its checked reading.
+``ports``        the FMI variables in declared order and the port groups the samples use.
+``layout``       the flat buffer layouts of the compiled laws.
+``compiled``     the planner and inner samples as generated C calls on those buffers.
+``state``        the state one sample hands the next (saved and restored as a dict).
+``block``        ControllerBlock (ports of docs/interfaces.md), sampled at ``controller.rate``.
 
 Choices where the paper is ambiguous (details in each module's docstring):
 

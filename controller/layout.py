@@ -2,7 +2,7 @@
 :func:`cosim.codegen.flat_function` builds the law and from which the block reads its offsets."""
 from __future__ import annotations
 
-__all__ = ["FlatLayout", "inner_layouts", "PLAN_IN", "PLAN_OUT"]
+__all__ = ["FlatLayout", "inner_layouts", "PLANNER_IN", "PLANNER_OUT"]
 
 
 class FlatLayout:
@@ -41,7 +41,7 @@ class FlatLayout:
 
 
 def inner_layouts(n_features: int) -> tuple[FlatLayout, FlatLayout]:
-    """Input and output of the compiled inner sample (:func:`controller.block.inner_law`: its
+    """Input and output of the compiled inner sample (:func:`controller.torque_loop.inner_law`: its
     arguments and results, in order)."""
     W = (n_features, 3)
     vin = FlatLayout([("xi", (3, 1)), ("xi_dot", (3, 1)), ("F_e", (3, 1)), ("q", (7, 1)), ("qd", (7, 1)),
@@ -53,10 +53,11 @@ def inner_layouts(n_features: int) -> tuple[FlatLayout, FlatLayout]:
     return vin, vout
 
 
-#: input of the compiled planner sample (the block's ``plan_flat``: its arguments, in order)
-PLAN_IN = FlatLayout([("xi_a", (3, 1)), ("F_e", (3, 1)), ("F_d", (3, 1)), ("corr", (3, 3)), ("E", (1, 1)),
-                      ("xi_dot", (3, 1)), ("F_meas", (3, 1)), ("v_max", (1, 1))])
-#: output of the compiled planner sample (``plan_flat``'s results, in order)
-PLAN_OUT = FlatLayout([("xa_dot", (3, 1)), ("lambda_norm", (1, 1)), ("corr", (3, 3)), ("P_ref", (1, 1)),
-                       ("P_star", (1, 1)), ("P_tot", (1, 1)), ("E_next", (1, 1)), ("a", (1, 1)),
-                       ("port_power", (1, 1))])
+#: input of the compiled planner sample (``planner_flat`` of :mod:`controller.compiled`: its
+#: arguments, in order)
+PLANNER_IN = FlatLayout([("xi_a", (3, 1)), ("F_e", (3, 1)), ("F_d", (3, 1)), ("corr", (3, 3)),
+                         ("E", (1, 1)), ("xi_dot", (3, 1)), ("F_meas", (3, 1)), ("v_max", (1, 1))])
+#: output of the compiled planner sample (``planner_flat``'s results, in order)
+PLANNER_OUT = FlatLayout([("xa_dot", (3, 1)), ("lambda_norm", (1, 1)), ("corr", (3, 3)),
+                          ("P_ref", (1, 1)), ("P_star", (1, 1)), ("P_tot", (1, 1)), ("E_next", (1, 1)),
+                          ("a", (1, 1)), ("port_power", (1, 1))])

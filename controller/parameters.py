@@ -1,14 +1,17 @@
-"""The controller block's parameter table and the parsing of its string-valued entries."""
+"""The controller block's parameter table, the parsing of its string-valued entries and the checked
+reading of all of them at initialisation."""
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import Any, Callable, NamedTuple
+
+import numpy as np
 
 from cosim.block import BlockError
 
-from controller import panda
+from controller import ds, panda
 
-__all__ = ["Parameter", "PARAMETERS", "PARAM_INDEX", "parse_setpoints"]
+__all__ = ["Parameter", "PARAMETERS", "PARAM_INDEX", "parse_setpoints", "read_parameters"]
 
 
 class Parameter(NamedTuple):
@@ -108,3 +111,52 @@ def parse_setpoints(s: str) -> list[float]:
     if any(v < 0 or not math.isfinite(v) for v in vals):
         raise BlockError(f"force.setpoints: magnitudes must be finite and >= 0, got {s!r}")
     return vals
+
+
+def read_parameters(param: Callable[[str], Any]) -> dict[str, Any]:
+    """Every parameter by name, checked, as the samples use it; ``param(name)`` reads one scalar
+    variable of the block (a vector's elements as ``name[i]``).
+
+    Vectors become float arrays, ``force.normal`` is normalised; ``_setpoints`` holds the parsed
+    ``force.setpoints`` (N) and ``_field`` the nominal DS field. Raises BlockError naming the
+    parameter and the value.
+    """
+    P: dict[str, Any] = {}
+    for spec in PARAMETERS:
+        name, n, chk = spec.name, spec.n, spec.check
+        v = param(name) if n is None else np.array([param(f"{name}[{i + 1}]") for i in range(n)], dtype=float)
+        if spec.type == "Real":
+            arr = np.atleast_1d(np.asarray(v, dtype=float))
+            if not np.all(np.isfinite(arr)):
+                raise BlockError(f"{name}: must be finite, got {v!r}")
+            bad = (arr <= 0) if chk == "pos" else (arr < 0) if chk == "nonneg" else np.zeros(arr.shape, bool)
+            if np.any(bad):
+                i = int(np.argmax(bad))
+                nm = name if n is None else f"{name}[{i + 1}]"
+                rel = "> 0" if chk == "pos" else ">= 0"
+                raise BlockError(f"{nm}: must be {rel}, got {float(arr[i])!r}")
+        P[name] = v
+    if P["controller.mode"] not in ("ideal", "torque"):
+        raise BlockError(f"controller.mode: unknown mode {P['controller.mode']!r} (ideal, torque)")
+    if P["adapt.mode"] not in ("rebase", "accumulate"):
+        raise BlockError(f"adapt.mode: unknown mode {P['adapt.mode']!r} (rebase, accumulate)")
+    if P["blf.sign_mode"] not in ("tanh", "sign"):
+        raise BlockError(f"blf.sign_mode: unknown mode {P['blf.sign_mode']!r} (tanh, sign)")
+    if P["force.direction"] not in ("measured", "fixed"):
+        raise BlockError(f"force.direction: unknown value {P['force.direction']!r} (measured, fixed)")
+    nn = np.linalg.norm(P["force.normal"])
+    if not nn > 0:
+        raise BlockError("force.normal: must be a non-zero vector")
+    P["force.normal"] = P["force.normal"] / nn
+    P["_setpoints"] = parse_setpoints(P["force.setpoints"])
+    if P["bfnn.n_mf"] < 2:
+        raise BlockError(f"bfnn.n_mf: must be >= 2, got {P['bfnn.n_mf']!r}")
+    if P["bfnn.n_enhance"] < 0:
+        raise BlockError(f"bfnn.n_enhance: must be >= 0, got {P['bfnn.n_enhance']!r}")
+    try:
+        P["_field"] = ds.make_field(P["ds.kind"], dict(
+            plane=P["ds.plane"], goal=P["ds.goal"], Q=P["ds.Q"], center=P["ds.center"],
+            K_a=P["ds.K_a"], r0=P["ds.r0"], theta_dot=P["ds.theta_dot"]))
+    except ValueError as exc:
+        raise BlockError(str(exc)) from None
+    return P

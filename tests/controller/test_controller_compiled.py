@@ -33,7 +33,7 @@ def test_c_build_matches_numpy(numpy_run, tmp_path, monkeypatch):
     b, out, _ = replay_block(True)
     if not (shutil.which("cc") or shutil.which("gcc")):
         pytest.skip("no C compiler")
-    assert b._fast.backend == "c" and b._fast_plan is not None
+    assert b._inner_compiled.fast.backend == "c" and b._planner_compiled is not None
     assert any(p.name.startswith("cosim_inner_") for p in tmp_path.iterdir())
     assert _close(numpy_run, out)
     backend._FAST_CACHE.clear()
@@ -42,7 +42,7 @@ def test_c_build_matches_numpy(numpy_run, tmp_path, monkeypatch):
 def test_in_memory_function_matches_numpy(numpy_run, monkeypatch):
     monkeypatch.setenv("COSIM_CASADI_CC", "0")        # no compiler: in-memory casadi.Function
     b, out, _ = replay_block(True)
-    assert b._fast.backend == "vm" and b._fast_plan is None
+    assert b._inner_compiled.fast.backend == "vm" and b._planner_compiled is None
     assert _close(numpy_run, out)
 
 
@@ -95,7 +95,7 @@ def test_compiled_state_snapshot_restores_exactly():
 def test_disk_index_skips_the_symbolic_build(numpy_run, tmp_path, monkeypatch):
     if not (shutil.which("cc") or shutil.which("gcc")):
         pytest.skip("no C compiler")
-    import controller.block as cb
+    import controller.compiled
     monkeypatch.setenv("COSIM_CASADI_CACHE", str(tmp_path))
     backend._FAST_CACHE.clear()
     replay_block(True, steps=5)                       # builds, compiles, writes the index
@@ -104,9 +104,9 @@ def test_disk_index_skips_the_symbolic_build(numpy_run, tmp_path, monkeypatch):
 
     def no_build(*a, **k):
         raise AssertionError("symbolic build not expected")
-    monkeypatch.setattr(cb, "flat_function", no_build)
+    monkeypatch.setattr(controller.compiled, "flat_function", no_build)
     b, out, _ = replay_block(True)
-    assert b._fast.backend == "c" and b._fast_plan is not None
+    assert b._inner_compiled.fast.backend == "c" and b._planner_compiled is not None
     assert _close(numpy_run, out)
     backend._FAST_CACHE.clear()
 
@@ -118,7 +118,8 @@ def test_key_distinguishes_parameters_beyond_print_precision(tmp_path, monkeypat
     for g in (0.05, 0.05 + 1e-12):
         b = ControllerBlock(**{"controller.mode": "torque", "blf.gamma": [g, 0.05, 0.05]})
         b.setup_experiment(0.0); b.enter_initialization_mode(); b.exit_initialization_mode()
-        libs.append((b._fast.library, b._fast.function if b._fast.library is None else None))
+        fast = b._inner_compiled.fast
+        libs.append((fast.library, fast.function if fast.library is None else None))
     if libs[0][0] is not None:
         assert libs[0][0] != libs[1][0]
     backend._FAST_CACHE.clear()

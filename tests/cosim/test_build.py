@@ -26,7 +26,7 @@ def test_build_warms_the_compiled_code_of_the_named_scenarios(tmp_path):
     assert "FMI runtime (linux64):" in out and "master's FMI calls:" in out
     assert "compiled code cached for scenarios case1, case2, liver-scan" in out
     cached = {p.name.rsplit("_", 1)[0] for p in (tmp_path / "cache").glob("*.so")}
-    assert {"cosim_inner", "cosim_plan", "plant_kinematics"} <= cached
+    assert {"cosim_inner", "cosim_planner", "plant_kinematics"} <= cached
     before = sorted(p.name for p in (tmp_path / "cache").iterdir())
     _cosim(env, "run", "liver-scan", "--stop-time", "0.01", "-q", "--no-criteria", "--out", str(tmp_path / "run"))
     _cosim(env, "run", "case2", "--stop-time", "0.01", "-q", "--no-criteria", "--out", str(tmp_path / "run2"))

@@ -170,7 +170,7 @@ def test_utilisation_matches_the_recorded_columns(tmp_path):
 def test_actuator_limits_clip_torque_and_rate_on_both_backends():
     import casadi as ca
 
-    from controller.block import actuator_limits
+    from controller.torque_loop import actuator_limits
 
     P = {"limits.torque_scale": 0.5, "limits.rate_scale": 1.0}
     prev = np.zeros(7)

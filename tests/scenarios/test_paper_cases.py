@@ -112,7 +112,7 @@ def test_liver_scans_keep_table_I_gains_and_100Hz(name):
     assert p["adapt.K_r"] == 0.1 and p["adapt.K_u"] == 0.5
     for k in p:  # gamma, Delta_1, delta_p, delta_r, betas, nus: block defaults = Table I
         assert not k.startswith(("blf.gamma", "blf.delta", "bfnn.beta", "bfnn.nu")), k
-    from controller.block import PARAMETERS
+    from controller.parameters import PARAMETERS
     d = {q[0]: q[4] for q in PARAMETERS}
     assert d["blf.gamma"] == [0.05] * 3 and d["blf.delta1"] == [23.0, 23.0, 25.0]
     assert d["blf.delta_p"] == [3.0] * 3 and d["blf.delta_r"] == [50.0, 50.0, 75.0]
