@@ -21,6 +21,16 @@ Modules
     flange, gravity on; default start pose and gravity-compensating torques.
 ``kinematics``
     Compiled tip/flange kinematics of the Panda (outputs, mid-step contact load and its Jacobian).
+``limits``
+    The Panda's joint and Cartesian limits: torque limits of the inputs, state breaches, the
+    reflex and saturate modes.
+``step_kernel``
+    The Panda plant's per-step work outside the Exudyn solve as one compiled call, and the
+    compiled torque limits.
+``kernel_layout``
+    Where the Panda block finds what the step kernel and the torque law return.
+``ports``
+    The plant blocks' FMI variables, in declared order.
 ``block``
     The :class:`~cosim.block.Block` subclasses ``ProbePlant`` (FMU ``PlantProbe``) and
     ``PandaPlant`` (FMU ``PlantPanda``), ports as in docs/interfaces.md.

@@ -9,7 +9,9 @@ The contact outputs (``contact.*``, ``tissue.local_stiffness``) are the tissue l
 :mod:`plant.tissue` evaluated at the end-of-step tip state; ``sensor.*`` is the F/T sensor model of
 :mod:`plant.sensor` applied to the true wrench at the sensor (the probe tip for the probe variant,
 the flange for the Panda). The Panda plant computes all of them, with its limit utilisations and
-the next step's contact load, in one compiled call per step (:mod:`plant.step_kernel`).
+the next step's contact load, in one compiled call per step (:mod:`plant.step_kernel`; where its
+results land, :mod:`plant.kernel_layout`). The blocks' variables are declared in :mod:`plant.ports`,
+the tissue's parameters here, beside the tissue's set-up.
 
 State (``get_state``/``set_state``): the Exudyn system state (``GetSystemState``: coordinates and
 velocities; the start-of-step acceleration is recomputed from them at every step, see
@@ -31,31 +33,20 @@ import operator
 
 from cosim.block import Block, BlockError, Variable, real_vector
 
+from plant.kernel_layout import (KERNEL_JOINT_ANGLES, KERNEL_QD_UTILISATION, KERNEL_READ_BACK,
+                                 KERNEL_SENSOR_READING, KERNEL_TIP_VELOCITY, KERNEL_VALUES, READ_BACK_BREACH,
+                                 READ_BACK_CONTACT_LOAD, READ_BACK_SENSOR_OFFSET, TORQUE_ACTED,
+                                 TORQUE_APPLIED, TORQUE_JOINT_TOTAL, TORQUE_UTILISATION)
 from plant.limits import MODES, LimitGuard, Reflex
+from plant.ports import panda_variables, probe_variables, span
+from plant.ports import parameter as _parameter
 from plant.tissue import (ENVIRONMENTS, TissueParams, contact, load_geometry, port_energy,
                           stored_energy)
 from plant.sensor import FTSensor
-from plant.step_kernel import LAYOUT, torque_law
+from plant.step_kernel import torque_law
 from plant.solver import IncrementalSolver
 
 __all__ = ["ProbePlant", "PandaPlant"]
-
-_K_VALUES, _K_VEL, _K_QU, _K_SENSOR = (LAYOUT[k] for k in (
-    "values", "velocity", "qd_utilisation", "sensor"))
-#: what the plant reads back of the kernel's outputs (the rest goes straight into its values):
-#: the mid-step contact load, the breach flag and the sensor's offsets, relative to _K_BACK.start
-_K_BACK = slice(LAYOUT["contact_torque"].start, LAYOUT["sensor_offset"].stop)
-_K_LOAD, _K_OFFSET = (slice(LAYOUT[k].start - _K_BACK.start, LAYOUT[k].stop - _K_BACK.start)
-                      for k in ("contact_torque", "sensor_offset"))
-_K_BREACH = LAYOUT["state_breach"].start - _K_BACK.start
-if LAYOUT["contact_torque"].stop != LAYOUT["state_breach"].start or \
-        LAYOUT["state_breach"].stop != LAYOUT["sensor_offset"].start:
-    raise AssertionError("plant.step_kernel.LAYOUT: load, breach and offsets must be adjacent")
-
-
-
-def _parameter(name, start, unit, desc, type_="Real"):
-    return Variable(name, "parameter", type_, start, unit, desc)
 
 
 def _tissue_parameters(env: str, surface_height: float, substeps: int) -> list[Variable]:
@@ -93,40 +84,6 @@ def _tissue_parameters(env: str, surface_height: float, substeps: int) -> list[V
     ]
 
 
-def _common_outputs(sensor_where: str) -> list[Variable]:
-    return [
-        *real_vector("probe.position", 3, "output", "m", "probe tip position, W"),
-        *real_vector("probe.velocity", 3, "output", "m/s", "probe tip velocity, W"),
-        *real_vector("contact.force", 3, "output", "N", "true force of the tissue on the probe, W"),
-        Variable("contact.force_normal", "output", "Real", 0.0, "N",
-                 "true contact force along the outward surface normal", ()),
-        *real_vector("contact.normal", 3, "output", "1", "outward unit surface normal at the tip, W"),
-        Variable("contact.penetration", "output", "Real", 0.0, "m",
-                 "penetration depth of the tip into the tissue (0 out of contact)", ()),
-        *real_vector("sensor.force", 3, "output", "N",
-                     f"measured force of the tissue on the probe ({sensor_where}; noise, drift, "
-                     "low-pass), W"),
-        *real_vector("sensor.torque", 3, "output", "N.m",
-                     f"measured torque about the sensor point ({sensor_where}), W"),
-        Variable("tissue.local_stiffness", "output", "Real", 0.0, "N/m^n",
-                 "tissue stiffness at the tip (K_e for the force field)", ()),
-        Variable("contact.port_energy", "output", "Real", 0.0, "J",
-                 "true port energy int xi_dot . F_e dt from t0 (trapezoid over the plant's steps): "
-                 "energy the tissue has delivered to the probe; its negative is the energy the "
-                 "probe has delivered to the tissue", ()),
-        Variable("contact.stored_energy", "output", "Real", 0.0, "J",
-                 "elastic energy of the tissue at the current penetration (plant.tissue.stored_energy)",
-                 ()),
-    ]
-
-
-def _span(idx) -> slice:
-    """The slice of ``values`` that the consecutive indices ``idx`` cover."""
-    if list(idx) != list(range(idx[0], idx[0] + len(idx))):
-        raise BlockError(f"not consecutive value references: {idx}")
-    return slice(idx[0], idx[0] + len(idx))
-
-
 class _PlantBlock(Block):
     """Shared parameter checks, tissue/sensor set-up, stepping and state of both plants."""
 
@@ -147,8 +104,8 @@ class _PlantBlock(Block):
         self._get_in = operator.itemgetter(*self._i_in)
         # the vectors' elements are declared one after another (real_vector): written as slices
         self._s_pos, self._s_vel, self._s_cf, self._s_n = (
-            _span(i) for i in (self._i_pos, self._i_vel, self._i_cf, self._i_n))
-        self._s_sensor = _span(self._i_sf + self._i_st)
+            span(i) for i in (self._i_pos, self._i_vel, self._i_cf, self._i_n))
+        self._s_sensor = span(self._i_sf + self._i_st)
         # what the port energy's trapezoid needs of the last outputs: tip velocity, force, energy
         self._get_previous = operator.itemgetter(*self._i_vel, *self._i_cf, self._i_pe)
 
@@ -255,21 +212,7 @@ class ProbePlant(_PlantBlock):
     def __init__(self):
         super().__init__([
             *_tissue_parameters("flat", -0.01, 2),
-            _parameter("probe.mass", 0.5, "kg", "mass of the probe body"),
-            _parameter("servo.stiffness", 1.0e4, "N/m", "servo spring to the commanded position (0 = off)"),
-            _parameter("servo.damping", 150.0, "N.s/m", "servo damper to the commanded velocity (0 = off)"),
-            _parameter("probe.gravity", 0.0, "m/s2", "gravity acting on the probe along -z (W); 0: the "
-               "servo carries the probe"),
-            _parameter("probe.tracking", "servo", "", "servo (the probe body follows the commands "
-               "through the servo spring-damper) | exact (ideal tracking: the tip is where the planner "
-               "puts it, p = p_cmd + (t - t_cmd) v_cmd with t_cmd the time the command arrived, "
-               "v = v_cmd; the body's dynamics are bypassed)", "String"),
-            *real_vector("probe.position_start", 3, "parameter", "m", "initial probe position, W"),
-            *real_vector("probe.velocity_start", 3, "parameter", "m/s", "initial probe velocity, W"),
-            *real_vector("probe.position_cmd", 3, "input", "m", "commanded probe position, W"),
-            *real_vector("probe.velocity_cmd", 3, "input", "m/s", "commanded probe velocity, W"),
-            *real_vector("probe.force_cmd", 3, "input", "N", "external push on the probe, W"),
-            *_common_outputs("at the probe tip"),
+            *probe_variables(),
         ])
         self._init_indices()
         self._i_pc = self.vrs("probe.position_cmd[*]")
@@ -366,34 +309,9 @@ class PandaPlant(_PlantBlock):
                    "sensor, Hunt-Crossley tissue on a curved abdomen")
 
     def __init__(self):
-        from plant.robot import DEFAULT_PROBE_LENGTH, DEFAULT_Q_START
-
         super().__init__([
             *_tissue_parameters("abdomen", 0.15, 1),
-            *real_vector("robot.q_start", 7, "parameter", "rad",
-                         "initial joint angles (default: tip at W (0.45, 0.05, 0.30), probe down)",
-                         DEFAULT_Q_START),
-            _parameter("probe.length", DEFAULT_PROBE_LENGTH, "m", "flange to probe tip along the flange z axis"),
-            *real_vector("robot.tau", 7, "input", "N.m", "joint torques (about the joint axes)"),
-            *_common_outputs("at the flange"),
-            *real_vector("robot.q", 7, "output", "rad", "joint angles"),
-            *real_vector("robot.qd", 7, "output", "rad/s", "joint rates"),
-            # -- the robot's limits (plant.limits)
-            _parameter("limits.mode", "reflex", "", "joint/Cartesian limits of robots.panda.LIMITS: "
-               "reflex (a breach stops the arm and fails the run) | saturate (torque and torque rate "
-               "clipped, state breaches counted)", "String"),
-            *real_vector("robot.tau_applied", 7, "output", "N.m",
-                         "joint torques applied over the last step (commanded, clipped in saturate mode)"),
-            *real_vector("limits.tau_utilisation", 7, "output", "1",
-                         "|tau_j| / tau_max_j of the commanded torque of the last step"),
-            *real_vector("limits.qd_utilisation", 7, "output", "1", "|qd_j| / qd_max_j"),
-            Variable("limits.saturated", "output", "Real", 0.0, "1",
-                     "1 if a torque or torque-rate clip acted on the last step (saturate mode)", ()),
-            Variable("limits.time_saturated", "output", "Real", 0.0, "s",
-                     "time with a torque or torque-rate clip acting (saturate mode)", ()),
-            Variable("limits.time_beyond", "output", "Real", 0.0, "s",
-                     "time with the joint position, velocity or tip speed beyond its limit "
-                     "(saturate mode)", ()),
+            *panda_variables(),
         ])
         self._init_indices()
         self._i_tau = self.vrs("robot.tau[*]")
@@ -406,17 +324,17 @@ class PandaPlant(_PlantBlock):
         self._i_lim = [self.vr[n] for n in ("limits.saturated", "limits.time_saturated",
                                             "limits.time_beyond")]
         self._s_q, self._s_qd, self._s_ta, self._s_qu, self._s_tu = (
-            _span(i) for i in (self._i_q, self._i_qd, self._i_ta, self._i_qu, self._i_tu))
+            span(i) for i in (self._i_q, self._i_qd, self._i_ta, self._i_qu, self._i_tu))
         if self._i_in != self._i_tau:
             raise BlockError("the Panda plant's inputs must be its 7 joint torques (step checks them so)")
         # the kernel's first block is the outputs from probe.position to robot.qd, in value order
         self._s_values = slice(self._s_pos.start, self._s_qd.stop)
         a = self._s_values.start
-        if (self._s_sensor != slice(a + _K_SENSOR.start, a + _K_SENSOR.stop)
-                or self._s_vel != slice(a + _K_VEL.start, a + _K_VEL.stop)):
+        if (self._s_sensor != slice(a + KERNEL_SENSOR_READING.start, a + KERNEL_SENSOR_READING.stop)
+                or self._s_vel != slice(a + KERNEL_TIP_VELOCITY.start, a + KERNEL_TIP_VELOCITY.stop)):
             raise BlockError("the sensor's and the tip velocity's outputs are not where the step kernel writes them")
-        if self._s_values.stop - self._s_values.start != _K_VALUES.stop or self._s_q.start != (
-                self._s_pos.start + LAYOUT["q"].start):
+        if self._s_values.stop - self._s_values.start != KERNEL_VALUES.stop or self._s_q.start != (
+                self._s_pos.start + KERNEL_JOINT_ANGLES.start):
             raise BlockError("the outputs from probe.position to robot.qd are not the step kernel's first block")
         self._end_state = None   # (q, qd, v_tip) of the last outputs if beyond a limit, else None
 
@@ -436,8 +354,8 @@ class PandaPlant(_PlantBlock):
         # straight into values; what the next step starts from (the port energy's previous
         # outputs, the sensor's offsets and channels) carried in the kernel when compiled
         self._kernel_full, self._kernel_carried = self.model.step_kernel.writers(
-            [(self._s_values.start, _K_VALUES.start, _K_VALUES.stop),
-             (self._s_qu.start, _K_QU.start, _K_QU.stop)])
+            [(self._s_values.start, KERNEL_VALUES.start, KERNEL_VALUES.stop),
+             (self._s_qu.start, KERNEL_QD_UTILISATION.start, KERNEL_QD_UTILISATION.stop)])
         self._carried = False
         self.model.substep = 1e-3 / self.substeps
         self.apply_inputs()
@@ -483,16 +401,16 @@ class PandaPlant(_PlantBlock):
         hh = 0.5 * m.substep
         sensor, v = self.sensor, self.values
         if self._carried:
-            y = self._kernel_carried(v, _K_BACK.start, _K_BACK.stop, st[0], st[1], hh, h,
+            y = self._kernel_carried(v, KERNEL_READ_BACK.start, KERNEL_READ_BACK.stop, st[0], st[1], hh, h,
                                      *sensor.step_noise(h))
         else:    # the first step, or after a restore: everything from values and the sensor
-            y = self._kernel_full(v, _K_BACK.start, _K_BACK.stop, st[0], st[1], hh, h,
+            y = self._kernel_full(v, KERNEL_READ_BACK.start, KERNEL_READ_BACK.stop, st[0], st[1], hh, h,
                                   *sensor.step_noise(h), self._get_previous(v), sensor.offset,
                                   sensor.out)
             self._carried = self._kernel_carried is not None
-        self._mid = (hh, y[_K_LOAD])
-        sensor.commit(y[_K_OFFSET], v[self._s_sensor])
-        self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel]) if y[_K_BREACH] else None
+        self._mid = (hh, y[READ_BACK_CONTACT_LOAD])
+        sensor.commit(y[READ_BACK_SENSOR_OFFSET], v[self._s_sensor])
+        self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel]) if y[READ_BACK_BREACH] else None
 
     def step(self, t, h):
         v = self.values
@@ -513,25 +431,25 @@ class PandaPlant(_PlantBlock):
         # same calls and writes (tests/plant/test_plant_step_paths.py holds the two paths equal)
         load = mid[1]
         y = law(tau, g.prev, h, load)
-        if y[14] or g.saturated:    # a clip or breach now, or a clip flag to clear
+        if y[TORQUE_ACTED] or g.saturated:    # a clip or breach now, or a clip flag to clear
             try:
-                g.account(y[14], tau, g.prev, t, h)
+                g.account(y[TORQUE_ACTED], tau, g.prev, t, h)
             except Reflex as exc:
                 raise BlockError(f"{self.model_name}: {exc}") from None
-        g.prev = applied = tuple(y[0:7])
-        m.apply_load(applied, load, y[15:22])
+        g.prev = applied = tuple(y[TORQUE_APPLIED])
+        m.apply_load(applied, load, y[TORQUE_JOINT_TOTAL])
         v[self._s_ta] = applied
-        v[self._s_tu] = y[7:14]
+        v[self._s_tu] = y[TORQUE_UTILISATION]
         i = self._i_lim
         v[i[0]] = 1.0 if g.saturated else 0.0
         v[i[1]] = g.time_saturated
         st = self.solver.advance(t, h)
         sensor = self.sensor
-        y = self._kernel_carried(v, _K_BACK.start, _K_BACK.stop, st[0], st[1], hh, h,
+        y = self._kernel_carried(v, KERNEL_READ_BACK.start, KERNEL_READ_BACK.stop, st[0], st[1], hh, h,
                                  *sensor.step_noise(h))
-        self._mid = (hh, y[_K_LOAD])
-        sensor.commit(y[_K_OFFSET], v[self._s_sensor])
-        if y[_K_BREACH]:     # the step kernel found a limit breached
+        self._mid = (hh, y[READ_BACK_CONTACT_LOAD])
+        sensor.commit(y[READ_BACK_SENSOR_OFFSET], v[self._s_sensor])
+        if y[READ_BACK_BREACH]:     # the step kernel found a limit breached
             self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel])
             self._check_state(t + h, h)
         else:

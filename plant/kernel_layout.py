@@ -1,0 +1,49 @@
+"""Where the Panda plant finds what its two compiled calls return (:mod:`plant.step_kernel`).
+
+The step kernel's output vector (:data:`plant.step_kernel.LAYOUT`) goes partly straight into the
+block's values (the outputs from ``probe.position`` to ``robot.qd``, and the joint-velocity
+utilisations) and partly back to the block: one call returns the run :data:`KERNEL_READ_BACK`, in
+which the block reads the mid-step contact load, the breach flag and the sensor's offsets. The
+torque law's output (:func:`plant.step_kernel.torque_law`) is read by position.
+"""
+from __future__ import annotations
+
+from plant.step_kernel import LAYOUT
+
+__all__ = ["KERNEL_VALUES", "KERNEL_TIP_VELOCITY", "KERNEL_QD_UTILISATION", "KERNEL_SENSOR_READING",
+           "KERNEL_JOINT_ANGLES", "KERNEL_READ_BACK", "READ_BACK_CONTACT_LOAD", "READ_BACK_SENSOR_OFFSET",
+           "READ_BACK_BREACH", "TORQUE_APPLIED", "TORQUE_UTILISATION", "TORQUE_ACTED", "TORQUE_JOINT_TOTAL"]
+
+#: the outputs from probe.position to robot.qd, in the block's value order
+KERNEL_VALUES = LAYOUT["values"]
+#: tip velocity (m/s, W), inside KERNEL_VALUES
+KERNEL_TIP_VELOCITY = LAYOUT["velocity"]
+#: measured sensor force and torque (N, N m, W), inside KERNEL_VALUES
+KERNEL_SENSOR_READING = LAYOUT["sensor"]
+#: joint angles (rad), inside KERNEL_VALUES
+KERNEL_JOINT_ANGLES = LAYOUT["q"]
+#: |qd_j| / qd_max_j, written into the block's limits.qd_utilisation
+KERNEL_QD_UTILISATION = LAYOUT["qd_utilisation"]
+#: what a kernel call returns to the block: the mid-step contact load, the breach flag and the
+#: sensor's offsets, adjacent in the output
+KERNEL_READ_BACK = slice(LAYOUT["contact_torque"].start, LAYOUT["sensor_offset"].stop)
+#: inside the returned run: the mid-step contact load (N m, 7 joints)
+READ_BACK_CONTACT_LOAD = slice(LAYOUT["contact_torque"].start - KERNEL_READ_BACK.start,
+                               LAYOUT["contact_torque"].stop - KERNEL_READ_BACK.start)
+#: inside the returned run: the sensor's offsets after the step (N, N m)
+READ_BACK_SENSOR_OFFSET = slice(LAYOUT["sensor_offset"].start - KERNEL_READ_BACK.start,
+                                LAYOUT["sensor_offset"].stop - KERNEL_READ_BACK.start)
+#: inside the returned run: 1.0 if the state is beyond a limit of the robot's, else 0.0
+READ_BACK_BREACH = LAYOUT["state_breach"].start - KERNEL_READ_BACK.start
+if LAYOUT["contact_torque"].stop != LAYOUT["state_breach"].start or \
+        LAYOUT["state_breach"].stop != LAYOUT["sensor_offset"].start:
+    raise AssertionError("plant.step_kernel.LAYOUT: load, breach and offsets must be adjacent")
+
+#: the torque law's output: the applied joint torques (N m)
+TORQUE_APPLIED = slice(0, 7)
+#: the torque law's output: |tau_j| / tau_max_j of the commanded torques
+TORQUE_UTILISATION = slice(7, 14)
+#: the torque law's output: nonzero if a clip acted or a limit is breached
+TORQUE_ACTED = 14
+#: the torque law's output: applied torques plus the contact load, what the joints get (N m)
+TORQUE_JOINT_TOTAL = slice(15, 22)

@@ -1,0 +1,111 @@
+"""The plant blocks' FMI variables (docs/interfaces.md), in their declared order.
+
+Each block declares the tissue's and the sensor's parameters first (``_tissue_parameters`` of
+:mod:`plant.block`, beside the tissue's set-up), then what :func:`probe_variables` or
+:func:`panda_variables` lists. The order is the FMU's value references: the Panda's step kernel
+writes its outputs from ``probe.position`` to ``robot.qd`` as one slice of the block's values, so
+those stay one run in this order.
+"""
+from __future__ import annotations
+
+from cosim.block import BlockError, Variable, real_vector
+
+__all__ = ["parameter", "common_outputs", "probe_variables", "panda_variables", "span"]
+
+
+def parameter(name, start, unit, desc, type_="Real") -> Variable:
+    """A parameter variable (``type_``: Real, Integer, Boolean or String)."""
+    return Variable(name, "parameter", type_, start, unit, desc)
+
+
+def common_outputs(sensor_where: str) -> list[Variable]:
+    """The outputs both plants have: tip state, contact, the F/T sensor at ``sensor_where``, the
+    tissue's local stiffness and the port's energies."""
+    return [
+        *real_vector("probe.position", 3, "output", "m", "probe tip position, W"),
+        *real_vector("probe.velocity", 3, "output", "m/s", "probe tip velocity, W"),
+        *real_vector("contact.force", 3, "output", "N", "true force of the tissue on the probe, W"),
+        Variable("contact.force_normal", "output", "Real", 0.0, "N",
+                 "true contact force along the outward surface normal", ()),
+        *real_vector("contact.normal", 3, "output", "1", "outward unit surface normal at the tip, W"),
+        Variable("contact.penetration", "output", "Real", 0.0, "m",
+                 "penetration depth of the tip into the tissue (0 out of contact)", ()),
+        *real_vector("sensor.force", 3, "output", "N",
+                     f"measured force of the tissue on the probe ({sensor_where}; noise, drift, "
+                     "low-pass), W"),
+        *real_vector("sensor.torque", 3, "output", "N.m",
+                     f"measured torque about the sensor point ({sensor_where}), W"),
+        Variable("tissue.local_stiffness", "output", "Real", 0.0, "N/m^n",
+                 "tissue stiffness at the tip (K_e for the force field)", ()),
+        Variable("contact.port_energy", "output", "Real", 0.0, "J",
+                 "true port energy int xi_dot . F_e dt from t0 (trapezoid over the plant's steps): "
+                 "energy the tissue has delivered to the probe; its negative is the energy the "
+                 "probe has delivered to the tissue", ()),
+        Variable("contact.stored_energy", "output", "Real", 0.0, "J",
+                 "elastic energy of the tissue at the current penetration (plant.tissue.stored_energy)",
+                 ()),
+    ]
+
+
+def probe_variables() -> list[Variable]:
+    """The probe plant's variables after the tissue's: the probe body and its servo, the commands
+    and push it takes, the common outputs."""
+    return [
+        parameter("probe.mass", 0.5, "kg", "mass of the probe body"),
+        parameter("servo.stiffness", 1.0e4, "N/m", "servo spring to the commanded position (0 = off)"),
+        parameter("servo.damping", 150.0, "N.s/m", "servo damper to the commanded velocity (0 = off)"),
+        parameter("probe.gravity", 0.0, "m/s2", "gravity acting on the probe along -z (W); 0: the "
+                  "servo carries the probe"),
+        parameter("probe.tracking", "servo", "", "servo (the probe body follows the commands "
+                  "through the servo spring-damper) | exact (ideal tracking: the tip is where the planner "
+                  "puts it, p = p_cmd + (t - t_cmd) v_cmd with t_cmd the time the command arrived, "
+                  "v = v_cmd; the body's dynamics are bypassed)", "String"),
+        *real_vector("probe.position_start", 3, "parameter", "m", "initial probe position, W"),
+        *real_vector("probe.velocity_start", 3, "parameter", "m/s", "initial probe velocity, W"),
+        *real_vector("probe.position_cmd", 3, "input", "m", "commanded probe position, W"),
+        *real_vector("probe.velocity_cmd", 3, "input", "m/s", "commanded probe velocity, W"),
+        *real_vector("probe.force_cmd", 3, "input", "N", "external push on the probe, W"),
+        *common_outputs("at the probe tip"),
+    ]
+
+
+def panda_variables() -> list[Variable]:
+    """The Panda plant's variables after the tissue's: start pose and probe, the joint torques it
+    takes, the common outputs, the joint state, the robot's limits and their utilisations."""
+    # plant.robot loads Exudyn's robotics models: imported when a Panda plant is made
+    from plant.robot import DEFAULT_PROBE_LENGTH, DEFAULT_Q_START
+
+    return [
+        *real_vector("robot.q_start", 7, "parameter", "rad",
+                     "initial joint angles (default: tip at W (0.45, 0.05, 0.30), probe down)",
+                     DEFAULT_Q_START),
+        parameter("probe.length", DEFAULT_PROBE_LENGTH, "m", "flange to probe tip along the flange z axis"),
+        *real_vector("robot.tau", 7, "input", "N.m", "joint torques (about the joint axes)"),
+        *common_outputs("at the flange"),
+        *real_vector("robot.q", 7, "output", "rad", "joint angles"),
+        *real_vector("robot.qd", 7, "output", "rad/s", "joint rates"),
+        # -- the robot's limits (plant.limits)
+        parameter("limits.mode", "reflex", "", "joint/Cartesian limits of robots.panda.LIMITS: "
+                  "reflex (a breach stops the arm and fails the run) | saturate (torque and torque rate "
+                  "clipped, state breaches counted)", "String"),
+        *real_vector("robot.tau_applied", 7, "output", "N.m",
+                     "joint torques applied over the last step (commanded, clipped in saturate mode)"),
+        *real_vector("limits.tau_utilisation", 7, "output", "1",
+                     "|tau_j| / tau_max_j of the commanded torque of the last step"),
+        *real_vector("limits.qd_utilisation", 7, "output", "1", "|qd_j| / qd_max_j"),
+        Variable("limits.saturated", "output", "Real", 0.0, "1",
+                 "1 if a torque or torque-rate clip acted on the last step (saturate mode)", ()),
+        Variable("limits.time_saturated", "output", "Real", 0.0, "s",
+                 "time with a torque or torque-rate clip acting (saturate mode)", ()),
+        Variable("limits.time_beyond", "output", "Real", 0.0, "s",
+                 "time with the joint position, velocity or tip speed beyond its limit "
+                 "(saturate mode)", ()),
+    ]
+
+
+def span(idx) -> slice:
+    """The slice of ``values`` that the consecutive indices ``idx`` cover (a vector's elements are
+    declared one after another, :func:`cosim.block.real_vector`, and written as one slice)."""
+    if list(idx) != list(range(idx[0], idx[0] + len(idx))):
+        raise BlockError(f"not consecutive value references: {idx}")
+    return slice(idx[0], idx[0] + len(idx))
