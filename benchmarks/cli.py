@@ -1,5 +1,10 @@
 """``cosim bench [SCENARIO]``: co-sim vs monolithic vs plant alone, realtime factor, master
-overhead, optional profile and long-run memory check (ratios from one process)."""
+overhead, optional profile and long-run memory check (ratios from one process).
+
+The command is registered through the ``cosim.commands`` entry point (``pyproject.toml``); it
+prints what the benchmark modules of this package measure, each ratio beside its goal
+(:mod:`benchmarks.goals`).
+"""
 from __future__ import annotations
 
 import json
@@ -10,6 +15,9 @@ from typing import List, Optional
 import typer
 
 from cosim.errors import InputError
+
+from benchmarks.goals import (GOAL_DIRECT_RATIO, GOAL_FLOOR_RATIO, GOAL_MAIN_JOB_RTF, GOAL_MONOLITHIC_RATIO,
+                              GOAL_REALTIME_FACTOR)
 
 
 def _ok(flag: bool) -> str:
@@ -22,8 +30,7 @@ def cf_note(r: dict) -> str:
 
 
 def _print_bench(r: dict, echo) -> None:
-    from benchmarks import scenario as B
-
+    """The report of :func:`benchmarks.scenario.bench_scenario`'s result ``r``, line by line."""
     h = r["step_size_s"]
     cs = r["cosim"]
     echo(f"bench: {r['scenario']}, {h * 1e3:g} ms communication step, {cs['sim_s']:g} s simulated "
@@ -80,42 +87,45 @@ def _print_bench(r: dict, echo) -> None:
              f"({r['component_us_per_own_step'][n]:.1f} us per own step, {a['steps']} steps)")
     if "ratio_cosim_monolithic" in r:
         x = r["ratio_cosim_monolithic"]
-        echo(f"ratio co-sim / monolithic        {x:7.3f}   goal <= 1.15  {_ok(x <= 1.15)}")
+        echo(f"ratio co-sim / monolithic        {x:7.3f}   goal <= {GOAL_MONOLITHIC_RATIO:g}  "
+             f"{_ok(x <= GOAL_MONOLITHIC_RATIO)}")
     else:
         echo("ratio co-sim / monolithic        n/a")
     if "ratio_cosim_direct" in r:
         x = r["ratio_cosim_direct"]
-        echo(f"ratio co-sim / hand-written loop {x:7.3f}   goal <= {B.GOAL_DIRECT_RATIO:g}  "
-             f"{_ok(x <= B.GOAL_DIRECT_RATIO)}  (the master's own cost)")
+        echo(f"ratio co-sim / hand-written loop {x:7.3f}   goal <= {GOAL_DIRECT_RATIO:g}  "
+             f"{_ok(x <= GOAL_DIRECT_RATIO)}  (the master's own cost)")
     echo(f"ratio co-sim / plant alone       {r['ratio_cosim_plant_alone']:7.3f}")
     if "ratio_cosim_solvesteps" in r:
         echo(f"ratio co-sim / Exudyn step      {r['ratio_cosim_solvesteps']:7.3f}")
     if "cosim_fmu" in r:
         if r.get("ratio_cosim_fmu_monolithic") is not None:
             x = r["ratio_cosim_fmu_monolithic"]
-            echo(f"ratio co-sim(FMU) / monolithic   {x:7.3f}   goal <= 1.15  {_ok(x <= 1.15)}")
+            echo(f"ratio co-sim(FMU) / monolithic   {x:7.3f}   goal <= {GOAL_MONOLITHIC_RATIO:g}  "
+                 f"{_ok(x <= GOAL_MONOLITHIC_RATIO)}")
         echo(f"ratio co-sim(FMU) / plant alone  {r['ratio_cosim_fmu_plant_alone']:7.3f}")
     if r.get("ratio_cosim_all_fmu_monolithic") is not None:
         x = r["ratio_cosim_all_fmu_monolithic"]
-        echo(f"ratio co-sim(all FMUs) / monolithic {x:7.3f}   goal <= 1.15  {_ok(x <= 1.15)}")
+        echo(f"ratio co-sim(all FMUs) / monolithic {x:7.3f}   goal <= {GOAL_MONOLITHIC_RATIO:g}  "
+             f"{_ok(x <= GOAL_MONOLITHIC_RATIO)}")
     if r.get("ratio_cosim_all_fmu_solvesteps") is not None:
         x = r["ratio_cosim_all_fmu_solvesteps"]
         per = r.get("ratio_cosim_all_fmu_solvesteps_per_repeat") or []
         spread = f"; one repeat alone {min(per):.3f}-{max(per):.3f}" if len(per) > 1 else ""
-        echo(f"ratio co-sim(all FMUs) / Exudyn step {x:7.3f}   goal <= {B.GOAL_FLOOR_RATIO:g}   "
-             f"{_ok(x <= B.GOAL_FLOOR_RATIO)}  (the main job against the physics floor{spread})")
+        echo(f"ratio co-sim(all FMUs) / Exudyn step {x:7.3f}   goal <= {GOAL_FLOOR_RATIO:g}   "
+             f"{_ok(x <= GOAL_FLOOR_RATIO)}  (the main job against the physics floor{spread})")
     if r.get("ratio_cosim_all_fmu_in_run_solvesteps") is not None:
         echo(f"ratio co-sim(all FMUs) / its own Exudyn steps {r['ratio_cosim_all_fmu_in_run_solvesteps']:7.3f}"
              f"   (the same run's physics: what the floor ratio is without the cache share)")
     rf = r["realtime_factor"]
-    g = B.GOAL_REALTIME_FACTOR
+    g = GOAL_REALTIME_FACTOR
     echo(f"realtime factor (sim s / wall s) {rf:7.2f}   goal >= {g:<4g}  {_ok(rf >= g)}")
     if "realtime_factor_fmu" in r:
         rf = r["realtime_factor_fmu"]
         echo(f"realtime factor (plant FMU)      {rf:7.2f}   goal >= {g:<4g}  {_ok(rf >= g)}")
     if "realtime_factor_all_fmu" in r:
         rf = r["realtime_factor_all_fmu"]
-        g = B.GOAL_MAIN_JOB_RTF
+        g = GOAL_MAIN_JOB_RTF
         echo(f"realtime factor (all FMUs)       {rf:7.2f}   goal >= {g:<4g}  {_ok(rf >= g)}  (the main job)")
     pc = r.get("prediction_s") or {}
     if pc.get("cold") is not None:
@@ -176,10 +186,14 @@ def register(app: typer.Typer) -> None:
                                                help="memory: recorder keeps every n-th row"),
               json_out: Optional[Path] = typer.Option(None, "--json", help="also write the numbers here")):
         """Benchmark a scenario: co-sim vs monolithic vs plant alone, realtime factor, overhead."""
-        from benchmarks import scenario as B
+        from benchmarks.memory import memory_check
+        from benchmarks.overhead import master_overhead
+        from benchmarks.profiling import profile_cosim
+        from benchmarks.scenario import bench_scenario
+        from benchmarks.variants import default_scenario
 
         echo = typer.echo
-        name, note = B.default_scenario(scenario)
+        name, note = default_scenario(scenario)
         if note:
             echo(f"note: {note}")
         if repeat < 1:
@@ -195,9 +209,9 @@ def register(app: typer.Typer) -> None:
             def prog(t, rss):
                 print(f"  t={t:9.2f} s  RSS {rss / 2**20:8.1f} MB", file=sys.stderr, flush=True)
 
-            r = B.memory_check(name, stop_time=T, step_size=step_size, overrides=ov,
-                               record_every=record_every, fmu=bool(fmu),
-                               progress=prog if sys.stderr.isatty() else None)
+            r = memory_check(name, stop_time=T, step_size=step_size, overrides=ov,
+                             record_every=record_every, fmu=bool(fmu),
+                             progress=prog if sys.stderr.isatty() else None)
             if r.get("failed"):
                 echo(f"  note: the run failed at t = {r['stop_time_s']:g} s ({r['failed']}); RSS up to there")
             echo(f"  {'sim t (s)':>10} {'steps':>9} {'wall (s)':>9} {'RSS (MB)':>9} {'rec rows':>9}")
@@ -221,8 +235,8 @@ def register(app: typer.Typer) -> None:
                  f"{r['recorder_columns'] * 8} B per row)")
         elif profile:
             T = 2.0 if stop_time is None else stop_time
-            r = B.profile_cosim(name, stop_time=T, step_size=step_size, overrides=ov, top=top,
-                                use="fmu" if fmu else "block")
+            r = profile_cosim(name, stop_time=T, step_size=step_size, overrides=ov, top=top,
+                              use="fmu" if fmu else "block")
             echo(f"profile: {name}, co-sim loop ({'every component as its FMU' if fmu else 'in-process blocks'}), "
                  f"{r['steps']} steps, own time {r['total_s']:.3f} s "
                  f"under cProfile ({r['total_s'] / r['steps'] * 1e6:.1f} us/step, profiler inflated)")
@@ -236,12 +250,12 @@ def register(app: typer.Typer) -> None:
                 echo(f"  {row['us_per_step']:9.1f} us/step {row['calls']:9d} calls  {row['where']}")
         else:
             T = 2.0 if stop_time is None else stop_time
-            r = B.bench_scenario(name, stop_time=T, step_size=step_size, overrides=ov, repeat=repeat,
-                                 fmu=fmu, progress=(lambda s: print(f"  .. {s}", file=sys.stderr, flush=True))
-                                 if sys.stderr.isatty() else None)
+            r = bench_scenario(name, stop_time=T, step_size=step_size, overrides=ov, repeat=repeat,
+                               fmu=fmu, progress=(lambda s: print(f"  .. {s}", file=sys.stderr, flush=True))
+                               if sys.stderr.isatty() else None)
             r["repeat"] = repeat
             if trivial_steps > 0:
-                r["trivial"] = B.master_overhead(trivial_steps)
+                r["trivial"] = master_overhead(trivial_steps)
             _print_bench(r, echo)
         if json_out is not None:
             json_out.parent.mkdir(parents=True, exist_ok=True)

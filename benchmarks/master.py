@@ -1,7 +1,7 @@
 """Benchmark: the master's overhead per communication step per component, on trivial FMUs.
 
-``python -m benchmarks.master [--steps N] [--fmus K]`` builds the mock Integrator FMU (pythonfmu
-shell of :class:`tests.support.blocks.Integrator`) into a temporary folder, connects K instances in a ring
+``python -m benchmarks.master [--steps N] [--fmus K]`` builds the trivial Integrator FMU (pythonfmu
+shell of :class:`benchmarks.trivial.Integrator`) into a temporary folder, connects K instances in a ring
 (``i_j.y -> i_{j+1}.u``) and times, in one process:
 
 1. ``fmpy loop``: the bare fmpy loop (``getReal``, ``setReal``, ``doStep`` per

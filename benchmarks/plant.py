@@ -7,7 +7,7 @@ communication step for
 * ``block``: the plant block in-process (``set_real`` of the 7 torques, ``do_step``, ``get_real``
   of all 35 outputs): Exudyn's SolveSteps plus the plant's own Python;
 * ``fmu``: the built FMU under an fmpy ``FMU2Slave`` loop (``setReal`` of the 7 torques,
-  ``doStep``, ``getReal`` of all outputs), as the brief asks;
+  ``doStep``, ``getReal`` of all outputs), the way an FMI importer drives it;
 * ``fmu_prealloc``: a second instance of the same FMU driven through the same fmpy functions
   (``fmi2SetReal``/``fmi2DoStep``/``fmi2GetReal``, status checked by fmpy) with preallocated
   ctypes arrays: what the FMU shell itself costs, without fmpy's per-call list<->ctypes copying;

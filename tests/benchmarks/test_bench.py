@@ -8,7 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks import scenario as B
+from benchmarks.memory import rss_bytes
+from benchmarks.profiling import profile_cosim
+from benchmarks.replay import capture_inputs
+from benchmarks.variants import load_variant
 from cosim.scenario.schema import SCENARIO_DIR
 from tests.support import TWO_MASS
 
@@ -41,8 +44,8 @@ def test_bench_two_mass_prints_ratios(tmp_path):
 
 def test_bench_replays_the_captured_inputs():
     """The plant-alone replay steps the component with exactly the inputs the master gave it."""
-    sc = B._load(TWO_MASS, None, 0.02, None)
-    cap = B._capture(sc)
+    sc = load_variant(TWO_MASS, None, 0.02, None)
+    cap = capture_inputs(sc)
     assert cap["ok"] and len(cap["log"]["mass1"]) == 20
     assert all(vals is not None and len(vals) == 1 for _, _, vals in cap["log"]["mass1"])
     assert [round(t, 9) for t, _, _ in cap["log"]["spring"]] == [round(0.001 * k, 9) for k in range(20)]
@@ -88,7 +91,7 @@ def test_bench_bad_input_exit_2():
 
 
 def test_rss_reader():
-    assert B.rss_bytes() > 1 << 20
+    assert rss_bytes() > 1 << 20
 
 
 @pytest.mark.fmu
@@ -170,13 +173,13 @@ def test_profile_of_the_main_job_sees_the_python_inside_the_fmus():
     """--profile --fmu: every component as its FMU, and the profile reaches the blocks' code
     behind the master's C loop and the FMUs' C calls (the plant's outputs from its step kernel,
     the controller's inner sample)."""
-    r = B.profile_cosim("liver-scan", stop_time=0.02, top=400, use="fmu")
+    r = profile_cosim("liver-scan", stop_time=0.02, top=400, use="fmu")
     where = [row["where"] for row in r["top"]]
     assert r["steps"] == 20 and r["failed"] is None
     assert any("cosim_fmi2_call.run_rows" in w for w in where)    # the master's loop in C
     assert any(w.startswith("plant/block.py") and "_outputs" in w for w in where)   # the step kernel's caller
     assert any(w.startswith("controller/block.py") and "_control_sample" in w for w in where)
-    blocks = B.profile_cosim("liver-scan", stop_time=0.02, top=400)
+    blocks = profile_cosim("liver-scan", stop_time=0.02, top=400)
     where = [row["where"] for row in blocks["top"]]
     assert not any("cosim_fmi2_call.run_rows" in w for w in where)      # in-process: the Python loop
     assert any("cosim_fmi2_call.put_inputs" in w for w in where)        # with its ports written in C
