@@ -1,7 +1,7 @@
 """Benchmark: the master's overhead per communication step per component, on trivial FMUs.
 
-``python -m benchmarks.master [--steps N] [--fmus K]`` builds the mock Integrator FMU (pythonfmu
-shell of :class:`tests.support.blocks.Integrator`) into a temporary folder, connects K instances in a ring
+``python -m benchmarks.master [--steps N] [--fmus K]`` builds the trivial Integrator FMU (pythonfmu
+shell of :class:`benchmarks.trivial.Integrator`) into a temporary folder, connects K instances in a ring
 (``i_j.y -> i_{j+1}.u``) and times, in one process:
 
 1. ``fmpy loop``: the bare fmpy loop (``getReal``, ``setReal``, ``doStep`` per
@@ -30,6 +30,8 @@ import argparse
 import tempfile
 import time
 from pathlib import Path
+
+from cosim.master.schemes import GAUSS_SEIDEL, JACOBI, SCHEMES
 
 
 def _scenario_text(fmu: Path, k: int, scheme: str, stop: float, h: float) -> str:
@@ -172,7 +174,7 @@ def study() -> None:
     print("two-mass oscillator, 0..2 s; global error = max |x - x_exact| of both masses")
     print(f"{'master':<14}{'extrap.':<10}" + "".join(f"{'H=' + str(H):>12}" for H in Hs)
           + f"{'orders':>22}{'bond residual J (H..)':>40}")
-    for scheme in ("jacobi", "gauss-seidel"):
+    for scheme in SCHEMES:
         for ext in ("constant", "linear"):
             runs = [run_scenario(TWO_MASS, dict(fast, **{"experiment.extrapolation": ext,
                                                           "experiment.stop_time": 2.0}),
@@ -226,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
                 loops.append(("C-call floor", "c"))
             runs = [(n, lambda m=m: bench_fmpy_loop(fmu, args.fmus, args.steps, h, m)) for n, m in loops]
             runs += [(f"master {sch}", lambda sch=sch: bench_master(fmu, args.fmus, args.steps, h, sch, tmp))
-                     for sch in ("gauss-seidel", "jacobi")]
+                     for sch in (GAUSS_SEIDEL, JACOBI)]
             for name, fn in runs:
                 v = fn()
                 best[name] = min(best.get(name, v), v)
