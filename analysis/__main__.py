@@ -8,6 +8,7 @@ from __future__ import annotations
 import warnings
 
 from analysis import config
+from analysis.config import SCHEMES_COMPARED
 
 from analysis import nonlinear
 from analysis.maps import critical_value, radius
@@ -24,7 +25,7 @@ def main() -> None:
         for H in (0.002, 0.01):
             cfg = base.with_(stiffness=k, step_size=H)
             row = []
-            for m in ("gauss-seidel", "jacobi"):
+            for m in SCHEMES_COMPARED:
                 kc = critical_value(cfg, "K_r", m, hi=100)
                 if kc:
                     a = nonlinear.simulate(cfg.with_(K_r=kc * (1 - EPS)), master=m, steps=800).verdict
@@ -36,9 +37,9 @@ def main() -> None:
     for name in ("liver-scan",):
         cfg = config.load(name)
         print(f"{name} (as configured: c = 5 s/m, F/T low-pass {cfg.cutoff:g} Hz, H = {cfg.step_size}):",
-              {m: round(radius(cfg, m), 4) for m in ("gauss-seidel", "jacobi")},
-              "critical K_r", {m: critical_value(cfg, "K_r", m, hi=100) for m in ("gauss-seidel", "jacobi")},
-              "critical H", {m: critical_value(cfg, "H", m, hi=1) for m in ("gauss-seidel", "jacobi")})
+              {m: round(radius(cfg, m), 4) for m in SCHEMES_COMPARED},
+              "critical K_r", {m: critical_value(cfg, "K_r", m, hi=100) for m in SCHEMES_COMPARED},
+              "critical H", {m: critical_value(cfg, "H", m, hi=1) for m in SCHEMES_COMPARED})
     ls = config.load("liver-scan")
     print(f"liver-scan F/T low-pass (cutoff {ls.cutoff:g} Hz per {ls.sensor_step:g} s plant step; 0 = off, "
           "c = continuous filter): critical K_r gauss-seidel/jacobi at F_d = 3 | 5 | 7 N")
@@ -46,7 +47,7 @@ def main() -> None:
         row = []
         for F_d in (3.0, 5.0, 7.0):
             cfg = ls.with_(cutoff=f, sensor_step=hs, F_d=F_d)
-            kc = [critical_value(cfg, "K_r", m, hi=100) for m in ("gauss-seidel", "jacobi")]
+            kc = [critical_value(cfg, "K_r", m, hi=100) for m in SCHEMES_COMPARED]
             row.append(f"{kc[0]:.3f}/{kc[1]:.3f} (rho {radius(cfg, 'gauss-seidel'):.3f})")
         print(f"  {f:g} Hz{' c' if f and not hs else ''}: " + " | ".join(row))
     for label, cfg in (("case1 (paper, ideal tracking)", config.BUILTIN["case1"]),
@@ -54,20 +55,20 @@ def main() -> None:
         print(label, f"H = {cfg.step_size}:")
         for K_r, K_u in config.CASE1_GAINS:
             s = []
-            for m in ("gauss-seidel", "jacobi"):
+            for m in SCHEMES_COMPARED:
                 kc = critical_value(cfg.with_(K_u=K_u), "K_r", m)
                 s.append(f"{m} rho = {radius(cfg.with_(K_r=K_r, K_u=K_u), m):.4f}, K_r* = {kc:.4g}")
             print(f"  (K_r, K_u) = ({K_r}, {K_u}): " + "; ".join(s))
-        print("  critical H:", {m: critical_value(cfg, "H", m, hi=10) for m in ("gauss-seidel", "jacobi")})
+        print("  critical H:", {m: critical_value(cfg, "H", m, hi=10) for m in SCHEMES_COMPARED})
     for name, cfg in (("case1-ideal", config.BUILTIN["case1"]), ("liver-scan", config.load("liver-scan"))):
-        for m in ("gauss-seidel", "jacobi"):
+        for m in SCHEMES_COMPARED:
             r = analyse_ports(cfg, m)
             print(f"passivity {name} {m}: " + ", ".join(
                 f"{p}: nu = {v['nu']:.4g} (normal {v['nu_normal']:.4g})" for p, v in r.items()))
     for name in ("case1", "case2"):
         cfg = config.BUILTIN[name].with_(plant="torque", mass=0.5 if name == "case1" else 3.0)
         print(f"torque mode {name} (m = {cfg.mass} kg, Table I BLF gains): critical H",
-              {m: critical_value(cfg, "H", m, hi=1) for m in ("gauss-seidel", "jacobi")})
+              {m: critical_value(cfg, "H", m, hi=1) for m in SCHEMES_COMPARED})
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ from pathlib import Path
 from typing import Sequence
 
 from cosim.errors import InputError
+from cosim.master.schemes import check_scheme
 
 
 def study(scenario: str | Path, *, step_size: float | None = None, master: str | None = None,
@@ -29,6 +30,6 @@ def study(scenario: str | Path, *, step_size: float | None = None, master: str |
         if plant not in ("servo", "kinematic", "torque"):
             raise InputError(f"--plant {plant!r}: expected servo, kinematic or torque")
         cfg = cfg.with_(plant=plant)
-    if master is not None and master not in ("jacobi", "gauss-seidel"):
-        raise InputError(f"--master {master!r}: expected jacobi or gauss-seidel")
+    if master is not None:
+        check_scheme(master, "--master")
     return report.run_study(cfg, grids, master)

@@ -31,6 +31,7 @@ from controller import panda as cpanda
 from robots import panda as rp
 
 from analysis.sampled import _rk4, slices
+from cosim.master.schemes import JACOBI, check_scheme
 
 SUBSTEPS = 4
 
@@ -57,7 +58,7 @@ def _v(x, n=None):
 
 @lru_cache(maxsize=16)
 def _pieces(ap: ArmPoint, master: str, filt: bool):
-    jac = master == "jacobi"
+    jac = check_scheme(master) == JACOBI
     n0 = _v(ap.normal)
     s0 = _v(ap.point)                    # the surface plane passes through xi* + d* n (below)
     M = ca.DM(np.array(ap.mass).reshape(7, 7))
@@ -188,7 +189,7 @@ def equilibrium(ap: ArmPoint, cfg, master: str, H: float) -> np.ndarray:
     if filt:
         z[Z["F_f"]] = Fstar
     z[Z["xi"]] = ap.point
-    if master == "jacobi":
+    if master == JACOBI:
         tau = cpanda.task_torque(np.array(ap.q0), np.zeros(7), -Fstar, np.array(ap.R_d).reshape(3, 3),
                                  np.array(ap.q_start), *ap.robot, np.array(ap.tool), False)
         z[Z["u_held"]] = np.asarray(tau, float).ravel()

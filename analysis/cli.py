@@ -21,6 +21,7 @@ def register(app: typer.Typer) -> None:
         """Stability maps over (K_r, K_u), tissue stiffness and H; passivity of the contact port."""
         from analysis import report
         from analysis.api import study
+        from analysis.config import SCHEMES_COMPARED
 
         res = study(scenario, step_size=step_size, master=master, plant=plant, grid=grid or [])
         pj, ph = report.write(res, out)
@@ -29,7 +30,7 @@ def register(app: typer.Typer) -> None:
         typer.echo(f"schedule: {res['model']['schedule']}")
         for line in res["model"]["working_point"]:
             typer.echo(f"working point: {line}")
-        for m in ("gauss-seidel", "jacobi"):
+        for m in SCHEMES_COMPARED:
             kc, hc = res['critical']['K_r'][m], res['critical']['step_size_s'][m]
             typer.echo(f"{m}: spectral radius {res['spectral_radius'][m]:.4f} (dimensionless; "
                        f"{'stable' if res['stable'][m] else 'UNSTABLE'}) at K_r = {res['config']['K_r']} m/(N s), "

@@ -12,8 +12,12 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from cosim.errors import InputError
+from cosim.master.schemes import DEFAULT_SCHEME, GAUSS_SEIDEL, JACOBI, check_scheme
 
 from cosim.scenario.schema import SCENARIO_DIR  # noqa: E402
+
+#: the coupling schemes a study compares, the default first
+SCHEMES_COMPARED = (GAUSS_SEIDEL, JACOBI)
 
 #: the paper's case-1 gain sets (K_r, K_u), Fig. 4 (a)-(c)
 CASE1_GAINS = ((0.15, 0.08), (0.5, 0.5), (0.6, 1.1))
@@ -47,7 +51,7 @@ class StabilityConfig:
     step_size: float = 0.01
     cutoff: float = 0.0               # Hz, F/T low-pass (sensor.cutoff), 0 = unfiltered
     sensor_step: float = 0.0          # s, plant step at which plant/sensor.py updates the filter; 0 = continuous
-    master: str = "gauss-seidel"
+    master: str = DEFAULT_SCHEME
     ds_input: str = "reference"       # f evaluated at xi_a (controller/block.py) or "measured" position
     gain_sets: tuple = field(default=CASE1_GAINS)
     base_step: float = 0.0            # s, the master's base step; > 0: the loop as scheduled (analysis/sampled.py)
@@ -60,8 +64,16 @@ class StabilityConfig:
     force_ramp: float = 0.0           # s, F_d ramped in from 0 over this time after first contact (force.ramp_time)
     speed_max: float = 0.0            # m/s, bound of the planner's output speed (ds.speed_max); 0 = none
 
+    def __post_init__(self):
+        check_scheme(self.master, "stability configuration: master")
+
     def with_(self, **kw) -> "StabilityConfig":
         return replace(self, **kw)
+
+    def scheme(self, master: str | None = None) -> str:
+        """The coupling scheme ``master`` (None: the configured one); an unknown one is an
+        :class:`InputError` naming it."""
+        return self.master if master is None else check_scheme(master)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -262,9 +274,7 @@ def reduce_scenario(data: dict, file: str) -> StabilityConfig:
             kw["base_step"] = h_plant
             if kw["cutoff"] > 0:
                 kw["sensor_step"] = h_plant      # plant/sensor.py filters once per plant step
-        m = str(exp.get("master", base.master))
-        if m in ("jacobi", "gauss-seidel"):
-            kw["master"] = m
+        kw["master"] = check_scheme(exp.get("master", base.master), f"{file}: experiment.master")
         plant = "kinematic" if str(P.get("probe.tracking", "servo")) == "exact" else "servo"
         if str(_get(C, "controller.mode", "ideal")) == "torque" and _is_panda(comps["plant"]):
             plant = "torque"

@@ -45,7 +45,8 @@ import numpy as np
 import scipy.linalg as sla
 
 from analysis import laws
-from analysis.config import StabilityConfig
+from analysis.config import SCHEMES_COMPARED, StabilityConfig
+from cosim.master.schemes import GAUSS_SEIDEL
 
 from plant.tissue import hunt_crossley
 
@@ -486,26 +487,20 @@ def discrete_loop(lin: Linearisation, H: float | None = None, master: str | None
     """
     cfg = lin.cfg
     H = cfg.step_size if H is None else H
-    master = cfg.master if master is None else master
-    if master == "gs":
-        master = "gauss-seidel"
+    master = cfg.scheme(master)
     if cfg.base_step > 0:
         # the loop as the master schedules it: base steps, inner torque loop (analysis/sampled.py)
         from analysis.sampled import loop_matrix
-        if master not in ("jacobi", "gauss-seidel"):
-            raise ValueError(f"master {master!r}: expected 'jacobi' or 'gauss-seidel'")
         return loop_matrix(lin, H, master, lin.force_gain)
     Ad, Bd = plant_map(lin, H)
     C = lin.C
     Ac, Bc, Cc, Dc = lin.controller_matrices(H)
     nx, nc, nu = Ad.shape[0], Ac.shape[0], Bd.shape[1]
-    if master in ("gauss-seidel", "gs"):
+    if master == GAUSS_SEIDEL:
         return np.block([[Ad + Bd @ Dc @ C, Bd @ Cc], [Bc @ C, Ac]])
-    if master == "jacobi":
-        return np.block([[Ad, np.zeros((nx, nc)), Bd],
-                         [Bc @ C, Ac, np.zeros((nc, nu))],
-                         [Dc @ C, Cc, np.zeros((nu, nu))]])
-    raise ValueError(f"master {master!r}: expected 'jacobi' or 'gauss-seidel'")
+    return np.block([[Ad, np.zeros((nx, nc)), Bd],
+                     [Bc @ C, Ac, np.zeros((nc, nu))],
+                     [Dc @ C, Cc, np.zeros((nu, nu))]])
 
 
 def spectral_radius(M: np.ndarray) -> float:
@@ -521,7 +516,7 @@ def analyse(cfg: StabilityConfig) -> dict:
                            "xi_a": lin.xi_eq.tolist(), "y": lin.y_eq.tolist()},
            "continuous_eigenvalues": [[float(e.real), float(e.imag)] for e in ev],
            "continuous_stable": bool(np.max(ev.real) < 0) if ev.size else None}
-    for master in ("gauss-seidel", "jacobi"):
+    for master in SCHEMES_COMPARED:
         r = spectral_radius(discrete_loop(lin, master=master))
         out[f"spectral_radius_{master}"] = r
     return out

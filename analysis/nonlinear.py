@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from analysis.config import StabilityConfig
+from cosim.master.schemes import GAUSS_SEIDEL
 from analysis.model import (contact_force, controller_step, linearise, param_vector, plant_output, servo_rhs,
                     torque_rhs)
 
@@ -70,7 +71,7 @@ def simulate(cfg: StabilityConfig, steps: int = 600, master: str | None = None,
     ``max(|p - p*|, H |p_dot|) / d*``: ``stable`` if it is below half its initial value over the
     last quarter of the run, else ``unstable`` (diverging or sustained oscillation).
     """
-    master = cfg.master if master is None else master
+    master = cfg.scheme(master)
     lin = linearise(cfg)
     P = param_vector(cfg)
     H = cfg.step_size
@@ -123,7 +124,7 @@ def simulate(cfg: StabilityConfig, steps: int = 600, master: str | None = None,
             diverged = True
             break
         c, u_new = controller_step(c, y, P, H, mode, cfg.ds_input)
-        u = u_new if master in ("gauss-seidel", "gs") else u_hold
+        u = u_new if master == GAUSS_SEIDEL else u_hold
         u_hold = u_new
         if cfg.plant in ("servo", "torque"):
             if a_f and not discrete:        # continuous filter integrated with the plant

@@ -25,6 +25,7 @@ import control
 import numpy as np
 
 from analysis.config import StabilityConfig
+from cosim.master.schemes import GAUSS_SEIDEL
 from analysis.model import (NXI, PARAM_NAMES, controller_rate, linearise, param_vector, zoh)
 
 
@@ -46,7 +47,7 @@ def _robot_functions(ds_input, path):
 def port_systems(cfg: StabilityConfig, H: float | None = None, master: str | None = None) -> dict:
     """python-control state-space models of the ports at the equilibrium of ``cfg``."""
     H = cfg.step_size if H is None else H
-    master = cfg.master if master is None else master
+    master = cfg.scheme(master)
     lin = linearise(cfg)
     P = param_vector(cfg)
     Fe = lin.y_eq[0:2]
@@ -80,7 +81,7 @@ def port_systems(cfg: StabilityConfig, H: float | None = None, master: str | Non
     # discrete robot port: phi_k = Gx xi + GF F + Gp x ; u = (xi, phi)
     Uxi = np.vstack([np.eye(2), Gx]); UF = np.vstack([np.zeros((2, 2)), GF]); Ux = np.vstack([np.zeros((2, 4)), Gp])
     Sel = np.zeros((2, 4)); Sel[:, 0:2] = np.eye(2)
-    if master in ("gauss-seidel", "gs"):
+    if master == GAUSS_SEIDEL:
         Ax = np.block([[Ad + Bdu @ Ux, Bdu @ Uxi], [H * Gp, np.eye(2) + H * Gx]])
         Bx = np.vstack([Bdu @ UF + Bdf, H * GF])
         Cx = np.hstack([Sel @ (Ad + Bdu @ Ux - np.eye(4)), Sel @ Bdu @ Uxi]) / H

@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from cosim.errors import InputError
+from cosim.master.schemes import DEFAULT_SCHEME, check_scheme
 
 __all__ = ["predict", "predict_config", "GAIN_MARGIN_MAX", "K_R_SEARCH_FACTOR"]
 
@@ -190,6 +191,8 @@ def predict(data: dict, file: str) -> dict:
         return {"applicable": False, "reason": reason}
     from analysis.config import from_scenario
 
+    # a scheme the analysis does not know is an input error, not a scenario it does not model
+    check_scheme((data.get("experiment") or {}).get("master", DEFAULT_SCHEME), f"{file}: experiment.master")
     try:
         cfg = from_scenario(data, file)
     except InputError as exc:

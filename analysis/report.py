@@ -11,13 +11,12 @@ import numpy as np
 from cosim.errors import InputError
 from cosim.scenario.overrides import split_assignment
 from analysis import laws
-from analysis.config import StabilityConfig
+from analysis.config import SCHEMES_COMPARED, StabilityConfig
+from cosim.master.schemes import GAUSS_SEIDEL, JACOBI
 from analysis import transient
 from analysis.maps import AXES, boundary, critical_value, grid_map, radius
 from analysis.model import analyse
 from analysis.passivity import analyse_ports
-
-MASTERS = ("gauss-seidel", "jacobi")
 
 
 @dataclass(frozen=True)
@@ -76,24 +75,22 @@ def _default_axes(cfg: StabilityConfig, crit_kr: float | None, crit_h: float | N
 
 
 def run_study(cfg: StabilityConfig, grids: list[GridSpec] | None = None, master: str | None = None) -> dict:
-    master = master or cfg.master
-    if master not in MASTERS:
-        raise InputError(f"--master {master!r}: expected jacobi or gauss-seidel")
+    master = cfg.scheme(master)
     cfg = cfg.with_(master=master)
     base = analyse(cfg)
     crit = {"K_r": {}, "step_size_s": {}}
-    for m in MASTERS:
+    for m in SCHEMES_COMPARED:
         crit["K_r"][m] = critical_value(cfg, "K_r", m, hi=1e3)
         crit["step_size_s"][m] = critical_value(cfg, "H", m, hi=10.0)
     first_contact = None
     if transient.applies(cfg):
         first_contact = {m: {"rings": transient.rings(cfg, m),
                              "critical_K_r": transient.critical_K_r(cfg, m, hi=crit["K_r"][m])}
-                         for m in MASTERS}
+                         for m in SCHEMES_COMPARED}
     gains = []
     for K_r, K_u in cfg.gain_sets:
         g = {"K_r": K_r, "K_u": K_u}
-        for m in MASTERS:
+        for m in SCHEMES_COMPARED:
             r = radius(cfg.with_(K_r=K_r, K_u=K_u), m)
             g[f"spectral_radius_{m}"] = r
             g[f"stable_{m}"] = bool(r < 1.0)
@@ -115,11 +112,11 @@ def run_study(cfg: StabilityConfig, grids: list[GridSpec] | None = None, master:
         xs, ys = axes[xn], axes.get(yn, np.geomspace(max(getattr(cfg, AXES[yn]), 1e-3) / 10,
                                                        max(getattr(cfg, AXES[yn]), 1e-3) * 10, 11))
         R = grid_map(cfg, xn, xs, yn, ys, master)
-        bnd = {m: boundary(cfg, xn, xs, yn, ys, m) for m in MASTERS}
+        bnd = {m: boundary(cfg, xn, xs, yn, ys, m) for m in SCHEMES_COMPARED}
         maps.append({"name": f"{xn}_vs_{yn}", "x": {"name": xn, "values": xs, "log": log_axes.get(xn, False)},
                      "y": {"name": yn, "values": ys, "log": log_axes.get(yn, False)},
                      "master": master, "spectral_radius": R, "boundary": bnd})
-    ports = {m: analyse_ports(cfg, m) for m in MASTERS}
+    ports = {m: analyse_ports(cfg, m) for m in SCHEMES_COMPARED}
     filt = bool(cfg.cutoff and cfg.cutoff > 0)
     if not filt:
         filt_text = "off (sensor.cutoff = 0): the controller samples the contact force itself"
@@ -136,7 +133,7 @@ def run_study(cfg: StabilityConfig, grids: list[GridSpec] | None = None, master:
         "model": {"plant": cfg.plant,
                   "states": ["p_x", "p_z", "v_x", "v_z"] + (["F_f_x", "F_f_z"] if filt else [])
                   + (["xi_a_x", "xi_a_z"] if cfg.plant != "torque" else ["xi_a_x", "xi_a_z", "phi_prev_x", "phi_prev_z"])
-                  + (["u_hold"] if master == "jacobi" else []),
+                  + (["u_hold"] if master == JACOBI else []),
                   "inputs": ["p_cmd_x", "p_cmd_z", "v_cmd_x", "v_cmd_z"] if cfg.plant != "torque" else ["F_c_x", "F_c_z"],
                   "outputs": (["F_f_x", "F_f_z"] if filt else ["F_e_x", "F_e_z"]) + ["p_x", "p_z", "v_x", "v_z"],
                   "sensor_filter": filt_text,
@@ -148,8 +145,8 @@ def run_study(cfg: StabilityConfig, grids: list[GridSpec] | None = None, master:
         "equilibrium": base["equilibrium"],
         "continuous_eigenvalues": base["continuous_eigenvalues"],
         "continuous_stable": base["continuous_stable"],
-        "spectral_radius": {m: base[f"spectral_radius_{m}"] for m in MASTERS},
-        "stable": {m: bool(base[f"spectral_radius_{m}"] < 1.0) for m in MASTERS},
+        "spectral_radius": {m: base[f"spectral_radius_{m}"] for m in SCHEMES_COMPARED},
+        "stable": {m: bool(base[f"spectral_radius_{m}"] < 1.0) for m in SCHEMES_COMPARED},
         "critical": crit,
         "first_contact": first_contact,
         "gain_sets": gains,
@@ -205,7 +202,7 @@ def _figure(mp: dict, gains: list[dict], cfg: dict, show_gains: bool = True):
     Rc = np.clip(R, 0, 2)
     fig = go.Figure(go.Heatmap(x=xs, y=ys, z=Rc, zmin=0, zmax=2, colorscale="RdBu_r", zmid=1.0,
                                colorbar={"title": "spectral radius (1)"}, name="rho"))
-    for m, dash, col in (("gauss-seidel", "solid", "black"), ("jacobi", "dash", "magenta")):
+    for m, dash, col in ((GAUSS_SEIDEL, "solid", "black"), (JACOBI, "dash", "magenta")):
         b = mp["boundary"][m]
         pts = [(c, y) for c, y in zip(b, ys) if c is not None]
         if pts:
@@ -253,19 +250,19 @@ def write(result: dict, out: Path) -> tuple[Path, Path]:
         full_html=False, include_plotlyjs=False) for mp in result["maps"]]
     crit = result["critical"]
     sampled = [(m, f"{result['spectral_radius'][m]:.4f}", _quantity(crit["K_r"][m], "m/(N s)"),
-                _quantity(crit["step_size_s"][m], "s")) for m in MASTERS]
+                _quantity(crit["step_size_s"][m], "s")) for m in SCHEMES_COMPARED]
     gains = [[f"{g['K_r']:g} m/(N s)", f"{g['K_u']:g} m s/N"]
              + [f"{g[f'spectral_radius_{m}']:.4f} ({'stable' if g[f'stable_{m}'] else 'UNSTABLE'}; "
-                f"critical K_r {_quantity(g[f'critical_K_r_{m}'], 'm/(N s)')})" for m in MASTERS]
+                f"critical K_r {_quantity(g[f'critical_K_r_{m}'], 'm/(N s)')})" for m in SCHEMES_COMPARED]
              for g in result["gain_sets"]] if show_gains else []
     ports = [(m, p, f"{v['nu']:.4g}", f"{v['nu_normal']:.4g}", v["passive"])
-             for m in MASTERS for p, v in result["passivity"][m].items()]
+             for m in SCHEMES_COMPARED for p, v in result["passivity"][m].items()]
     cfg = result["config"]
     fc = result.get("first_contact")
     first = [(m, "rings" if fc[m]["rings"] else "settles", _quantity(fc[m]["critical_K_r"], "m/(N s)"))
-             for m in MASTERS] if fc else []
+             for m in SCHEMES_COMPARED] if fc else []
     doc = render_page("stability.html.j2", f"Stability: {result['scenario']}", r=result, first_contact=first,
-                      sensor_filter=str(result["model"].get("sensor_filter")), masters=MASTERS,
+                      sensor_filter=str(result["model"].get("sensor_filter")), masters=SCHEMES_COMPARED,
                       sampled=sampled, gains=gains, ports=ports, figures=figs,
                       gains_own=f"K_r = {cfg['K_r']:g} m/(N s), K_u = {cfg['K_u']:g} m s/N")
     ph = out / "stability.html"

@@ -31,6 +31,7 @@ import casadi as ca
 import numpy as np
 
 from analysis import laws
+from cosim.master.schemes import JACOBI
 from analysis.model import PARAM_NAMES, BLF, contact_force, controller_rate, param_vector
 
 #: RK4 sub-steps per base step (the mechanics' fastest mode, the 20 kN/m servo on 0.5 kg, has
@@ -78,7 +79,7 @@ def layout(plant: str, filt: bool, master: str, clip: bool = False) -> dict[str,
         names.append(("phi_prev", 2))
     if torque and clip:
         names.append(("tau", 7))
-    if master == "jacobi":
+    if master == JACOBI:
         names.append(("u_held", 2 if torque else 4))
     out, n = slices(names)
     out["n"] = n
@@ -151,7 +152,7 @@ def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_i
     same form, so the period's Jacobian is a product of a few matrices whatever N is
     (:func:`loop_matrix`).
     """
-    torque, jac = plant == "torque", master == "jacobi"
+    torque, jac = plant == "torque", master == JACOBI
     clip = clip if torque else ()
     L = layout(plant, filt, master, bool(clip))
     nc = 2 if torque else 4
@@ -279,7 +280,7 @@ def _structure(cfg, master: str, H: float, clip: tuple = (), speed_max: float = 
 def arrival(master: str, N: int) -> int:
     """The base step of a period at which a new command reaches the plant: 0 under Gauss-Seidel,
     1 under Jacobi (the controller's output one base step late) when the period has two or more."""
-    return (1 if N >= 2 else 0) if master == "jacobi" else 0
+    return (1 if N >= 2 else 0) if master == JACOBI else 0
 
 
 def equilibrium_state(lin, master: str) -> np.ndarray:
@@ -292,7 +293,7 @@ def equilibrium_state(lin, master: str) -> np.ndarray:
     if "F_f" in L:
         z[L["F_f"]] = lin.y_eq[0:2]
     z[L["xi"]] = lin.xi_eq
-    if master == "jacobi":
+    if master == JACOBI:
         if cfg.plant == "torque":
             z[L["u_held"]] = -lin.y_eq[0:2]        # F_c* balances the contact force
         else:

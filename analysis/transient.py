@@ -92,7 +92,7 @@ def _start(cfg, master: str) -> np.ndarray:
 def force_trace(cfg, master: str | None = None, seconds: float = SECONDS) -> np.ndarray:
     """The contact's normal force (N) at the end of each planner period after first contact, F_d
     ramped in over ``cfg.force_ramp`` (s)."""
-    master = master or cfg.master
+    master = cfg.scheme(master)
     H = float(cfg.step_size)
     clip = tuple(cfg.joint_frame) + tuple(cfg.torque_rate)
     pc, N, tp = sampled._structure(cfg, master, H, clip, float(cfg.speed_max))
@@ -123,7 +123,7 @@ def critical_K_r(cfg, master: str | None = None, hi: float | None = None, rtol: 
     ``hi`` and bisected; None if it does not ring at ``hi`` either."""
     from analysis.maps import bisect_change
 
-    master = master or cfg.master
+    master = cfg.scheme(master)
     hi = float(hi if hi is not None else cfg.K_r)
 
     def ring(k):
