@@ -18,10 +18,10 @@ def study(scenario: str | Path, *, step_size: float | None = None, master: str |
     map axes. Returns the dictionary ``stability.json`` holds (spectral radius and stability per
     scheme, critical gain and step, port passivity, maps with their axes).
     """
-    from analysis import config, report
+    from analysis import reduction, report
 
     grids = [report.parse_grid(g) for g in grid]
-    cfg = config.load(scenario)
+    cfg = reduction.load(scenario)
     if step_size is not None:
         if not step_size > 0:
             raise InputError(f"--step-size {step_size}: must be positive")

@@ -10,7 +10,7 @@ controller cancels the plant's). The contact is the scenario's Hunt-Crossley law
 at the working point, the nominal DS the straight line through it (:mod:`analysis.workpoint`), the
 planner :func:`controller.laws` in W with the scenario's mask and F_d along the measured force.
 
-The period map is composed as in :mod:`analysis.sampled`: the planner sample, N equal base steps
+The period map is composed as in :mod:`analysis.schedule`: the planner sample, N equal base steps
 (inner BLF sample, the arm over h by RK4 with the torque held, the filter), the end; its Jacobian at
 the equilibrium is a product of matrix powers. The equilibrium is the fixed point of the map (the
 null-space PD settles the posture), found by Newton on the nonlinear map from the inverse
@@ -24,13 +24,13 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from analysis import laws
+from analysis import planner
 from controller import blf
 from controller import ds as _ds
 from controller import panda as cpanda
 from robots import panda as rp
 
-from analysis.sampled import _rk4, slices
+from analysis.schedule import rk4, slices
 from cosim.master.schemes import JACOBI, check_scheme
 
 SUBSTEPS = 4
@@ -94,11 +94,11 @@ def _pieces(ap: ArmPoint, master: str, filt: bool):
     def meas(F):
         return kf[1:4] + kf[0] * (F - kf[1:4])
 
-    def planner(xi, F):
+    def planner_rate(xi, F):
         goal = s0 + d_star() * n0 - depth * n0
         f = _ds.straight_line(xi, goal, ca.vertcat(Q, Q, Q))
         Fd = F_d * F / ca.sqrt(ca.sumsqr(F) + 1e-30)      # F_d along the measured force
-        return laws.planner(f, F, Fd, K_r, K_u, "composed", mask)[0]
+        return planner.sample(f, F, Fd, K_r, K_u, "composed", mask)[0]
 
     z_names = [("q", 7), ("qd", 7)] + ([("F_f", 3)] if filt else []) + [("xi", 3), ("phi_prev", 3)] \
         + ([("u_held", 7)] if jac else [])
@@ -111,7 +111,7 @@ def _pieces(ap: ArmPoint, master: str, filt: bool):
     q, qd = z[Z["q"]], z[Z["qd"]]
     p, v, _ = tip(q, qd)
     F_m = meas(z[Z["F_f"]] if filt else F_e(p, v))
-    phi = planner(z[Z["xi"]], F_m)
+    phi = planner_rate(z[Z["xi"]], F_m)
     parts = {"q": q, "qd": qd, "xi_ref": z[Z["xi"]], "phi": phi, "xa_ddot": (phi - z[Z["phi_prev"]]) / H}
     if filt:
         parts["F_f"] = z[Z["F_f"]]
@@ -140,7 +140,7 @@ def _pieces(ap: ArmPoint, master: str, filt: bool):
         pp, vv, J = tip(qq, qv)
         return ca.vertcat(qv, ca.mtimes(Minv, tau + ca.mtimes(J[0:3, :].T, F_e(pp, vv))))
 
-    x = _rk4(rhs, ca.vertcat(q, qd), h, SUBSTEPS)
+    x = rk4(rhs, ca.vertcat(q, qd), h, SUBSTEPS)
     qn, qdn = x[0:7], x[7:14]
     out = {"q": qn, "qd": qdn, "xi_ref": xr + h * ph, "phi": ph, "xa_ddot": xdd}
     if filt:

@@ -6,7 +6,8 @@ import math
 import numpy as np
 
 from analysis.config import StabilityConfig
-from analysis.model import discrete_loop, linearise, spectral_radius
+from analysis.discretisation import discrete_loop, spectral_radius
+from analysis.model import linearise
 
 #: grid names accepted by the CLI -> config field
 AXES = {"K_r": "K_r", "K_u": "K_u", "stiffness": "stiffness", "H": "step_size",

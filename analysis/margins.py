@@ -3,7 +3,7 @@ before the run).
 
 The loop is broken where the controller samples the force: the force rows of the linearised
 output ``y = C x`` (``F_e``, or the F/T sensor's filtered ``F_f``, in N) are scaled by a factor
-kappa before the controller sees them, everything else of :func:`analysis.model.discrete_loop`
+kappa before the controller sees them, everything else of :func:`analysis.discretisation.discrete_loop`
 unchanged. The gain margin is the kappa at which the spectral radius of that closed loop reaches 1:
 above 1 when the loop is stable at kappa = 1 (the measured force may be amplified that much before
 the loop loses stability), below 1 when it is already unstable (the largest attenuation below 1 at
@@ -16,7 +16,8 @@ from dataclasses import replace
 import numpy as np
 
 from analysis.maps import bisect_change
-from analysis.model import Linearisation, discrete_loop, spectral_radius
+from analysis.discretisation import discrete_loop, spectral_radius
+from analysis.model import Linearisation
 
 __all__ = ["FORCE_ROWS", "force_gain_loop", "force_gain_radius", "gain_margin"]
 

@@ -1,4 +1,5 @@
-"""Symbolic closed loop (CasADi), contact equilibrium, linearisation and sampled-data composition.
+"""The reduced loop as a continuous model on CasADi: its laws, contact equilibrium and linearisation
+(sampled at the communication step in :mod:`analysis.discretisation`).
 
 Model (2-D task space: x tangential, z along the outward normal of a flat tissue patch, surface at
 z = 0, DS attractor xi_g = (0, -target_depth)):
@@ -14,7 +15,7 @@ z = 0, DS attractor xi_g = (0, -target_depth)):
 * tissue -- Hunt-Crossley ``F_n = k d^n (1 + c d_dot)`` (plant/tissue.py, c in s/m) for
   penetration ``d = -z > 0``, else 0; ``F_e = (0, F_n)``; linearised at ``d*`` with
   ``k d*^n = F_d``: ``k_eff = n k d*^(n-1)``, ``c_eff = k c d*^n = c F_d``.
-* controller -- the adaptive DS (eq. 8-9, 29, 31-33, rebase mode) from :mod:`.laws`, state ``xi_a``:
+* controller -- the adaptive DS (eq. 8-9, 29, 31-33, rebase mode) from :mod:`.planner`, state ``xi_a``:
   ``xi_a_dot = phi(xi_a, y)``; sampled at H: ``xi_a <- xi_a + H phi``, outputs held
   ``p_cmd = xi_a_k``, ``v_cmd = phi_k`` (as controller/block.py: outputs written, then
   ``xi_a += T xi_a_dot``). The DS is evaluated on the reference, f(xi_a), as the block does
@@ -23,17 +24,9 @@ z = 0, DS attractor xi_g = (0, -target_depth)):
 
 * F/T sensor low-pass (``cfg.cutoff`` = f_c > 0, plant/sensor.py ``sensor.cutoff``) -- part of the
   plant: ``F_f_dot = a (F_e - F_f)``, ``a = 2 pi f_c`` (tau = 1/a), states ``F_f`` (2) appended to the
-  plant state, and the controller samples ``y = (F_f, p, p_dot)`` instead of ``F_e``. It is
-  discretised exactly with the plant under ZOH (servo/torque: ``expm`` of the augmented plant;
-  kinematic: ``expm`` of ``(p, v, F_f)`` along the step's straight-line motion). With
-  ``cfg.sensor_step = h_s > 0`` (scenario files: the plant's communication step) the filter is the
-  plant's own discrete one instead (plant/sensor.py: ``F_f += alpha (F_e(t_j) - F_f)``,
-  ``alpha = 1 - exp(-a h)``, once per plant step with the end-of-step force): the step map is then
-  the exact composition of N = round(H / h_s) plant steps of h = H / N (mechanics by ZOH). f_c = 0:
-  no filter states, y = (F_e, p, p_dot).
-
-Coupling at communication step H: Gauss-Seidel (controller first) ``u_k = g(xi_k, y_k)``; Jacobi
-``u_k = g(xi_{k-1}, y_{k-1})`` (state augmented by the held input).
+  plant state, and the controller samples ``y = (F_f, p, p_dot)`` instead of ``F_e``
+  (:mod:`analysis.discretisation` samples it as the plant does). f_c = 0: no filter states,
+  y = (F_e, p, p_dot).
 """
 from __future__ import annotations
 
@@ -44,9 +37,8 @@ import casadi as ca
 import numpy as np
 import scipy.linalg as sla
 
-from analysis import laws
-from analysis.config import SCHEMES_COMPARED, StabilityConfig
-from cosim.master.schemes import GAUSS_SEIDEL
+from analysis import planner
+from analysis.config import StabilityConfig
 
 from plant.tissue import hunt_crossley
 
@@ -89,7 +81,7 @@ def contact_force(p, v, k, n, c, tilt=0.0):
 
 
 def controller_rate(xi_a, y, P, ds_input="measured", path="exact"):
-    """phi = xi_a_dot (eq. 8, via :mod:`.laws`) from the sampled outputs y = (F_e, p, p_dot), 2-D.
+    """phi = xi_a_dot (eq. 8, via :mod:`.planner`) from the sampled outputs y = (F_e, p, p_dot), 2-D.
 
     P per PARAM_NAMES. F_d lies along the outward normal z; the DS attractor is (0, -target_depth).
     """
@@ -98,10 +90,10 @@ def controller_rate(xi_a, y, P, ds_input="measured", path="exact"):
     p = y[2:4]
     xi = p if ds_input == "measured" else xi_a
     nv = normal_of(P[11])
-    xi_g, F_dv = -depth * nv, laws.to3(F_d * nv)
-    f3 = laws.nominal_ds(xi, xi_g, Qg)
-    v3, _ = laws.planner(f3, laws.to3(F_e), F_dv, K_r, K_u, path)
-    return laws.to2(v3)
+    xi_g, F_dv = -depth * nv, planner.to3(F_d * nv)
+    f3 = planner.nominal_ds(xi, xi_g, Qg)
+    v3, _ = planner.sample(f3, planner.to3(F_e), F_dv, K_r, K_u, path)
+    return planner.to2(v3)
 
 
 def po_power(xi_a, y, P, ds_input="measured"):
@@ -109,8 +101,8 @@ def po_power(xi_a, y, P, ds_input="measured"):
     K_r, K_u, F_d, Qg, depth = P[0], P[1], P[5], P[6], P[7]
     xi = y[2:4] if ds_input == "measured" else xi_a
     nv = normal_of(P[11])
-    f3 = laws.nominal_ds(xi, -depth * nv, Qg)
-    return float(laws.planner(f3, laws.to3(y[0:2]), laws.to3(F_d * nv), K_r, K_u)[1])
+    f3 = planner.nominal_ds(xi, -depth * nv, Qg)
+    return float(planner.sample(f3, planner.to3(y[0:2]), planner.to3(F_d * nv), K_r, K_u)[1])
 
 
 #: Table I gains of the tan-BLF controller (x, y, z); BFNN estimates at their equilibrium value 0
@@ -140,7 +132,7 @@ def controller_step(c, y, P, H, mode="ideal", ds_input="reference", path="exact"
     from controller import blf
     phi_prev = c[2:4]
     F_e, p, v = y[0:2], y[2:4], y[4:6]
-    t3 = laws.to3
+    t3 = planner.to3
     e1 = t3(p - xi_a)
     g, d1 = BLF["gamma"], BLF["delta1"]
     alpha1 = blf.virtual_control(t3(phi), e1, g, d1)
@@ -149,7 +141,7 @@ def controller_step(c, y, P, H, mode="ideal", ds_input="reference", path="exact"
     z3 = ca.DM.zeros(3, 1) if sym else np.zeros(3)
     Fc = blf.blf_force(e1, e2, alpha1, a1dot, z3, z3, z3, t3(F_e), g, BLF["delta_p"], BLF["delta_r"],
                        BLF["eps"], BLF["mode"])
-    return cat(xi_a + H * phi, phi), laws.to2(Fc)
+    return cat(xi_a + H * phi, phi), planner.to2(Fc)
 
 
 def torque_rhs(x, u, P):
@@ -314,51 +306,6 @@ def kinematic_map(C_force, a, H):
     return Ad, E[:, 0:4]
 
 
-def _discrete_filter_map(step, C_force, a, H, h_s):
-    """Exact composition of N = round(H/h_s) plant steps of h = H/N with the plant's discrete filter
-    ``F_f <- (1 - alpha) F_f + alpha F_e(end of step)``, alpha = 1 - exp(-a h) (plant/sensor.py).
-    ``step(h) -> (Ad, Bd)`` is the mechanical map over h (same held u)."""
-    N = max(1, int(round(H / h_s)))
-    h = H / N
-    Ad, Bd = step(h)
-    nx, nu = Bd.shape
-    al = 1.0 - np.exp(-a * h)
-    A1 = np.block([[Ad, np.zeros((nx, 2))], [al * C_force @ Ad, (1.0 - al) * np.eye(2)]])
-    B1 = np.vstack([Bd, al * C_force @ Bd])
-    n = nx + 2                # [[A1, B1], [0, I]]^N = [[A1^N, sum_i A1^i B1], [0, I]]
-    M = np.block([[A1, B1], [np.zeros((nu, n)), np.eye(nu)]])
-    MN = np.linalg.matrix_power(M, N)
-    return MN[:n, :n], MN[:n, n:]
-
-
-def plant_map(lin: "Linearisation", H: float):
-    """Plant step map ``x+ = Ad x + Bd u`` over one communication step H (ZOH on u), including the
-    F/T low-pass states when ``lin.n_filter``: continuous filter (``cfg.sensor_step = 0``) or the
-    plant's discrete one per plant step (``cfg.sensor_step > 0``)."""
-    cfg = lin.cfg
-    a = filter_rate(cfg) if lin.n_filter else 0.0
-    if cfg.plant == "kinematic":
-        if a and cfg.sensor_step > 0:
-            # over the step p(t_j) = p_cmd + j h v_cmd, v = v_cmd: F_f sampled at j = 1..N
-            N = max(1, int(round(H / cfg.sensor_step)))
-            h = H / N
-            al = 1.0 - np.exp(-a * h)
-            Ad = np.zeros((6, 6))
-            Bd = np.zeros((6, 4))
-            Bd[0:4] = kinematic_map(None, 0.0, H)[1]
-            Af, Bf = np.eye(2), np.zeros((2, 4))
-            for j in range(1, N + 1):
-                S = np.block([[np.eye(2), j * h * np.eye(2)], [np.zeros((2, 2)), np.eye(2)]])
-                Af, Bf = (1.0 - al) * Af, (1.0 - al) * Bf + al * lin.C_force @ S
-            Ad[4:6, 4:6] = Af
-            Bd[4:6] = Bf
-            return Ad, Bd
-        return kinematic_map(lin.C_force, a, H)
-    if a and cfg.sensor_step > 0:
-        return _discrete_filter_map(lambda h: zoh(lin.A_mech, lin.B_mech, h), lin.C_force, a, H, cfg.sensor_step)
-    return zoh(lin.A, lin.B, H)       # includes the continuous F/T low-pass states when n_filter > 0
-
-
 def contact_equilibrium(cfg: StabilityConfig):
     """Penetration d* with k d*^n = F_d (Newton on the contact law), m."""
     k, n, F_d = cfg.stiffness, cfg.exponent, cfg.F_d
@@ -450,73 +397,3 @@ def linearise(cfg: StabilityConfig) -> Linearisation:
                          cfg.exponent * cfg.stiffness * d_eq ** (cfg.exponent - 1),
                          cfg.stiffness * cfg.damping * d_eq ** cfg.exponent, path, nf, C_force,
                          A_mech, B_mech)
-
-
-_ZOH_CACHE: dict = {}
-
-
-def zoh(A, B, H):
-    """Exact zero-order-hold discretisation via the block matrix exponential (memoised: the plant
-    does not change along a gain sweep)."""
-    A, B = np.ascontiguousarray(A, float), np.ascontiguousarray(B, float)
-    key = (A.shape, B.shape, A.tobytes(), B.tobytes(), float(H))
-    hit = _ZOH_CACHE.get(key)
-    if hit is not None:
-        return hit
-    if len(_ZOH_CACHE) > 4096:
-        _ZOH_CACHE.clear()
-    _ZOH_CACHE[key] = _zoh(A, B, H)
-    return _ZOH_CACHE[key]
-
-
-def _zoh(A, B, H):
-    n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n], M[:n, n:] = A, B
-    E = sla.expm(M * H)
-    return E[:n, :n], E[:n, n:]
-
-
-def discrete_loop(lin: Linearisation, H: float | None = None, master: str | None = None) -> np.ndarray:
-    """Closed-loop transition matrix of the sampled-data loop at step H for the coupling scheme.
-
-    Plant ZOH map ``x+ = Ad x + Bd u``, ``y = C x``; controller ``c+ = Ac c + Bc y``,
-    ``u = Cc c + Dc y``. Gauss-Seidel: the plant uses u(t_k) computed from y(t_k). Jacobi: the plant
-    uses the held u computed at t_{k-1} (state augmented by it). With the F/T low-pass, x includes
-    its states and y carries the filtered force.
-    """
-    cfg = lin.cfg
-    H = cfg.step_size if H is None else H
-    master = cfg.scheme(master)
-    if cfg.base_step > 0:
-        # the loop as the master schedules it: base steps, inner torque loop (analysis/sampled.py)
-        from analysis.sampled import loop_matrix
-        return loop_matrix(lin, H, master, lin.force_gain)
-    Ad, Bd = plant_map(lin, H)
-    C = lin.C
-    Ac, Bc, Cc, Dc = lin.controller_matrices(H)
-    nx, nc, nu = Ad.shape[0], Ac.shape[0], Bd.shape[1]
-    if master == GAUSS_SEIDEL:
-        return np.block([[Ad + Bd @ Dc @ C, Bd @ Cc], [Bc @ C, Ac]])
-    return np.block([[Ad, np.zeros((nx, nc)), Bd],
-                     [Bc @ C, Ac, np.zeros((nc, nu))],
-                     [Dc @ C, Cc, np.zeros((nu, nu))]])
-
-
-def spectral_radius(M: np.ndarray) -> float:
-    return float(np.max(np.abs(np.linalg.eigvals(M))))
-
-
-def analyse(cfg: StabilityConfig) -> dict:
-    """Eigenvalues (continuous), spectral radius (discrete, both masters) at cfg."""
-    lin = linearise(cfg)
-    ev = np.linalg.eigvals(lin.A_cl) if lin.A_cl is not None else np.array([])
-    out = {"law_path": lin.law_path, "equilibrium": {"penetration_m": lin.d_eq, "k_eff_N_per_m": lin.k_eff,
-                           "c_eff_Ns_per_m": lin.c_eff, "x": lin.x_eq.tolist(),
-                           "xi_a": lin.xi_eq.tolist(), "y": lin.y_eq.tolist()},
-           "continuous_eigenvalues": [[float(e.real), float(e.imag)] for e in ev],
-           "continuous_stable": bool(np.max(ev.real) < 0) if ev.size else None}
-    for master in SCHEMES_COMPARED:
-        r = spectral_radius(discrete_loop(lin, master=master))
-        out[f"spectral_radius_{master}"] = r
-    return out

@@ -1,8 +1,8 @@
 """Nonlinear simulation of the same sampled-data closed loop (plain NumPy time stepping).
 
 Uses the very functions the linearisation differentiates (:func:`.model.controller_rate`,
-:func:`.model.servo_rhs`, :func:`.model.plant_output`, hence :mod:`.laws` and the Hunt-Crossley
-contact), with the same zero-order hold and master schemes as :func:`.model.discrete_loop`:
+:func:`.model.servo_rhs`, :func:`.model.plant_output`, hence :mod:`.planner` and the Hunt-Crossley
+contact), with the same zero-order hold and master schemes as :func:`.discretisation.discrete_loop`:
 
 * Gauss-Seidel (controller first): at t_k the controller reads y(t_k), computes u_k, and the plant
   integrates [t_k, t_k + H] with u_k held.
@@ -13,7 +13,7 @@ The servo and torque (force-driven probe) plants are integrated with classical R
 (``substeps`` per communication step); the kinematic plant uses its exact map. The controller
 sample is :func:`.model.controller_step` (ideal: the planner; torque: planner + tan-BLF, BFNN off).
 
-F/T low-pass (``cfg.cutoff`` > 0), as in :func:`.model.plant_map`:
+F/T low-pass (``cfg.cutoff`` > 0), as in :func:`.discretisation.plant_map`:
 
 * ``cfg.sensor_step = h_s > 0`` (scenario files: the plant's communication step) -- the plant's own
   :class:`plant.sensor.FTSensor` (noise and drift off) filters the contact force exactly as in the

@@ -26,7 +26,8 @@ import numpy as np
 
 from analysis.config import StabilityConfig
 from cosim.master.schemes import GAUSS_SEIDEL
-from analysis.model import (NXI, PARAM_NAMES, controller_rate, linearise, param_vector, zoh)
+from analysis.discretisation import zoh
+from analysis.model import NXI, PARAM_NAMES, controller_rate, linearise, param_vector
 
 
 def _robot_functions(ds_input, path):

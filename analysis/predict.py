@@ -2,7 +2,7 @@
 ``cosim.predictors``; docs/design.md, Predicted before the run).
 
 :func:`predict` takes the resolved scenario as plain data, reads the reduced loop from it
-(:func:`analysis.config.from_scenario`: step size, master, gains, F/T filter, tissue at F_d,
+(:func:`analysis.reduction.from_scenario`: step size, master, gains, F/T filter, tissue at F_d,
 contact geometry), linearises it once and returns plain JSON data:
 
 ``spectral_radius``
@@ -129,7 +129,8 @@ def predict_config(cfg) -> dict:
     """The prediction at the reduced configuration ``cfg`` (:class:`analysis.config.StabilityConfig`)."""
     from analysis import transient
     from analysis.margins import gain_margin
-    from analysis.model import discrete_loop, linearise, spectral_radius
+    from analysis.discretisation import discrete_loop, spectral_radius
+    from analysis.model import linearise
 
     try:
         lin = linearise(cfg)
@@ -171,11 +172,11 @@ def predict_config(cfg) -> dict:
 
 def _predict_cached(cfg) -> dict:
     """:func:`predict_config`, remembered on disk per reduced configuration and analysis code
-    (:func:`analysis.config.disk_cached`): a fresh process would compute the same answer, and the
+    (:func:`analysis.disk_cache.disk_cached`): a fresh process would compute the same answer, and the
     torque loop's first-contact search costs about a second."""
     import json
 
-    from analysis.config import disk_cached
+    from analysis.disk_cache import disk_cached
 
     try:
         text = json.dumps(cfg.to_dict(), sort_keys=True)
@@ -189,7 +190,7 @@ def predict(data: dict, file: str) -> dict:
     reason = not_modelled(data)
     if reason is not None:
         return {"applicable": False, "reason": reason}
-    from analysis.config import from_scenario
+    from analysis.reduction import from_scenario
 
     # a scheme the analysis does not know is an input error, not a scenario it does not model
     check_scheme((data.get("experiment") or {}).get("master", DEFAULT_SCHEME), f"{file}: experiment.master")

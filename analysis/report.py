@@ -10,12 +10,12 @@ import numpy as np
 
 from cosim.errors import InputError
 from cosim.scenario.overrides import split_assignment
-from analysis import laws
+from analysis import planner
 from analysis.config import SCHEMES_COMPARED, StabilityConfig
 from cosim.master.schemes import GAUSS_SEIDEL, JACOBI
 from analysis import transient
 from analysis.maps import AXES, boundary, critical_value, grid_map, radius
-from analysis.model import analyse
+from analysis.discretisation import analyse
 from analysis.passivity import analyse_ports
 
 
@@ -129,7 +129,7 @@ def run_study(cfg: StabilityConfig, grids: list[GridSpec] | None = None, master:
                      f"continuous, discretised with the plant under ZOH")
     out = {
         "scenario": cfg.name, "master": master, "step_size_s": cfg.step_size,
-        "config": cfg.to_dict(), "laws": laws.SOURCE, "law_path": base["law_path"],
+        "config": cfg.to_dict(), "laws": planner.SOURCE, "law_path": base["law_path"],
         "model": {"plant": cfg.plant,
                   "states": ["p_x", "p_z", "v_x", "v_z"] + (["F_f_x", "F_f_z"] if filt else [])
                   + (["xi_a_x", "xi_a_z"] if cfg.plant != "torque" else ["xi_a_x", "xi_a_z", "phi_prev_x", "phi_prev_z"])

@@ -2,11 +2,11 @@
 
 The Panda's controller clips the change of each joint torque to ``limits.rate_scale tau_rate_max``
 per inner sample (controller/block.py :func:`actuator_limits`). At the working point nothing clips,
-so the linearisation (:mod:`analysis.sampled`) does not see the limit. At first contact the force
+so the linearisation (:mod:`analysis.schedule`) does not see the limit. At first contact the force
 error is the whole F_d: the planner's rate and with it the tan-BLF's task force step each planner
 sample, the clip turns the steps into ramps, and a loop that is damped in the small can settle on a
 limit cycle. This module runs the same sampled loop (the same planner sample, inner BLF samples,
-plant steps and filter, :func:`analysis.sampled._pieces`) with the clip in it, from first contact:
+plant steps and filter, :func:`analysis.schedule._pieces`) with the clip in it, from first contact:
 
 * the probe on the surface (the working point moved out by the penetration d*), moving with the
   planner's rate at no force (bounded to ``ds.speed_max`` as the block bounds it throughout), the planner's reference on it, nothing measured yet, no task force;
@@ -27,7 +27,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from analysis import laws, sampled
+from analysis import planner, schedule
 from analysis.model import contact_force, controller_rate, linearise, normal_of, param_vector
 from controller.laws import speed_limit
 
@@ -49,10 +49,10 @@ def applies(cfg) -> bool:
 @lru_cache(maxsize=16)
 def _simulator(pc, plant: str, filt: bool, master: str, N: int, n_periods: int) -> ca.Function:
     """``(z0, P, kf, tp) -> (z, F_n)`` over ``n_periods`` planner periods of ``N`` base steps
-    (columns: each period's end) from the pieces ``pc`` of :func:`analysis.sampled._pieces` with
+    (columns: each period's end) from the pieces ``pc`` of :func:`analysis.schedule._pieces` with
     the rate clip."""
-    L = sampled.layout(plant, filt, master, True)
-    a = sampled.arrival(master, N)
+    L = schedule.layout(plant, filt, master, True)
+    a = schedule.arrival(master, N)
     z = ca.SX.sym("z", L["n"])
     P = ca.SX.sym("P", pc.sample.size1_in(1))
     kf = ca.SX.sym("kf", 3)
@@ -69,9 +69,9 @@ def _simulator(pc, plant: str, filt: bool, master: str, N: int, n_periods: int) 
 def _start(cfg, master: str) -> np.ndarray:
     """The map's state at first contact (see the module docstring)."""
     lin = linearise(cfg)
-    z_eq = sampled.equilibrium_state(lin, master)
-    L = sampled.layout(cfg.plant, cfg.cutoff > 0, master, True)
-    base = sampled.layout(cfg.plant, cfg.cutoff > 0, master)
+    z_eq = schedule.equilibrium_state(lin, master)
+    L = schedule.layout(cfg.plant, cfg.cutoff > 0, master, True)
+    base = schedule.layout(cfg.plant, cfg.cutoff > 0, master)
     z = np.zeros(L["n"])
     out = lin.d_eq * np.asarray(normal_of(cfg.tilt), float)
     z[L["p"]] = z_eq[base["p"]] + out
@@ -83,7 +83,7 @@ def _start(cfg, master: str) -> np.ndarray:
         phi = np.array(controller_rate(ca.DM(z[L["xi"]]), ca.DM(y), ca.DM(P0), cfg.ds_input, "composed"),
                        float).ravel()
         if cfg.speed_max > 0:
-            phi = laws.to2(speed_limit(laws.to3(phi), cfg.speed_max))
+            phi = planner.to2(speed_limit(planner.to3(phi), cfg.speed_max))
     z[L["v"]] = phi
     z[L["phi_prev"]] = phi
     return z
@@ -95,7 +95,7 @@ def force_trace(cfg, master: str | None = None, seconds: float = SECONDS) -> np.
     master = cfg.scheme(master)
     H = float(cfg.step_size)
     clip = tuple(cfg.joint_frame) + tuple(cfg.torque_rate)
-    pc, N, tp = sampled._structure(cfg, master, H, clip, float(cfg.speed_max))
+    pc, N, tp = schedule._structure(cfg, master, H, clip, float(cfg.speed_max))
     n_periods = int(round(seconds / H))
     sim = _simulator(pc, cfg.plant, cfg.cutoff > 0, master, N, n_periods)
     F_star = cfg.F_d * np.asarray(normal_of(cfg.tilt), float)

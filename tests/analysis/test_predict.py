@@ -6,11 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis import predict as AP
-from analysis.config import from_scenario
+from analysis import predict
+from analysis.reduction import from_scenario
 from analysis.maps import critical_value
 from analysis.margins import force_gain_loop, force_gain_radius, gain_margin
-from analysis.model import discrete_loop, linearise, spectral_radius
+from analysis.discretisation import discrete_loop, spectral_radius
+from analysis.model import linearise
 from cosim.scenario.schema import load_scenario
 from tests.support import TWO_MASS
 
@@ -28,7 +29,7 @@ def _cfg(name, ov=None):
 
 @pytest.mark.parametrize("name", ["case2", "liver-scan"])
 def test_the_named_scenarios_are_predicted_stable_with_margins_above_one(name):
-    p = AP.predict(*_data(name))
+    p = predict.predict(*_data(name))
     assert p["applicable"] is True and p["stable"] is True
     assert 0 < p["spectral_radius"] < 1
     assert p["gain_margin"] is None or p["gain_margin"] > 1
@@ -38,7 +39,7 @@ def test_the_named_scenarios_are_predicted_stable_with_margins_above_one(name):
 
 
 def test_a_gain_far_beyond_the_boundary_is_predicted_unstable_with_margins_below_one():
-    p = AP.predict(*_data("case2", UNSTABLE_KR))
+    p = predict.predict(*_data("case2", UNSTABLE_KR))
     assert p["stable"] is False and p["spectral_radius"] >= 1
     assert 0 <= p["gain_margin"] < 1
     assert p["critical_K_r_m_per_Ns"] < 5 and p["K_r_margin"] < 1
@@ -47,36 +48,36 @@ def test_a_gain_far_beyond_the_boundary_is_predicted_unstable_with_margins_below
 
 def test_the_run_configuration_is_what_is_predicted():
     """--master and --set reach the prediction through the resolved scenario."""
-    p = AP.predict(*_data("case2", {"experiment.master": "jacobi"}))
+    p = predict.predict(*_data("case2", {"experiment.master": "jacobi"}))
     assert p["master"] == "jacobi"
     lin = linearise(_cfg("case2", {"experiment.master": "jacobi"}))
     assert p["spectral_radius"] == pytest.approx(spectral_radius(discrete_loop(lin, master="jacobi")))
-    q = AP.predict(*_data("case2", {"components.controller.parameters.controller.rate": 500.0}))
+    q = predict.predict(*_data("case2", {"components.controller.parameters.controller.rate": 500.0}))
     assert q["step_size_s"] == pytest.approx(0.002)
 
 
 def test_systems_the_analysis_does_not_model_are_not_applicable():
-    p = AP.predict(*_data(TWO_MASS))
+    p = predict.predict(*_data(TWO_MASS))
     assert p["applicable"] is False and "mass1, spring" in p["reason"]
     d, f = _data("case2")
     d["system"]["components"]["plant"]["block"] = "tests.support.blocks:Other"
     d["system"]["components"]["plant"]["fmu"] = None
-    assert AP.predict(d, f)["applicable"] is False
+    assert predict.predict(d, f)["applicable"] is False
 
 
 def test_the_prediction_is_cached_per_reduced_configuration(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    AP.predict_config.cache_clear()
-    first = AP.predict(*_data("liver-scan"))
-    again = AP.predict(*_data("liver-scan", {"experiment.stop_time": 1.0}))   # same loop, other run length
-    info = AP.predict_config.cache_info()
+    predict.predict_config.cache_clear()
+    first = predict.predict(*_data("liver-scan"))
+    again = predict.predict(*_data("liver-scan", {"experiment.stop_time": 1.0}))   # same loop, other run length
+    info = predict.predict_config.cache_info()
     assert (info.misses, info.hits) == (1, 0)        # the second answer came from the disk cache
     assert again == first and len(list((tmp_path / "cosim-tissue" / "stability").glob("prediction-*.json"))) == 1
-    AP.predict_config.cache_clear()
-    other = AP.predict(*_data("liver-scan", {"components.controller.parameters.adapt.K_r": 0.15}))
-    assert AP.predict_config.cache_info().misses == 1 and other["K_r_m_per_Ns"] == 0.15
-    AP.predict_config.cache_clear()
-    fresh = AP.predict_config(_cfg("liver-scan"))    # computed again: what the cache returned
+    predict.predict_config.cache_clear()
+    other = predict.predict(*_data("liver-scan", {"components.controller.parameters.adapt.K_r": 0.15}))
+    assert predict.predict_config.cache_info().misses == 1 and other["K_r_m_per_Ns"] == 0.15
+    predict.predict_config.cache_clear()
+    fresh = predict.predict_config(_cfg("liver-scan"))    # computed again: what the cache returned
     assert {k: v for k, v in fresh.items()} == {k: v for k, v in first.items() if k in fresh}
 
 
@@ -90,7 +91,7 @@ def test_kappa_one_is_the_loop_itself_and_only_the_force_rows_are_scaled(case2_l
     for master in ("gauss-seidel", "jacobi"):
         assert np.array_equal(force_gain_loop(case2_lin, 1.0, master=master),
                               discrete_loop(case2_lin, master=master))
-    # case 2 runs single-rate: the loop as scheduled (analysis/sampled.py, the force scaled where
+    # case 2 runs single-rate: the loop as scheduled (analysis/schedule.py, the force scaled where
     # the controller samples it) and the single-step model (the force rows of C scaled) are the
     # same loop, so their eigenvalues agree at any force gain
     flat = linearise(case2_lin.cfg.with_(base_step=0.0))
@@ -129,12 +130,12 @@ def test_the_gain_margin_is_below_one_when_unstable_and_one_at_the_critical_gain
 def test_a_loop_stable_for_every_force_gain_has_no_finite_margin_and_one_never_stable_has_zero():
     class Lin:             # duck-typed: gain_margin only needs force_gain_radius
         pass
-    import analysis.margins as M
-    orig = M.force_gain_radius
+    from analysis import margins
+    orig = margins.force_gain_radius
     try:
-        M.force_gain_radius = lambda lin, k, H=None, master=None: 0.5
+        margins.force_gain_radius = lambda lin, k, H=None, master=None: 0.5
         assert gain_margin(Lin()) is None
-        M.force_gain_radius = lambda lin, k, H=None, master=None: 2.0
+        margins.force_gain_radius = lambda lin, k, H=None, master=None: 2.0
         assert gain_margin(Lin()) == 0.0
     finally:
-        M.force_gain_radius = orig
+        margins.force_gain_radius = orig

@@ -6,10 +6,11 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from analysis import config, nonlinear, passivity
-from analysis import predict as AP
+from analysis import config, nonlinear, passivity, reduction
+from analysis import predict
 from analysis.maps import critical_value
-from analysis.model import discrete_loop, linearise
+from analysis.discretisation import discrete_loop
+from analysis.model import linearise
 from cosim.errors import InputError
 from cosim.scenario.schema import load_scenario
 
@@ -25,12 +26,12 @@ def _case2(master: str) -> tuple[dict, str]:
 
 def test_a_scenario_with_an_unknown_scheme_is_refused_naming_it():
     with pytest.raises(InputError, match=rf"experiment\.master.*'{UNKNOWN}'"):
-        config.from_scenario(*_case2(UNKNOWN))
+        reduction.from_scenario(*_case2(UNKNOWN))
 
 
 def test_the_prediction_of_a_scenario_with_an_unknown_scheme_is_refused_naming_it():
     with pytest.raises(InputError, match=f"'{UNKNOWN}'"):
-        AP.predict(*_case2(UNKNOWN))
+        predict.predict(*_case2(UNKNOWN))
 
 
 def test_cosim_stability_refuses_a_scenario_file_with_an_unknown_scheme(tmp_path):
@@ -58,4 +59,4 @@ def test_the_loop_and_its_checks_refuse_an_unknown_scheme(master):
 
 @pytest.mark.parametrize("master", ["jacobi", "gauss-seidel"])
 def test_each_known_scheme_is_read_from_the_scenario(master):
-    assert config.from_scenario(*_case2(master)).master == master
+    assert reduction.from_scenario(*_case2(master)).master == master

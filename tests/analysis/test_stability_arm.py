@@ -5,14 +5,14 @@ import numpy as np
 import pytest
 import yaml
 
-from analysis import arm, config, maps, workpoint
+from analysis import arm, maps, reduction, workpoint
 from cosim.scenario.schema import SCENARIO_DIR
 
 
 @pytest.fixture(scope="module")
 def liver():
     data = yaml.safe_load((SCENARIO_DIR / "liver-scan.yaml").read_text())
-    cfg = config.load("liver-scan")
+    cfg = reduction.load("liver-scan")
     C = data["system"]["components"]["controller"]["parameters"]
     P = data["system"]["components"]["plant"]["parameters"]
     wp = next(w for w in workpoint.working_points(data, "liver-scan", cfg.F_d)

@@ -6,7 +6,7 @@ import pytest
 
 from analysis import config
 
-from analysis import model
+from analysis import discretisation, model
 
 from analysis import nonlinear
 from analysis.maps import critical_value, radius
@@ -81,7 +81,7 @@ def test_filtered_discrete_eigenvalues_match_python_control(master):
     if master == "jacobi":
         K = control.series(K, control.ss(np.zeros((4, 4)), np.eye(4), np.eye(4), np.zeros((4, 4)), H))
     cl = control.feedback(Pd, K, sign=+1)
-    ours = np.sort(np.abs(np.linalg.eigvals(model.discrete_loop(lin, H, master))))
+    ours = np.sort(np.abs(np.linalg.eigvals(discretisation.discrete_loop(lin, H, master))))
     np.testing.assert_allclose(ours, np.sort(np.abs(cl.poles())), atol=1e-8)
 
 
@@ -91,10 +91,10 @@ def test_discrete_filter_map_is_plant_sensor():
     from plant.sensor import FTSensor
     lin = model.linearise(LIVER)
     H, h = LIVER.step_size, LIVER.sensor_step
-    Ad, Bd = model.plant_map(lin, H)
+    Ad, Bd = discretisation.plant_map(lin, H)
     rng = np.random.default_rng(0)
     x0, u = rng.normal(size=6) * 1e-3, rng.normal(size=4) * 1e-3
-    Ah, Bh = model.zoh(lin.A_mech, lin.B_mech, h)
+    Ah, Bh = discretisation.zoh(lin.A_mech, lin.B_mech, h)
     s = FTSensor(cutoff=LIVER.cutoff)
     s.out, s.started = [x0[4], 0.0, x0[5], 0.0, 0.0, 0.0], True
     x = x0[:4]
@@ -103,8 +103,8 @@ def test_discrete_filter_map_is_plant_sensor():
         F = lin.C_force @ x
         out = s.measure((F[0], 0.0, F[1], 0.0, 0.0, 0.0), h)
     np.testing.assert_allclose(Ad @ x0 + Bd @ u, np.concatenate([x, [out[0], out[2]]]), rtol=1e-10, atol=1e-15)
-    Ac, Bc = model.plant_map(model.linearise(LIVER.with_(sensor_step=0.0)), H)
-    Af, Bf = model.plant_map(model.linearise(LIVER.with_(sensor_step=H / 2000)), H)
+    Ac, Bc = discretisation.plant_map(model.linearise(LIVER.with_(sensor_step=0.0)), H)
+    Af, Bf = discretisation.plant_map(model.linearise(LIVER.with_(sensor_step=H / 2000)), H)
     np.testing.assert_allclose(Af, Ac, atol=2e-3 * np.abs(Ac).max())
     np.testing.assert_allclose(Bf, Bc, atol=2e-3 * np.abs(Bc).max())
 

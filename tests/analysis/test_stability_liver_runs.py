@@ -4,7 +4,7 @@ scenario (Exudyn arm, controller block, the controller's own torque-rate clip), 
 and, under Gauss-Seidel, for a force step and a slower ramp than the scenario's 0.5 s."""
 import pytest
 
-from analysis import predict as AP
+from analysis import predict
 from cosim.scenario.schema import load_scenario
 from tests.support.boundary import bisect_K_r
 
@@ -18,7 +18,7 @@ RAMP = "components.controller.parameters.force.ramp_time"
 def test_predicted_critical_K_r_is_where_the_panda_runs_turn_unstable(master, ramp):
     sets = {} if ramp is None else {RAMP: ramp}
     sc = load_scenario("liver-scan", {"experiment.master": master, **sets})
-    p = AP.predict(sc.to_dict(), str(sc.path))
+    p = predict.predict(sc.to_dict(), str(sc.path))
     predicted = p["critical_K_r_m_per_Ns"]
     assert predicted == p["first_contact_critical_K_r_m_per_Ns"] < 0.85 * p["small_signal_critical_K_r_m_per_Ns"]
     stop = 4.5 if ramp is None else 3.0 + 2.0 * ramp + 1.5     # first contact at 2.4 s, then the ramp

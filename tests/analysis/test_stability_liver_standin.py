@@ -11,7 +11,7 @@ import yaml
 
 import numpy as np
 
-from analysis import config, maps, workpoint
+from analysis import maps, reduction, workpoint
 from cosim.scenario.schema import SCENARIO_DIR
 from tests.support.arm_standin import Q_START, liver_scan_standin
 from tests.support.boundary import bisect_K_r
@@ -22,7 +22,7 @@ pytestmark = pytest.mark.slow
 @pytest.mark.parametrize("master", ["gauss-seidel", "jacobi"])
 def test_predicted_critical_K_r_is_where_the_standin_runs_turn_unstable(tmp_path, master):
     data = yaml.safe_load((SCENARIO_DIR / "liver-scan.yaml").read_text())
-    cfg = config.load("liver-scan")
+    cfg = reduction.load("liver-scan")
     point = [float(s) for s in cfg.working_point[1].split("x = ")[1].split(" m")[:1]]
     wp = next(w for w in workpoint.working_points(data, "liver-scan", cfg.F_d) if abs(w.point[0] - point[0]) < 1e-3)
     Lam = np.array(workpoint._panda_inertia(tuple(wp.point), Q_START, (0.0, 0.0, 0.2))).reshape(3, 3)

@@ -6,9 +6,9 @@ import pytest
 
 from analysis import config
 
-from analysis import laws
+from analysis import planner
 
-from analysis import model
+from analysis import discretisation, model
 from analysis.maps import critical_value, radius
 from tests.support.stability import controller_ss
 
@@ -41,7 +41,7 @@ def test_discrete_eigenvalues_match_python_control(master):
     if master == "jacobi":      # one extra step on the coupled signals: a unit delay on u
         K = control.series(K, control.ss(np.zeros((4, 4)), np.eye(4), np.eye(4), np.zeros((4, 4)), H))
     cl = control.feedback(Pd, K, sign=+1)
-    ours = np.sort(np.abs(np.linalg.eigvals(model.discrete_loop(lin, H, master))))
+    ours = np.sort(np.abs(np.linalg.eigvals(discretisation.discrete_loop(lin, H, master))))
     theirs = np.sort(np.abs(cl.poles()))
     np.testing.assert_allclose(ours, theirs, atol=1e-8)
 
@@ -76,7 +76,7 @@ def test_linearised_laws_are_the_controllers():
     yv = np.array([0.3, 5.5, 0.01, -0.004, 0, 0])
     np.testing.assert_allclose(model.controller_rate(np.zeros(2), yv, P),
                                np.array(outs[0]([0.01, -0.004], [0.3, 5.5])[0]).ravel(), rtol=1e-12)
-    assert "controller.laws" in laws.SOURCE
+    assert "controller.laws" in planner.SOURCE
 
 
 def test_jacobi_boundary_is_tighter():

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from analysis import config
+from analysis import config, reduction
 from analysis.passivity import analyse_ports, passivity_index, port_systems
 
 
@@ -26,7 +26,7 @@ def test_index_matches_time_domain_port_energy(scenario, master):
     """Drive the sampled port with F_k = cos(w k H) at (or just below Nyquist from) the minimising
     frequency: the mean port power F_k y_k equals Re G(e^{jwH})/2, negative exactly when nu < 0."""
     import control
-    cfg = (config.BUILTIN[scenario] if scenario in config.BUILTIN else config.load(scenario)).with_(damping=0.0)
+    cfg = (config.BUILTIN[scenario] if scenario in config.BUILTIN else reduction.load(scenario)).with_(damping=0.0)
     sysd = port_systems(cfg, master=master)["robot_sampled"]
     r = passivity_index(sysd, channel=1)
     H = cfg.step_size
@@ -49,7 +49,7 @@ def test_index_matches_time_domain_port_energy(scenario, master):
                                              ("liver-scan", "gauss-seidel")])
 def test_kyp_lmi_agrees_with_the_frequency_index(scenario, master):
     """control.ispassive (KYP lemma LMI, cvxopt) and nu >= 0 give the same verdict on every port."""
-    cfg = config.BUILTIN[scenario] if scenario in config.BUILTIN else config.load(scenario)
+    cfg = config.BUILTIN[scenario] if scenario in config.BUILTIN else reduction.load(scenario)
     r = analyse_ports(cfg, master)
     verdicts = {name: (v["passive"], v["ispassive_kyp"]) for name, v in r.items()
                 if isinstance(v, dict) and "ispassive_kyp" in v}

@@ -5,7 +5,7 @@ import re
 
 import pytest
 
-from analysis.config import load
+from analysis.reduction import load
 from analysis.report import parse_grid, run_study, write
 
 SMALL = ["K_r=0.05:20:4", "K_u=0.05:1.5:3", "H=0.005:0.2:3", "stiffness=4:40:3"]

@@ -9,7 +9,7 @@ reached: the prediction is about the working point.
 """
 import pytest
 
-from analysis import config, maps
+from analysis import maps, reduction
 from tests.support.boundary import bisect_K_r
 
 pytestmark = pytest.mark.slow
@@ -25,14 +25,14 @@ CASE1_NEAR_WORKING_POINT = {"components.plant.parameters.probe.position_start[1]
     ("case1", "jacobi", 2.0, CASE1_NEAR_WORKING_POINT),
 ])
 def test_predicted_critical_K_r_is_where_the_runs_turn_unstable(scenario, master, stop, sets):
-    predicted = maps.critical_value(config.load(scenario), "K_r", master, hi=100)
+    predicted = maps.critical_value(reduction.load(scenario), "K_r", master, hi=100)
     lo, hi = bisect_K_r(scenario, master, 0.85 * predicted, 1.15 * predicted, stop, sets)
     found = 0.5 * (lo + hi)
     assert abs(found - predicted) <= 0.10 * found, (scenario, master, predicted, lo, hi)
 
 
 def test_case2_working_point_is_the_scenarios_contact_not_a_flat_patch():
-    cfg = config.load("case2")
+    cfg = reduction.load("case2")
     # the limit cycle (r0 = 0.25 m) lies 2-5 cm inside the superellipse (R = 0.27-0.31 m): the DS
     # presses in at K_a (R - d* - r0), not at K_a r0 as on a flat patch with the attractor r0 deep
     assert cfg.plant == "kinematic" and cfg.base_step == 0.001 and cfg.F_d == 5.0

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis import config, maps, transient
-from analysis import predict as AP
+from analysis import maps, reduction, transient
+from analysis import predict
 from cosim.scenario.schema import load_scenario
 
 NO_LIMIT = (1e9,) * 7
@@ -14,7 +14,7 @@ NO_LIMIT = (1e9,) * 7
 
 @pytest.fixture(scope="module")
 def liver():
-    return config.load("liver-scan")
+    return reduction.load("liver-scan")
 
 
 def test_the_liver_scan_reduction_carries_the_arm_and_the_controllers_rate_bound(liver):
@@ -23,7 +23,7 @@ def test_the_liver_scan_reduction_carries_the_arm_and_the_controllers_rate_bound
     assert len(liver.joint_frame) == 14 + 49
     M = np.array(liver.joint_frame[14:]).reshape(7, 7)
     assert np.allclose(M, M.T) and np.all(np.linalg.eigvalsh(M) > 0)
-    off = config.load("liver-scan").with_(torque_rate=())
+    off = reduction.load("liver-scan").with_(torque_rate=())
     assert not transient.applies(off)
 
 
@@ -51,7 +51,7 @@ def test_the_rate_limit_rings_the_loop_at_gains_the_small_signal_loop_damps(live
 
 def _predict(ov):
     sc = load_scenario("liver-scan", ov)
-    return AP.predict(sc.to_dict(), str(sc.path))
+    return predict.predict(sc.to_dict(), str(sc.path))
 
 
 def test_the_prediction_before_a_run_says_when_first_contact_rings():
@@ -74,7 +74,7 @@ def test_the_prediction_before_a_run_says_when_first_contact_rings():
 def test_a_small_limit_cycle_is_ringing_and_a_decaying_transient_is_not():
     """paper-sec5 beyond its small-signal boundary: the growing period-2 mode is capped by the
     clip at a few hundredths of a newton; it is a limit cycle, not a settled loop."""
-    cfg = config.load("paper-sec5")
+    cfg = reduction.load("paper-sec5")
     k_small = maps.critical_value(cfg, "K_r", "gauss-seidel", hi=100)
     e = transient.force_trace(cfg.with_(K_r=1.04 * k_small), "gauss-seidel") - cfg.F_d
     assert 1e-3 * cfg.F_d < np.max(np.abs(e[-100:])) < 0.02 * cfg.F_d

@@ -1,7 +1,7 @@
 """The working point a scenario is analysed at lies on the path its run takes."""
 import re
 
-from analysis import config, maps, workpoint
+from analysis import config, maps, reduction, workpoint
 
 
 def _x(cfg):
@@ -16,7 +16,7 @@ def test_abdomen_scans_are_analysed_where_the_probe_slides():
     # liver scan: the path runs from first contact (x = 0.48 m) towards the goal beyond x = 0.7 m;
     # of its points the torque loop is closest to its boundary at first contact, not at the
     # stiffest point (x = 0.575 m, where the normal is tilted 17 degrees against the BLF's axes)
-    ls = config.load("liver-scan")
+    ls = reduction.load("liver-scan")
     assert abs(_x(ls) - 0.48) < 0.01 and abs(ls.tilt) < 0.1
     data = yaml.safe_load((SCENARIO_DIR / "liver-scan.yaml").read_text())
     pts = workpoint.working_points(data, "liver-scan", 5.0)
@@ -26,11 +26,11 @@ def test_abdomen_scans_are_analysed_where_the_probe_slides():
     C = data["system"]["components"]["controller"]["parameters"]
     P = data["system"]["components"]["plant"]["parameters"]
     at_stiffest = ls.with_(stiffness=stiffest.stiffness, Q=stiffest.Q, target_depth=stiffest.target_depth,
-                           **config._torque_frame(C, P, stiffest))
+                           **reduction._torque_frame(C, P, stiffest))
     k_chosen = maps.critical_value(ls, "K_r", "gauss-seidel", hi=10)
     assert maps.critical_value(at_stiffest, "K_r", "gauss-seidel", hi=10) > 1.2 * k_chosen
     # the paper's Sec. V set-up: the same body; its run is stable and so is its prediction
-    p5 = config.load("paper-sec5")
+    p5 = reduction.load("paper-sec5")
     assert 0.48 < _x(p5) < 0.71
     assert maps.radius(p5, "gauss-seidel") < 1.0
 
@@ -58,13 +58,13 @@ def test_the_reduction_is_remembered_per_scenario_content(tmp_path, monkeypatch)
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     data = yaml.safe_load((SCENARIO_DIR / "case2.yaml").read_text())
-    first = config.from_scenario(data, "case2")
+    first = reduction.from_scenario(data, "case2")
     files = list((tmp_path / "cosim-tissue" / "stability").glob("*.json"))
     assert len(files) == 1
-    assert config.from_scenario(data, "case2") == first == config.reduce_scenario(data, "case2")
+    assert reduction.from_scenario(data, "case2") == first == reduction.reduce_scenario(data, "case2")
     other = copy.deepcopy(data)
     other["system"]["components"]["plant"]["parameters"]["tissue.stiffness"] = 1700.0
-    assert config.from_scenario(other, "case2").stiffness == 1700.0
+    assert reduction.from_scenario(other, "case2").stiffness == 1700.0
     assert len(list((tmp_path / "cosim-tissue" / "stability").glob("*.json"))) == 2
     files[0].write_text("{not json")                 # a damaged entry is computed again
-    assert config.from_scenario(data, "case2") == first
+    assert reduction.from_scenario(data, "case2") == first

@@ -30,7 +30,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
-from analysis import laws
+from analysis import planner
 from cosim.master.schemes import JACOBI
 from analysis.model import PARAM_NAMES, BLF, contact_force, controller_rate, param_vector
 
@@ -86,7 +86,8 @@ def layout(plant: str, filt: bool, master: str, clip: bool = False) -> dict[str,
     return out
 
 
-def _rk4(f, x, h, n):
+def rk4(f, x, h, n):
+    """``n`` classical Runge-Kutta steps of ``x_dot = f(x)`` over ``h`` (s)."""
     dt = h / n
     for _ in range(n):
         k1 = f(x)
@@ -101,13 +102,13 @@ def _blf_force(p, v, xi_ref, phi, xa_ddot, F_meas, gains):
     from controller import blf
 
     g, d1, dp, dr, eps = gains
-    t3 = laws.to3
+    t3 = planner.to3
     e1 = t3(p - xi_ref)
     alpha1 = blf.virtual_control(t3(phi), e1, g, d1)
     e2 = t3(v) - alpha1
     a1dot = blf.virtual_control_rate(t3(xa_ddot), e1, t3(v - phi), g, d1)
     z3 = ca.DM.zeros(3, 1)
-    return laws.to2(blf.blf_force(e1, e2, alpha1, a1dot, z3, z3, z3, t3(F_meas), g, dp, dr, eps,
+    return planner.to2(blf.blf_force(e1, e2, alpha1, a1dot, z3, z3, z3, t3(F_meas), g, dp, dr, eps,
                                   BLF["mode"]))
 
 
@@ -190,7 +191,7 @@ def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_i
     if clip and speed_max > 0:
         from controller.laws import speed_limit
 
-        phi = laws.to2(speed_limit(laws.to3(phi), speed_max))
+        phi = planner.to2(speed_limit(planner.to3(phi), speed_max))
     w0 = {"p": p, "v": v, "xi_ref": xi, "phi": phi}
     if filt:
         w0["F_f"] = Ff
@@ -227,7 +228,7 @@ def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_i
                 def rhs(x):
                     acc = (Ks * (cmd[0:2] - x[0:2]) + Ds * (cmd[2:4] - x[2:4]) + F_e(x[0:2], x[2:4])) / P[8]
                     return ca.vertcat(x[2:4], acc)
-            x = _rk4(rhs, ca.vertcat(p, v), h, SUBSTEPS)
+            x = rk4(rhs, ca.vertcat(p, v), h, SUBSTEPS)
             pn, vn = x[0:2], x[2:4]
         out = {"p": pn, "v": vn, "xi_ref": xr + h * ph, "phi": ph}
         if filt:

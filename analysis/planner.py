@@ -53,7 +53,7 @@ def nominal_ds(xi2, goal2, Q):
     return _ds.straight_line(to3(xi2), to3(goal2), [Q, Q, Q])
 
 
-def planner(f3, F3, Fd3, K_r, K_u, path="exact", mask=MASK):
+def sample(f3, F3, Fd3, K_r, K_u, path="exact", mask=MASK):
     """(xi_a_dot, P_tot) of one planner sample; 3-vectors in W, rebase mode, tank off, the
     modulation on the axes of ``mask``."""
     if path == "exact":
