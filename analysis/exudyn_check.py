@@ -61,12 +61,14 @@ def exudyn_linearisation(cfg: StabilityConfig) -> dict:
 
 def plant_linearisation(cfg: StabilityConfig) -> dict:
     """Same comparison on the project's plant: plant.probe.ProbeModel with a flat tissue at z = 0."""
+    from plant.contact_laws import HUNT_CROSSLEY
     from plant.probe import ProbeModel
     from plant.tissue import TissueParams
 
     lin = linearise(cfg.with_(plant="servo"))
-    tp = TissueParams(environment="flat", stiffness=cfg.stiffness, exponent=cfg.exponent,
-                      damping=cfg.damping, surface_height=0.0)
+    tp = TissueParams(environment="flat", stiffness=cfg.stiffness,
+                      law_parameters=HUNT_CROSSLEY.values(exponent=cfg.exponent, damping=cfg.damping),
+                      surface_height=0.0)
     pm = ProbeModel(tp, cfg.mass, cfg.servo_stiffness, cfg.servo_damping,
                     p0=(lin.x_eq[0], 0.0, lin.x_eq[1]))
     M, K, D = pm.mbs.ComputeLinearizedSystem(exu_settings())

@@ -40,7 +40,7 @@ import scipy.linalg as sla
 from analysis import planner
 from analysis.config import StabilityConfig
 
-from plant.tissue import hunt_crossley
+from plant.contact_laws import hunt_crossley
 
 NX_SERVO, NU, NY, NXI = 4, 4, 6, 2
 PARAM_NAMES = ("K_r", "K_u", "stiffness", "exponent", "damping", "F_d", "Q", "target_depth",

@@ -116,8 +116,8 @@ def _candidates(P: dict, C: dict, F_d: float, file: str):
     """(point, normal, k, n, c, label) along the scenario's contact path."""
     env = str(_get(P, "tissue.environment", "flat"))
     k = float(_get(P, "tissue.stiffness", _TDEF.stiffness))
-    n = float(_get(P, "tissue.exponent", _TDEF.exponent))
-    c = float(_get(P, "tissue.damping", _TDEF.damping))
+    n = float(_get(P, "tissue.exponent", _TDEF.law_parameters[0]))
+    c = float(_get(P, "tissue.damping", _TDEF.law_parameters[1]))
     if env == "force_field":
         K_e = float(_get(P, "tissue.field_gain", _TDEF.field_gain))
         R0 = float(_get(P, "tissue.field_radius", _TDEF.field_radius))

@@ -2,11 +2,15 @@
 
 Modules
 -------
+``contact_laws``
+    The tissue's contact laws (``tissue.law``: Hunt–Crossley by default, or a law of one's own):
+    the normal force, elastic energy and static indentation at an indentation, written once on
+    floats and CasADi symbols.
 ``tissue``
-    Environments (``none``, ``flat``, ``force_field``, ``irregular``, ``abdomen``) and the
-    Hunt–Crossley contact law as plain float functions: signed gap, outward normal, local
-    stiffness, contact force. Written once; used inside the Exudyn user functions and for the
-    outputs.
+    Environments (``none``, ``flat``, ``force_field``, ``irregular``, ``abdomen``) and the contact
+    at the probe tip as plain float functions: signed gap, outward normal, local stiffness,
+    contact force of the tissue's law. Written once; used inside the Exudyn user functions and
+    for the outputs.
 ``sensor``
     6-axis F/T sensor model: seeded white noise, random-walk zero drift, first-order low-pass.
 ``solver``

@@ -31,6 +31,7 @@ import operator
 
 from cosim.block import Block, BlockError, Variable, real_vector
 
+from plant.contact_laws import DEFAULT_LAW, LAW_PARAMETERS, LAWS, load_law
 from plant.limits import MODES, LimitGuard, Reflex
 from plant.tissue import (ENVIRONMENTS, TissueParams, contact, load_geometry, port_energy,
                           stored_energy)
@@ -64,10 +65,12 @@ def _tissue_parameters(env: str, surface_height: float, substeps: int) -> list[V
         _parameter("tissue.environment", env, "", "tissue environment: none | flat | force_field | "
            "irregular | abdomen | module:function (a user geometry, see plant.tissue.load_geometry; "
            "unknown to the controller)", "String"),
-        _parameter("tissue.stiffness", d.stiffness, "N/m^n", "Hunt-Crossley stiffness k of F = k d^n (1 + c d_dot), "
-           "unit N/m^n: N/m^1.5 at the default n = 1.5, N/m at n = 1, N/m2 at n = 2; k0 of the abdomen"),
-        _parameter("tissue.exponent", d.exponent, "1", "Hunt-Crossley exponent n"),
-        _parameter("tissue.damping", d.damping, "s/m", "Hunt-Crossley damping c of F = k d^n (1 + c d_dot)"),
+        _parameter("tissue.law", DEFAULT_LAW, "", f"contact law of the tissue: {' | '.join(LAWS)} | "
+           "module:name (a plant.contact_laws.ContactLaw of one's own); force_field has its own law", "String"),
+        _parameter("tissue.stiffness", d.stiffness, "N/m^n", "stiffness k of the contact law (k0 of the abdomen), "
+           "in the law's unit at its default parameters: " + "; ".join(
+               f"{law.name} {law.formula}: {law.stiffness_unit(law.values())}" for law in LAWS.values())),
+        *[_parameter(f"tissue.{q.name}", q.default, q.unit, q.description) for q in LAW_PARAMETERS],
         _parameter("tissue.friction", d.friction, "1", "Coulomb friction coefficient (regularised), 0 = off"),
         _parameter("tissue.surface_height", surface_height, "m", "flat: height z of the tissue plane (W)"),
         _parameter("tissue.field_gain", d.field_gain, "N/m2", "force_field: K_e of F = K_e (R_0 - r)^2 e_r"),
@@ -183,12 +186,16 @@ class _PlantBlock(Block):
         elif env not in ENVIRONMENTS:
             self._bad("tissue.environment", env,
                       f"must be one of {', '.join(ENVIRONMENTS)} or 'module:function'")
+        law = self._contact_law(env)
+        stiffness = self._real("tissue.stiffness", 0.0)
+        values = {q.name: self._real(f"tissue.{q.name}", q.minimum, strict=q.strict)
+                  for q in (*LAW_PARAMETERS, *law.parameters)}
         tp = TissueParams(
             environment=env,
             user_geometry=user_geometry,
-            stiffness=self._real("tissue.stiffness", 0.0),
-            exponent=self._real("tissue.exponent", 0.0, strict=True),
-            damping=self._real("tissue.damping", 0.0),
+            law=self.param("tissue.law"),
+            stiffness=stiffness,
+            law_parameters=tuple(values[q.name] for q in law.parameters),
             friction=self._real("tissue.friction", 0.0),
             surface_height=self._real("tissue.surface_height"),
             field_gain=self._real("tissue.field_gain", 0.0),
@@ -206,6 +213,23 @@ class _PlantBlock(Block):
             if tp.object_axes[i - 1] <= 0.0:
                 self._bad(f"tissue.object_axes[{i}]", tp.object_axes[i - 1], "must be > 0")
         return tp
+
+    def _contact_law(self, env: str):
+        """The contact law ``tissue.law`` names (plant.contact_laws), its parameters declared here."""
+        name = self.param("tissue.law")
+        try:
+            law = load_law(name)
+        except ValueError as exc:
+            self._bad("tissue.law", name, f"is not a contact law ({exc})")
+        if env == "force_field" and name != DEFAULT_LAW:
+            self._bad("tissue.law", name, "does not apply: the force_field environment has its own law "
+                      "(K_e (R_0 - r)^2)")
+        undeclared = [q.name for q in law.parameters if f"tissue.{q.name}" not in self.vr]
+        if undeclared:
+            self._bad("tissue.law", name, f"uses parameters the plant does not declare "
+                      f"({', '.join(f'tissue.{q}' for q in undeclared)}); it may use "
+                      f"{', '.join(f'tissue.{q.name}' for q in LAW_PARAMETERS)}")
+        return law
 
     def _common_setup(self):
         self.tissue = self._tissue()
@@ -250,7 +274,7 @@ class ProbePlant(_PlantBlock):
 
     model_name = "PlantProbe"
     description = ("Robot-tissue plant, probe variant: a 3-DOF rigid probe body (Exudyn mass point) "
-                   "servoed to the commanded pose, Hunt-Crossley tissue, 6-axis F/T sensor model")
+                   "servoed to the commanded pose, tissue with its contact law (tissue.law), 6-axis F/T sensor model")
 
     def __init__(self):
         super().__init__([
@@ -363,7 +387,7 @@ class PandaPlant(_PlantBlock):
     model_name = "PlantPanda"
     description = ("Robot-tissue plant, Panda variant: Exudyn kinematic tree of the 7-DOF Franka "
                    "Panda (gravity on) driven by joint torques, probe at the flange, flange F/T "
-                   "sensor, Hunt-Crossley tissue on a curved abdomen")
+                   "sensor, tissue with its contact law (tissue.law) on a curved abdomen")
 
     def __init__(self):
         from plant.robot import DEFAULT_PROBE_LENGTH, DEFAULT_Q_START

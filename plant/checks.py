@@ -16,7 +16,7 @@ import numpy as np
 
 from plant.block import PandaPlant, ProbePlant
 from plant.robot import DEFAULT_Q_START, gravity_torques, make_robot
-from plant.tissue import contact_potential
+from plant.contact_laws import hunt_crossley_potential
 
 __all__ = ["make", "static_contact_error", "drop_energy_error", "panda_hold_drift"]
 
@@ -60,7 +60,7 @@ def drop_energy_error(steps=600, substeps=2):
 
     def energy():
         z, vz = b.get_by_name("probe.position[3]", "probe.velocity[3]")
-        return 0.5 * m * vz * vz + m * g * z + contact_potential(-z, k, n)
+        return 0.5 * m * vz * vz + m * g * z + hunt_crossley_potential(-z, k, n)
 
     e0 = energy()
     err, zmin, rebounds, was_in = 0.0, 0.0, 0, False

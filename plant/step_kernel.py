@@ -28,6 +28,7 @@ from itertools import accumulate
 from pathlib import Path
 
 from cosim.ops import PY, scalar_ops
+from plant.contact_laws import LAWS
 from plant.limits import QD_MAX, state_breached, torque_limits
 from plant.sensor import update as sensor_update
 from plant.tissue import TissueParams, contact, port_energy, stored_energy
@@ -137,11 +138,15 @@ class PandaStepKernel:
             return ca.vertcat(*outputs(tissue, q, qd, p, v, pf, pm, vm, J, previous, h,
                                        (offset, out, w, dr, ns, alpha, first), sensor_cfg))
 
-        params = dataclasses.astuple(dataclasses.replace(tissue, user_geometry=None))
+        # the tissue's numbers and its law by the scenario's name for it (the loaded functions
+        # are code): a plug-in law lives outside _SOURCES, so its library is not indexed on disk
+        params = tuple(getattr(tissue, f.name) for f in dataclasses.fields(tissue)
+                       if f.name not in ("user_geometry", "contact_law"))
         shapes = [(n, 1) for _, n in _INPUT]
         self._ff = fast_function(("plant_step", float(flange_offset), float(tip_offset), params,
                                   sensor_cfg),
-                                 lambda: flat_function("plant_step", law, shapes), sources=_SOURCES)
+                                 lambda: flat_function("plant_step", law, shapes), sources=_SOURCES,
+                                 persist=tissue.law in LAWS)
         self._fill_call = self._ff.fill_call
         self._n = self._ff.y.size
 

@@ -1,4 +1,6 @@
-"""Tissue environments and the Hunt–Crossley contact law, written once as plain functions.
+"""Tissue models: the environments' geometry and the contact at the probe tip, written once as plain
+functions; the force law that acts at the contact is the tissue's contact law (``tissue.law``,
+:mod:`plant.contact_laws`).
 
 Every function works on plain floats (3-tuples for vectors), so that the same code runs inside the
 Exudyn connector user function (called several times per internal step, where NumPy's per-call
@@ -19,7 +21,6 @@ Environments (``tissue.environment``), unknown to the controller:
     Free space, no force.
 ``flat``
     Horizontal tissue plane ``z = tissue.surface_height``; normal +z.
-    Hunt–Crossley force (see :func:`hunt_crossley`).
 ``force_field`` (paper case 1, eq. 36 resolved)
     A bounded radial force field in the x–y plane around ``tissue.field_center``:
     ``F = K_e (R_0 - r)^2 e_r`` for ``r < R_0``, zero outside, with ``r`` the x–y distance from the
@@ -34,9 +35,9 @@ Environments (``tissue.environment``), unknown to the controller:
     superellipse ``R(nu) = (|cos nu / a|^m + |sin nu / b|^m)^(-1/m)`` with semi-axes
     ``tissue.object_axes = (a, b)`` and exponent ``m = tissue.object_exponent``. The penetration is
     radial, ``d = R(nu) - r``, the force acts along the radial direction ``e_r`` (the paper's "force
-    proportional to the distance towards the centre"), with the Hunt–Crossley law of the
-    ``tissue.*`` parameters (use ``tissue.exponent = 1``, ``tissue.damping = 0``,
-    ``tissue.stiffness = 850`` for the paper's linear object). z is ignored (planar case).
+    proportional to the distance towards the centre"), with the tissue's contact law (the paper's
+    linear object: ``hunt-crossley`` with ``tissue.exponent = 1``, ``tissue.damping = 0``,
+    ``tissue.stiffness = 850``). z is ignored (planar case).
 ``abdomen`` (liver scan)
     A patient's abdomen modelled as a horizontal cylinder along y, axis at
     ``x = tissue.abdomen_center[1]``, ``z = tissue.abdomen_center[3]`` with radius
@@ -45,15 +46,10 @@ Environments (``tissue.environment``), unknown to the controller:
     ``k(x) = k0 (1 + a sin(2 pi (x - c_x) / L))`` with ``k0 = tissue.stiffness``,
     ``a = tissue.stiffness_variation`` (|a| < 1) and ``L = tissue.stiffness_wavelength``.
 
-Hunt–Crossley law (all contact environments but ``force_field``)::
-
-    F_n = k d^n (1 + c d_dot),   clamped at F_n >= 0 (the tissue never pulls the probe)
-
-with ``d_dot = -(v . normal)`` the penetration rate. ``c = tissue.damping`` is in s/m
-(docs/interfaces.md), so ``k c`` is the coefficient of ``d^n d_dot`` in the form
-``k d^n + lambda d^n d_dot``. With the defaults k = 6000 N/m^1.5, n = 1.5, c = 5 s/m a 5 N push
-gives d = 8.9 mm, a tangent stiffness of 0.85 kN/m and an equivalent viscous damping ``k c d^n`` of
-25 N s/m, in the range published robot-ultrasound simulations use (0.8–1.6 kN/m, 15–40 N s/m).
+Contact law (all contact environments but ``force_field``, whose field is its own law): the
+normal force ``F_n`` of :class:`plant.contact_laws.ContactLaw` ``tissue.law`` (default
+``hunt-crossley``) at the penetration ``d`` with the rate ``d_dot = -(v . normal)`` and the local
+stiffness the geometry reports, along the outward normal.
 
 Friction (optional, ``tissue.friction`` = mu >= 0): regularised Coulomb
 ``F_t = -mu F_n v_t / sqrt(|v_t|^2 + v_eps^2)``, ``v_eps = 1 mm/s``.
@@ -61,13 +57,13 @@ Friction (optional, ``tissue.friction`` = mu >= 0): regularised Coulomb
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from cosim.ops import PY, scalar_ops
+from plant.contact_laws import DEFAULT_LAW, ContactLaw, load_law
 
-__all__ = ["ENVIRONMENTS", "TissueParams", "hunt_crossley", "geometry", "contact",
-           "superellipse_radius", "abdomen_stiffness", "contact_potential", "stored_energy", "port_energy",
-           "load_geometry"]
+__all__ = ["ENVIRONMENTS", "TissueParams", "geometry", "contact", "superellipse_radius",
+           "abdomen_stiffness", "stored_energy", "port_energy", "load_geometry"]
 
 ENVIRONMENTS = ("none", "flat", "force_field", "irregular", "abdomen")
 
@@ -77,12 +73,17 @@ FRICTION_V_EPS = 1e-3
 
 @dataclass(frozen=True)
 class TissueParams:
-    """Resolved tissue parameters (SI). See the module docstring for their meaning."""
+    """Resolved tissue parameters (SI). See the module docstring for their meaning.
+
+    ``law`` is the scenario's ``tissue.law`` (a name of :data:`plant.contact_laws.LAWS` or
+    ``"module:name"``), ``contact_law`` the :class:`~plant.contact_laws.ContactLaw` it names and
+    ``law_parameters`` the values of that law's parameters in its order (empty: its defaults).
+    """
 
     environment: str = "none"
-    stiffness: float = 6000.0          # k (N/m^n)
-    exponent: float = 1.5              # n (1)
-    damping: float = 5.0               # c (s/m), Hunt–Crossley F = k d^n (1 + c d_dot)
+    law: str = DEFAULT_LAW             # tissue.law
+    stiffness: float = 6000.0          # k of the law (N/m^n for hunt-crossley, N/m for kelvin-voigt)
+    law_parameters: tuple = ()         # e.g. hunt-crossley: (n (1), c (s/m)); () = the law's defaults
     friction: float = 0.0              # mu (1)
     surface_height: float = 0.0        # flat: z of the plane (m)
     field_gain: float = 8.0            # force_field: K_e (N/m^2)
@@ -96,27 +97,24 @@ class TissueParams:
     stiffness_variation: float = 0.3   # abdomen: relative amplitude a of k(x) (1)
     stiffness_wavelength: float = 0.3  # abdomen: wavelength L of k(x) (m)
     user_geometry: object = None       # 'module:function' environment: the loaded function
+    contact_law: ContactLaw = field(init=False, repr=False, compare=False)
 
-
-def hunt_crossley(d, d_dot, k: float, n: float, c: float, o=PY):
-    """Normal force magnitude (N) for penetration d (m) and rate d_dot (m/s); 0 for d <= 0."""
-    d = o.if_else(d <= 0.0, 0.0, d)   # both values of a select are computed: no power of a negative
-    f = k * d ** n * (1.0 + c * d_dot)
-    return o.if_else(d <= 0.0, 0.0, o.if_else(f > 0.0, f, 0.0))
-
-
-def contact_potential(d, k: float, n: float, o=PY):
-    """Elastic energy (J) stored at penetration d: k d^(n+1) / (n+1)."""
-    d = o.if_else(d > 0.0, d, 0.0)
-    return o.if_else(d > 0.0, k * d ** (n + 1.0) / (n + 1.0), 0.0)
+    def __post_init__(self):
+        law = load_law(self.law)
+        object.__setattr__(self, "contact_law", law)
+        if not self.law_parameters:
+            object.__setattr__(self, "law_parameters", law.values())
+        elif len(self.law_parameters) != len(law.parameters):
+            raise ValueError(f"contact law {self.law!r} takes {len(law.parameters)} parameters "
+                             f"({', '.join(q.name for q in law.parameters)}), got {self.law_parameters!r}")
 
 
 def stored_energy(d, k, tp: TissueParams, o=PY):
     """Elastic energy (J) of the tissue at penetration d (m) with local stiffness k.
 
-    ``force_field``: ``K_e d^3 / 3``, the exact potential of ``K_e (R_0 - r)^2 e_r``. Hunt–Crossley
-    environments: ``k d^(n+1) / (n+1)`` (:func:`contact_potential`, the work of the elastic part
-    along the normal). It is the exact potential of the contact force on a flat surface; on the
+    ``force_field``: ``K_e d^3 / 3``, the exact potential of ``K_e (R_0 - r)^2 e_r``. The other
+    environments: the contact law's potential (for Hunt–Crossley ``k d^(n+1) / (n+1)``, the work
+    of the elastic part along the normal). It is the exact potential of the contact force on a flat surface; on the
     irregular object (radial force, not normal to the boundary) and on the abdomen (k varying
     along x) the elastic field is not conservative, so port energy minus stored energy there is
     the dissipation plus the field's own work.
@@ -124,7 +122,7 @@ def stored_energy(d, k, tp: TissueParams, o=PY):
     d = o.if_else(d <= 0.0, 0.0, d)
     if tp.environment == "force_field":
         return o.if_else(d <= 0.0, 0.0, tp.field_gain * d ** 3 / 3.0)
-    return o.if_else(d <= 0.0, 0.0, contact_potential(d, k, tp.exponent, o))
+    return o.if_else(d <= 0.0, 0.0, tp.contact_law.potential(d, k, tp.law_parameters, o))
 
 
 def port_energy(previous, v, f, h, o=PY):
@@ -191,8 +189,8 @@ def load_geometry(path: str):
 
     The function takes the tip position ``p`` (3-tuple, m, W) and the :class:`TissueParams` and
     returns ``(gap, normal, stiffness)`` like :func:`geometry`: the signed distance from the surface
-    (m, > 0 outside), the outward unit normal (W) and the local stiffness k (N/m^n). The
-    Hunt–Crossley law, damping and friction of the ``tissue.*`` parameters act on it.
+    (m, > 0 outside), the outward unit normal (W) and the local stiffness k (the contact law's
+    unit). The tissue's contact law (``tissue.law``) and friction act on it.
     """
     import importlib
 
@@ -215,7 +213,7 @@ def contact(p, v, tp: TissueParams):
     force_normal : its component along ``normal`` (N)
     normal : outward unit normal (W)
     penetration : d (m), 0 out of contact
-    stiffness : local stiffness (N/m^n; K_e in N/m^2 for the force field)
+    stiffness : local stiffness (the contact law's unit; K_e in N/m^2 for the force field)
     """
     o = scalar_ops(p, v)
     gap, nrm, k = geometry(p, tp, o)
@@ -230,7 +228,7 @@ def contact(p, v, tp: TissueParams):
         fn = tp.field_gain * d * d
         return (inside(fn * nx), inside(fn * ny), inside(fn * nz)), inside(fn), nrm, d, k
     vn = v[0] * nx + v[1] * ny + v[2] * nz
-    fn = hunt_crossley(d, -vn, k, tp.exponent, tp.damping, o)
+    fn = tp.contact_law.force(d, -vn, k, tp.law_parameters, o)
     fx, fy, fz = fn * nx, fn * ny, fn * nz
     mu = tp.friction
     if mu > 0.0:

@@ -124,7 +124,7 @@ def test_plant_probe_model_linearisation_agrees(exponent, stiffness, damping):
 
 
 def test_symbolic_contact_equals_plant_hunt_crossley():
-    from plant.tissue import hunt_crossley
+    from plant.contact_laws import hunt_crossley
     p, v = ca.SX.sym("p", 2), ca.SX.sym("v", 2)
     f = ca.Function("f", [p, v], [model.contact_force(p, v, 6000.0, 1.5, 5.0)])
     for z in (0.002, -0.001, -0.004, -0.02):

@@ -10,6 +10,7 @@ from cosim.block import BlockError
 from plant.block import PandaPlant, ProbePlant
 from plant.checks import drop_energy_error, make, panda_hold_drift, static_contact_error
 from plant.robot import DEFAULT_Q_START, forward_kinematics, gravity_torques, make_robot
+from plant.contact_laws import HUNT_CROSSLEY
 from plant.tissue import TissueParams, contact, superellipse_radius
 
 H = 1e-3
@@ -80,7 +81,8 @@ def test_force_field_bounded_radial_zero_outside():
 
 
 def test_irregular_object_boundary_and_linear_force():
-    tp = TissueParams(environment="irregular", stiffness=850.0, exponent=1.0, damping=0.0,
+    tp = TissueParams(environment="irregular", stiffness=850.0,
+                      law_parameters=HUNT_CROSSLEY.values(exponent=1.0, damping=0.0),
                       object_axes=(0.27, 0.23), object_exponent=2.5)
     assert superellipse_radius(0.0, 0.27, 0.23, 2.5) == pytest.approx(0.27)
     assert superellipse_radius(math.pi / 2, 0.27, 0.23, 2.5) == pytest.approx(0.23)
@@ -97,7 +99,7 @@ def test_abdomen_stiffness_varies_along_scan():
 
 
 def test_hunt_crossley_never_pulls():
-    tp = TissueParams(environment="flat", damping=5.0)
+    tp = TissueParams(environment="flat", law_parameters=HUNT_CROSSLEY.values(damping=5.0))
     assert contact((0, 0, -0.001), (0, 0, 1.0), tp)[1] == 0.0  # fast withdrawal
     assert contact((0, 0, -0.001), (0, 0, -0.1), tp)[1] > contact((0, 0, -0.001), (0, 0, 0), tp)[1]
 

@@ -7,6 +7,7 @@ from operator import add
 import numpy as np
 import pytest
 
+from plant.contact_laws import HUNT_CROSSLEY
 from plant.kinematics import PandaKinematics
 from plant.limits import QD_MAX
 from plant.robot import DEFAULT_PROBE_LENGTH, DEFAULT_Q_START
@@ -40,7 +41,8 @@ def _tissues():
         "flat": TissueParams(environment="flat", surface_height=pz + 0.005, friction=0.3),
         "abdomen": TissueParams(environment="abdomen", abdomen_center=(px + 0.02, 0.0, pz - 0.245)),
         "irregular": TissueParams(environment="irregular", object_center=(px - 0.26, py),
-                                  exponent=1.0, damping=0.0, stiffness=850.0),
+                                  law_parameters=HUNT_CROSSLEY.values(exponent=1.0, damping=0.0),
+                                  stiffness=850.0),
         "force_field": TissueParams(environment="force_field", field_center=(px, py + 0.1),
                                     field_radius=0.15),
         "none": TissueParams(environment="none"),
@@ -189,11 +191,11 @@ def test_the_compiled_torque_limits_are_the_law_on_floats(saturate):
 def test_the_scalar_laws_take_any_penetration():
     """Both values of a select are computed, so the laws must not fail (nor go complex) where the
     other branch is taken: a negative penetration gives zero force and energy."""
-    from plant.tissue import contact_potential, hunt_crossley
+    from plant.contact_laws import hunt_crossley, hunt_crossley_potential
 
     for d in (-0.02, -0.0, 0.0):
         assert hunt_crossley(d, 0.3, 6000.0, 1.5, 5.0) == 0.0
-        assert contact_potential(d, 6000.0, 1.5) == 0.0
+        assert hunt_crossley_potential(d, 6000.0, 1.5) == 0.0
         for env in ("abdomen", "force_field"):
             assert stored_energy(d, 6000.0, TissueParams(environment=env)) == 0.0
     assert hunt_crossley(0.01, 0.0, 6000.0, 1.5, 5.0) == 6000.0 * 0.01 ** 1.5

@@ -11,6 +11,7 @@ import numpy as np
 
 from cosim.block import Block, Variable
 from plant.sensor import FTSensor
+from plant.contact_laws import HUNT_CROSSLEY
 from plant.tissue import TissueParams, contact
 
 #: joints the controller's torque map reads (constant: the stand-in has no joints)
@@ -40,7 +41,8 @@ class PointArm(Block):
     def initialize(self, t0):
         v = self.values
         self.Minv = np.linalg.inv(np.array(v[0:9], float).reshape(3, 3))
-        self.tp = TissueParams(environment="abdomen", stiffness=6000.0, exponent=1.5, damping=5.0,
+        self.tp = TissueParams(environment="abdomen", stiffness=6000.0,
+                               law_parameters=HUNT_CROSSLEY.values(exponent=1.5, damping=5.0),
                                friction=v[12], abdomen_center=(0.5, 0.0, -0.1), abdomen_radius=0.25,
                                stiffness_variation=0.3, stiffness_wavelength=0.3)
         self.sensor = FTSensor(v[13], v[14], v[15], 1)
