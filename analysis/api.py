@@ -19,9 +19,10 @@ def study(scenario: str | Path, *, step_size: float | None = None, master: str |
     scheme, critical gain and step, port passivity, maps with their axes).
     """
     from analysis import reduction, report
+    from analysis.maps import grid_names
 
-    grids = [report.parse_grid(g) for g in grid]
     cfg = reduction.load(scenario)
+    grids = [report.parse_grid(g, grid_names(cfg)) for g in grid]
     if step_size is not None:
         if not step_size > 0:
             raise InputError(f"--step-size {step_size}: must be positive")

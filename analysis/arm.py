@@ -6,8 +6,8 @@ orientation hold, the null-space posture PD: :func:`controller.panda.task_torque
 load ``J^T F_e``. This model keeps them: state ``(q, q_dot)`` (rad, rad/s), the F/T low-pass ``F_f``
 (N, W), the planner's ``xi_a`` (m, W) and its previous rate; the mass matrix M(q*) of the plant's
 own Exudyn tree at the working pose (Coriolis terms vanish at rest, the model gravity of the
-controller cancels the plant's). The contact is the scenario's Hunt-Crossley law on the tangent plane
-at the working point, the nominal DS the straight line through it (:mod:`analysis.workpoint`), the
+controller cancels the plant's). The contact is the scenario's contact law (:mod:`analysis.contact`)
+on the tangent plane at the working point, the nominal DS the straight line through it (:mod:`analysis.workpoint`), the
 planner :func:`controller.laws` in W with the scenario's mask and F_d along the measured force.
 
 The period map is composed as in :mod:`analysis.schedule`: the planner sample, N equal base steps
@@ -25,13 +25,14 @@ import casadi as ca
 import numpy as np
 
 from analysis import planner
-from controller import blf
-from controller import ds as _ds
-from controller import panda as cpanda
-from robots import panda as rp
-
+from analysis.contact import contact_law, static_indentation
 from analysis.schedule import rk4, slices
+from controller import blf
+from controller import ds as controller_ds
+from controller import panda as controller_panda
 from cosim.master.schemes import JACOBI, check_scheme
+from cosim.ops import CA
+from robots import panda as robot_panda
 
 SUBSTEPS = 4
 
@@ -57,8 +58,9 @@ def _v(x, n=None):
 
 
 @lru_cache(maxsize=16)
-def _pieces(ap: ArmPoint, master: str, filt: bool):
+def _pieces(ap: ArmPoint, master: str, filt: bool, law: str):
     jac = check_scheme(master) == JACOBI
+    contact = contact_law(law)
     n0 = _v(ap.normal)
     s0 = _v(ap.point)                    # the surface plane passes through xi* + d* n (below)
     M = ca.DM(np.array(ap.mass).reshape(7, 7))
@@ -71,32 +73,28 @@ def _pieces(ap: ArmPoint, master: str, filt: bool):
     qs = _v(ap.q_start)
     mask = tuple(ap.mask)
 
-    P = ca.SX.sym("P", 8)   # K_r, K_u, k, n, c, F_d, Q, target_depth
-    K_r, K_u, k, nn, c, F_d, Q, depth = (P[i] for i in range(8))
+    P = ca.SX.sym("P", len(_PARAMS) + len(contact.parameters))   # _PARAMS, then the law's own
+    K_r, K_u, k, F_d, Q, depth, d_star = (P[i] for i in range(len(_PARAMS)))
+    law_parameters = tuple(P[i] for i in range(len(_PARAMS), P.shape[0]))
     tp = ca.SX.sym("tp", 3)                                   # h, H, alpha
     h, H, alpha = tp[0], tp[1], tp[2]
     kf = ca.SX.sym("kf", 4)                                   # kappa, F* (3)
 
     def tip(q, qd):
-        p, _ = rp.forward_kinematics(q, tool)
-        J = rp.jacobian(q, tool)
+        p, _ = robot_panda.forward_kinematics(q, tool)
+        J = robot_panda.jacobian(q, tool)
         return p, ca.mtimes(J[0:3, :], qd), J
 
-    def d_star():
-        return (F_d / k) ** (1.0 / nn)
-
     def F_e(p, v):
-        surf = s0 + d_star() * n0
-        d = -ca.dot(p - surf, n0)
-        Fn = ca.if_else(d > 0, ca.fmax(k * ca.fmax(d, 0.0) ** nn * (1.0 + c * (-ca.dot(v, n0))), 0.0), 0.0)
-        return Fn * n0
+        surf = s0 + d_star * n0
+        return contact.force(-ca.dot(p - surf, n0), -ca.dot(v, n0), k, law_parameters, CA) * n0
 
     def meas(F):
         return kf[1:4] + kf[0] * (F - kf[1:4])
 
     def planner_rate(xi, F):
-        goal = s0 + d_star() * n0 - depth * n0
-        f = _ds.straight_line(xi, goal, ca.vertcat(Q, Q, Q))
+        goal = s0 + d_star * n0 - depth * n0
+        f = controller_ds.straight_line(xi, goal, ca.vertcat(Q, Q, Q))
         Fd = F_d * F / ca.sqrt(ca.sumsqr(F) + 1e-30)      # F_d along the measured force
         return planner.sample(f, F, Fd, K_r, K_u, "composed", mask)[0]
 
@@ -132,7 +130,7 @@ def _pieces(ap: ArmPoint, master: str, filt: bool):
     a1d = blf.virtual_control_rate(xdd, e1, v - ph, gamma, d1)
     z3 = ca.DM.zeros(3, 1)
     F_c = blf.blf_force(e1, e2, a1, a1d, z3, z3, z3, F_m, gamma, dp, dr, eps, "tanh")
-    tau_new = cpanda.task_torque(q, qd, F_c, R_d, qs, K_o, D_o, K_n, D_n, tool, False)
+    tau_new = controller_panda.task_torque(q, qd, F_c, R_d, qs, K_o, D_o, K_n, D_n, tool, False)
     tau = w[W["u_held"]] if jac else tau_new
 
     def rhs(x):
@@ -159,14 +157,21 @@ def _pieces(ap: ArmPoint, master: str, filt: bool):
     return sample, step, end, Z, W, nz, nw
 
 
+#: the named entries of the arm model's parameter vector; the contact law's own parameters follow
+_PARAMS = ("K_r", "K_u", "stiffness", "F_d", "Q", "target_depth", "static_indentation")
+
+
 def _params(cfg) -> np.ndarray:
-    return np.array([cfg.K_r, cfg.K_u, cfg.stiffness, cfg.exponent, cfg.damping, cfg.F_d, cfg.Q,
-                     cfg.target_depth], float)
+    """The parameter vector: :data:`_PARAMS` (``static_indentation``: d* of the contact law at F_d,
+    m) and ``cfg.law_parameters``."""
+    d_star = static_indentation(cfg.contact_law, cfg.stiffness, cfg.law_parameters, cfg.F_d)
+    return np.array([cfg.K_r, cfg.K_u, cfg.stiffness, cfg.F_d, cfg.Q, cfg.target_depth, d_star,
+                     *cfg.law_parameters], float)
 
 
 def _period(ap: ArmPoint, cfg, master: str, H: float, kappa: float, Fstar):
     filt = cfg.cutoff > 0
-    sample, step, end, Z, W, nz, nw = _pieces(ap, master, filt)
+    sample, step, end, Z, W, nz, nw = _pieces(ap, master, filt, cfg.law)
     h0 = cfg.base_step
     N = max(1, int(round(H / h0)))
     h = H / N
@@ -181,7 +186,7 @@ def _period(ap: ArmPoint, cfg, master: str, H: float, kappa: float, Fstar):
 def equilibrium(ap: ArmPoint, cfg, master: str, H: float) -> np.ndarray:
     """The fixed point of the nonlinear period map near the inverse kinematics of the working point."""
     filt = cfg.cutoff > 0
-    _, _, _, Z, _, nz, _ = _pieces(ap, master, filt)
+    _, _, _, Z, _, nz, _ = _pieces(ap, master, filt, cfg.law)
     Fstar = cfg.F_d * np.array(ap.normal)
     sample_, step_, end_, N, tp, kf, P = _period(ap, cfg, master, H, 1.0, Fstar)
     z = np.zeros(nz)
@@ -190,7 +195,7 @@ def equilibrium(ap: ArmPoint, cfg, master: str, H: float) -> np.ndarray:
         z[Z["F_f"]] = Fstar
     z[Z["xi"]] = ap.point
     if master == JACOBI:
-        tau = cpanda.task_torque(np.array(ap.q0), np.zeros(7), -Fstar, np.array(ap.R_d).reshape(3, 3),
+        tau = controller_panda.task_torque(np.array(ap.q0), np.zeros(7), -Fstar, np.array(ap.R_d).reshape(3, 3),
                                  np.array(ap.q_start), *ap.robot, np.array(ap.tool), False)
         z[Z["u_held"]] = np.asarray(tau, float).ravel()
     for _ in range(60):                   # Newton on G(z) = period(z) - z

@@ -14,7 +14,8 @@ def register(app: typer.Typer) -> None:
                   step_size: Optional[float] = typer.Option(None, "--step-size", help="communication step H (s)"),
                   master: Optional[str] = typer.Option(None, "--master", help="jacobi | gauss-seidel"),
                   grid: Optional[List[str]] = typer.Option(None, "--grid",
-                                                           help="NAME=START:STOP:N (K_r, K_u, stiffness, H, damping, F_d, cutoff [Hz, F/T low-pass; 0 = off])"),
+                                                           help="NAME=START:STOP:N (K_r, K_u, stiffness, H, F_d, cutoff [Hz, F/T low-pass; 0 = off], "
+                                                                "or a parameter of the tissue's contact law, e.g. damping)"),
                   plant: Optional[str] = typer.Option(None, "--plant",
                                                       help="servo (probe servo, ideal mode) | kinematic (ideal tracking) | torque (tan-BLF on the probe)"),
                   out: Path = typer.Option(Path("out/stability"), "--out", help="output folder")):

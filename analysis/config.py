@@ -5,9 +5,11 @@ How a scenario file becomes such a configuration is :mod:`analysis.reduction`.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 
+from analysis.contact import contact_law
 from cosim.master.schemes import DEFAULT_SCHEME, GAUSS_SEIDEL, JACOBI, check_scheme
+from plant.contact_laws import DEFAULT_LAW, HUNT_CROSSLEY, ContactLaw
 
 __all__ = ["StabilityConfig", "BUILTIN", "CASE1_GAINS", "SCHEMES_COMPARED"]
 
@@ -22,8 +24,12 @@ CASE1_GAINS = ((0.15, 0.08), (0.5, 0.5), (0.6, 1.1))
 class StabilityConfig:
     """Reduced normal/tangential model of the probe on a flat tissue patch (2-D: x, z; z = outward normal).
 
-    Units: stiffness k in N/m^n, damping c in s/m (Hunt-Crossley F = k d^n (1 + c d_dot), plant/tissue.py),
-    F_d in N, K_r in m/(N s), K_u in m s/N (multiplies (F_e-F_d) f^T, applied to f), Q in 1/s,
+    The tissue: the contact law ``law`` (the scenario's ``tissue.law``, plant/contact_laws.py) with
+    the stiffness k in its unit (Hunt-Crossley F = k d^n (1 + c d_dot): N/m^n) and its own
+    parameters ``law_parameters`` in its order (Hunt-Crossley: the exponent n and the damping c in
+    s/m), each also set and read by its name (:meth:`with_`, :meth:`value`).
+
+    Units: F_d in N, K_r in m/(N s), K_u in m s/N (multiplies (F_e-F_d) f^T, applied to f), Q in 1/s,
     target_depth in m (DS attractor below the undeformed surface), mass in kg, servo stiffness N/m,
     servo damping N s/m, step_size in s, cutoff in Hz (F/T sensor first-order low-pass of the
     contact force, plant/sensor.py ``sensor.cutoff``; 0 = off), sensor_step in s (the plant's
@@ -36,8 +42,8 @@ class StabilityConfig:
     servo_stiffness: float = 1.0e4
     servo_damping: float = 150.0
     stiffness: float = 6000.0         # plant/tissue.py TissueParams defaults
-    exponent: float = 1.5
-    damping: float = 5.0
+    law: str = DEFAULT_LAW
+    law_parameters: tuple = ()        # () = the law's defaults
     F_d: float = 5.0
     K_r: float = 0.1
     K_u: float = 0.5
@@ -61,9 +67,47 @@ class StabilityConfig:
 
     def __post_init__(self):
         check_scheme(self.master, "stability configuration: master")
+        law = contact_law(self.law)
+        if not self.law_parameters:
+            object.__setattr__(self, "law_parameters", law.values())
+        elif len(self.law_parameters) != len(law.parameters):
+            raise ValueError(f"contact law {self.law!r} takes {len(law.parameters)} parameters, "
+                             f"got {self.law_parameters!r}")
+
+    @property
+    def contact_law(self) -> ContactLaw:
+        """The :class:`~plant.contact_laws.ContactLaw` of the tissue."""
+        return contact_law(self.law)
 
     def with_(self, **kw) -> "StabilityConfig":
+        """A copy with the fields ``kw`` replaced; the name of a parameter of the contact law (e.g.
+        Hunt-Crossley's ``damping``) sets that parameter. A new ``law`` without ``law_parameters``
+        comes with its defaults."""
+        own = {k: kw.pop(k) for k in [k for k in kw if k not in _FIELDS]}
+        if "law" in kw and "law_parameters" not in kw:
+            kw["law_parameters"] = ()
+        if own:
+            law = contact_law(kw.get("law", self.law))
+            values = dict(zip((q.name for q in law.parameters),
+                              kw.get("law_parameters", self.law_parameters) or law.values()))
+            unknown = sorted(set(own) - set(values))
+            if unknown:
+                raise TypeError(f"the stability configuration has no field and its contact law "
+                                f"{law.name!r} no parameter {', '.join(unknown)}")
+            values.update(own)
+            kw["law_parameters"] = tuple(float(values[q.name]) for q in law.parameters)
         return replace(self, **kw)
+
+    def value(self, name: str):
+        """Field ``name``, or the contact law's parameter of that name."""
+        if name in _FIELDS:
+            return getattr(self, name)
+        law = self.contact_law
+        for q, v in zip(law.parameters, self.law_parameters):
+            if q.name == name:
+                return v
+        raise AttributeError(f"the stability configuration has no field and its contact law "
+                             f"{law.name!r} no parameter {name!r}")
 
     def scheme(self, master: str | None = None) -> str:
         """The coupling scheme ``master`` (None: the configured one); an unknown one is an
@@ -80,20 +124,23 @@ class StabilityConfig:
         """The configuration :meth:`to_dict` wrote (JSON lists back to tuples)."""
         d = dict(d)
         d["gain_sets"] = tuple(tuple(g) for g in d["gain_sets"])
-        for k in ("mass_matrix", "blf", "working_point", "joint_frame", "torque_rate"):
+        for k in ("law_parameters", "mass_matrix", "blf", "working_point", "joint_frame", "torque_rate"):
             d[k] = tuple(d[k])
         return cls(**d)
+
+
+_FIELDS = frozenset(f.name for f in fields(StabilityConfig))
 
 
 BUILTIN = {
     # Fig. 4: ideal tracking, radial field F = K_e (R_0 - r)^2 -> Hunt-Crossley k = K_e, n = 2, c = 0;
     # DS1 f = -xi (Q = 1) with the attractor R_0 = 2 below the field boundary; F_d = 8 N.
-    "case1": StabilityConfig(name="case1", plant="kinematic", stiffness=8.0, exponent=2.0, damping=0.0,
-                             F_d=8.0, K_r=0.5, K_u=0.5, Q=1.0, target_depth=2.0, step_size=0.01),
+    "case1": StabilityConfig(name="case1", plant="kinematic", stiffness=8.0,
+                             law_parameters=HUNT_CROSSLEY.values(exponent=2.0, damping=0.0), F_d=8.0, K_r=0.5, K_u=0.5, Q=1.0, target_depth=2.0, step_size=0.01),
     # Fig. 5: linear contact (850 N/m), K_a = 4, r_0 = 0.25, K_r = 0.2, K_u = 0.02,
     # worst setpoint 17 N, ideal tracking at 1 kHz.
-    "case2": StabilityConfig(name="case2", plant="kinematic", stiffness=850.0, exponent=1.0, damping=0.0,
-                             F_d=17.0, K_r=0.2, K_u=0.02, Q=4.0, target_depth=0.25, step_size=0.001),
+    "case2": StabilityConfig(name="case2", plant="kinematic", stiffness=850.0,
+                             law_parameters=HUNT_CROSSLEY.values(exponent=1.0, damping=0.0), F_d=17.0, K_r=0.2, K_u=0.02, Q=4.0, target_depth=0.25, step_size=0.001),
     # Sec. V: Table I K_f = 0.1, K_u = 0.5, Q = 3, F_d = 5 N, 100 Hz; the plant's default tissue
     # (6000 N/m^1.5, n = 1.5, c = 5 s/m: 0.85 kN/m and 25 N s/m at 5 N) and probe servo.
     "liver-scan": StabilityConfig(name="liver-scan", plant="servo", F_d=5.0, K_r=0.1, K_u=0.5, Q=3.0,

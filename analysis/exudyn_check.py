@@ -3,7 +3,7 @@
 A minimal Exudyn model of the probe: a mass point (``probe.mass``) held by the servo
 (Cartesian spring-damper to the commanded position, ``servo.stiffness``/``servo.damping``) and
 pressed into the tissue, a second Cartesian spring-damper whose user function is the very
-Hunt-Crossley law of :func:`.model.contact_force`. The point sits at the contact equilibrium
+contact law of :func:`analysis.contact.patch_force`. The point sits at the contact equilibrium
 penetration d*. Exudyn returns M, K, D (3x3, coordinates x, y, z); the reduced model's servo plant
 gives ``A = [[0, I], [-M^-1 K, -M^-1 D]]`` in (x, z) (``lin.A_mech``: the mechanics without the
 F/T low-pass). The test compares the (x, z) blocks.
@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from analysis.config import StabilityConfig
-from analysis.model import contact_force, linearise
+from analysis.contact import patch_force
+from analysis.model import linearise
 
 
 def exudyn_linearisation(cfg: StabilityConfig) -> dict:
@@ -23,7 +24,7 @@ def exudyn_linearisation(cfg: StabilityConfig) -> dict:
 
     lin = linearise(cfg.with_(plant="servo"))
     d = lin.d_eq
-    k, n, c = cfg.stiffness, cfg.exponent, cfg.damping
+    law, k, params = cfg.contact_law, cfg.stiffness, cfg.law_parameters
     SC = exu.SystemContainer()
     mbs = SC.AddSystem()
     # probe point at (x, 0, z) = (0, 0, -d*); Exudyn coordinates are displacements from reference
@@ -43,7 +44,7 @@ def exudyn_linearisation(cfg: StabilityConfig) -> dict:
         # displacement = position(probe) - position(ground origin), i.e. the probe position in W
         p = np.array([displacement[0], displacement[2]])
         v = np.array([velocity[0], velocity[2]])
-        F = contact_force(p, v, k, n, c)       # force ON the probe
+        F = patch_force(p, v, law, k, params)  # force ON the probe
         return [-F[0], 0.0, -F[1]]             # connector force convention: acts against +displacement
 
     mbs.AddObject(ObjectConnectorCartesianSpringDamper(markerNumbers=[mG, mP], stiffness=[0, 0, 0],
@@ -61,14 +62,12 @@ def exudyn_linearisation(cfg: StabilityConfig) -> dict:
 
 def plant_linearisation(cfg: StabilityConfig) -> dict:
     """Same comparison on the project's plant: plant.probe.ProbeModel with a flat tissue at z = 0."""
-    from plant.contact_laws import HUNT_CROSSLEY
     from plant.probe import ProbeModel
     from plant.tissue import TissueParams
 
     lin = linearise(cfg.with_(plant="servo"))
-    tp = TissueParams(environment="flat", stiffness=cfg.stiffness,
-                      law_parameters=HUNT_CROSSLEY.values(exponent=cfg.exponent, damping=cfg.damping),
-                      surface_height=0.0)
+    tp = TissueParams(environment="flat", law=cfg.law, stiffness=cfg.stiffness,
+                      law_parameters=cfg.law_parameters, surface_height=0.0)
     pm = ProbeModel(tp, cfg.mass, cfg.servo_stiffness, cfg.servo_damping,
                     p0=(lin.x_eq[0], 0.0, lin.x_eq[1]))
     M, K, D = pm.mbs.ComputeLinearizedSystem(exu_settings())

@@ -9,9 +9,14 @@ from analysis.config import StabilityConfig
 from analysis.discretisation import discrete_loop, spectral_radius
 from analysis.model import linearise
 
-#: grid names accepted by the CLI -> config field
-AXES = {"K_r": "K_r", "K_u": "K_u", "stiffness": "stiffness", "H": "step_size",
-        "damping": "damping", "F_d": "F_d", "cutoff": "cutoff"}
+#: grid names accepted by the CLI -> config field; the contact law's parameters are axes too
+AXES = {"K_r": "K_r", "K_u": "K_u", "stiffness": "stiffness", "H": "step_size", "F_d": "F_d",
+        "cutoff": "cutoff"}
+
+
+def grid_names(cfg: StabilityConfig) -> dict[str, str]:
+    """The grid names of ``cfg``: :data:`AXES` and the names of its contact law's parameters."""
+    return {**AXES, **{q.name: q.name for q in cfg.contact_law.parameters}}
 
 
 def radius(cfg: StabilityConfig, master: str | None = None) -> float:
@@ -62,7 +67,7 @@ def critical_search(cfg: StabilityConfig, name: str, master: str | None = None, 
     """:func:`critical_value` and whether the answer is the bisection of a whole grid cell, which
     makes it the same for every configured value between the configured one and the boundary."""
     field = AXES.get(name, name)
-    v0 = float(getattr(cfg, field))
+    v0 = float(cfg.value(field))
 
     def unstable(v):
         return radius(cfg.with_(**{field: v}), master) >= 1.0
@@ -112,7 +117,7 @@ def critical_value(cfg: StabilityConfig, name: str, master: str | None = None, l
 
 def grid_map(cfg: StabilityConfig, xname: str, xs, yname: str, ys, master: str | None = None):
     """Spectral radius on the (x, y) grid, shape (len(ys), len(xs))."""
-    fx, fy = AXES[xname], AXES[yname]
+    fx, fy = grid_names(cfg)[xname], grid_names(cfg)[yname]
     R = np.empty((len(ys), len(xs)))
     for j, yv in enumerate(ys):
         for i, xv in enumerate(xs):
@@ -122,6 +127,6 @@ def grid_map(cfg: StabilityConfig, xname: str, xs, yname: str, ys, master: str |
 
 def boundary(cfg: StabilityConfig, xname: str, xs, yname: str, ys, master: str | None = None):
     """Critical x for each y grid line (bisection), None where the line never goes unstable."""
-    fy = AXES[yname]
+    fy = grid_names(cfg)[yname]
     hi = float(max(xs)) * 4
     return [critical_value(cfg.with_(**{fy: float(yv)}), xname, master, hi=hi) for yv in ys]

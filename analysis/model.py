@@ -12,9 +12,10 @@ z = 0, DS attractor xi_g = (0, -target_depth)):
 * plant ``torque`` -- BLF torque mode in task space: the probe mass driven by the tan-BLF force,
   ``m p_ddot = F_c + F_e`` (servo off); controller state ``(xi_a, xi_a_dot_prev)``, see
   :func:`controller_step` (the Panda's joint-space map is not modelled: m is the task inertia).
-* tissue -- Hunt-Crossley ``F_n = k d^n (1 + c d_dot)`` (plant/tissue.py, c in s/m) for
-  penetration ``d = -z > 0``, else 0; ``F_e = (0, F_n)``; linearised at ``d*`` with
-  ``k d*^n = F_d``: ``k_eff = n k d*^(n-1)``, ``c_eff = k c d*^n = c F_d``.
+* tissue -- the scenario's contact law (``cfg.law``, :mod:`analysis.contact`: the law the plant
+  runs) for penetration ``d = -z``; ``F_e = (0, F_n)``; linearised at the static indentation ``d*``
+  with ``F_n(d*, 0) = F_d``: ``k_eff = dF_n/dd``, ``c_eff = dF_n/dd_dot`` there (Hunt-Crossley:
+  ``k_eff = n k d*^(n-1)``, ``c_eff = k c d*^n = c F_d``).
 * controller -- the adaptive DS (eq. 8-9, 29, 31-33, rebase mode) from :mod:`.planner`, state ``xi_a``:
   ``xi_a_dot = phi(xi_a, y)``; sampled at H: ``xi_a <- xi_a + H phi``, outputs held
   ``p_cmd = xi_a_k``, ``v_cmd = phi_k`` (as controller/block.py: outputs written, then
@@ -33,76 +34,75 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
+from types import SimpleNamespace
+
 import casadi as ca
 import numpy as np
 import scipy.linalg as sla
 
 from analysis import planner
 from analysis.config import StabilityConfig
+from analysis.contact import normal_of, patch_force, static_indentation, tangent
+from plant.contact_laws import ContactLaw
 
-from plant.contact_laws import hunt_crossley
-
+#: sizes of the servo plant's state (p, p_dot), its command (p_cmd, v_cmd), the sampled output
+#: (F_e, p, p_dot) and the planner's state xi_a
 NX_SERVO, NU, NY, NXI = 4, 4, 6, 2
-PARAM_NAMES = ("K_r", "K_u", "stiffness", "exponent", "damping", "F_d", "Q", "target_depth",
-               "mass", "servo_stiffness", "servo_damping", "tilt")
+#: the named entries of the parameter vector P (SI); the contact law's own parameters follow them
+PARAM_NAMES = ("K_r", "K_u", "stiffness", "F_d", "Q", "target_depth", "mass", "servo_stiffness",
+               "servo_damping", "tilt")
 
 
 def param_vector(cfg: StabilityConfig) -> np.ndarray:
-    return np.array([float(getattr(cfg, n)) for n in PARAM_NAMES])
+    """P of the configuration: :data:`PARAM_NAMES`, then ``cfg.law_parameters``."""
+    return np.array([*(float(getattr(cfg, n)) for n in PARAM_NAMES), *map(float, cfg.law_parameters)])
+
+
+def param_symbols(law: ContactLaw) -> ca.SX:
+    """P as CasADi symbols for the contact law ``law``."""
+    return ca.SX.sym("P", len(PARAM_NAMES) + len(law.parameters))
+
+
+def named(P) -> SimpleNamespace:
+    """The entries of P by name (:data:`PARAM_NAMES`), and ``law``: the contact law's parameters."""
+    n = len(PARAM_NAMES)
+    return SimpleNamespace(**{name: P[i] for i, name in enumerate(PARAM_NAMES)},
+                           law=tuple(P[i] for i in range(n, P.shape[0])))
 
 
 # ------------------------------------------------------------------------------------------
 # shared physics/law functions (NumPy and CasADi)
 # ------------------------------------------------------------------------------------------
-def normal_of(tilt):
-    """Outward unit normal ``(sin tilt, cos tilt)`` of the patch in the (x, z) plane; tilt in rad."""
-    if isinstance(tilt, (ca.SX, ca.MX)):
-        return ca.vertcat(ca.sin(tilt), ca.cos(tilt))
-    return np.array([np.sin(float(tilt)), np.cos(float(tilt))])
-
-
-def contact_force(p, v, k, n, c, tilt=0.0):
-    """Hunt-Crossley force of the tissue on the probe (N), patch through the origin with the outward
-    normal :func:`normal_of` (z for ``tilt = 0``).
-
-    ``F_n = k d^n (1 + c d_dot)`` clamped at 0 (plant/tissue.py; c in s/m), d = -p.n, d_dot = -v.n.
-    NumPy path: the plant's own :func:`plant.tissue.hunt_crossley`; CasADi path: the same formula
-    (the plant's function is float-only by design), equality tested in tests/analysis/test_stability_model.py.
-    """
-    if isinstance(p, (ca.SX, ca.MX)) or isinstance(tilt, (ca.SX, ca.MX)):
-        nv = normal_of(tilt) if isinstance(tilt, (ca.SX, ca.MX)) else ca.DM(normal_of(tilt))
-        d = -ca.dot(p, nv)
-        dpos = ca.fmax(d, 0.0)
-        Fn = ca.if_else(d > 0, ca.fmax(k * dpos ** n * (1.0 + c * (-ca.dot(v, nv))), 0.0), 0.0)
-        return Fn * nv
-    nv = normal_of(tilt)
-    p, v = np.asarray(p, float), np.asarray(v, float)
-    return hunt_crossley(-float(p @ nv), -float(v @ nv), float(k), float(n), float(c)) * nv
+def contact_force(p, v, P, law: ContactLaw):
+    """The force of the tissue on the probe (N, 2-D) at ``p``, ``v``: :func:`analysis.contact.patch_force`
+    with the stiffness, the law's parameters and the tilt of P."""
+    q = named(P)
+    return patch_force(p, v, law, q.stiffness, q.law, q.tilt)
 
 
 def controller_rate(xi_a, y, P, ds_input="measured", path="exact"):
     """phi = xi_a_dot (eq. 8, via :mod:`.planner`) from the sampled outputs y = (F_e, p, p_dot), 2-D.
 
-    P per PARAM_NAMES. F_d lies along the outward normal z; the DS attractor is (0, -target_depth).
+    P per :func:`named`. F_d lies along the outward normal; the DS attractor is ``-target_depth n``.
     """
-    K_r, K_u, F_d, Qg, depth = P[0], P[1], P[5], P[6], P[7]
+    q = named(P)
     F_e = y[0:2]
     p = y[2:4]
     xi = p if ds_input == "measured" else xi_a
-    nv = normal_of(P[11])
-    xi_g, F_dv = -depth * nv, planner.to3(F_d * nv)
-    f3 = planner.nominal_ds(xi, xi_g, Qg)
-    v3, _ = planner.sample(f3, planner.to3(F_e), F_dv, K_r, K_u, path)
+    nv = normal_of(q.tilt)
+    xi_g, F_dv = -q.target_depth * nv, planner.to3(q.F_d * nv)
+    f3 = planner.nominal_ds(xi, xi_g, q.Q)
+    v3, _ = planner.sample(f3, planner.to3(F_e), F_dv, q.K_r, q.K_u, path)
     return planner.to2(v3)
 
 
 def po_power(xi_a, y, P, ds_input="measured"):
     """P_tot (eq. 28, W) of the same sample (diagnostic; no feedback in rebase mode)."""
-    K_r, K_u, F_d, Qg, depth = P[0], P[1], P[5], P[6], P[7]
+    q = named(P)
     xi = y[2:4] if ds_input == "measured" else xi_a
-    nv = normal_of(P[11])
-    f3 = planner.nominal_ds(xi, -depth * nv, Qg)
-    return float(planner.sample(f3, planner.to3(y[0:2]), planner.to3(F_d * nv), K_r, K_u)[1])
+    nv = normal_of(q.tilt)
+    f3 = planner.nominal_ds(xi, -q.target_depth * nv, q.Q)
+    return float(planner.sample(f3, planner.to3(y[0:2]), planner.to3(q.F_d * nv), q.K_r, q.K_u)[1])
 
 
 #: Table I gains of the tan-BLF controller (x, y, z); BFNN estimates at their equilibrium value 0
@@ -144,47 +144,46 @@ def controller_step(c, y, P, H, mode="ideal", ds_input="reference", path="exact"
     return cat(xi_a + H * phi, phi), planner.to2(Fc)
 
 
-def torque_rhs(x, u, P):
+def torque_rhs(x, u, P, law: ContactLaw):
     """Probe driven by the task-space force u = F_c: ``m p_ddot = F_c + F_e`` (servo off)."""
-    k, n, c, m = P[2], P[3], P[4], P[8]
     p, v = x[0:2], x[2:4]
-    acc = (u[0:2] + contact_force(p, v, k, n, c, P[11])) / m
+    acc = (u[0:2] + contact_force(p, v, P, law)) / named(P).mass
     if isinstance(x, (ca.SX, ca.MX)):
         return ca.vertcat(v, acc)
     return np.concatenate([v, acc])
 
 
-def servo_rhs(x, u, P):
+def servo_rhs(x, u, P, law: ContactLaw):
     """Continuous plant: x = (p, p_dot), u = (p_cmd, v_cmd); returns x_dot."""
-    k, n, c, m, Ks, Ds = P[2], P[3], P[4], P[8], P[9], P[10]
+    q = named(P)
     p, v = x[0:2], x[2:4]
-    F = contact_force(p, v, k, n, c, P[11])
-    acc = (Ks * (u[0:2] - p) + Ds * (u[2:4] - v) + F) / m
+    F = contact_force(p, v, P, law)
+    acc = (q.servo_stiffness * (u[0:2] - p) + q.servo_damping * (u[2:4] - v) + F) / q.mass
     if isinstance(x, (ca.SX, ca.MX)):
         return ca.vertcat(v, acc)
     return np.concatenate([v, acc])
 
 
-def plant_output(x, P):
-    k, n, c = P[2], P[3], P[4]
-    F = contact_force(x[0:2], x[2:4], k, n, c, P[11])
+def plant_output(x, P, law: ContactLaw):
+    """The sampled output ``y = (F_e, p, p_dot)`` of the plant state ``x = (p, p_dot)``."""
+    F = contact_force(x[0:2], x[2:4], P, law)
     if isinstance(x, (ca.SX, ca.MX)):
         return ca.vertcat(F, x[0:4])
     return np.concatenate([F, x[0:4]])
 
 
 # ------------------------------------------------------------------------------------------
-# CasADi functions (built once per ds_input)
+# CasADi functions (built once per contact law and ds_input)
 # ------------------------------------------------------------------------------------------
 @lru_cache(maxsize=None)
-def _functions(ds_input: str, path: str = "exact"):
+def _functions(law: ContactLaw, ds_input: str, path: str = "exact"):
     x = ca.SX.sym("x", NX_SERVO)
     u = ca.SX.sym("u", NU)
     xi = ca.SX.sym("xi_a", NXI)
     y = ca.SX.sym("y", NY)
-    P = ca.SX.sym("P", len(PARAM_NAMES))
-    fx = servo_rhs(x, u, P)
-    hy = plant_output(x, P)
+    P = param_symbols(law)
+    fx = servo_rhs(x, u, P, law)
+    hy = plant_output(x, P, law)
     phi = controller_rate(xi, y, P, ds_input, path)
     F = {
         "plant": ca.Function("plant", [x, u, P], [fx, ca.jacobian(fx, x), ca.jacobian(fx, u)]),
@@ -192,7 +191,7 @@ def _functions(ds_input: str, path: str = "exact"):
         "ctrl": ca.Function("ctrl", [xi, y, P], [phi, ca.jacobian(phi, xi), ca.jacobian(phi, y)]),
     }
     Fc_sym = ca.SX.sym("Fc", 2)
-    ft = torque_rhs(x, Fc_sym, P)
+    ft = torque_rhs(x, Fc_sym, P, law)
     F["plant_torque"] = ca.Function("plant_torque", [x, Fc_sym, P], [ft, ca.jacobian(ft, x), ca.jacobian(ft, Fc_sym)])
     Hs = ca.SX.sym("H")
     for mode, nc in (("ideal", 2), ("torque", 4)):
@@ -203,13 +202,13 @@ def _functions(ds_input: str, path: str = "exact"):
     # continuous closed loop (servo): z = (x, xi_a), u = (xi_a, phi)
     z = ca.vertcat(x, xi)
     ph = controller_rate(xi, hy, P, ds_input, path)
-    rhs = ca.vertcat(servo_rhs(x, ca.vertcat(xi, ph), P), ph)
+    rhs = ca.vertcat(servo_rhs(x, ca.vertcat(xi, ph), P, law), ph)
     F["cl_servo"] = ca.Function("cl_servo", [z, P], [rhs, ca.jacobian(rhs, z)])
     F["root_servo"] = ca.rootfinder("root_servo", "newton", ca.Function("g", [z, P], [rhs]),
                                     {"abstol": 1e-12, "max_iter": 100, "error_on_fail": False})
     # kinematic: p = xi_a, p_dot = phi (implicit through the contact damping)
     vv = ca.SX.sym("v", 2)
-    yk = plant_output(ca.vertcat(xi, vv), P)
+    yk = plant_output(ca.vertcat(xi, vv), P, law)
     gk = controller_rate(xi, yk, P, ds_input, path) - vv
     F["kin_implicit"] = ca.Function("kin_implicit", [xi, vv, P],
                                     [gk, ca.jacobian(gk, xi), ca.jacobian(gk, vv)])
@@ -266,7 +265,7 @@ class Linearisation:
 
     def controller_matrices(self, H: float):
         """Linearised controller sample ``c+ = Ac c + Bc y``, ``u = Cc c + Dc y`` at step H."""
-        f = _functions(self.cfg.ds_input, self.law_path)[f"cstep_{self.mode}"]
+        f = _functions(self.cfg.contact_law, self.cfg.ds_input, self.law_path)[f"cstep_{self.mode}"]
         out = [np.array(M) for M in f(self.c_eq, self.y_eq, param_vector(self.cfg), H)]
         return out[:4]
 
@@ -306,15 +305,11 @@ def kinematic_map(C_force, a, H):
     return Ad, E[:, 0:4]
 
 
-def contact_equilibrium(cfg: StabilityConfig):
-    """Penetration d* with k d*^n = F_d (Newton on the contact law), m."""
-    k, n, F_d = cfg.stiffness, cfg.exponent, cfg.F_d
-    d = (F_d / k) ** (1.0 / n)          # closed form, refined by Newton on the same function
-    for _ in range(20):
-        r = contact_force(np.array([0.0, -d]), np.zeros(2), k, n, 0.0)[1] - F_d
-        dr = n * k * d ** (n - 1)
-        d -= r / dr
-    return d
+def contact_equilibrium(cfg: StabilityConfig) -> float:
+    """Penetration d* (m) at which the contact law pushes F_d on the probe at rest (its closed form,
+    refined by Newton on the law itself)."""
+    return static_indentation(cfg.contact_law, cfg.stiffness, cfg.law_parameters, cfg.F_d,
+                              newton_steps=20)
 
 
 def _finite(*Ms) -> bool:
@@ -323,8 +318,8 @@ def _finite(*Ms) -> bool:
 
 def linearise(cfg: StabilityConfig) -> Linearisation:
     """Equilibrium (CasADi Newton rootfinder on the closed loop) and jacobians of the laws there."""
-    Fx = _functions(cfg.ds_input, "exact")
-    Fc = _functions(cfg.ds_input, "composed")
+    Fx = _functions(cfg.contact_law, cfg.ds_input, "exact")
+    Fc = _functions(cfg.contact_law, cfg.ds_input, "composed")
     P = param_vector(cfg)
     d0 = contact_equilibrium(cfg)
     path = "exact"
@@ -393,7 +388,6 @@ def linearise(cfg: StabilityConfig) -> Linearisation:
                 B1, B2 = B[:, 0:2], B[:, 2:4]
                 A_cl = np.block([[A + B2 @ Py @ C, B1 + B2 @ Pxi], [Py @ C, Pxi]])
     d_eq = -float(x_eq[0:2] @ normal_of(cfg.tilt))
-    return Linearisation(cfg, A, B, C, Pxi, Py, A_cl, x_eq, xi_eq, y_eq, d_eq,
-                         cfg.exponent * cfg.stiffness * d_eq ** (cfg.exponent - 1),
-                         cfg.stiffness * cfg.damping * d_eq ** cfg.exponent, path, nf, C_force,
-                         A_mech, B_mech)
+    k_eff, c_eff = tangent(cfg.contact_law, cfg.stiffness, cfg.law_parameters, d_eq)
+    return Linearisation(cfg, A, B, C, Pxi, Py, A_cl, x_eq, xi_eq, y_eq, d_eq, k_eff, c_eff, path,
+                         nf, C_force, A_mech, B_mech)

@@ -1,8 +1,8 @@
 """Nonlinear simulation of the same sampled-data closed loop (plain NumPy time stepping).
 
 Uses the very functions the linearisation differentiates (:func:`.model.controller_rate`,
-:func:`.model.servo_rhs`, :func:`.model.plant_output`, hence :mod:`.planner` and the Hunt-Crossley
-contact), with the same zero-order hold and master schemes as :func:`.discretisation.discrete_loop`:
+:func:`.model.servo_rhs`, :func:`.model.plant_output`, hence :mod:`.planner` and the scenario's
+contact law), with the same zero-order hold and master schemes as :func:`.discretisation.discrete_loop`:
 
 * Gauss-Seidel (controller first): at t_k the controller reads y(t_k), computes u_k, and the plant
   integrates [t_k, t_k + H] with u_k held.
@@ -28,13 +28,15 @@ The filter starts at the first sample (the initial, perturbed force); the contro
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
 from analysis.config import StabilityConfig
+from analysis.contact import patch_force
+from analysis.model import controller_step, linearise, param_vector, plant_output, servo_rhs, torque_rhs
+from analysis.schedule import rk4
 from cosim.master.schemes import GAUSS_SEIDEL
-from analysis.model import (contact_force, controller_step, linearise, param_vector, plant_output, servo_rhs,
-                    torque_rhs)
 
 
 @dataclass
@@ -52,14 +54,6 @@ def _u_eq(lin, H, P):
     """Controller output at the equilibrium (the Jacobi initial value of the held input)."""
     _, u = controller_step(lin.c_eq, lin.y_eq, P, H, lin.mode, lin.cfg.ds_input)
     return u
-
-
-def _rk4(f, x, h):
-    k1 = f(x)
-    k2 = f(x + 0.5 * h * k1)
-    k3 = f(x + 0.5 * h * k2)
-    k4 = f(x + h * k3)
-    return x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 def simulate(cfg: StabilityConfig, steps: int = 600, master: str | None = None,
@@ -85,7 +79,8 @@ def simulate(cfg: StabilityConfig, steps: int = 600, master: str | None = None,
         c[1] -= perturbation * lin.d_eq
     mode = lin.mode
     u_hold = _u_eq(lin, H, P)
-    rhs = servo_rhs if cfg.plant == "servo" else torque_rhs
+    law = cfg.contact_law
+    rhs = partial(servo_rhs if cfg.plant == "servo" else torque_rhs, law=law)
     err = np.empty(steps + 1)
     dev = np.empty(steps + 1)
     h = H / substeps
@@ -98,7 +93,7 @@ def simulate(cfg: StabilityConfig, steps: int = 600, master: str | None = None,
     h = h_p / n_rk
 
     def force(xs):
-        return contact_force(xs[0:2], xs[2:4], cfg.stiffness, cfg.exponent, cfg.damping)
+        return patch_force(xs[0:2], xs[2:4], law, cfg.stiffness, cfg.law_parameters)
     if discrete:
         from plant.sensor import FTSensor
         sensor = FTSensor(cutoff=cfg.cutoff)
@@ -111,7 +106,7 @@ def simulate(cfg: StabilityConfig, steps: int = 600, master: str | None = None,
     if discrete:
         Ff = measure(x)
     for k in range(steps + 1):
-        y = plant_output(x, P)
+        y = plant_output(x, P, law)
         err[k] = y[1] - cfg.F_d
         if a_f:
             y = np.concatenate([Ff, y[2:]])
@@ -132,12 +127,12 @@ def simulate(cfg: StabilityConfig, steps: int = 600, master: str | None = None,
                     return np.concatenate([rhs(s[:4], u, P), a_f * (force(s[:4]) - s[4:])])
                 z = np.concatenate([x, Ff])
                 for _ in range(substeps):
-                    z = _rk4(f_aug, z, H / substeps)
+                    z = rk4(f_aug, z, H / substeps, 1)
                 x, Ff = z[:4], z[4:]
             else:
                 for _ in range(n_plant):
                     for _ in range(n_rk):
-                        x = _rk4(lambda s: rhs(s, u, P), x, h)
+                        x = rk4(lambda s: rhs(s, u, P), x, h, 1)
                     if discrete:
                         Ff = measure(x)
         else:
@@ -149,7 +144,7 @@ def simulate(cfg: StabilityConfig, steps: int = 600, master: str | None = None,
                     return np.concatenate([u[2:4], np.zeros(2), a_f * (force(s[:4]) - s[4:])])
                 z = np.concatenate([u[0:2], u[2:4], Ff])
                 for _ in range(substeps):
-                    z = _rk4(f_aug, z, H / substeps)
+                    z = rk4(f_aug, z, H / substeps, 1)
                 Ff = z[4:]
             x = np.concatenate([u[0:2] + H * u[2:4], u[2:4]])
     a0 = dev[0]

@@ -27,15 +27,16 @@ import numpy as np
 from analysis.config import StabilityConfig
 from cosim.master.schemes import GAUSS_SEIDEL
 from analysis.discretisation import zoh
-from analysis.model import NXI, PARAM_NAMES, controller_rate, linearise, param_vector
+from analysis.model import NXI, controller_rate, linearise, named, param_symbols, param_vector
 
 
-def _robot_functions(ds_input, path):
+def _robot_functions(law, ds_input, path):
     x = ca.SX.sym("x", 4)
     xi = ca.SX.sym("xi", NXI)
     F = ca.SX.sym("F", 2)
-    P = ca.SX.sym("P", len(PARAM_NAMES))
-    m, Ks, Ds = P[8], P[9], P[10]
+    P = param_symbols(law)
+    q = named(P)
+    m, Ks, Ds = q.mass, q.servo_stiffness, q.servo_damping
     y = ca.vertcat(F, x)
     phi = controller_rate(xi, y, P, ds_input, path)
     acc_free = lambda u: (Ks * (u[0:2] - x[0:2]) + Ds * (u[2:4] - x[2:4]) + F) / m
@@ -56,7 +57,7 @@ def port_systems(cfg: StabilityConfig, H: float | None = None, master: str | Non
     # planner: xi_a_dot = Phi_xi xi + Phi_F F  (probe position held)
     Pxi, PF = lin.Phi_xi, lin.Phi_y[:, 0:2]
     out["planner"] = control.ss(Pxi, PF, Pxi, PF)
-    fr, fphi = _robot_functions(cfg.ds_input, lin.law_path)
+    fr, fphi = _robot_functions(cfg.contact_law, cfg.ds_input, lin.law_path)
     if cfg.plant == "servo":
         s_eq = np.concatenate([lin.x_eq, lin.xi_eq])
         A, B = (np.array(M) for M in fr(s_eq, Fe, P))

@@ -21,8 +21,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from controller import ds as _ds
-from controller import laws as _laws
+from controller import ds as controller_ds
+from controller import laws as controller_laws
 
 SOURCE = "controller.laws (planner_step / composed), controller.ds.straight_line"
 MASK = (1.0, 0.0, 1.0)
@@ -50,7 +50,7 @@ def to2(v3):
 
 def nominal_ds(xi2, goal2, Q):
     """controller.ds.straight_line (eq. 40) in the embedded frame; Q scalar (1/s)."""
-    return _ds.straight_line(to3(xi2), to3(goal2), [Q, Q, Q])
+    return controller_ds.straight_line(to3(xi2), to3(goal2), [Q, Q, Q])
 
 
 def sample(f3, F3, Fd3, K_r, K_u, path="exact", mask=MASK):
@@ -58,13 +58,13 @@ def sample(f3, F3, Fd3, K_r, K_u, path="exact", mask=MASK):
     modulation on the axes of ``mask``."""
     if path == "exact":
         corr0 = ca.DM.zeros(3, 3) if _sym(f3, F3, K_r, K_u) else np.zeros((3, 3))
-        out = _laws.planner_step(f3, F3, Fd3, corr0, 0.0, K_r, K_u, 0.0, mask=mask, mode="rebase")
+        out = controller_laws.planner_step(f3, F3, Fd3, corr0, 0.0, K_r, K_u, 0.0, mask=mask, mode="rebase")
         return out[0], out[7]
     if path != "composed":
         raise ValueError(f"law path {path!r}: expected 'exact' or 'composed'")
-    Lambda_R = _laws.robust_term(F3, Fd3, K_r, mask)
-    Xi = _laws.potential_factor(F3, Fd3)
-    dL = _laws.learning_step(F3, Fd3, f3)
-    Lam = _laws.mask_potential(Xi + K_u * dL, mask)
-    _, _, P_tot = _laws.passivity_observer(Lam, f3, Lambda_R, F3, Fd3)
-    return _laws.adaptive_ds(Lam, f3, Lambda_R), P_tot
+    Lambda_R = controller_laws.robust_term(F3, Fd3, K_r, mask)
+    Xi = controller_laws.potential_factor(F3, Fd3)
+    dL = controller_laws.learning_step(F3, Fd3, f3)
+    Lam = controller_laws.mask_potential(Xi + K_u * dL, mask)
+    _, _, P_tot = controller_laws.passivity_observer(Lam, f3, Lambda_R, F3, Fd3)
+    return controller_laws.adaptive_ds(Lam, f3, Lambda_R), P_tot

@@ -177,9 +177,11 @@ def _predict_cached(cfg) -> dict:
     import json
 
     from analysis.disk_cache import disk_cached
+    from plant.contact_laws import LAWS
 
     try:
-        text = json.dumps(cfg.to_dict(), sort_keys=True)
+        # a plug-in contact law's code is not part of the key: its prediction is not remembered
+        text = json.dumps(cfg.to_dict(), sort_keys=True) if cfg.law in LAWS else None
     except (TypeError, ValueError):
         text = None
     return disk_cached("prediction", text, lambda: predict_config(cfg))

@@ -7,6 +7,7 @@ everything else keeps the configuration's default. The reduction is remembered o
 """
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -17,6 +18,7 @@ from analysis.maps import critical_value
 from cosim.errors import InputError
 from cosim.master.schemes import check_scheme
 from cosim.scenario.schema import SCENARIO_DIR
+from plant.contact_laws import DEFAULT_LAW, LAWS
 
 __all__ = ["load", "from_scenario", "reduce_scenario", "TORQUE_POINTS"]
 
@@ -53,7 +55,7 @@ def _torque_point(cfg: StabilityConfig, data: dict, file: str, wp, lines: list):
     pick = pts[::max(1, -(-len(pts) // TORQUE_POINTS))]
     best, best_k = None, None
     for w in pick:
-        c = cfg.with_(stiffness=w.stiffness, exponent=w.exponent, damping=w.damping, Q=w.Q,
+        c = cfg.with_(stiffness=w.stiffness, law=w.law, law_parameters=w.law_parameters, Q=w.Q,
                       target_depth=w.target_depth, **_torque_frame(C, P, w))
         try:
             k = critical_value(c, "K_r", cfg.master, hi=100.0 * max(cfg.K_r, 1e-3), rtol=1e-2)
@@ -71,10 +73,12 @@ def _torque_point(cfg: StabilityConfig, data: dict, file: str, wp, lines: list):
 
 
 def _cache_text(data: dict) -> str | None:
-    """What :func:`from_scenario` reads of a scenario, as JSON text; None if not JSON."""
-    import json
-
+    """What :func:`from_scenario` reads of a scenario, as JSON text; None if not JSON or if the
+    tissue's contact law is a plug-in (its code is not part of the cache key)."""
     comps = data.get("system", {}).get("components", {})
+    law = ((comps.get("plant", {}) or {}).get("parameters", {}) or {}).get("tissue.law", DEFAULT_LAW)
+    if str(law) not in LAWS:
+        return None
     keep = {n: {k: comps.get(n, {}).get(k) for k in ("block", "fmu", "parameters", "step_multiple")}
             for n in ("plant", "controller")}
     exp = data.get("experiment", {}) or {}
@@ -98,8 +102,9 @@ def reduce_scenario(data: dict, file: str) -> StabilityConfig:
 
     * Working point (:mod:`analysis.workpoint`): the scenario's own tissue and DS at the contact
       point the DS presses into, for each force setpoint; the most demanding one is analysed
-      (``working_point`` records it). Contact law there: Hunt-Crossley ``tissue.*`` with the local
-      stiffness (``force_field``: ``k = K_e``, ``n = 2``, ``c = 0``).
+      (``working_point`` records it). Contact law there: ``tissue.law`` with its ``tissue.*``
+      parameters and the local stiffness (``force_field``: Hunt-Crossley ``k = K_e``, ``n = 2``,
+      ``c = 0``).
     * Timing: H = 1/``controller.rate`` (else the experiment step times the controller's
       ``step_multiple``); the base step ``h`` = the experiment step times the plant's
       ``step_multiple``; the master (Jacobi delays the controller's output one base step).
@@ -135,7 +140,7 @@ def reduce_scenario(data: dict, file: str) -> StabilityConfig:
         except ValueError as exc:
             raise InputError(str(exc)) from None
         wp = max(wps, key=lambda w: w.loop_gain(kw["K_r"]))
-        kw.update(stiffness=wp.stiffness, exponent=wp.exponent, damping=wp.damping, F_d=wp.F_d,
+        kw.update(stiffness=wp.stiffness, law=wp.law, law_parameters=wp.law_parameters, F_d=wp.F_d,
                   Q=wp.Q, target_depth=wp.target_depth)
         lines = [f"F_d = {wp.F_d:g} N (the most demanding of the setpoints {', '.join(f'{F:g}' for F in setpoints)} N)"]
         lines += wp.describe
@@ -159,7 +164,7 @@ def reduce_scenario(data: dict, file: str) -> StabilityConfig:
                 # the arm's inertia and the tilt of the normal against the BLF's axes shape the loop
                 # as much as the contact's gain: the most demanding point is found by the analysis
                 wp, lines = _torque_point(base.with_(plant=plant, **kw), data, file, wp, lines)
-                kw.update(stiffness=wp.stiffness, exponent=wp.exponent, damping=wp.damping,
+                kw.update(stiffness=wp.stiffness, law=wp.law, law_parameters=wp.law_parameters,
                           F_d=wp.F_d, Q=wp.Q, target_depth=wp.target_depth)
             kw.update(_torque_frame(C, P, wp))
             rs = float(_get(C, "limits.rate_scale", workpoint.controller_default("limits.rate_scale")))

@@ -12,9 +12,10 @@ from cosim.errors import InputError
 from cosim.scenario.overrides import split_assignment
 from analysis import planner
 from analysis.config import SCHEMES_COMPARED, StabilityConfig
+from analysis.contact import contact_law
 from cosim.master.schemes import GAUSS_SEIDEL, JACOBI
 from analysis import transient
-from analysis.maps import AXES, boundary, critical_value, grid_map, radius
+from analysis.maps import boundary, critical_value, grid_map, grid_names, radius
 from analysis.discretisation import analyse
 from analysis.passivity import analyse_ports
 
@@ -30,16 +31,18 @@ class GridSpec:
         return np.linspace(self.start, self.stop, self.n)
 
 
-def parse_grid(spec: str) -> GridSpec:
-    """``NAME=START:STOP:N`` -> GridSpec; InputError naming the spec otherwise."""
+def parse_grid(spec: str, names=None) -> GridSpec:
+    """``NAME=START:STOP:N`` -> GridSpec; InputError naming the spec otherwise. ``names``: the grid
+    names known (:func:`analysis.maps.grid_names`; default: those of the default configuration)."""
+    names = grid_names(StabilityConfig()) if names is None else names
     try:
         name, rng = split_assignment(spec) or ("", "")    # no '=': the unpacking below fails
         a, b, n = rng.split(":")
         g = GridSpec(name.strip(), float(a), float(b), int(n))
     except ValueError:
         raise InputError(f"--grid {spec!r}: expected NAME=START:STOP:N (e.g. K_r=0:2:21)")
-    if g.name not in AXES:
-        raise InputError(f"--grid {spec!r}: unknown name {g.name!r}; known: {', '.join(AXES)}")
+    if g.name not in names:
+        raise InputError(f"--grid {spec!r}: unknown name {g.name!r}; known: {', '.join(names)}")
     if g.n < 2 or not (g.stop > g.start) or (g.start < 0):
         raise InputError(f"--grid {spec!r}: need 0 <= START < STOP and N >= 2")
     if g.name in ("stiffness", "H", "F_d") and g.start <= 0:       # cutoff = 0: filter off
@@ -105,12 +108,12 @@ def run_study(cfg: StabilityConfig, grids: list[GridSpec] | None = None, master:
         log_axes[g.name] = False
     pairs = [("K_r", "K_u"), ("H", "stiffness")]
     extra = [g.name for g in grids or [] if g.name not in ("K_r", "K_u", "H", "stiffness")]
-    for name in extra:      # e.g. damping or the F/T cutoff: a map against K_r
+    for name in extra:      # e.g. a contact law's parameter or the F/T cutoff: a map against K_r
         pairs.append(("K_r", name))
     maps = []
     for xn, yn in pairs:
-        xs, ys = axes[xn], axes.get(yn, np.geomspace(max(getattr(cfg, AXES[yn]), 1e-3) / 10,
-                                                       max(getattr(cfg, AXES[yn]), 1e-3) * 10, 11))
+        y0 = max(float(cfg.value(grid_names(cfg)[yn])), 1e-3)
+        xs, ys = axes[xn], axes.get(yn, np.geomspace(y0 / 10, y0 * 10, 11))
         R = grid_map(cfg, xn, xs, yn, ys, master)
         bnd = {m: boundary(cfg, xn, xs, yn, ys, m) for m in SCHEMES_COMPARED}
         maps.append({"name": f"{xn}_vs_{yn}", "x": {"name": xn, "values": xs, "log": log_axes.get(xn, False)},
@@ -170,16 +173,25 @@ def run_study(cfg: StabilityConfig, grids: list[GridSpec] | None = None, master:
 
 
 # -- the page (report only) -------------------------------------------------------------------
-#: unit of each map axis (analysis.config.StabilityConfig); the stiffness's depends on n
-_AXIS_UNITS = {"K_r": "m/(N s)", "K_u": "m s/N", "H": "s", "damping": "s/m", "F_d": "N", "cutoff": "Hz"}
+#: unit of each map axis (analysis.config.StabilityConfig); the stiffness's and the contact law's
+#: parameters' are the law's
+_AXIS_UNITS = {"K_r": "m/(N s)", "K_u": "m s/N", "H": "s", "F_d": "N", "cutoff": "Hz"}
+
+
+def _law_values(cfg: dict) -> dict:
+    """The contact law's parameters of the configuration ``cfg`` (a :meth:`StabilityConfig.to_dict`)
+    by name."""
+    return dict(zip((q.name for q in contact_law(cfg["law"]).parameters), cfg["law_parameters"]))
 
 
 def axis_unit(name: str, cfg: dict) -> str:
-    """Unit of a map axis or gain; the Hunt-Crossley stiffness's for the scenario's exponent n."""
+    """Unit of a map axis or gain; the stiffness's and the contact law's parameters' are the law's
+    (for Hunt-Crossley the stiffness's depends on the exponent n)."""
+    law = contact_law(cfg["law"])
     if name == "stiffness":
-        n = float(cfg.get("exponent", 1.0))
-        return "N/m" if n == 1.0 else f"N/m^{n:g}"
-    return _AXIS_UNITS[name]
+        return law.stiffness_unit(tuple(cfg["law_parameters"]))
+    units = {q.name: q.unit for q in law.parameters}
+    return units[name] if name in units else _AXIS_UNITS[name]
 
 
 def with_unit(name: str, cfg: dict) -> str:
@@ -218,8 +230,8 @@ def _figure(mp: dict, gains: list[dict], cfg: dict, show_gains: bool = True):
             name="paper case-1 gain sets"))
     else:
         xv = {"H": cfg["step_size"], "K_r": cfg["K_r"]}.get(xn)
-        yv = {"stiffness": cfg["stiffness"], "damping": cfg["damping"], "F_d": cfg["F_d"], "K_u": cfg["K_u"],
-              "cutoff": cfg.get("cutoff")}.get(yn)
+        yv = {"stiffness": cfg["stiffness"], "F_d": cfg["F_d"], "K_u": cfg["K_u"], "cutoff": cfg.get("cutoff"),
+              **_law_values(cfg)}.get(yn)
         if xv is not None and yv is not None:
             fig.add_trace(go.Scatter(x=[xv], y=[yv], mode="markers", marker={"size": 12, "symbol": "x"},
                                      name="scenario"))

@@ -32,7 +32,8 @@ import numpy as np
 
 from analysis import planner
 from cosim.master.schemes import JACOBI
-from analysis.model import PARAM_NAMES, BLF, contact_force, controller_rate, param_vector
+from analysis.contact import contact_law
+from analysis.model import BLF, contact_force, controller_rate, named, param_symbols, param_vector
 
 #: RK4 sub-steps per base step (the mechanics' fastest mode, the 20 kN/m servo on 0.5 kg, has
 #: omega h = 0.2 at h = 1 ms; with 4 sub-steps the RK4 map's error is below 1e-6 there)
@@ -141,7 +142,7 @@ def _rate_clip(cmd, tau, clip: tuple, h):
 
 @lru_cache(maxsize=64)
 def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_input: str,
-            path: str, clip: tuple = (), speed_max: float = 0.0) -> _Steps:
+            path: str, clip: tuple = (), speed_max: float = 0.0, law: str = "hunt-crossley") -> _Steps:
     """The planner sample, one base step and the period's end, built once per structure.
 
     Inner state ``w = (p, v, [F_f], xi_ref, phi, [xa_ddot], [tau], [u_held], [cmd])``: the plant,
@@ -151,23 +152,24 @@ def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_i
     to ``speed_max`` m/s as the block bounds it, 0 = not), the command the plant holds
     (Jacobi) and the planner's command ``(xi_a_k, phi_k)`` (ideal mode). Every base step has the
     same form, so the period's Jacobian is a product of a few matrices whatever N is
-    (:func:`loop_matrix`).
+    (:func:`loop_matrix`). ``law``: the tissue's contact law (``tissue.law``).
     """
     torque, jac = plant == "torque", master == JACOBI
     clip = clip if torque else ()
     L = layout(plant, filt, master, bool(clip))
     nc = 2 if torque else 4
     z = ca.SX.sym("z", L["n"])
-    P = ca.SX.sym("P", len(PARAM_NAMES))
+    contact = contact_law(law)
+    P = param_symbols(contact)
     kf = ca.SX.sym("kf", 3)      # force gain kappa and the equilibrium force F* (N): the loop broken there
     tp = ca.SX.sym("tp", 3)      # base step h (s), planner period H (s), filter factor alpha per base step
     h, H, alpha = tp[0], tp[1], tp[2]
-    k, n, cd, Ks, Ds = P[2], P[3], P[4], P[9], P[10]
+    q = named(P)
     M = ca.DM(np.array(mass).reshape(2, 2)) if torque else None
     Minv = ca.inv(M) if torque else None
 
     def F_e(p_, v_):
-        return contact_force(p_, v_, k, n, cd, P[11])
+        return contact_force(p_, v_, P, contact)
 
     def meas(p_, v_, Ff_):
         F = Ff_ if filt else F_e(p_, v_)
@@ -226,7 +228,8 @@ def _pieces(plant: str, master: str, filt: bool, mass: tuple, gains: tuple, ds_i
                     return ca.vertcat(x[2:4], ca.mtimes(Minv, cmd + F_e(x[0:2], x[2:4])))
             else:
                 def rhs(x):
-                    acc = (Ks * (cmd[0:2] - x[0:2]) + Ds * (cmd[2:4] - x[2:4]) + F_e(x[0:2], x[2:4])) / P[8]
+                    acc = (q.servo_stiffness * (cmd[0:2] - x[0:2]) + q.servo_damping * (cmd[2:4] - x[2:4])
+                           + F_e(x[0:2], x[2:4])) / q.mass
                     return ca.vertcat(x[2:4], acc)
             x = rk4(rhs, ca.vertcat(p, v), h, SUBSTEPS)
             pn, vn = x[0:2], x[2:4]
@@ -274,7 +277,7 @@ def _structure(cfg, master: str, H: float, clip: tuple = (), speed_max: float = 
     mass = tuple(mass_matrix(cfg).ravel().tolist()) if cfg.plant == "torque" else ()
     pieces = _pieces(cfg.plant, master, cfg.cutoff > 0, mass,
                      blf_gains(cfg) if cfg.plant == "torque" else (), cfg.ds_input, "composed",
-                     clip, speed_max)
+                     clip, speed_max, cfg.law)
     return pieces, N, np.array([H / N, float(H), alpha])
 
 

@@ -28,7 +28,8 @@ import casadi as ca
 import numpy as np
 
 from analysis import planner, schedule
-from analysis.model import contact_force, controller_rate, linearise, normal_of, param_vector
+from analysis.contact import contact_law, normal_of
+from analysis.model import PARAM_NAMES, contact_force, controller_rate, linearise, param_vector
 from controller.laws import speed_limit
 
 __all__ = ["SECONDS", "WINDOW", "RING_FRACTION", "DECAY", "applies", "force_trace", "rings", "critical_K_r"]
@@ -47,10 +48,10 @@ def applies(cfg) -> bool:
 
 
 @lru_cache(maxsize=16)
-def _simulator(pc, plant: str, filt: bool, master: str, N: int, n_periods: int) -> ca.Function:
+def _simulator(pc, plant: str, filt: bool, master: str, N: int, n_periods: int, law: str) -> ca.Function:
     """``(z0, P, kf, tp) -> (z, F_n)`` over ``n_periods`` planner periods of ``N`` base steps
     (columns: each period's end) from the pieces ``pc`` of :func:`analysis.schedule._pieces` with
-    the rate clip."""
+    the rate clip, on the contact law ``law``."""
     L = schedule.layout(plant, filt, master, True)
     a = schedule.arrival(master, N)
     z = ca.SX.sym("z", L["n"])
@@ -61,7 +62,8 @@ def _simulator(pc, plant: str, filt: bool, master: str, N: int, n_periods: int) 
     for j in range(N):
         w = (pc.arrive if j == a else pc.hold)(w, P, kf, tp)[0]
     zn = pc.end(w, z)[0]
-    Fn = ca.dot(contact_force(zn[L["p"]], zn[L["v"]], P[2], P[3], P[4], P[11]), normal_of(P[11]))
+    Fn = ca.dot(contact_force(zn[L["p"]], zn[L["v"]], P, contact_law(law)),
+                normal_of(P[PARAM_NAMES.index("tilt")]))
     period = ca.Function("period", [z, P, kf, tp], [zn, Fn])
     return period.mapaccum("first_contact", n_periods)
 
@@ -97,12 +99,12 @@ def force_trace(cfg, master: str | None = None, seconds: float = SECONDS) -> np.
     clip = tuple(cfg.joint_frame) + tuple(cfg.torque_rate)
     pc, N, tp = schedule._structure(cfg, master, H, clip, float(cfg.speed_max))
     n_periods = int(round(seconds / H))
-    sim = _simulator(pc, cfg.plant, cfg.cutoff > 0, master, N, n_periods)
+    sim = _simulator(pc, cfg.plant, cfg.cutoff > 0, master, N, n_periods, cfg.law)
     F_star = cfg.F_d * np.asarray(normal_of(cfg.tilt), float)
     t = H * np.arange(n_periods)
     P = np.tile(param_vector(cfg)[:, None], (1, n_periods))
     ramp = float(cfg.force_ramp)
-    P[5] = cfg.F_d * (np.minimum(1.0, t / ramp) if ramp > 0 else 1.0)
+    P[PARAM_NAMES.index("F_d")] = cfg.F_d * (np.minimum(1.0, t / ramp) if ramp > 0 else 1.0)
     _, Fn = sim(_start(cfg, master), P, np.concatenate([[1.0], F_star]), tp)
     return np.array(Fn, float).ravel()
 

@@ -5,8 +5,8 @@ the nominal DS a straight line ``f = Q (xi_g - xi)`` with ``xi_g = (0, -target_d
 it describe a scenario as it runs is what it is given at the working point, where the probe presses
 ``F_d`` into the scenario's own tissue while following the scenario's own DS:
 
-* the contact law there (Hunt-Crossley ``k, n, c`` with the local stiffness; the force field as
-  ``k = K_e``, ``n = 2``, ``c = 0``);
+* the contact law there (the scenario's ``tissue.law`` and its parameters with the local
+  stiffness; the force field as Hunt-Crossley with ``k = K_e``, ``n = 2``, ``c = 0``);
 * the DS's inward normal speed ``f_n = -n . f(xi*)`` (after the scenario's speed bound in contact)
   and its normal gradient ``Q = -n^T (df/dxi) n`` (1/s), evaluated with ``controller.ds`` (the
   field the controller runs) at ``xi* = surface point - d* n``. The straight line reproduces both:
@@ -28,16 +28,22 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controller import ds as _ds
+from controller import ds as controller_ds
 from controller.parameters import PARAMETERS
+from analysis.contact import contact_law, static_indentation, tangent
+from plant.contact_laws import DEFAULT_LAW, HUNT_CROSSLEY
 from plant.tissue import TissueParams, abdomen_stiffness, superellipse_radius
 
-_CDEF = {p.name: p.default for p in PARAMETERS}
-_TDEF = TissueParams()
+#: the controller block's parameter defaults (controller/parameters.py)
+_CONTROLLER_DEFAULTS = {p.name: p.default for p in PARAMETERS}
+#: the plant's tissue defaults (plant/tissue.py)
+_TISSUE_DEFAULTS = TissueParams()
 #: numerical step of the DS gradient (m)
-_DX = 1e-6
+_GRADIENT_STEP = 1e-6
 #: smallest normal gradient used for the equivalent straight line (1/s)
-_Q_MIN = 1e-3
+_MIN_NORMAL_GRADIENT = 1e-3
+#: the force field's law: F = K_e d^2, Hunt-Crossley with k = K_e, n = 2, c = 0
+_FIELD_LAW = (HUNT_CROSSLEY.name, HUNT_CROSSLEY.values(exponent=2.0, damping=0.0))
 
 
 @dataclass
@@ -46,11 +52,11 @@ class WorkingPoint:
 
     point: np.ndarray             # xi* (m): the probe pressing F_d
     normal: np.ndarray            # outward surface normal at xi*
-    stiffness: float              # Hunt-Crossley k (N/m^n)
-    exponent: float               # n
-    damping: float                # c (s/m)
+    stiffness: float              # k of the contact law (its unit)
+    law: str                      # the contact law (tissue.law)
+    law_parameters: tuple         # its own parameters, in its order
     F_d: float                    # N
-    penetration: float            # d* (m), k d*^n = F_d
+    penetration: float            # d* (m): the law's static indentation at F_d
     f_normal: float               # inward normal speed of the nominal DS there (m/s)
     Q: float                      # normal gradient of the nominal DS (1/s)
     describe: list = field(default_factory=list)
@@ -61,8 +67,9 @@ class WorkingPoint:
         return self.penetration + self.f_normal / self.Q
 
     def loop_gain(self, K_r: float) -> float:
-        """``k_eff (K_r + f_n / F_d)`` (1/s): the sampled force loop's gain per unit step."""
-        k_eff = self.exponent * self.stiffness * self.penetration ** (self.exponent - 1.0)
+        """``k_eff (K_r + f_n / F_d)`` (1/s): the sampled force loop's gain per unit step, with
+        ``k_eff`` the law's tangent stiffness at d*."""
+        k_eff = tangent(contact_law(self.law), self.stiffness, self.law_parameters, self.penetration)[0]
         return k_eff * (K_r + self.f_normal / self.F_d)
 
 
@@ -82,11 +89,11 @@ def _vec(d: dict, key: str, default) -> list[float]:
 
 def field_of(C: dict):
     """The controller's nominal DS ``f(xi)`` (m/s, W) with the scenario's ``ds.*`` parameters."""
-    return _ds.make_field(str(_get(C, "ds.kind", _CDEF["ds.kind"])), dict(
-        plane=str(_get(C, "ds.plane", _CDEF["ds.plane"])), goal=_vec(C, "ds.goal", _CDEF["ds.goal"]),
-        Q=_vec(C, "ds.Q", _CDEF["ds.Q"]), center=_vec(C, "ds.center", _CDEF["ds.center"]),
-        K_a=float(_get(C, "ds.K_a", _CDEF["ds.K_a"])), r0=float(_get(C, "ds.r0", _CDEF["ds.r0"])),
-        theta_dot=float(_get(C, "ds.theta_dot", _CDEF["ds.theta_dot"]))))
+    return controller_ds.make_field(str(_get(C, "ds.kind", _CONTROLLER_DEFAULTS["ds.kind"])), dict(
+        plane=str(_get(C, "ds.plane", _CONTROLLER_DEFAULTS["ds.plane"])), goal=_vec(C, "ds.goal", _CONTROLLER_DEFAULTS["ds.goal"]),
+        Q=_vec(C, "ds.Q", _CONTROLLER_DEFAULTS["ds.Q"]), center=_vec(C, "ds.center", _CONTROLLER_DEFAULTS["ds.center"]),
+        K_a=float(_get(C, "ds.K_a", _CONTROLLER_DEFAULTS["ds.K_a"])), r0=float(_get(C, "ds.r0", _CONTROLLER_DEFAULTS["ds.r0"])),
+        theta_dot=float(_get(C, "ds.theta_dot", _CONTROLLER_DEFAULTS["ds.theta_dot"]))))
 
 
 def _bounded(f, v_max: float):
@@ -104,47 +111,53 @@ def _bounded(f, v_max: float):
 def _normal_terms(f, xi: np.ndarray, n: np.ndarray) -> tuple[float, float]:
     """``(f_n, Q)``: inward normal speed (m/s) and normal gradient (1/s) of f at xi."""
     f0 = f(xi)
-    fp, fm = f(xi + _DX * n), f(xi - _DX * n)
-    return float(-n @ f0), float(-n @ (fp - fm) / (2.0 * _DX))
+    fp, fm = f(xi + _GRADIENT_STEP * n), f(xi - _GRADIENT_STEP * n)
+    return float(-n @ f0), float(-n @ (fp - fm) / (2.0 * _GRADIENT_STEP))
 
 
-def _penetration(F_d: float, k: float, n: float) -> float:
-    return (F_d / k) ** (1.0 / n)
+def tissue_law(P: dict, file: str) -> tuple[str, tuple]:
+    """The scenario's contact law (``tissue.law``) and its parameters' values (``tissue.<name>``,
+    else their defaults); an unknown law is an InputError naming the key."""
+    name = str(_get(P, "tissue.law", DEFAULT_LAW))
+    law = contact_law(name, f"{file}: tissue.law")
+    return name, tuple(float(_get(P, f"tissue.{q.name}", q.default)) for q in law.parameters)
 
 
 def _candidates(P: dict, C: dict, F_d: float, file: str):
-    """(point, normal, k, n, c, label) along the scenario's contact path."""
+    """(point, normal, k, (law, its parameters), label) along the scenario's contact path."""
     env = str(_get(P, "tissue.environment", "flat"))
-    k = float(_get(P, "tissue.stiffness", _TDEF.stiffness))
-    n = float(_get(P, "tissue.exponent", _TDEF.law_parameters[0]))
-    c = float(_get(P, "tissue.damping", _TDEF.law_parameters[1]))
+    k = float(_get(P, "tissue.stiffness", _TISSUE_DEFAULTS.stiffness))
+    law = tissue_law(P, file)
     if env == "force_field":
-        K_e = float(_get(P, "tissue.field_gain", _TDEF.field_gain))
-        R0 = float(_get(P, "tissue.field_radius", _TDEF.field_radius))
-        cx, cy = _vec(P, "tissue.field_center", _TDEF.field_center)
+        if law[0] != DEFAULT_LAW:
+            raise ValueError(f"{file}: tissue.law {law[0]!r} does not apply: the force_field "
+                             "environment has its own law")
+        K_e = float(_get(P, "tissue.field_gain", _TISSUE_DEFAULTS.field_gain))
+        R0 = float(_get(P, "tissue.field_radius", _TISSUE_DEFAULTS.field_radius))
+        cx, cy = _vec(P, "tissue.field_center", _TISSUE_DEFAULTS.field_center)
         start = _vec(P, "probe.position_start", (R0 + 1.0, 0.0, 0.0))
         e = np.array([start[0] - cx, start[1] - cy, 0.0])
         e = e / np.linalg.norm(e) if np.linalg.norm(e) > 0 else np.array([1.0, 0.0, 0.0])
-        d = _penetration(F_d, K_e, 2.0)
+        d = static_indentation(contact_law(_FIELD_LAW[0]), K_e, _FIELD_LAW[1], F_d)
         p = np.array([cx, cy, 0.0]) + (R0 - d) * e
-        yield p + d * e, e, K_e, 2.0, 0.0, f"force field, entered from the start position at r = {R0 - d:.4g} m"
+        yield p + d * e, e, K_e, _FIELD_LAW, f"force field, entered from the start position at r = {R0 - d:.4g} m"
     elif env == "irregular":
-        a, b = _vec(P, "tissue.object_axes", _TDEF.object_axes)
-        m = float(_get(P, "tissue.object_exponent", _TDEF.object_exponent))
-        cx, cy = _vec(P, "tissue.object_center", _TDEF.object_center)
+        a, b = _vec(P, "tissue.object_axes", _TISSUE_DEFAULTS.object_axes)
+        m = float(_get(P, "tissue.object_exponent", _TISSUE_DEFAULTS.object_exponent))
+        cx, cy = _vec(P, "tissue.object_center", _TISSUE_DEFAULTS.object_center)
         for nu in np.linspace(0.0, 2.0 * math.pi, 73)[:-1]:
             e = np.array([math.cos(nu), math.sin(nu), 0.0])
             R = superellipse_radius(nu, a, b, m)
-            yield (np.array([cx, cy, 0.0]) + R * e, e, k, n, c,
+            yield (np.array([cx, cy, 0.0]) + R * e, e, k, law,
                    f"superellipse boundary at polar angle {math.degrees(nu):.0f} deg (R = {R:.4g} m)")
     elif env == "abdomen":
-        cx, _, cz = _vec(P, "tissue.abdomen_center", _TDEF.abdomen_center)
-        R = float(_get(P, "tissue.abdomen_radius", _TDEF.abdomen_radius))
-        var = float(_get(P, "tissue.stiffness_variation", _TDEF.stiffness_variation))
-        lam = float(_get(P, "tissue.stiffness_wavelength", _TDEF.stiffness_wavelength))
+        cx, _, cz = _vec(P, "tissue.abdomen_center", _TISSUE_DEFAULTS.abdomen_center)
+        R = float(_get(P, "tissue.abdomen_radius", _TISSUE_DEFAULTS.abdomen_radius))
+        var = float(_get(P, "tissue.stiffness_variation", _TISSUE_DEFAULTS.stiffness_variation))
+        lam = float(_get(P, "tissue.stiffness_wavelength", _TISSUE_DEFAULTS.stiffness_wavelength))
         tp = TissueParams(stiffness=k, abdomen_center=(cx, 0.0, cz), stiffness_variation=var,
                           stiffness_wavelength=lam)
-        goal = np.array(_vec(C, "ds.goal", _CDEF["ds.goal"]))
+        goal = np.array(_vec(C, "ds.goal", _CONTROLLER_DEFAULTS["ds.goal"]))
         y = goal[1]
         # the scanned stretch: from where the DS path from the start tip first meets the body to
         # above the goal (the slide follows the DS's tangential part), on the body's top
@@ -155,12 +168,13 @@ def _candidates(P: dict, C: dict, F_d: float, file: str):
             s = (x - cx) / R
             e = np.array([s, 0.0, math.sqrt(max(1.0 - s * s, 0.0))])
             pt = np.array([cx, y, cz]) + R * e
-            yield (pt, e, abdomen_stiffness(float(x), tp), n, c,
-                   f"abdomen surface at x = {x:.3f} m (k = {abdomen_stiffness(float(x), tp):.4g} N/m^{n:g})")
+            unit = contact_law(law[0]).stiffness_unit(law[1])
+            yield (pt, e, abdomen_stiffness(float(x), tp), law,
+                   f"abdomen surface at x = {x:.3f} m (k = {abdomen_stiffness(float(x), tp):.4g} {unit})")
     elif env in ("flat", "none"):
-        h = float(_get(P, "tissue.surface_height", _TDEF.surface_height))
-        goal = _vec(C, "ds.goal", _CDEF["ds.goal"])
-        yield (np.array([goal[0], goal[1], h]), np.array([0.0, 0.0, 1.0]), k, n, c,
+        h = float(_get(P, "tissue.surface_height", _TISSUE_DEFAULTS.surface_height))
+        goal = _vec(C, "ds.goal", _CONTROLLER_DEFAULTS["ds.goal"])
+        yield (np.array([goal[0], goal[1], h]), np.array([0.0, 0.0, 1.0]), k, law,
                f"flat surface z = {h:g} m below the DS goal")
     else:
         raise ValueError(f"{file}: tissue.environment {env!r} has no working point for the analysis")
@@ -169,11 +183,11 @@ def _candidates(P: dict, C: dict, F_d: float, file: str):
 def _first_contact_x(P: dict, C: dict, goal: np.ndarray, axis_xz: tuple, R: float) -> float | None:
     """x (m, W) where the straight path from the Panda's start tip to the DS goal first enters the
     abdomen cylinder; None if it does not."""
-    from robots import panda as rp
+    from robots import panda as robot_panda
 
-    q = _vec(P, "robot.q_start", _vec(C, "robot.q_start", _CDEF["robot.q_start"]))
-    tool = _vec(C, "robot.tool_offset", _CDEF["robot.tool_offset"])
-    start = np.array(rp.forward_kinematics(np.array(q, float), np.array(tool, float))[0], float).ravel()
+    q = _vec(P, "robot.q_start", _vec(C, "robot.q_start", _CONTROLLER_DEFAULTS["robot.q_start"]))
+    tool = _vec(C, "robot.tool_offset", _CONTROLLER_DEFAULTS["robot.tool_offset"])
+    start = np.array(robot_panda.forward_kinematics(np.array(q, float), np.array(tool, float))[0], float).ravel()
     for s in np.linspace(0.0, 1.0, 2001):
         p = start + s * (goal - start)
         if math.hypot(p[0] - axis_xz[0], p[2] - axis_xz[1]) <= R:
@@ -187,14 +201,15 @@ def working_points(data: dict, file: str, F_d: float) -> list[WorkingPoint]:
     comps = data["system"]["components"]
     P = comps["plant"].get("parameters", {}) or {}
     C = comps["controller"].get("parameters", {}) or {}
-    f = _bounded(field_of(C), float(_get(C, "ds.scan_speed", _CDEF["ds.scan_speed"])))
+    f = _bounded(field_of(C), float(_get(C, "ds.scan_speed", _CONTROLLER_DEFAULTS["ds.scan_speed"])))
     out = []
-    for surface, nrm, k, n, c, label in _candidates(P, C, F_d, file):
-        d = _penetration(F_d, k, n)
+    for surface, nrm, k, (law, params), label in _candidates(P, C, F_d, file):
+        d = static_indentation(contact_law(law), k, params, F_d)
         xi = surface - d * nrm
         fn, Q = _normal_terms(f, xi, nrm)
         if fn > 0:
-            out.append(WorkingPoint(xi, nrm, k, n, c, F_d, d, fn, max(Q, _Q_MIN), [label]))
+            out.append(WorkingPoint(xi, nrm, k, law, params, F_d, d, fn, max(Q, _MIN_NORMAL_GRADIENT),
+                                    [label]))
     if not out:
         raise ValueError(f"{file}: the nominal DS presses nowhere into the tissue (no working point)")
     return out
@@ -219,15 +234,15 @@ def _panda_pose(point: tuple, q_start: tuple, tool: tuple) -> tuple:
     from scipy.optimize import least_squares
 
     from plant.robot import PandaModel
-    from robots import panda as rp
+    from robots import panda as robot_panda
 
     q0 = np.array(q_start, float)
     tool_v = np.array(tool, float)
-    R0 = np.array(rp.forward_kinematics(q0, tool_v)[1], float)
+    R0 = np.array(robot_panda.forward_kinematics(q0, tool_v)[1], float)
     target = np.array(point, float)
 
     def res(q):
-        p, R = rp.forward_kinematics(q, tool_v)
+        p, R = robot_panda.forward_kinematics(q, tool_v)
         return np.concatenate([10.0 * (np.asarray(p, float) - target),
                                (np.asarray(R, float) - R0).ravel(), 1e-3 * (q - q0)])
 
@@ -249,16 +264,16 @@ def _panda_pose(point: tuple, q_start: tuple, tool: tuple) -> tuple:
 
 def arm_point(C: dict, P: dict, wp: WorkingPoint) -> tuple:
     """The fields of :class:`analysis.arm.ArmPoint` (plain tuples) at the working point."""
-    q_start = tuple(_vec(C, "robot.q_start", _vec(P, "robot.q_start", _CDEF["robot.q_start"])))
-    tool = tuple(_vec(C, "robot.tool_offset", _CDEF["robot.tool_offset"]))
+    q_start = tuple(_vec(C, "robot.q_start", _vec(P, "robot.q_start", _CONTROLLER_DEFAULTS["robot.q_start"])))
+    tool = tuple(_vec(C, "robot.tool_offset", _CONTROLLER_DEFAULTS["robot.tool_offset"]))
     q, M, R = _panda_pose(tuple(float(x) for x in wp.point), q_start, tool)
     gains = ()
     for key in ("blf.gamma", "blf.delta1", "blf.delta_p", "blf.delta_r"):
-        gains += tuple(_vec(C, key, _CDEF[key]))
-    gains += (float(_get(C, "blf.boundary_layer", _CDEF["blf.boundary_layer"])),)
-    robot = tuple(float(_get(C, k, _CDEF[k])) for k in ("robot.K_orient", "robot.D_orient", "robot.K_null", "robot.D_null"))
+        gains += tuple(_vec(C, key, _CONTROLLER_DEFAULTS[key]))
+    gains += (float(_get(C, "blf.boundary_layer", _CONTROLLER_DEFAULTS["blf.boundary_layer"])),)
+    robot = tuple(float(_get(C, k, _CONTROLLER_DEFAULTS[k])) for k in ("robot.K_orient", "robot.D_orient", "robot.K_null", "robot.D_null"))
     return (tuple(float(x) for x in wp.point), tuple(float(x) for x in wp.normal), q, q_start, M, tool, R,
-            gains, tuple(_vec(C, "adapt.mask", _CDEF["adapt.mask"])), robot)
+            gains, tuple(_vec(C, "adapt.mask", _CONTROLLER_DEFAULTS["adapt.mask"])), robot)
 
 
 @lru_cache(maxsize=32)
@@ -266,10 +281,10 @@ def _panda_tip(point: tuple, q_start: tuple, tool: tuple) -> tuple:
     """``(M, J_v)`` with the tip at ``point`` (m, W), the probe held in the start orientation
     (:func:`_panda_pose`): the joint-space mass matrix (7x7, kg m^2) and the tip's translational
     Jacobian (3x7, m/rad, W)."""
-    from robots import panda as rp
+    from robots import panda as robot_panda
 
     q, M, _ = _panda_pose(point, q_start, tool)
-    Jv = np.array(rp.jacobian(np.array(q), np.array(tool, float)), float)[0:3]
+    Jv = np.array(robot_panda.jacobian(np.array(q), np.array(tool, float)), float)[0:3]
     return np.array(M, float).reshape(7, 7), Jv
 
 
@@ -297,7 +312,7 @@ def tilt_in(plane: np.ndarray, normal: np.ndarray) -> float:
 
 def controller_default(name: str):
     """The controller block's default of parameter ``name`` (controller/parameters.py)."""
-    return _CDEF[name]
+    return _CONTROLLER_DEFAULTS[name]
 
 
 def panda_frame_2d(C: dict, P: dict, wp: WorkingPoint, plane: np.ndarray = PLANE_XZ) -> tuple:
@@ -306,8 +321,8 @@ def panda_frame_2d(C: dict, P: dict, wp: WorkingPoint, plane: np.ndarray = PLANE
     tan-BLF holds that axis with the same stiff velocity loop as the other two, so it does not move
     freely under in-plane forces), and the plane's rows of the tip's Jacobian (2x7, m/rad) followed
     by the joint-space mass matrix (7x7, kg m^2), flattened: what the torque-rate limit acts through."""
-    q0 = tuple(_vec(C, "robot.q_start", _vec(P, "robot.q_start", _CDEF["robot.q_start"])))
-    tool = tuple(_vec(C, "robot.tool_offset", _CDEF["robot.tool_offset"]))
+    q0 = tuple(_vec(C, "robot.q_start", _vec(P, "robot.q_start", _CONTROLLER_DEFAULTS["robot.q_start"])))
+    tool = tuple(_vec(C, "robot.tool_offset", _CONTROLLER_DEFAULTS["robot.tool_offset"]))
     M, Jv = _panda_tip(tuple(float(x) for x in wp.point), q0, tool)
     M2 = plane.T @ _task_inertia(M, Jv) @ plane
     frame = tuple((plane.T @ Jv).ravel().tolist()) + tuple(M.ravel().tolist())
@@ -319,6 +334,6 @@ def blf_2d(C: dict, axes: tuple = (0, 2)) -> tuple:
     it, inn = axes
     out = []
     for key in ("blf.gamma", "blf.delta1", "blf.delta_p", "blf.delta_r"):
-        g = _vec(C, key, _CDEF[key])
+        g = _vec(C, key, _CONTROLLER_DEFAULTS[key])
         out += [g[it], g[inn]]
-    return tuple(out) + (float(_get(C, "blf.boundary_layer", _CDEF["blf.boundary_layer"])),)
+    return tuple(out) + (float(_get(C, "blf.boundary_layer", _CONTROLLER_DEFAULTS["blf.boundary_layer"])),)

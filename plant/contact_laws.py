@@ -124,6 +124,10 @@ DEFAULT_LAW = HUNT_CROSSLEY.name
 LAW_PARAMETERS = tuple({p.name: p for law in LAWS.values() for p in law.parameters}.values())
 
 
+#: the plug-in laws loaded in this process, by the name a scenario gives them
+_PLUG_INS: dict[str, ContactLaw] = {}
+
+
 def _traces(law: ContactLaw) -> None:
     """Evaluate the law once on CasADi symbols: the analysis and the compiled plant step trace it."""
     import casadi as ca
@@ -141,6 +145,8 @@ def load_law(name: str) -> ContactLaw:
     CasADi symbols raises ValueError naming it."""
     if name in LAWS:
         return LAWS[name]
+    if name in _PLUG_INS:
+        return _PLUG_INS[name]
     mod, _, attr = str(name).partition(":")
     if not mod or not attr:
         raise ValueError(f"unknown contact law {name!r}; expected one of {', '.join(LAWS)} "
@@ -157,4 +163,5 @@ def load_law(name: str) -> ContactLaw:
     except Exception as exc:  # noqa: BLE001 - whatever the law's code raises on symbols
         raise ValueError(f"contact law {name!r} does not evaluate on CasADi symbols "
                          f"({type(exc).__name__}: {exc})") from None
+    _PLUG_INS[name] = law
     return law

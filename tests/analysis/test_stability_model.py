@@ -19,7 +19,7 @@ SERVO = config.BUILTIN["liver-scan"].with_(exponent=1.5, stiffness=2.0e4, dampin
 def test_equilibrium_is_the_contact_equilibrium():
     lin = model.linearise(SERVO)
     assert lin.y_eq[1] == pytest.approx(SERVO.F_d, rel=1e-10)
-    assert lin.d_eq == pytest.approx((SERVO.F_d / SERVO.stiffness) ** (1 / SERVO.exponent), rel=1e-10)
+    assert lin.d_eq == pytest.approx((SERVO.F_d / SERVO.stiffness) ** (1 / SERVO.value("exponent")), rel=1e-10)
     assert lin.k_eff == pytest.approx(1.5 * SERVO.stiffness * lin.d_eq ** 0.5)
 
 
@@ -123,11 +123,18 @@ def test_plant_probe_model_linearisation_agrees(exponent, stiffness, damping):
     np.testing.assert_allclose(r["A_exudyn"], r["A_reduced"], rtol=1e-5, atol=1e-6 * np.abs(r["A_reduced"]).max())
 
 
-def test_symbolic_contact_equals_plant_hunt_crossley():
-    from plant.contact_laws import hunt_crossley
+def test_the_analysis_contact_is_the_plants_law_on_symbols_and_floats():
+    """Hunt-Crossley is written once (plant/contact_laws.py): the analysis evaluates that function,
+    on CasADi symbols as on floats."""
+    from analysis.contact import patch_force
+    from plant.contact_laws import HUNT_CROSSLEY, hunt_crossley
+
+    assert SERVO.contact_law is HUNT_CROSSLEY
     p, v = ca.SX.sym("p", 2), ca.SX.sym("v", 2)
-    f = ca.Function("f", [p, v], [model.contact_force(p, v, 6000.0, 1.5, 5.0)])
+    f = ca.Function("f", [p, v], [patch_force(p, v, HUNT_CROSSLEY, 6000.0, (1.5, 5.0))])
     for z in (0.002, -0.001, -0.004, -0.02):
         for vz in (-0.5, 0.0, 0.05, 0.5):
             F = float(np.array(f([0, z], [0, vz]))[1, 0])
-            assert F == pytest.approx(hunt_crossley(-z, -vz, 6000.0, 1.5, 5.0), rel=1e-12, abs=1e-15)
+            assert F == pytest.approx(hunt_crossley(-z, -vz, 6000.0, 1.5, 5.0), rel=1e-15, abs=1e-300)
+            assert F == pytest.approx(patch_force([0, z], [0, vz], HUNT_CROSSLEY, 6000.0, (1.5, 5.0))[1],
+                                      rel=1e-15, abs=1e-300)
