@@ -29,6 +29,17 @@ the coefficient of ``d^n d_dot`` in the form ``k d^n + lambda d^n d_dot``. With 
 k = 6000 N/m^1.5, n = 1.5, c = 5 s/m a 5 N push gives d = 8.9 mm, a tangent stiffness of
 0.85 kN/m and an equivalent viscous damping ``k c d^n`` of 25 N s/m, in the range published
 robot-ultrasound simulations use (0.8-1.6 kN/m, 15-40 N s/m).
+
+``kelvin-voigt``::
+
+    F_n = k d + c d_dot,   clamped at F_n >= 0
+
+a linear spring (``k = tissue.stiffness`` in N/m) in parallel with a linear damper
+(``c = tissue.viscous_damping`` in N s/m). For the abdomen, k = 850 N/m and c = 25 N s/m (the
+default of ``tissue.viscous_damping``): both lie in the range above (0.8-1.6 kN/m, 15-40 N s/m),
+and they are the tangent stiffness and the equivalent viscous damping of the Hunt-Crossley
+defaults at 5 N, so the two laws agree in the small at the liver scan's setpoint and differ in how
+deep the probe sits (5.9 mm against 8.9 mm at 5 N) and in how the stiffness grows with the push.
 """
 from __future__ import annotations
 
@@ -38,8 +49,9 @@ from typing import Callable, Optional
 
 from cosim.ops import CA, PY
 
-__all__ = ["LawParameter", "ContactLaw", "HUNT_CROSSLEY", "LAWS", "DEFAULT_LAW", "LAW_PARAMETERS",
-           "load_law", "hunt_crossley", "hunt_crossley_potential"]
+__all__ = ["LawParameter", "ContactLaw", "HUNT_CROSSLEY", "KELVIN_VOIGT", "LAWS", "DEFAULT_LAW",
+           "LAW_PARAMETERS", "load_law", "hunt_crossley", "hunt_crossley_potential", "kelvin_voigt",
+           "kelvin_voigt_potential"]
 
 
 @dataclass(frozen=True)
@@ -103,6 +115,20 @@ def hunt_crossley_potential(d, k: float, n: float, o=PY):
     return o.if_else(d > 0.0, k * d ** (n + 1.0) / (n + 1.0), 0.0)
 
 
+def kelvin_voigt(d, d_dot, k: float, c: float, o=PY):
+    """Normal force magnitude (N) ``k d + c d_dot`` for penetration d (m) and rate d_dot (m/s),
+    clamped at 0 (the tissue never pulls); 0 for d <= 0."""
+    d = o.if_else(d <= 0.0, 0.0, d)
+    f = k * d + c * d_dot
+    return o.if_else(d <= 0.0, 0.0, o.if_else(f > 0.0, f, 0.0))
+
+
+def kelvin_voigt_potential(d, k: float, o=PY):
+    """Elastic energy (J) of the spring at penetration d: k d^2 / 2."""
+    d = o.if_else(d > 0.0, d, 0.0)
+    return o.if_else(d > 0.0, 0.5 * k * d * d, 0.0)
+
+
 HUNT_CROSSLEY = ContactLaw(
     name="hunt-crossley",
     parameters=(
@@ -117,8 +143,21 @@ HUNT_CROSSLEY = ContactLaw(
     formula="F = k d^n (1 + c d_dot)",
 )
 
+KELVIN_VOIGT = ContactLaw(
+    name="kelvin-voigt",
+    parameters=(
+        LawParameter("viscous_damping", 25.0, "N.s/m",
+                     "Kelvin-Voigt damping c of F = k d + c d_dot (the spring k is tissue.stiffness, N/m)"),
+    ),
+    force=lambda d, d_dot, k, p, o: kelvin_voigt(d, d_dot, k, p[0], o),
+    potential=lambda d, k, p, o: kelvin_voigt_potential(d, k, o),
+    indentation=lambda F, k, p: F / k,
+    stiffness_unit=lambda p: "N/m",
+    formula="F = k d + c d_dot",
+)
+
 #: the built-in laws by the name a scenario gives in ``tissue.law``
-LAWS = {law.name: law for law in (HUNT_CROSSLEY,)}
+LAWS = {law.name: law for law in (HUNT_CROSSLEY, KELVIN_VOIGT)}
 DEFAULT_LAW = HUNT_CROSSLEY.name
 #: every built-in law's parameters, each once, in the order the plant declares them
 LAW_PARAMETERS = tuple({p.name: p for law in LAWS.values() for p in law.parameters}.values())
