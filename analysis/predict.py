@@ -173,7 +173,7 @@ def predict_config(cfg) -> dict:
 def _predict_cached(cfg) -> dict:
     """:func:`predict_config`, remembered on disk per reduced configuration and analysis code
     (:func:`analysis.disk_cache.disk_cached`): a fresh process would compute the same answer, and the
-    torque loop's first-contact search costs about a second."""
+    torque loop's first-contact search is the dearest part of a run's start."""
     import json
 
     from analysis.disk_cache import disk_cached

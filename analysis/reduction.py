@@ -91,7 +91,7 @@ def _cache_text(data: dict) -> str | None:
 
 def from_scenario(data: dict, file: str) -> StabilityConfig:
     """:func:`reduce_scenario`, remembered on disk (:func:`disk_cached`): the torque plant's search
-    for its working point costs a second and a run asks for it before every start."""
+    for its working point linearises many configurations, and a run asks for it before every start."""
     return disk_cached("reduction", _cache_text(data), lambda: reduce_scenario(data, file),
                        dump=StabilityConfig.to_dict, load=StabilityConfig.from_dict)
 

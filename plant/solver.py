@@ -14,14 +14,14 @@ the held input over the whole step instead of averaging it with the previous one
 earlier step influences the iterates either (see the Newton iteration matrix below).
 
 The restart is not a mere predictor: the trapezoidal rule uses the start-of-step acceleration in
-its update, so without it a step integrates the mean of the previous and the new held input. Checked
-on ``cosim run liver-scan --stop-time 2`` (torques change every step): skipping the restart moves
-positions by 0.5 % and contact forces by 36 % of their range; so the restart stays on every step
-(restarting only after a save/restore would help held-input runs only). It costs one
-``SetSystemState`` into the initial configuration plus ``InitializeSolverInitialConditions``; note
-that that call recomputes the step size from the *settings'* start/end time, so those stay fixed
-and the iteration's own time fields are set after it (a step size off by one ulp already moves the
-closed-loop liver-scan results by 2e-8).
+its update, so without it a step integrates the mean of the previous and the new held input. A
+controller that changes its torques every step (the Panda's) would feel that half-step lag in the
+positions and, through the stiff contact, far more in the contact forces; so the restart runs at
+every step, not only after a restore. It costs one ``SetSystemState`` into the initial
+configuration plus ``InitializeSolverInitialConditions``. That call recomputes the step size from
+the *settings'* start/end time, so those stay fixed and the iteration's own time fields are set
+after it: the internal step must be the communication step over ``substeps`` to the last bit, as
+a closed loop carries any difference into its results.
 
 Newton iteration matrix (``newton="mass"``, the Panda): the restart factorises the mass matrix
 M(q_n) (for the start acceleration) in the solver's Jacobian storage, and Newton then iterates with
@@ -32,9 +32,9 @@ terms of the Panda (gravity; no stiff element, the contact enters as an explicit
 ~1e-3 of M, so Newton contracts by ~1e-3 per iteration. Should contraction fall short
 (> ``modifiedNewtonContractivity``), Exudyn computes the full Jacobian itself within the same step.
 The iteration matrix is thus a function of the step's start state only, so rollback stays bitwise,
-and results agree with per-step Jacobians to Newton tolerance (tests/plant/test_plant_kinematics.py). On
-liver-scan: 2.4 Newton iterations and no Jacobian per step, against 1.2 iterations and a numerical
-Jacobian (7 right-hand sides) per step; the mass-matrix iteration is the cheaper step.
+and results agree with per-step Jacobians to Newton tolerance (tests/plant/test_plant_kinematics.py).
+A step then takes a Newton iteration or so more than with a fresh Jacobian and no Jacobian at all
+(a numerical one costs a right-hand side per joint): the cheaper step.
 ``newton="jacobian"`` (the probe plant, whose 10 kN/m servo makes K matter) keeps Exudyn's Jacobian
 at every internal step.
 
@@ -65,11 +65,9 @@ def simulation_settings(substeps: int, h: float, jacobian_per_step: bool = False
     ti.generalizedAlpha.computeInitialAccelerations = True
     ti.newton.useModifiedNewton = True
     ti.newton.modifiedNewtonJacUpdatePerStep = bool(jacobian_per_step)  # see the module docstring
-    # relative to the step's initial residual (~ M times the acceleration change over one step).
-    # 1e-5 saves 1.4 of 3.9 Newton iterations per step against 1e-8 (mass-matrix iterations); on 0.6 s of liver-scan it moves
-    # contact forces by 1.4e-4 N and tip positions by 0.14 um from per-step-Jacobian iterates, where
-    # halving the internal step moves them by 0.12 N and 47 um (the discretisation error dominates
-    # by ~800x); the liver-scan metrics change in the 8th digit
+    # relative to the step's initial residual (~ M times the acceleration change over one step):
+    # loose enough to spare Newton iterations against a tight tolerance, tight enough that the
+    # iterates' error stays orders of magnitude below the internal step's discretisation error
     ti.newton.relativeTolerance = 1e-5
     ti.newton.absoluteTolerance = 1e-10
     ti.adaptiveStep = False
@@ -100,8 +98,8 @@ class IncrementalSolver:
     pre_step : the model's own ``PreStepUserFunction`` ``(mbs, t) -> bool``, if any: the solver owns
         the hook (it withdraws the Jacobian request of each call's first internal step) and calls it.
     newton : ``"mass"`` - iterate with the restart's mass matrix (module docstring); ``"jacobian"``
-        - Exudyn's Jacobian at every internal step (for stiff models: the probe's 10 kN/m servo
-        needs 7 mass-matrix iterations per step against 1 with its Jacobian).
+        - Exudyn's Jacobian at every internal step (for stiff models: against the probe's 10 kN/m
+        servo the mass matrix is a poor iteration matrix, and the Jacobian converges in far fewer).
     """
 
     def __init__(self, mbs, substeps: int, h: float = 1e-3, pre_step=None, newton: str = "mass"):

@@ -3,7 +3,7 @@ torque limits of its inputs into another, :func:`torque_law`).
 
 After every communication step the plant needs, from the joint state ``q`` (rad), ``qd`` (rad/s):
 the tip and flange kinematics (:mod:`plant.kinematics`), the tissue contact at the tip
-(:func:`plant.tissue.contact`), the F/T sensor's step on the true wrench at the flange
+(:func:`plant.tissue.contact` with the tissue's contact law), the F/T sensor's step on the true wrench at the flange
 (:func:`plant.sensor.update`), the port and stored energies, the joint-velocity utilisations,
 whether a joint or Cartesian limit is breached and, at the coming step's mid-step prediction
 ``q + hh qd``, the contact load ``J_tip^T F`` (N m) on the joints. :class:`PandaStepKernel` traces
@@ -48,14 +48,14 @@ LAYOUT = {"values": slice(0, 37), "tip_contact": slice(0, 14), "velocity": slice
 _INPUT = (("q", 7), ("qd", 7), ("hh", 1), ("h", 1), ("w", 12), ("dr", 1), ("ns", 1), ("alpha", 1),
           ("first", 1), ("previous", 7), ("offset", 6), ("out", 6))
 #: name -> where it starts in the kernel's input
-_X = dict(zip((k for k, _ in _INPUT), accumulate((n for _, n in _INPUT), initial=0)))
+_INPUT_START = dict(zip((k for k, _ in _INPUT), accumulate((n for _, n in _INPUT), initial=0)))
 #: (y from, y to, x at): the carry of :meth:`PandaStepKernel.writers`, from the outputs of LAYOUT
-_CARRY = ((LAYOUT["velocity"].start, LAYOUT["velocity"].stop, _X["previous"]),
-          (LAYOUT["velocity"].stop, LAYOUT["velocity"].stop + 3, _X["previous"] + 3),
+_CARRY = ((LAYOUT["velocity"].start, LAYOUT["velocity"].stop, _INPUT_START["previous"]),
+          (LAYOUT["velocity"].stop, LAYOUT["velocity"].stop + 3, _INPUT_START["previous"] + 3),
           (LAYOUT["stiffness_energy"].start + 1, LAYOUT["stiffness_energy"].start + 2,
-           _X["previous"] + 6),
-          (LAYOUT["sensor_offset"].start, LAYOUT["sensor_offset"].stop, _X["offset"]),
-          (LAYOUT["sensor"].start, LAYOUT["sensor"].stop, _X["out"]))
+           _INPUT_START["previous"] + 6),
+          (LAYOUT["sensor_offset"].start, LAYOUT["sensor_offset"].stop, _INPUT_START["offset"]),
+          (LAYOUT["sensor"].start, LAYOUT["sensor"].stop, _INPUT_START["out"]))
 
 _HERE = Path(__file__).resolve().parent
 #: what the kernel is written in (its on-disk cache is keyed by these sources)
