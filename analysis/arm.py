@@ -7,8 +7,9 @@ load ``J^T F_e``. This model keeps them: state ``(q, q_dot)`` (rad, rad/s), the 
 (N, W), the planner's ``xi_a`` (m, W) and its previous rate; the mass matrix M(q*) of the plant's
 own Exudyn tree at the working pose (Coriolis terms vanish at rest, the model gravity of the
 controller cancels the plant's). The contact is the scenario's contact law (:mod:`analysis.contact`)
-on the tangent plane at the working point, the nominal DS the straight line through it (:mod:`analysis.workpoint`), the
-planner :func:`controller.laws` in W with the scenario's mask and F_d along the measured force.
+on the tangent plane at the working point, the nominal DS the straight line through it
+(:mod:`analysis.workpoint`), the planner :func:`controller.laws` in W with the scenario's mask and
+F_d along the measured force.
 
 The period map is composed as in :mod:`analysis.schedule`: the planner sample, N equal base steps
 (inner BLF sample, the arm over h by RK4 with the torque held, the filter), the end; its Jacobian at

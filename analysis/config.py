@@ -135,12 +135,12 @@ _FIELDS = frozenset(f.name for f in fields(StabilityConfig))
 BUILTIN = {
     # Fig. 4: ideal tracking, radial field F = K_e (R_0 - r)^2 -> Hunt-Crossley k = K_e, n = 2, c = 0;
     # DS1 f = -xi (Q = 1) with the attractor R_0 = 2 below the field boundary; F_d = 8 N.
-    "case1": StabilityConfig(name="case1", plant="kinematic", stiffness=8.0,
-                             law_parameters=HUNT_CROSSLEY.values(exponent=2.0, damping=0.0), F_d=8.0, K_r=0.5, K_u=0.5, Q=1.0, target_depth=2.0, step_size=0.01),
+    "case1": StabilityConfig(name="case1", plant="kinematic", stiffness=8.0, F_d=8.0,
+                             law_parameters=HUNT_CROSSLEY.values(exponent=2.0, damping=0.0), K_r=0.5, K_u=0.5, Q=1.0, target_depth=2.0, step_size=0.01),
     # Fig. 5: linear contact (850 N/m), K_a = 4, r_0 = 0.25, K_r = 0.2, K_u = 0.02,
     # worst setpoint 17 N, ideal tracking at 1 kHz.
-    "case2": StabilityConfig(name="case2", plant="kinematic", stiffness=850.0,
-                             law_parameters=HUNT_CROSSLEY.values(exponent=1.0, damping=0.0), F_d=17.0, K_r=0.2, K_u=0.02, Q=4.0, target_depth=0.25, step_size=0.001),
+    "case2": StabilityConfig(name="case2", plant="kinematic", stiffness=850.0, F_d=17.0,
+                             law_parameters=HUNT_CROSSLEY.values(exponent=1.0, damping=0.0), K_r=0.2, K_u=0.02, Q=4.0, target_depth=0.25, step_size=0.001),
     # Sec. V: Table I K_f = 0.1, K_u = 0.5, Q = 3, F_d = 5 N, 100 Hz; the plant's default tissue
     # (6000 N/m^1.5, n = 1.5, c = 5 s/m: 0.85 kN/m and 25 N s/m at 5 N) and probe servo.
     "liver-scan": StabilityConfig(name="liver-scan", plant="servo", F_d=5.0, K_r=0.1, K_u=0.5, Q=3.0,

@@ -230,8 +230,8 @@ def _figure(mp: dict, gains: list[dict], cfg: dict, show_gains: bool = True):
             name="paper case-1 gain sets"))
     else:
         xv = {"H": cfg["step_size"], "K_r": cfg["K_r"]}.get(xn)
-        yv = {"stiffness": cfg["stiffness"], "F_d": cfg["F_d"], "K_u": cfg["K_u"], "cutoff": cfg.get("cutoff"),
-              **_law_values(cfg)}.get(yn)
+        yv = {"stiffness": cfg["stiffness"], "F_d": cfg["F_d"], "K_u": cfg["K_u"],
+              "cutoff": cfg.get("cutoff"), **_law_values(cfg)}.get(yn)
         if xv is not None and yv is not None:
             fig.add_trace(go.Scatter(x=[xv], y=[yv], mode="markers", marker={"size": 12, "symbol": "x"},
                                      name="scenario"))

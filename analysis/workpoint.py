@@ -140,7 +140,8 @@ def _candidates(P: dict, C: dict, F_d: float, file: str):
         e = e / np.linalg.norm(e) if np.linalg.norm(e) > 0 else np.array([1.0, 0.0, 0.0])
         d = static_indentation(contact_law(_FIELD_LAW[0]), K_e, _FIELD_LAW[1], F_d)
         p = np.array([cx, cy, 0.0]) + (R0 - d) * e
-        yield p + d * e, e, K_e, _FIELD_LAW, f"force field, entered from the start position at r = {R0 - d:.4g} m"
+        yield (p + d * e, e, K_e, _FIELD_LAW,
+               f"force field, entered from the start position at r = {R0 - d:.4g} m")
     elif env == "irregular":
         a, b = _vec(P, "tissue.object_axes", _TISSUE_DEFAULTS.object_axes)
         m = float(_get(P, "tissue.object_exponent", _TISSUE_DEFAULTS.object_exponent))

@@ -66,9 +66,10 @@ def _tissue_parameters(env: str, surface_height: float, substeps: int) -> list[V
            "irregular | abdomen | module:function (a user geometry, see plant.tissue.load_geometry; "
            "unknown to the controller)", "String"),
         _parameter("tissue.law", DEFAULT_LAW, "", f"contact law of the tissue: {' | '.join(LAWS)} | "
-           "module:name (a plant.contact_laws.ContactLaw of one's own); force_field has its own law", "String"),
-        _parameter("tissue.stiffness", d.stiffness, "N/m^n", "stiffness k of the contact law (k0 of the abdomen), "
-           "in the law's unit at its default parameters: " + "; ".join(
+           "module:name (a plant.contact_laws.ContactLaw of one's own); force_field has its own law",
+           "String"),
+        _parameter("tissue.stiffness", d.stiffness, "N/m^n", "stiffness k of the contact law (k0 of the "
+           "abdomen), in the law's unit at its default parameters: " + "; ".join(
                f"{law.name} {law.formula}: {law.stiffness_unit(law.values())}" for law in LAWS.values())),
         *[_parameter(f"tissue.{q.name}", q.default, q.unit, q.description) for q in LAW_PARAMETERS],
         _parameter("tissue.friction", d.friction, "1", "Coulomb friction coefficient (regularised), 0 = off"),
@@ -274,7 +275,8 @@ class ProbePlant(_PlantBlock):
 
     model_name = "PlantProbe"
     description = ("Robot-tissue plant, probe variant: a 3-DOF rigid probe body (Exudyn mass point) "
-                   "servoed to the commanded pose, tissue with its contact law (tissue.law), 6-axis F/T sensor model")
+                   "servoed to the commanded pose, tissue with its contact law (tissue.law), 6-axis F/T "
+                   "sensor model")
 
     def __init__(self):
         super().__init__([

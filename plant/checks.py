@@ -15,8 +15,8 @@ import sys
 import numpy as np
 
 from plant.block import PandaPlant, ProbePlant
-from plant.robot import DEFAULT_Q_START, gravity_torques, make_robot
 from plant.contact_laws import hunt_crossley_potential
+from plant.robot import DEFAULT_Q_START, gravity_torques, make_robot
 
 __all__ = ["make", "static_contact_error", "drop_energy_error", "panda_hold_drift"]
 

@@ -11,8 +11,8 @@ the same code evaluates
 * on floats in the plant: the Exudyn connector user function of the probe and the Panda plant's
   float path (:func:`plant.tissue.contact`);
 * on CasADi symbols in the Panda plant's compiled step (:mod:`plant.step_kernel`);
-* on CasADi symbols in the stability analysis and the prediction before a run (:mod:`analysis.contact`),
-  which linearises the law that runs.
+* on CasADi symbols in the stability analysis and the prediction before a run, which linearise
+  the law that runs.
 
 A scenario selects a law per tissue with ``tissue.law``: a name of :data:`LAWS` or
 ``"module:name"`` naming a :class:`ContactLaw` of one's own (:func:`load_law`). The law's

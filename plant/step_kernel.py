@@ -3,10 +3,10 @@ torque limits of its inputs into another, :func:`torque_law`).
 
 After every communication step the plant needs, from the joint state ``q`` (rad), ``qd`` (rad/s):
 the tip and flange kinematics (:mod:`plant.kinematics`), the tissue contact at the tip
-(:func:`plant.tissue.contact` with the tissue's contact law), the F/T sensor's step on the true wrench at the flange
-(:func:`plant.sensor.update`), the port and stored energies, the joint-velocity utilisations,
-whether a joint or Cartesian limit is breached and, at the coming step's mid-step prediction
-``q + hh qd``, the contact load ``J_tip^T F`` (N m) on the joints. :class:`PandaStepKernel` traces
+(:func:`plant.tissue.contact`, with the tissue's contact law), the F/T sensor's step on the true
+wrench at the flange (:func:`plant.sensor.update`), the port and stored energies, the
+joint-velocity utilisations, whether a joint or Cartesian limit is breached and, at the coming
+step's mid-step prediction ``q + hh qd``, the contact load ``J_tip^T F`` (N m) on the joints. :class:`PandaStepKernel` traces
 those laws (written once, on floats or CasADi symbols) into one CasADi function and compiles it as
 the controller's laws are compiled (:func:`cosim.codegen.fast_function`), so a step costs one C
 call instead of a few hundred Python operations. A user tissue geometry (plain Python) cannot be

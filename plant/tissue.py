@@ -114,10 +114,10 @@ def stored_energy(d, k, tp: TissueParams, o=PY):
 
     ``force_field``: ``K_e d^3 / 3``, the exact potential of ``K_e (R_0 - r)^2 e_r``. The other
     environments: the contact law's potential (for Hunt–Crossley ``k d^(n+1) / (n+1)``, the work
-    of the elastic part along the normal). It is the exact potential of the contact force on a flat surface; on the
-    irregular object (radial force, not normal to the boundary) and on the abdomen (k varying
-    along x) the elastic field is not conservative, so port energy minus stored energy there is
-    the dissipation plus the field's own work.
+    of the elastic part along the normal). It is the exact potential of the contact force on a
+    flat surface; on the irregular object (radial force, not normal to the boundary) and on the
+    abdomen (k varying along x) the elastic field is not conservative, so port energy minus stored
+    energy there is the dissipation plus the field's own work.
     """
     d = o.if_else(d <= 0.0, 0.0, d)
     if tp.environment == "force_field":
