@@ -16,7 +16,7 @@ plant steps and filter, :func:`analysis.schedule._pieces`) with the clip in it, 
 The loop *rings* when the force error's RMS over the last ``WINDOW`` seconds exceeds
 ``RING_FRACTION F_d`` and is more than ``DECAY`` times its RMS over the window before: the
 simulation has no noise, so a damped loop has decayed by orders of magnitude, while a limit cycle
-(however small: the clip can cap a growing mode at a few hundredths of a newton) or a growing
+(however small: the clip can cap a growing mode at a small amplitude) or a growing
 oscillation has not. :func:`critical_K_r` is the smallest K_r at which it rings (docs/design.md,
 Stability analysis of a scenario).
 """

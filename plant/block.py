@@ -69,8 +69,7 @@ def _tissue_parameters(env: str, surface_height: float, substeps: int) -> list[V
            "module:name (a plant.contact_laws.ContactLaw of one's own); force_field has its own law",
            "String"),
         _parameter("tissue.stiffness", d.stiffness, "N/m^n", "stiffness k of the contact law (k0 of the "
-           "abdomen), in the law's unit at its default parameters: " + "; ".join(
-               f"{law.name} {law.formula}: {law.stiffness_unit(law.values())}" for law in LAWS.values())),
+           "abdomen): " + "; ".join(f"{law.name} {law.formula}" for law in LAWS.values())),
         *[_parameter(f"tissue.{q.name}", q.default, q.unit, q.description) for q in LAW_PARAMETERS],
         _parameter("tissue.friction", d.friction, "1", "Coulomb friction coefficient (regularised), 0 = off"),
         _parameter("tissue.surface_height", surface_height, "m", "flat: height z of the tissue plane (W)"),

@@ -81,7 +81,7 @@ class ContactLaw:
     ``stiffness_unit(p)``
         the unit of ``k`` at the parameter values ``p`` (text, for reports);
     ``formula``
-        the law in one line (text, for the parameter reference).
+        the law and the unit of its ``k`` in one line (text, for the parameter reference).
     """
 
     name: str
@@ -140,7 +140,7 @@ HUNT_CROSSLEY = ContactLaw(
     potential=lambda d, k, p, o: hunt_crossley_potential(d, k, p[0], o),
     indentation=lambda F, k, p: (F / k) ** (1.0 / p[0]),
     stiffness_unit=lambda p: "N/m" if p[0] == 1.0 else f"N/m^{p[0]:g}",
-    formula="F = k d^n (1 + c d_dot)",
+    formula="F = k d^n (1 + c d_dot), k in N/m^n (N/m^1.5 at the default n = 1.5)",
 )
 
 KELVIN_VOIGT = ContactLaw(
@@ -153,7 +153,7 @@ KELVIN_VOIGT = ContactLaw(
     potential=lambda d, k, p, o: kelvin_voigt_potential(d, k, o),
     indentation=lambda F, k, p: F / k,
     stiffness_unit=lambda p: "N/m",
-    formula="F = k d + c d_dot",
+    formula="F = k d + c d_dot, k in N/m",
 )
 
 #: the built-in laws by the name a scenario gives in ``tissue.law``

@@ -53,5 +53,5 @@ stiffening_skin = ContactLaw(
     parameters=KELVIN_VOIGT.parameters,          # c is the plant's tissue.viscous_damping (N s/m)
     force=stiffening_force,
     potential=lambda d, k, p, o: o.if_else(d > 0.0, k * (0.5 * d * d + d ** 3 / 0.015), 0.0),
-    formula="F = k d (1 + d / 5 mm) + c d_dot",
+    formula="F = k d (1 + d / 5 mm) + c d_dot, k in N/m",
 )

@@ -1,7 +1,7 @@
 """The working point a scenario is analysed at lies on the path its run takes."""
 import re
 
-from analysis import config, maps, reduction, workpoint
+from analysis import maps, reduction, workpoint
 
 
 def _x(cfg):

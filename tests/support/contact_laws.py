@@ -14,7 +14,7 @@ SQUARE_LAW = ContactLaw(
         k * o.if_else(d <= 0.0, 0.0, d) ** 2 * (1.0 + p[0] * d_dot), 0.0)),
     potential=lambda d, k, p, o: o.if_else(d <= 0.0, 0.0, k * o.if_else(d <= 0.0, 0.0, d) ** 3 / 3.0),
     indentation=lambda F, k, p: math.sqrt(F / k),
-    formula="F = k d^2 (1 + c d_dot)",
+    formula="F = k d^2 (1 + c d_dot), k in N/m^2",
 )
 
 #: the same law without a static indentation: the analysis solves for it
