@@ -5,6 +5,7 @@ from pathlib import Path
 from typing import Sequence
 
 from cosim.errors import InputError
+from cosim.master.schemes import check_scheme
 
 
 def study(scenario: str | Path, *, step_size: float | None = None, master: str | None = None,
@@ -17,10 +18,11 @@ def study(scenario: str | Path, *, step_size: float | None = None, master: str |
     map axes. Returns the dictionary ``stability.json`` holds (spectral radius and stability per
     scheme, critical gain and step, port passivity, maps with their axes).
     """
-    from analysis import config, report
+    from analysis import reduction, report
+    from analysis.maps import grid_names
 
-    grids = [report.parse_grid(g) for g in grid]
-    cfg = config.load(scenario)
+    cfg = reduction.load(scenario)
+    grids = [report.parse_grid(g, grid_names(cfg)) for g in grid]
     if step_size is not None:
         if not step_size > 0:
             raise InputError(f"--step-size {step_size}: must be positive")
@@ -29,6 +31,6 @@ def study(scenario: str | Path, *, step_size: float | None = None, master: str |
         if plant not in ("servo", "kinematic", "torque"):
             raise InputError(f"--plant {plant!r}: expected servo, kinematic or torque")
         cfg = cfg.with_(plant=plant)
-    if master is not None and master not in ("jacobi", "gauss-seidel"):
-        raise InputError(f"--master {master!r}: expected jacobi or gauss-seidel")
+    if master is not None:
+        check_scheme(master, "--master")
     return report.run_study(cfg, grids, master)

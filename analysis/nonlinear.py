@@ -1,8 +1,8 @@
 """Nonlinear simulation of the same sampled-data closed loop (plain NumPy time stepping).
 
 Uses the very functions the linearisation differentiates (:func:`.model.controller_rate`,
-:func:`.model.servo_rhs`, :func:`.model.plant_output`, hence :mod:`.laws` and the Hunt-Crossley
-contact), with the same zero-order hold and master schemes as :func:`.model.discrete_loop`:
+:func:`.model.servo_rhs`, :func:`.model.plant_output`, hence :mod:`.planner` and the scenario's
+contact law), with the same zero-order hold and master schemes as :func:`.discretisation.discrete_loop`:
 
 * Gauss-Seidel (controller first): at t_k the controller reads y(t_k), computes u_k, and the plant
   integrates [t_k, t_k + H] with u_k held.
@@ -13,7 +13,7 @@ The servo and torque (force-driven probe) plants are integrated with classical R
 (``substeps`` per communication step); the kinematic plant uses its exact map. The controller
 sample is :func:`.model.controller_step` (ideal: the planner; torque: planner + tan-BLF, BFNN off).
 
-F/T low-pass (``cfg.cutoff`` > 0), as in :func:`.model.plant_map`:
+F/T low-pass (``cfg.cutoff`` > 0), as in :func:`.discretisation.plant_map`:
 
 * ``cfg.sensor_step = h_s > 0`` (scenario files: the plant's communication step) -- the plant's own
   :class:`plant.sensor.FTSensor` (noise and drift off) filters the contact force exactly as in the
@@ -28,12 +28,15 @@ The filter starts at the first sample (the initial, perturbed force); the contro
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
 from analysis.config import StabilityConfig
-from analysis.model import (contact_force, controller_step, linearise, param_vector, plant_output, servo_rhs,
-                    torque_rhs)
+from analysis.contact import patch_force
+from analysis.model import controller_step, linearise, param_vector, plant_output, servo_rhs, torque_rhs
+from analysis.schedule import rk4
+from cosim.master.schemes import GAUSS_SEIDEL
 
 
 @dataclass
@@ -53,14 +56,6 @@ def _u_eq(lin, H, P):
     return u
 
 
-def _rk4(f, x, h):
-    k1 = f(x)
-    k2 = f(x + 0.5 * h * k1)
-    k3 = f(x + 0.5 * h * k2)
-    k4 = f(x + h * k3)
-    return x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-
-
 def simulate(cfg: StabilityConfig, steps: int = 600, master: str | None = None,
              perturbation: float = 1e-3, substeps: int = 10) -> SimResult:
     """Start at the contact equilibrium with the probe pushed ``perturbation * d*`` deeper and
@@ -70,7 +65,7 @@ def simulate(cfg: StabilityConfig, steps: int = 600, master: str | None = None,
     ``max(|p - p*|, H |p_dot|) / d*``: ``stable`` if it is below half its initial value over the
     last quarter of the run, else ``unstable`` (diverging or sustained oscillation).
     """
-    master = cfg.master if master is None else master
+    master = cfg.scheme(master)
     lin = linearise(cfg)
     P = param_vector(cfg)
     H = cfg.step_size
@@ -84,7 +79,8 @@ def simulate(cfg: StabilityConfig, steps: int = 600, master: str | None = None,
         c[1] -= perturbation * lin.d_eq
     mode = lin.mode
     u_hold = _u_eq(lin, H, P)
-    rhs = servo_rhs if cfg.plant == "servo" else torque_rhs
+    law = cfg.contact_law
+    rhs = partial(servo_rhs if cfg.plant == "servo" else torque_rhs, law=law)
     err = np.empty(steps + 1)
     dev = np.empty(steps + 1)
     h = H / substeps
@@ -97,7 +93,7 @@ def simulate(cfg: StabilityConfig, steps: int = 600, master: str | None = None,
     h = h_p / n_rk
 
     def force(xs):
-        return contact_force(xs[0:2], xs[2:4], cfg.stiffness, cfg.exponent, cfg.damping)
+        return patch_force(xs[0:2], xs[2:4], law, cfg.stiffness, cfg.law_parameters)
     if discrete:
         from plant.sensor import FTSensor
         sensor = FTSensor(cutoff=cfg.cutoff)
@@ -110,7 +106,7 @@ def simulate(cfg: StabilityConfig, steps: int = 600, master: str | None = None,
     if discrete:
         Ff = measure(x)
     for k in range(steps + 1):
-        y = plant_output(x, P)
+        y = plant_output(x, P, law)
         err[k] = y[1] - cfg.F_d
         if a_f:
             y = np.concatenate([Ff, y[2:]])
@@ -123,7 +119,7 @@ def simulate(cfg: StabilityConfig, steps: int = 600, master: str | None = None,
             diverged = True
             break
         c, u_new = controller_step(c, y, P, H, mode, cfg.ds_input)
-        u = u_new if master in ("gauss-seidel", "gs") else u_hold
+        u = u_new if master == GAUSS_SEIDEL else u_hold
         u_hold = u_new
         if cfg.plant in ("servo", "torque"):
             if a_f and not discrete:        # continuous filter integrated with the plant
@@ -131,12 +127,12 @@ def simulate(cfg: StabilityConfig, steps: int = 600, master: str | None = None,
                     return np.concatenate([rhs(s[:4], u, P), a_f * (force(s[:4]) - s[4:])])
                 z = np.concatenate([x, Ff])
                 for _ in range(substeps):
-                    z = _rk4(f_aug, z, H / substeps)
+                    z = rk4(f_aug, z, H / substeps, 1)
                 x, Ff = z[:4], z[4:]
             else:
                 for _ in range(n_plant):
                     for _ in range(n_rk):
-                        x = _rk4(lambda s: rhs(s, u, P), x, h)
+                        x = rk4(lambda s: rhs(s, u, P), x, h, 1)
                     if discrete:
                         Ff = measure(x)
         else:
@@ -148,7 +144,7 @@ def simulate(cfg: StabilityConfig, steps: int = 600, master: str | None = None,
                     return np.concatenate([u[2:4], np.zeros(2), a_f * (force(s[:4]) - s[4:])])
                 z = np.concatenate([u[0:2], u[2:4], Ff])
                 for _ in range(substeps):
-                    z = _rk4(f_aug, z, H / substeps)
+                    z = rk4(f_aug, z, H / substeps, 1)
                 Ff = z[4:]
             x = np.concatenate([u[0:2] + H * u[2:4], u[2:4]])
     a0 = dev[0]

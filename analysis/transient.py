@@ -1,12 +1,12 @@
 """First contact through the torque-rate limit: the reduced torque loop simulated, not linearised.
 
 The Panda's controller clips the change of each joint torque to ``limits.rate_scale tau_rate_max``
-per inner sample (:func:`controller.torque_loop.actuator_limits`). At the working point nothing clips,
-so the linearisation (:mod:`analysis.sampled`) does not see the limit. At first contact the force
+per inner sample (controller/block.py :func:`actuator_limits`). At the working point nothing clips,
+so the linearisation (:mod:`analysis.schedule`) does not see the limit. At first contact the force
 error is the whole F_d: the planner's rate and with it the tan-BLF's task force step each planner
 sample, the clip turns the steps into ramps, and a loop that is damped in the small can settle on a
 limit cycle. This module runs the same sampled loop (the same planner sample, inner BLF samples,
-plant steps and filter, :func:`analysis.sampled._pieces`) with the clip in it, from first contact:
+plant steps and filter, :func:`analysis.schedule._pieces`) with the clip in it, from first contact:
 
 * the probe on the surface (the working point moved out by the penetration d*), moving with the
   planner's rate at no force (bounded to ``ds.speed_max`` as the block bounds it throughout), the planner's reference on it, nothing measured yet, no task force;
@@ -16,7 +16,7 @@ plant steps and filter, :func:`analysis.sampled._pieces`) with the clip in it, f
 The loop *rings* when the force error's RMS over the last ``WINDOW`` seconds exceeds
 ``RING_FRACTION F_d`` and is more than ``DECAY`` times its RMS over the window before: the
 simulation has no noise, so a damped loop has decayed by orders of magnitude, while a limit cycle
-(however small: the clip can cap a growing mode at a few hundredths of a newton) or a growing
+(however small: the clip can cap a growing mode at a small amplitude) or a growing
 oscillation has not. :func:`critical_K_r` is the smallest K_r at which it rings (docs/design.md,
 Stability analysis of a scenario).
 """
@@ -27,8 +27,9 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from analysis import laws, sampled
-from analysis.model import contact_force, controller_rate, linearise, normal_of, param_vector
+from analysis import planner, schedule
+from analysis.contact import contact_law, normal_of
+from analysis.model import PARAM_NAMES, contact_force, controller_rate, linearise, param_vector
 from controller.laws import speed_limit
 
 __all__ = ["SECONDS", "WINDOW", "RING_FRACTION", "DECAY", "applies", "force_trace", "rings", "critical_K_r"]
@@ -47,12 +48,12 @@ def applies(cfg) -> bool:
 
 
 @lru_cache(maxsize=16)
-def _simulator(pc, plant: str, filt: bool, master: str, N: int, n_periods: int) -> ca.Function:
+def _simulator(pc, plant: str, filt: bool, master: str, N: int, n_periods: int, law: str) -> ca.Function:
     """``(z0, P, kf, tp) -> (z, F_n)`` over ``n_periods`` planner periods of ``N`` base steps
-    (columns: each period's end) from the pieces ``pc`` of :func:`analysis.sampled._pieces` with
-    the rate clip."""
-    L = sampled.layout(plant, filt, master, True)
-    a = sampled.arrival(master, N)
+    (columns: each period's end) from the pieces ``pc`` of :func:`analysis.schedule._pieces` with
+    the rate clip, on the contact law ``law``."""
+    L = schedule.layout(plant, filt, master, True)
+    a = schedule.arrival(master, N)
     z = ca.SX.sym("z", L["n"])
     P = ca.SX.sym("P", pc.sample.size1_in(1))
     kf = ca.SX.sym("kf", 3)
@@ -61,7 +62,8 @@ def _simulator(pc, plant: str, filt: bool, master: str, N: int, n_periods: int) 
     for j in range(N):
         w = (pc.arrive if j == a else pc.hold)(w, P, kf, tp)[0]
     zn = pc.end(w, z)[0]
-    Fn = ca.dot(contact_force(zn[L["p"]], zn[L["v"]], P[2], P[3], P[4], P[11]), normal_of(P[11]))
+    Fn = ca.dot(contact_force(zn[L["p"]], zn[L["v"]], P, contact_law(law)),
+                normal_of(P[PARAM_NAMES.index("tilt")]))
     period = ca.Function("period", [z, P, kf, tp], [zn, Fn])
     return period.mapaccum("first_contact", n_periods)
 
@@ -69,9 +71,9 @@ def _simulator(pc, plant: str, filt: bool, master: str, N: int, n_periods: int) 
 def _start(cfg, master: str) -> np.ndarray:
     """The map's state at first contact (see the module docstring)."""
     lin = linearise(cfg)
-    z_eq = sampled.equilibrium_state(lin, master)
-    L = sampled.layout(cfg.plant, cfg.cutoff > 0, master, True)
-    base = sampled.layout(cfg.plant, cfg.cutoff > 0, master)
+    z_eq = schedule.equilibrium_state(lin, master)
+    L = schedule.layout(cfg.plant, cfg.cutoff > 0, master, True)
+    base = schedule.layout(cfg.plant, cfg.cutoff > 0, master)
     z = np.zeros(L["n"])
     out = lin.d_eq * np.asarray(normal_of(cfg.tilt), float)
     z[L["p"]] = z_eq[base["p"]] + out
@@ -83,7 +85,7 @@ def _start(cfg, master: str) -> np.ndarray:
         phi = np.array(controller_rate(ca.DM(z[L["xi"]]), ca.DM(y), ca.DM(P0), cfg.ds_input, "composed"),
                        float).ravel()
         if cfg.speed_max > 0:
-            phi = laws.to2(speed_limit(laws.to3(phi), cfg.speed_max))
+            phi = planner.to2(speed_limit(planner.to3(phi), cfg.speed_max))
     z[L["v"]] = phi
     z[L["phi_prev"]] = phi
     return z
@@ -92,17 +94,17 @@ def _start(cfg, master: str) -> np.ndarray:
 def force_trace(cfg, master: str | None = None, seconds: float = SECONDS) -> np.ndarray:
     """The contact's normal force (N) at the end of each planner period after first contact, F_d
     ramped in over ``cfg.force_ramp`` (s)."""
-    master = master or cfg.master
+    master = cfg.scheme(master)
     H = float(cfg.step_size)
     clip = tuple(cfg.joint_frame) + tuple(cfg.torque_rate)
-    pc, N, tp = sampled._structure(cfg, master, H, clip, float(cfg.speed_max))
+    pc, N, tp = schedule._structure(cfg, master, H, clip, float(cfg.speed_max))
     n_periods = int(round(seconds / H))
-    sim = _simulator(pc, cfg.plant, cfg.cutoff > 0, master, N, n_periods)
+    sim = _simulator(pc, cfg.plant, cfg.cutoff > 0, master, N, n_periods, cfg.law)
     F_star = cfg.F_d * np.asarray(normal_of(cfg.tilt), float)
     t = H * np.arange(n_periods)
     P = np.tile(param_vector(cfg)[:, None], (1, n_periods))
     ramp = float(cfg.force_ramp)
-    P[5] = cfg.F_d * (np.minimum(1.0, t / ramp) if ramp > 0 else 1.0)
+    P[PARAM_NAMES.index("F_d")] = cfg.F_d * (np.minimum(1.0, t / ramp) if ramp > 0 else 1.0)
     _, Fn = sim(_start(cfg, master), P, np.concatenate([[1.0], F_star]), tp)
     return np.array(Fn, float).ravel()
 
@@ -123,7 +125,7 @@ def critical_K_r(cfg, master: str | None = None, hi: float | None = None, rtol: 
     ``hi`` and bisected; None if it does not ring at ``hi`` either."""
     from analysis.maps import bisect_change
 
-    master = master or cfg.master
+    master = cfg.scheme(master)
     hi = float(hi if hi is not None else cfg.K_r)
 
     def ring(k):
