@@ -16,7 +16,8 @@ the tissue's parameters here, beside the tissue's set-up.
 State (``get_state``/``set_state``): the Exudyn system state (``GetSystemState``: coordinates and
 velocities; the start-of-step acceleration is recomputed from them at every step, see
 :mod:`plant.solver`) and the sensor's random stream, offsets and filter, beside the port values
-(which hold the inputs, so the held commands/torques are restored too).
+(which hold the inputs, so the held commands/torques are restored too); the sensor's state holds
+its delay line.
 
 The Panda plant enforces the robot's limits (:mod:`plant.limits`, ``limits.mode``): in ``reflex``
 mode a breach fails the step with a BlockError in the master's safety form; ``saturate`` clips the
@@ -41,11 +42,11 @@ from plant.kernel_layout import (KERNEL_ENERGIES, KERNEL_JOINT_ANGLES, KERNEL_QD
                                  TORQUE_APPLIED,
                                  TORQUE_JOINT_TOTAL, TORQUE_UTILISATION)
 from plant.limits import MODES, LimitGuard, Reflex, RobotRates
-from plant.ports import panda_variables, probe_variables, span
+from plant.ports import panda_variables, probe_variables, sensor_parameters, span
 from plant.ports import parameter as _parameter
 from plant.tissue import (ENVIRONMENTS, TissueParams, contact, contact_energies, contact_powers,
                           load_geometry, port_energy, stored_energy)
-from plant.sensor import FTSensor
+from plant.sensor import SETTINGS as SENSOR_SETTINGS, FTSensor, resolve as resolve_sensor
 from plant.step_kernel import torque_law
 from plant.solver import IncrementalSolver
 
@@ -81,10 +82,7 @@ def _tissue_parameters(env: str, surface_height: float, substeps: int) -> list[V
         _parameter("tissue.stiffness_variation", d.stiffness_variation, "1",
            "abdomen: amplitude a of k(x) = k0 (1 + a sin(2 pi (x - x_c) / L))"),
         _parameter("tissue.stiffness_wavelength", d.stiffness_wavelength, "m", "abdomen: wavelength L of k(x)"),
-        _parameter("sensor.noise_std", 0.0, "N", "F/T sensor white noise standard deviation (N; N.m for torque)"),
-        _parameter("sensor.drift_rate", 0.0, "N/s0.5", "F/T sensor zero-offset random walk intensity (N/sqrt(s))"),
-        _parameter("sensor.cutoff", 0.0, "Hz", "F/T sensor first-order low-pass cut-off, 0 = off"),
-        _parameter("sensor.seed", 0, "", "seed of the sensor's random stream", "Integer"),
+        *sensor_parameters(),
         _parameter("plant.substeps", substeps, "", "internal Exudyn steps per communication step", "Integer"),
     ]
 
@@ -203,9 +201,11 @@ class _PlantBlock(Block):
         seed = self.param("sensor.seed")
         if not isinstance(seed, int) or seed < 0:
             self._bad("sensor.seed", seed, "must be an integer >= 0")
-        self.sensor = FTSensor(self._real("sensor.noise_std", 0.0),
-                               self._real("sensor.drift_rate", 0.0),
-                               self._real("sensor.cutoff", 0.0), seed)
+        try:
+            settings, _ = resolve_sensor({k: self.param(k) for k in ("sensor.model", *SENSOR_SETTINGS)})
+        except ValueError as exc:
+            raise BlockError(f"{self.model_name}: {exc}") from None
+        self.sensor = FTSensor.from_settings(settings, seed)
         n = self.param("plant.substeps")
         if not isinstance(n, int) or n < 1:
             self._bad("plant.substeps", n, "must be an integer >= 1")
@@ -468,6 +468,8 @@ class PandaPlant(_PlantBlock):
         self._mid = (hh, y[READ_BACK_CONTACT_LOAD])
         self._omega = y[READ_BACK_FLANGE_OMEGA]
         sensor.commit(y[READ_BACK_SENSOR_OFFSET], v[self._s_sensor])
+        if sensor.publishes:     # the kernel wrote the filter's output: bias, quantise, delay it
+            v[self._s_sensor] = sensor.publish(sensor.out)
         self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel]) if y[READ_BACK_BREACH] else None
 
     def step(self, t, h):
@@ -510,6 +512,8 @@ class PandaPlant(_PlantBlock):
         self._mid = (hh, y[READ_BACK_CONTACT_LOAD])
         self._omega = omega = y[READ_BACK_FLANGE_OMEGA]
         sensor.commit(y[READ_BACK_SENSOR_OFFSET], v[self._s_sensor])
+        if sensor.publishes:
+            v[self._s_sensor] = sensor.publish(sensor.out)
         v[self._s_rates] = rates.record(t + h, v[self._s_q], v[self._s_qd], applied, v[self._s_vel], omega)
         if y[READ_BACK_BREACH]:     # the step kernel found a limit breached
             self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel])

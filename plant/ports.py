@@ -10,12 +10,43 @@ from __future__ import annotations
 
 from cosim.block import BlockError, Variable, real_vector
 
-__all__ = ["energy_outputs", "rate_outputs", "parameter", "common_outputs", "probe_variables", "panda_variables", "span"]
+__all__ = ["energy_outputs", "rate_outputs", "parameter", "common_outputs", "probe_variables", "panda_variables",
+           "sensor_parameters", "span"]
 
 
 def parameter(name, start, unit, desc, type_="Real") -> Variable:
     """A parameter variable (``type_``: Real, Integer, Boolean or String)."""
     return Variable(name, "parameter", type_, start, unit, desc)
+
+
+def sensor_parameters() -> list[Variable]:
+    """The F/T sensor's parameters (:mod:`plant.sensor`): its class and the values that override
+    the class's; a Real left at NaN (``sensor.delay`` at -1) takes the class's value."""
+    from plant.sensor import MODELS, UNSET as unset
+
+    cls = "NaN: sensor.model's"
+    return [
+        parameter("sensor.model", "custom", "", "F/T sensor class whose values fill every sensor.* "
+                  f"value left unset: {' | '.join(f'{m.name} ({m.description})' for m in MODELS.values())} "
+                  "(docs/design.md, The F/T sensor and Franka's estimate)", "String"),
+        parameter("sensor.noise_std", unset, "N", f"white noise standard deviation of the force channels ({cls})"),
+        parameter("sensor.torque_noise_std", unset, "N.m", "white noise standard deviation of the torque "
+                  f"channels ({cls}; custom: noise_std's number)"),
+        parameter("sensor.drift_rate", unset, "N/s0.5", "zero-offset random walk intensity (N/sqrt(s); "
+                  f"N.m/sqrt(s) for torque) ({cls})"),
+        parameter("sensor.cutoff", unset, "Hz", f"first-order low-pass cut-off, 0 = off ({cls})"),
+        *real_vector("sensor.force_bias", 3, "parameter", "N", f"constant bias of the measured force, W ({cls})",
+                     unset),
+        *real_vector("sensor.torque_bias", 3, "parameter", "N.m", "constant bias of the measured torque, W "
+                     f"({cls})", unset),
+        parameter("sensor.force_resolution", unset, "N", "quantisation step of the measured force, 0 = none "
+                  f"({cls})"),
+        parameter("sensor.torque_resolution", unset, "N.m", "quantisation step of the measured torque, 0 = "
+                  f"none ({cls})"),
+        parameter("sensor.delay", -1, "", "delay of the measurement in plant steps (-1: sensor.model's)",
+                  "Integer"),
+        parameter("sensor.seed", 0, "", "seed of the sensor's random stream", "Integer"),
+    ]
 
 
 def common_outputs(sensor_where: str) -> list[Variable]:
@@ -32,7 +63,7 @@ def common_outputs(sensor_where: str) -> list[Variable]:
                  "penetration depth of the tip into the tissue (0 out of contact)", ()),
         *real_vector("sensor.force", 3, "output", "N",
                      f"measured force of the tissue on the probe ({sensor_where}; noise, drift, "
-                     "low-pass), W"),
+                     "low-pass, bias, resolution, delay: plant.sensor), W"),
         *real_vector("sensor.torque", 3, "output", "N.m",
                      f"measured torque about the sensor point ({sensor_where}), W"),
         Variable("tissue.local_stiffness", "output", "Real", 0.0, "N/m^n",

@@ -1,25 +1,44 @@
-"""6-axis force/torque sensor model: white noise, drifting zero offset, first-order low-pass.
+"""6-axis force/torque sensor model a datasheet fills in: white noise, drifting zero offset,
+first-order low-pass, constant bias, quantisation and a delay in whole samples.
 
-Per communication step of length h (s), for each of the 6 channels (Fx, Fy, Fz, Tx, Ty, Tz)::
+Per plant step of length h (s), for each of the 6 channels c (Fx, Fy, Fz in N, Tx, Ty, Tz in N.m,
+frame W)::
 
-    offset  += drift_rate * sqrt(h) * N(0, 1)          random walk (N/sqrt(s); N.m/sqrt(s) for torque)
-    raw      = true + offset + noise_std * N(0, 1)      white noise (N; N.m for torque)
-    measured = measured + (1 - exp(-2 pi f_c h)) (raw - measured)   if f_c > 0, else raw
+    offset   += drift_rate * sqrt(h) * N(0, 1)              random walk (N/sqrt(s); N.m/sqrt(s))
+    raw       = true + offset + sigma_c * N(0, 1)            sigma: noise_std (force), torque_noise_std
+    filtered += (1 - exp(-2 pi f_c h)) (raw - filtered)      if f_c > 0, else raw
+    published = r_c * floor((filtered + bias_c) / r_c + 1/2) if r_c > 0 (the resolution), else filtered + bias_c
+    measured(k) = published(k - d)                           d = delay in samples
 
-The torque channels use the same ``noise_std`` and ``drift_rate`` numbers (in N.m) as the force
-channels; the filter starts at the first raw sample (no start-up transient). The random stream is
-NumPy's PCG64 seeded with ``sensor.seed``; its state, the offsets and the filter state are the
-sensor state (:meth:`get_state` / :meth:`set_state`), so a restored plant measures identically.
+The filter starts at the first raw sample (no start-up transient) and the delay line starts full
+of the first published sample, so a sensor at rest reads its rest value from t0. Noise, drift and
+the filter (:func:`update`) run inside the Panda's compiled step kernel; the bias, the quantisation
+and the delay (:meth:`FTSensor.publish`) act on the filter's output in Python and only when they
+are set, so the filter's state is the unquantised value and a sensor without them measures what
+the filter gives. The bias is added after the linear filter: the same as a bias before it, the
+filter starting at its first sample.
+
+Which numbers a sensor has: ``sensor.model`` names a class (:data:`MODELS`: ``custom``, the
+values given and zero otherwise; ``ati-mini45``; ``franka-estimate``) whose values fill every
+``sensor.*`` parameter left unset (Real NaN, ``sensor.delay`` -1); a value given overrides the
+class (:func:`resolve`, docs/design.md, The F/T sensor and Franka's estimate).
+
+The random stream is NumPy's PCG64 seeded with ``sensor.seed``; its state, the offsets, the
+filter state and the delay line are the sensor state (:meth:`FTSensor.get_state` /
+:meth:`FTSensor.set_state`), so a restored plant measures identically.
 """
 from __future__ import annotations
 
 import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Any, Mapping
 
 import numpy as np
 
 from cosim.ops import PY
 
-__all__ = ["FTSensor", "update"]
+__all__ = ["FTSensor", "MODELS", "SensorModel", "SensorSettings", "SETTINGS", "UNSET", "resolve", "update"]
 
 
 #: communication steps of random numbers drawn per refill (12 normals a step): drawing them in
@@ -31,15 +50,16 @@ _NO_NORMALS = [0.0] * 12
 
 
 def update(true6, offset, out, w, dr, ns, alpha, first, active: bool, filtered: bool, o=PY):
-    """One step of the sensor model (module docstring), on floats or CasADi symbols:
-    ``(offset, measured)`` after the step, from the true channels ``true6``, the offsets and
-    measured channels before it, the step's 12 standard normals ``w`` (6 for the random walk, 6 for
-    the white noise), ``dr = drift_rate sqrt(h)``, ``ns = noise_std``, the filter gain ``alpha``
-    and ``first`` (1.0 on the first sample: no filter state yet). ``active`` (noise or drift) and
-    ``filtered`` (a cut-off set) are the sensor's fixed configuration."""
+    """One step of the sensor's noise, drift and low-pass (module docstring), on floats or CasADi
+    symbols: ``(offset, filtered)`` after the step, from the true channels ``true6``, the offsets
+    and filtered channels before it, the step's 12 standard normals ``w`` (6 for the random walk,
+    6 for the white noise), ``dr = drift_rate sqrt(h)``, ``ns`` the noise's standard deviations
+    ``(force N, torque N.m)``, the filter gain ``alpha`` and ``first`` (1.0 on the first sample: no
+    filter state yet). ``active`` (noise or drift) and ``filtered`` (a cut-off set) are the
+    sensor's fixed configuration."""
     if active:
         offset = [offset[i] + dr * w[i] for i in range(6)]
-        raw = [true6[i] + offset[i] + ns * w[6 + i] for i in range(6)]
+        raw = [true6[i] + offset[i] + ns[0 if i < 3 else 1] * w[6 + i] for i in range(6)]
     else:
         offset = [offset[i] for i in range(6)]
         raw = [true6[i] for i in range(6)]
@@ -50,26 +70,179 @@ def update(true6, offset, out, w, dr, ns, alpha, first, active: bool, filtered: 
                     for i in range(6)]
 
 
+# -- the sensor's numbers: classes and their resolution ------------------------------------------
+@dataclass(frozen=True)
+class SensorSettings:
+    """The numbers of one sensor (units in the names' docs, channels Fx, Fy, Fz, Tx, Ty, Tz)."""
+
+    noise_std: float = 0.0                 #: N, white noise of the force channels
+    torque_noise_std: float = 0.0          #: N.m, white noise of the torque channels
+    drift_rate: float = 0.0                #: N/sqrt(s) (N.m/sqrt(s) for torque), zero-offset random walk
+    cutoff: float = 0.0                    #: Hz, first-order low-pass; 0 = off
+    force_bias: tuple = (0.0, 0.0, 0.0)    #: N, constant bias of Fx, Fy, Fz
+    torque_bias: tuple = (0.0, 0.0, 0.0)   #: N.m, constant bias of Tx, Ty, Tz
+    force_resolution: float = 0.0          #: N, quantisation step of the force channels; 0 = none
+    torque_resolution: float = 0.0         #: N.m, quantisation step of the torque channels; 0 = none
+    delay: int = 0                         #: plant steps between the measurement and its output
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """A named sensor class: its values (``None``: the value of another setting, see
+    :func:`resolve`) and, per setting, where the number comes from."""
+
+    name: str
+    description: str
+    values: dict
+    sources: dict
+
+
+#: a parameter's name -> (SensorSettings field, element or None, unit)
+SETTINGS = {
+    "sensor.noise_std": ("noise_std", None, "N"),
+    "sensor.torque_noise_std": ("torque_noise_std", None, "N.m"),
+    "sensor.drift_rate": ("drift_rate", None, "N/s0.5"),
+    "sensor.cutoff": ("cutoff", None, "Hz"),
+    **{f"sensor.force_bias[{i + 1}]": ("force_bias", i, "N") for i in range(3)},
+    **{f"sensor.torque_bias[{i + 1}]": ("torque_bias", i, "N.m") for i in range(3)},
+    "sensor.force_resolution": ("force_resolution", None, "N"),
+    "sensor.torque_resolution": ("torque_resolution", None, "N.m"),
+    "sensor.delay": ("delay", None, "1"),
+}
+
+_ATI = ("ATI Industrial Automation, Mini45 F/T sensor, calibration SI-145-5 "
+        "(www.ati-ia.com/products/ft/ft_models.aspx?id=Mini45)")
+_FRANKA = ("libfranka RobotState O_F_ext_hat_K, the wrench estimated from the filtered external "
+           "joint torque tau_ext_hat_filtered (include/franka/robot_state.h)")
+
+MODELS = {
+    "custom": SensorModel(
+        "custom", "the values given; every other one 0 (the torque noise: the force's number in N.m)",
+        {"noise_std": 0.0, "torque_noise_std": None, "drift_rate": 0.0, "cutoff": 0.0,
+         "force_bias": (0.0, 0.0, 0.0), "torque_bias": (0.0, 0.0, 0.0), "force_resolution": 0.0,
+         "torque_resolution": 0.0, "delay": 0},
+        {"torque_noise_std": "sensor.model custom: the force's noise_std in N.m"}),
+    "ati-mini45": SensorModel(
+        "ati-mini45", "an ATI Mini45 F/T sensor (calibration SI-145-5) at the flange",
+        {"noise_std": 1.0 / 32.0, "torque_noise_std": 1.0 / 1504.0, "drift_rate": 0.0, "cutoff": 0.0,
+         "force_bias": (0.0, 0.0, 0.0), "torque_bias": (0.0, 0.0, 0.0),
+         "force_resolution": 1.0 / 16.0, "torque_resolution": 1.0 / 752.0, "delay": 0},
+        {"force_resolution": f"{_ATI}: resolution 1/16 N (Fx, Fy, Fz)",
+         "torque_resolution": f"{_ATI}: resolution 1/752 N.m (Tx, Ty, Tz)",
+         "noise_std": f"{_ATI}: half a resolution step (ATI's resolution is the smallest change "
+                      "its system resolves; it publishes no noise figure)",
+         "torque_noise_std": f"{_ATI}: half a resolution step",
+         "drift_rate": "sensor.model ati-mini45: no random walk (ATI states a thermal drift, not one)",
+         "cutoff": "sensor.model ati-mini45: the sensor's output unfiltered (a filter is the "
+                   "scenario's)",
+         "force_bias": "sensor.model ati-mini45: tared (no bias)",
+         "torque_bias": "sensor.model ati-mini45: tared (no bias)",
+         "delay": "sensor.model ati-mini45: read within the plant step"}),
+    "franka-estimate": SensorModel(
+        "franka-estimate", "the Panda's own estimate of the external wrench, no F/T sensor",
+        {"noise_std": 0.5, "torque_noise_std": 0.05, "drift_rate": 0.0, "cutoff": 4.0,
+         "force_bias": (0.5, -0.5, 0.7), "torque_bias": (0.0, 0.0, 0.0), "force_resolution": 0.0,
+         "torque_resolution": 0.0, "delay": 0},
+        {"noise_std": f"{_FRANKA}: about 0.5 N, ten times an F/T sensor's (docs/design.md, The F/T "
+                      "sensor and Franka's estimate)",
+         "torque_noise_std": "sensor.model franka-estimate: assumed, the 0.5 N at a 0.1 m lever "
+                             "(no published figure)",
+         "force_bias": f"{_FRANKA}: a bias up to about 1 N (here 0.99 N, mostly along the press)",
+         "torque_bias": "sensor.model franka-estimate: assumed 0 (no published figure)",
+         "cutoff": f"{_FRANKA}: filtered; its cut-off is not published, the class takes the "
+                   "4 Hz first-order stage of the project's F/T scenarios",
+         "drift_rate": "sensor.model franka-estimate: no random walk",
+         "force_resolution": "sensor.model franka-estimate: published as doubles (no quantisation)",
+         "torque_resolution": "sensor.model franka-estimate: published as doubles (no quantisation)",
+         "delay": "sensor.model franka-estimate: in the robot state of the same 1 kHz cycle"}),
+}
+
+#: the start value of a Real sensor parameter that takes the class's value: one object, so that two
+#: blocks' parameter values compare equal (NaN equals only itself by identity)
+UNSET = float("nan")
+
+#: the largest delay (plant steps): a delay line longer than this is a mistake, not a sensor
+DELAY_MAX = 10000
+
+
+def _unset(x: Any) -> bool:
+    return x is None or isinstance(x, float) and math.isnan(x)
+
+
+def resolve(given: Mapping[str, Any]) -> tuple[SensorSettings, dict[str, str]]:
+    """The sensor's settings and, per parameter of :data:`SETTINGS`, its source, from the
+    parameters ``given`` (name -> value; a name absent, a Real NaN or ``sensor.delay`` -1 is
+    unset): ``sensor.model``'s class fills what is unset, a value given overrides it (source
+    ``given``). Raises ValueError naming the parameter and the value when one is out of range."""
+    name = given.get("sensor.model", "custom")
+    model = MODELS.get(name) if isinstance(name, str) else None
+    if model is None:
+        raise ValueError(f"parameter 'sensor.model' must be one of {', '.join(MODELS)}, got {name!r}")
+    values = {k: (list(v) if isinstance(v, tuple) else v) for k, v in model.values.items()}
+    sources: dict[str, str] = {}
+    for key, (field, i, _) in SETTINGS.items():
+        x = given.get(key)
+        if key == "sensor.delay" and x == -1:
+            x = None
+        if _unset(x):
+            sources[key] = model.sources.get(field, f"sensor.model {model.name}")
+            continue
+        if key == "sensor.delay":
+            if isinstance(x, bool) or not isinstance(x, int) or not 0 <= x <= DELAY_MAX:
+                raise ValueError(f"parameter 'sensor.delay' must be an integer in 0..{DELAY_MAX} "
+                                 f"(-1: sensor.model's), got {x!r}")
+        elif isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise ValueError(f"parameter {key!r} must be a finite number, got {x!r}")
+        elif i is None and x < 0.0:
+            raise ValueError(f"parameter {key!r} must be >= 0, got {x!r}")
+        if i is None:
+            values[field] = x if field == "delay" else float(x)
+        else:
+            values[field][i] = float(x)
+        sources[key] = "given"
+    if values["torque_noise_std"] is None:   # custom: the torque channels take the force's number
+        values["torque_noise_std"] = values["noise_std"]
+    return SensorSettings(**{k: (tuple(v) if isinstance(v, list) else v)
+                             for k, v in values.items()}), sources
+
+
+# -- the sensor --------------------------------------------------------------------------------
 class FTSensor:
-    """Noise/drift/low-pass model of a 6-axis F/T sensor (see module docstring)."""
+    """The F/T sensor of the module docstring: ``FTSensor(noise_std, drift_rate, cutoff, seed)``
+    or, with every setting, :meth:`from_settings`."""
 
     def __init__(self, noise_std: float = 0.0, drift_rate: float = 0.0, cutoff: float = 0.0,
-                 seed: int = 0):
-        self.noise_std = float(noise_std)
-        self.drift_rate = float(drift_rate)
-        self.cutoff = float(cutoff)
+                 seed: int = 0, settings: SensorSettings | None = None):
+        s = settings if settings is not None else SensorSettings(
+            noise_std=float(noise_std), torque_noise_std=float(noise_std),
+            drift_rate=float(drift_rate), cutoff=float(cutoff))
+        self.settings = s
+        self.noise_std = (float(s.noise_std), float(s.torque_noise_std))
+        self.drift_rate = float(s.drift_rate)
+        self.cutoff = float(s.cutoff)
         self.rng = np.random.Generator(np.random.PCG64(int(seed)))
         self.offset = [0.0] * 6
-        self.out = [0.0] * 6
+        self.out = [0.0] * 6       # the filter's state: its last output, before bias and quantisation
         self.started = False
         self._h = None
         self._alpha = 1.0
         self._sqrt_h = 0.0
-        self.active = self.noise_std > 0.0 or self.drift_rate > 0.0
+        self.active = s.noise_std > 0.0 or s.torque_noise_std > 0.0 or s.drift_rate > 0.0
         # random numbers drawn ahead: _buf[_k:] is the rest of the block drawn from state _buf_state
         self._buf = []
         self._k = 0
         self._buf_state = self.rng.bit_generator.state
+        self._bias = (*s.force_bias, *s.torque_bias)
+        self._resolution = (s.force_resolution,) * 3 + (s.torque_resolution,) * 3
+        self.delay = int(s.delay)
+        #: bias, quantisation or delay set: :meth:`publish` has work to do
+        self.publishes = any(self._bias) or any(self._resolution) or self.delay > 0
+        self._line = deque()       # the delay line: the published samples not yet measured, oldest first
+
+    @classmethod
+    def from_settings(cls, settings: SensorSettings, seed: int = 0) -> "FTSensor":
+        """A sensor with every setting of ``settings`` (:func:`resolve`)."""
+        return cls(seed=seed, settings=settings)
 
     def _refill(self) -> None:
         self._buf_state = self.rng.bit_generator.state
@@ -102,10 +275,25 @@ class FTSensor:
                 0.0 if self.started else 1.0)
 
     def commit(self, offset, out) -> None:
-        """Take the step's result of :func:`update` (offsets and measured channels)."""
+        """Take the step's result of :func:`update` (offsets and filtered channels)."""
         self.offset = offset
         self.out = out
         self.started = True
+
+    def publish(self, filtered) -> list[float]:
+        """The 6 channels the sensor outputs for the filtered channels of this sample: biased,
+        quantised and delayed (module docstring). The first sample fills the delay line."""
+        b, r = self._bias, self._resolution
+        now = [filtered[i] + b[i] for i in range(6)]
+        now = [r[i] * math.floor(now[i] / r[i] + 0.5) if r[i] > 0.0 else now[i] for i in range(6)]
+        d = self.delay
+        if not d:
+            return now
+        line = self._line
+        if not line:
+            line.extend([now] * d)
+        line.append(now)
+        return line.popleft()
 
     @property
     def config(self) -> tuple:
@@ -116,15 +304,15 @@ class FTSensor:
         """Advance the sensor by h (s) and return the 6 measured channels for true values true6."""
         offset, out = update(true6, *self.step_inputs(h), *self.config)
         self.commit(offset, out)
-        return out
+        return self.publish(out) if self.publishes else out
 
     def get_state(self):
         # the random stream's position: the block's start state and how far into it we are
         return ((self._buf_state, self._k, len(self._buf)), list(self.offset), list(self.out),
-                self.started)
+                self.started, [list(x) for x in self._line])
 
     def set_state(self, state) -> None:
-        (buf_state, k, n), offset, out, started = state
+        (buf_state, k, n), offset, out, started, line = state
         self.rng.bit_generator.state = buf_state
         if n:  # redraw the same block, continue at the same place
             self._refill()
@@ -134,3 +322,4 @@ class FTSensor:
         self.offset = list(offset)
         self.out = list(out)
         self.started = started
+        self._line = deque(list(x) for x in line)

@@ -14,8 +14,9 @@ traced: the kernel then evaluates the same laws on floats, around the compiled k
 
 The output vector ``y`` (:data:`LAYOUT`): first the plant's outputs in their value order, from
 ``probe.position`` to ``robot.qd`` (tip position (m, W), tip velocity (m/s, W), contact force (N,
-W), its normal component (N), outward normal (W), penetration (m), measured sensor force (N) and
-torque (N m), local stiffness (N/m^n), port energy and stored energy (J), ``q``, ``qd``); then
+W), its normal component (N), outward normal (W), penetration (m), the F/T sensor's filtered force
+(N) and torque (N m) (its noise, drift and low-pass; the block adds the bias, quantisation and
+delay, :meth:`plant.sensor.FTSensor.publish`), local stiffness (N/m^n), port energy and stored energy (J), ``q``, ``qd``); then
 ``|qd_j| / qd_max_j``; the mid-step contact load (N m, 7 joints); 1.0 if the state is beyond a
 limit of the robot's (:func:`plant.limits.state_breached`), else 0.0; the sensor's offsets after
 the step; the flange's angular velocity (rad/s, W); the true wrench at the flange (N, N m, W); the
@@ -52,7 +53,7 @@ LAYOUT = {"values": slice(0, 37), "tip_contact": slice(0, 14), "velocity": slice
 #: hands the next (the energies' previous outputs: tip velocity, contact force, port energy, the
 #: contact's three powers and energies; the sensor's offsets and channels), which
 #: :meth:`PandaStepKernel.writers` carries
-_INPUT = (("q", 7), ("qd", 7), ("hh", 1), ("h", 1), ("w", 12), ("dr", 1), ("ns", 1), ("alpha", 1),
+_INPUT = (("q", 7), ("qd", 7), ("hh", 1), ("h", 1), ("w", 12), ("dr", 1), ("ns", 2), ("alpha", 1),
           ("first", 1), ("previous", 13), ("offset", 6), ("out", 6))
 #: name -> where it starts in the kernel's input
 _INPUT_START = dict(zip((k for k, _ in _INPUT), accumulate((n for _, n in _INPUT), initial=0)))

@@ -14,6 +14,8 @@ with one written from the block's declaration.
 """
 from __future__ import annotations
 
+import math
+
 import importlib
 import inspect
 import shutil
@@ -256,7 +258,10 @@ def model_description(block: Block, model_name: str, guid: str,
 
 def _fmt(x: Any, typ: str) -> str:
     if typ == "Real":
-        return repr(float(x))
+        x = float(x)
+        if x != x or x in (math.inf, -math.inf):   # xs:double's spellings (repr gives 'nan', 'inf')
+            return "NaN" if x != x else ("INF" if x > 0 else "-INF")
+        return repr(x)
     if typ == "Boolean":
         return "true" if x else "false"
     return str(x)

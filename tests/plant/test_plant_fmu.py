@@ -174,6 +174,54 @@ def test_fmu_matches_block_and_state_restores(fmus, name):
     s.freeInstance()
 
 
+#: every setting of the sensor model on: a named class, values overriding it, a bias on force and
+#: torque, quantisation and a delay line
+SENSOR_MODELS = {
+    "ati-mini45": {"sensor.model": "ati-mini45", "sensor.noise_std": 0.2, "sensor.drift_rate": 0.5,
+                   "sensor.cutoff": 30.0, "sensor.force_bias[3]": 0.4, "sensor.torque_bias[1]": -0.01,
+                   "sensor.delay": 3, "sensor.seed": 3},
+    "franka-estimate": {"sensor.model": "franka-estimate", "sensor.force_resolution": 0.01,
+                        "sensor.delay": 2, "sensor.seed": 5},
+}
+
+
+@pytest.mark.parametrize("model", list(SENSOR_MODELS))
+@pytest.mark.parametrize("name", list(CASES))
+def test_fmu_and_block_agree_bit_for_bit_with_every_sensor_setting_on(fmus, name, model):
+    cls, params, inputs = CASES[name]
+    params = {**params, **SENSOR_MODELS[model]}
+    md, s, vr = open_fmu(fmus[name], params)
+    s.exitInitializationMode()
+    b = make_block(cls, params)
+    outs = outputs_of(md)
+    sensor = [vr[f"sensor.{q}[{i}]"] for q in ("force", "torque") for i in (1, 2, 3)]
+    traces = ([], [])
+    for k in range(120):
+        u = inputs(k)
+        s.setReal([vr[x] for x in u], list(u.values()))
+        b.set_real([b.vr[x] for x in u], list(u.values()))
+        if k == 80:
+            state, blk_state = s.serializeFMUstate(s.getFMUstate()), b.get_state()
+        s.doStep(k * H, H)
+        b.do_step(k * H, H)
+        traces[0].append(s.getReal(outs))
+        traces[1].append(b.get_real(outs))
+    assert traces[0] == traces[1]                    # every output, every step, bit for bit
+    measured = np.array(b.get_real(sensor))
+    assert np.all(measured != np.array(b.get_real([vr[f"contact.force[{i}]"] for i in (1, 2, 3)] * 2)))
+    s.setFMUstate(s.deSerializeFMUstate(state))      # the delay line travels with the state
+    b.set_state(blk_state)
+    for k in range(80, 120):
+        u = inputs(k)
+        s.setReal([vr[x] for x in u], list(u.values()))
+        b.set_real([b.vr[x] for x in u], list(u.values()))
+        s.doStep(k * H, H)
+        b.do_step(k * H, H)
+        assert s.getReal(outs) == b.get_real(outs) == traces[0][k]
+    s.terminate()
+    s.freeInstance()
+
+
 @pytest.mark.parametrize("name", list(CASES))
 def test_bad_input_fails_the_call_not_the_process(fmus, name):
     """A bad parameter fails exitInitializationMode or, at the latest, the first doStep (the shell

@@ -24,7 +24,7 @@ PREVIOUS = (0.01, -0.02, 0.03, 1.5, -0.5, 4.0, 0.125, 0.2, 0.01, -0.03, 0.05, 0.
 #: an F/T sensor step with noise, drift and a filter state (FTSensor.step_inputs)
 SENSOR_IN = ([0.01, 0.0, -0.02, 0.0, 0.001, 0.0], [1.0, 2.0, 3.0, 0.1, 0.2, 0.3],
              [0.3, -1.2, 0.5, 2.0, -0.7, 0.1, 1.1, -0.4, 0.9, -2.2, 0.05, 0.6],
-             0.02 * math.sqrt(H), 0.05, 1.0 - math.exp(-2.0 * math.pi * 4.0 * H), 0.0)
+             0.02 * math.sqrt(H), (0.05, 0.03), 1.0 - math.exp(-2.0 * math.pi * 4.0 * H), 0.0)
 SENSOR = (True, True)
 
 

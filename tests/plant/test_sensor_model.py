@@ -1,0 +1,163 @@
+"""The F/T sensor model a datasheet fills in (plant/sensor.py): bias, quantisation and delay on
+both plants (the Panda's through its compiled step kernel), the named sensor classes and their
+overrides, the sensor's state, and bad values."""
+import math
+
+import numpy as np
+import pytest
+
+from cosim.block import BlockError
+from plant.block import PandaPlant, ProbePlant
+from plant.checks import make
+from plant.robot import DEFAULT_Q_START, gravity_torques, make_robot
+from plant.sensor import MODELS, FTSensor, SensorSettings, resolve
+
+H = 1e-3
+TAU = gravity_torques(make_robot(), DEFAULT_Q_START)
+#: each plant pressing on its tissue: (class, inputs, tissue parameters)
+PRESSED = {
+    # pushed into a flat tissue, no servo spring: the push is the contact force, sliding along x
+    "probe": (ProbePlant, lambda k: {"probe.force_cmd[3]": -3.0 - math.sin(k / 20),
+                                     "probe.velocity_cmd[1]": 0.02},
+              {"tissue.surface_height": 0.0, "tissue.friction": 0.2, "servo.stiffness": 0.0,
+               "servo.damping": 20.0}),
+    # the tip starts 0.2 mm inside a flat tissue; joint 2 presses, joint 6 wiggles
+    "panda": (PandaPlant, lambda k: {"robot.tau[*]": [*TAU[:1], TAU[1] + 5.0 * min(1.0, k / 100),
+                                                      *TAU[2:5], TAU[5] + 0.2 * math.sin(k / 30), TAU[6]]},
+              {"tissue.environment": "flat", "tissue.surface_height": 0.3002}),
+}
+NOISY = {"sensor.noise_std": 0.1, "sensor.torque_noise_std": 0.01, "sensor.drift_rate": 0.05,
+         "sensor.cutoff": 30.0, "sensor.seed": 4}
+
+
+def _trace(plant, steps=200, **params):
+    """(measured force and torque, true contact force) per step of a pressing plant."""
+    cls, inputs, tissue = PRESSED[plant]
+    b = make(cls, None, **{**tissue, **params})
+    meas = [b.get_by_name("sensor.force[*]", "sensor.torque[*]")]    # t0's sample first
+    true = [b.get_by_name("contact.force[*]")]
+    for k in range(steps):
+        for name, x in inputs(k).items():
+            b.set_real(b.vrs(name), x if isinstance(x, list) else [x])
+        b.do_step(k * H, H)
+        meas.append(b.get_by_name("sensor.force[*]", "sensor.torque[*]"))
+        true.append(b.get_by_name("contact.force[*]"))
+    return np.array(meas), np.array(true)
+
+
+@pytest.mark.parametrize("plant", list(PRESSED))
+def test_a_bias_shifts_the_measured_force_by_the_bias(plant):
+    bias = {"sensor.force_bias[1]": 0.3, "sensor.force_bias[2]": -0.2, "sensor.force_bias[3]": 0.7,
+            "sensor.torque_bias[1]": 0.01, "sensor.torque_bias[2]": 0.0, "sensor.torque_bias[3]": -0.02}
+    base, true = _trace(plant, **NOISY)
+    shifted, true_b = _trace(plant, **NOISY, **bias)
+    assert np.array_equal(true, true_b)                 # an open loop: the tissue is pressed alike
+    assert np.abs(true[:, 2]).max() > 0.2              # and it is pressed
+    np.testing.assert_allclose(shifted - base, np.tile(list(bias.values()), (len(base), 1)),
+                               rtol=0, atol=1e-12)
+    # the other way: another bias shifts it by that bias, not by the first
+    other, _ = _trace(plant, **NOISY, **{"sensor.force_bias[3]": -0.4})
+    assert np.allclose(other[:, 2] - base[:, 2], -0.4, atol=1e-12)
+    assert not np.allclose(other[:, 2] - base[:, 2], 0.7, atol=0.1)
+
+
+@pytest.mark.parametrize("plant", list(PRESSED))
+@pytest.mark.parametrize("delay", [1, 7])
+def test_a_delay_shifts_it_by_that_many_samples(plant, delay):
+    now, _ = _trace(plant, **NOISY)
+    late, _ = _trace(plant, **NOISY, **{"sensor.delay": delay})
+    assert np.array_equal(late[delay:], now[:-delay])                # bit for bit, d samples late
+    assert np.array_equal(late[:delay], np.tile(now[0], (delay, 1)))  # the line starts at t0's sample
+    assert not np.array_equal(late[delay + 1:], now[:-delay - 1])    # by d samples, not d + 1
+
+
+@pytest.mark.parametrize("plant", list(PRESSED))
+def test_quantisation_puts_every_channel_on_its_resolution_grid(plant):
+    rf, rt = 1.0 / 16.0, 1.0 / 752.0
+    fine, _ = _trace(plant, **NOISY)
+    coarse, _ = _trace(plant, **NOISY, **{"sensor.force_resolution": rf, "sensor.torque_resolution": rt})
+    grid = np.array([rf] * 3 + [rt] * 3)
+    steps = coarse / grid
+    assert np.abs(steps - np.round(steps)).max() < 1e-9             # whole steps of the resolution
+    assert np.all(np.abs(coarse - fine) <= grid / 2 + 1e-15)         # the nearest step
+    assert len(np.unique(coarse[:, 2])) >= 4                        # the force moved over several steps
+    assert not np.array_equal(fine / grid, np.round(fine / grid))   # unquantised: off the grid
+
+
+def test_the_sensor_classes_fill_what_is_unset_and_a_value_given_overrides_them():
+    ati, src = resolve({"sensor.model": "ati-mini45"})
+    assert (ati.force_resolution, ati.torque_resolution) == (1.0 / 16.0, 1.0 / 752.0)
+    assert ati.noise_std == 1.0 / 32.0 and ati.delay == 0 and ati.force_bias == (0.0, 0.0, 0.0)
+    assert "ATI" in src["sensor.force_resolution"] and "Mini45" in src["sensor.force_resolution"]
+    # a value given overrides the class, 0 included; a NaN is unset and stays the class's
+    given, src = resolve({"sensor.model": "ati-mini45", "sensor.noise_std": 0.0,
+                          "sensor.force_resolution": 0.1, "sensor.delay": 3, "sensor.cutoff": math.nan})
+    assert (given.noise_std, given.force_resolution, given.delay) == (0.0, 0.1, 3)
+    assert given.torque_resolution == 1.0 / 752.0 and given.cutoff == 0.0
+    assert src["sensor.noise_std"] == "given" and src["sensor.cutoff"] != "given"
+    franka, src = resolve({"sensor.model": "franka-estimate"})
+    assert franka.noise_std == 0.5 and 0.9 < math.hypot(*franka.force_bias) < 1.1
+    assert franka.cutoff > 0.0 and "libfranka" in src["sensor.noise_std"]
+    # custom (the default) is today's sensor: the values given, the torque noise the force's number
+    custom, _ = resolve({"sensor.noise_std": 0.05, "sensor.cutoff": 4.0})
+    assert custom == SensorSettings(noise_std=0.05, torque_noise_std=0.05, cutoff=4.0)
+    assert resolve({})[0] == SensorSettings()
+    assert set(MODELS) == {"custom", "ati-mini45", "franka-estimate"}
+
+
+@pytest.mark.parametrize("plant", list(PRESSED))
+def test_a_named_class_is_what_its_values_given_one_by_one_give(plant):
+    ati = resolve({"sensor.model": "ati-mini45"})[0]
+    by_name, _ = _trace(plant, 100, **{"sensor.model": "ati-mini45", "sensor.seed": 2})
+    spelled = {"sensor.noise_std": ati.noise_std, "sensor.torque_noise_std": ati.torque_noise_std,
+               "sensor.drift_rate": 0.0, "sensor.cutoff": 0.0, "sensor.force_resolution": 1 / 16,
+               "sensor.torque_resolution": 1 / 752, "sensor.seed": 2}
+    by_value, _ = _trace(plant, 100, **spelled)
+    assert np.array_equal(by_name, by_value)
+    other, _ = _trace(plant, 100, **{**spelled, "sensor.force_resolution": 0.0})
+    assert not np.array_equal(by_name, other)
+
+
+@pytest.mark.parametrize("plant", list(PRESSED))
+def test_a_restored_plant_measures_identically_through_its_delay_line(plant):
+    cls, inputs, tissue = PRESSED[plant]
+    b = make(cls, None, **{**tissue, **NOISY, "sensor.delay": 5, "sensor.force_resolution": 0.01,
+                           "sensor.force_bias[3]": 0.2})
+
+    def run(k0, n):
+        rows = []
+        for k in range(k0, k0 + n):
+            for name, x in inputs(k).items():
+                b.set_real(b.vrs(name), x if isinstance(x, list) else [x])
+            b.do_step(k * H, H)
+            rows.append(b.get_by_name("sensor.force[*]", "sensor.torque[*]"))
+        return rows
+
+    run(0, 60)
+    state = b.get_state()
+    ref = run(60, 30)
+    run(90, 11)                      # moves on, the delay line with it
+    b.set_state(state)
+    assert run(60, 30) == ref
+
+
+def test_ftsensor_alone_publishes_bias_quantisation_and_delay_in_that_order():
+    s = FTSensor.from_settings(SensorSettings(force_bias=(0.0, 0.0, 0.04), force_resolution=0.1,
+                                              delay=2))
+    out = [s.measure([0.0, 0.0, f, 0.0, 0.0, 0.0], H)[2] for f in (1.0, 1.02, 1.2, 1.3)]
+    # 1.04 -> 1.0, 1.06 -> 1.1, 1.24 -> 1.2: two samples late, the first one held before
+    assert out == pytest.approx([1.0, 1.0, 1.0, 1.1], abs=1e-15)
+    assert FTSensor(0.05, 0.02, 4.0, 1).publishes is False     # today's sensor: nothing to publish
+
+
+@pytest.mark.parametrize("cls", [ProbePlant, PandaPlant])
+@pytest.mark.parametrize("params,pattern", [
+    ({"sensor.model": "ati-45"}, r"sensor\.model.*ati-45"),
+    ({"sensor.delay": -2}, r"sensor\.delay.*-2"),
+    ({"sensor.noise_std": -0.1}, r"sensor\.noise_std.*-0\.1"),
+    ({"sensor.force_resolution": -1.0}, r"sensor\.force_resolution.*-1"),
+    ({"sensor.force_bias[2]": math.inf}, r"sensor\.force_bias\[2\].*inf"),
+])
+def test_bad_sensor_values_name_the_parameter(cls, params, pattern):
+    with pytest.raises(BlockError, match=pattern):
+        make(cls, **params)
