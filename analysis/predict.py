@@ -78,10 +78,25 @@ def not_modelled(data: dict) -> str | None:
         return "no system.components"
     if _is(comps.get("plant"), _PLANT_BLOCKS, _PLANT_FMUS) and \
             _is(comps.get("controller"), _CONTROLLER_BLOCKS, _CONTROLLER_FMUS):
-        return None
+        return _sensor_not_modelled(comps["plant"])
     names = ", ".join(sorted(map(str, comps))) or "none"
     return ("the stability analysis models the project's probe/Panda plant as component 'plant' and "
             f"its controller as 'controller'; this system has {names}")
+
+
+def _sensor_not_modelled(plant: dict) -> str | None:
+    """Why the reduced loop does not describe the plant's F/T sensor: it has no delay line."""
+    from plant.sensor import resolve
+
+    params = plant.get("parameters") if isinstance(plant, dict) else None
+    try:
+        delay = resolve(params if isinstance(params, dict) else {})[0].delay
+    except ValueError:
+        return None       # the reduction names the bad value as an input error
+    if delay:
+        return (f"the reduced loop has no sensor delay (sensor.delay = {delay} plant steps): its "
+                "samples arrive later than the prediction assumes")
+    return None
 
 
 def _num(v):

@@ -30,6 +30,17 @@ def _get(d: dict, key: str, default=None):
     return default
 
 
+def _sensor(P: dict, file: str):
+    """The plant's F/T sensor as it runs: its class's values where the scenario sets none
+    (:func:`plant.sensor.resolve`)."""
+    from plant.sensor import resolve
+
+    try:
+        return resolve(P)[0]
+    except ValueError as exc:
+        raise InputError(f"{file}: {exc}") from None
+
+
 def _is_panda(comp: dict) -> bool:
     return any("Panda" in str(comp.get(k, "")) for k in ("block", "fmu"))
 
@@ -111,7 +122,10 @@ def reduce_scenario(data: dict, file: str) -> StabilityConfig:
     * Plant: exact tracking (``probe.tracking: exact``) is the kinematic plant; ``controller.mode:
       torque`` on the Panda is the torque plant (tan-BLF at the inner rate on the Panda's task
       inertia at the working point, ``controller.blf.*`` gains); otherwise the probe's PD servo.
-    * F/T low-pass ``sensor.cutoff`` (Hz, 0 = off), updated once per plant step.
+    * F/T low-pass ``sensor.cutoff`` (Hz, 0 = off; ``sensor.model``'s where the scenario sets
+      none), updated once per plant step. A bias or quantisation is not modelled (a bias moves the
+      working point by its own size, the loop's gains hardly), a delay is refused by the
+      prediction (:func:`analysis.predict.not_modelled`).
     """
     try:
         comps = data["system"]["components"]
@@ -127,7 +141,7 @@ def reduce_scenario(data: dict, file: str) -> StabilityConfig:
                   servo_stiffness=float(_get(P, "servo.stiffness", base.servo_stiffness)),
                   servo_damping=float(_get(P, "servo.damping", base.servo_damping)),
                   K_r=float(_get(C, "adapt.K_r", base.K_r)), K_u=float(_get(C, "adapt.K_u", base.K_u)),
-                  cutoff=float(_get(P, "sensor.cutoff", base.cutoff)),
+                  cutoff=_sensor(P, file).cutoff,
                   force_ramp=float(_get(C, "force.ramp_time", base.force_ramp)),
                   speed_max=float(_get(C, "ds.speed_max", base.speed_max)),
                   approach_speed=float(_get(C, "ds.approach_speed", base.approach_speed)))

@@ -65,6 +65,20 @@ def test_systems_the_analysis_does_not_model_are_not_applicable():
     assert predict.predict(d, f)["applicable"] is False
 
 
+def test_the_sensor_is_reduced_as_it_runs_and_a_delay_is_not_predicted():
+    """The reduced loop takes the F/T low-pass of the sensor's class where the scenario sets none,
+    and the prediction refuses a sensor delay the reduced loop does not have."""
+    P = "components.plant.parameters."
+    assert _cfg("liver-scan").cutoff == 4.0
+    unset = {P + "sensor.cutoff": float("nan")}
+    assert _cfg("liver-scan", {**unset, P + "sensor.model": "franka-estimate"}).cutoff == 4.0
+    assert _cfg("liver-scan", {**unset, P + "sensor.model": "ati-mini45"}).cutoff == 0.0
+    late = predict.predict(*_data("case2", {P + "sensor.delay": 2}))
+    assert late["applicable"] is False and "sensor.delay = 2" in late["reason"]
+    on_time = predict.predict(*_data("case2", {P + "sensor.delay": 0}))
+    assert on_time["applicable"] is True
+
+
 def test_the_prediction_is_cached_per_reduced_configuration(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     predict.predict_config.cache_clear()
