@@ -10,8 +10,10 @@ frame W)::
     published = r_c * floor((filtered + bias_c) / r_c + 1/2) if r_c > 0 (the resolution), else filtered + bias_c
     measured(k) = published(k - d)                           d = delay in samples
 
-The filter starts at the first raw sample (no start-up transient) and the delay line starts full
-of the first published sample, so a sensor at rest reads its rest value from t0. Noise, drift and
+The filter starts at the first sample's noise-free value ``true + offset``, where a filter that has
+run before t0 has settled (no start-up transient, and no unfiltered noise in the first sample: the
+Panda's 0.5 N estimate would read about 1 N at t0 otherwise), and the delay line starts full of the
+first published sample, so a sensor at rest reads its rest value from t0. Noise, drift and
 the filter (:func:`update`) run inside the Panda's compiled step kernel; the bias, the quantisation
 and the delay (:meth:`FTSensor.publish`) act on the filter's output in Python and only when they
 are set, so the filter's state is the unquantised value and a sensor without them measures what
@@ -65,8 +67,10 @@ def update(true6, offset, out, w, dr, ns, alpha, first, active: bool, filtered: 
         raw = [true6[i] for i in range(6)]
     if not filtered:
         return offset, raw
-    direct = o.if_else(first != 0.0, 1.0, o.if_else(alpha == 1.0, 1.0, 0.0))
-    return offset, [o.if_else(direct != 0.0, raw[i], out[i] + alpha * (raw[i] - out[i]))
+    # a filter that ran before t0 has settled on the noise-free value: its first sample is that
+    settled = [true6[i] + offset[i] for i in range(6)] if active else raw
+    return offset, [o.if_else(first != 0.0, settled[i],
+                              o.if_else(alpha == 1.0, raw[i], out[i] + alpha * (raw[i] - out[i])))
                     for i in range(6)]
 
 
@@ -147,7 +151,8 @@ MODELS = {
                       "sensor and Franka's estimate)",
          "torque_noise_std": "sensor.model franka-estimate: assumed, the 0.5 N at a 0.1 m lever "
                              "(no published figure)",
-         "force_bias": f"{_FRANKA}: a bias up to about 1 N (here 0.99 N, mostly along the press)",
+         "force_bias": f"{_FRANKA}: a bias up to about 1 N (here (0.5, -0.5, 0.7) N, 0.99 N in "
+                       "all, as the estimate reads it after its load is set and before any tare)",
          "torque_bias": "sensor.model franka-estimate: assumed 0 (no published figure)",
          "cutoff": f"{_FRANKA}: filtered; its cut-off is not published, the class takes the "
                    "4 Hz first-order stage of the project's F/T scenarios",

@@ -161,3 +161,21 @@ def test_ftsensor_alone_publishes_bias_quantisation_and_delay_in_that_order():
 def test_bad_sensor_values_name_the_parameter(cls, params, pattern):
     with pytest.raises(BlockError, match=pattern):
         make(cls, **params)
+
+
+def test_a_filtered_sensor_starts_settled_so_its_first_sample_carries_no_raw_noise():
+    """The Panda's 0.5 N estimate through a 4 Hz low-pass: from t0 it reads what a filter running
+    before t0 reads (true value, filtered noise), not one raw noisy sample of about 1 N."""
+    def at_rest(cutoff):
+        s = FTSensor.from_settings(SensorSettings(noise_std=0.5, torque_noise_std=0.05, cutoff=cutoff),
+                                   seed=2)
+        return np.array([s.measure([0.0] * 6, h)[:3] for h in (0.0, *[H] * 2000)])
+
+    settled = at_rest(4.0)
+    assert np.all(settled[0] == 0.0)
+    alpha = 1.0 - math.exp(-2.0 * math.pi * 4.0 * H)
+    stationary = 0.5 * math.sqrt(alpha / (2.0 - alpha))          # the filtered noise's std
+    assert np.std(settled[500:]) == pytest.approx(stationary, rel=0.2)
+    assert np.abs(settled).max() < 6 * stationary < 0.5
+    raw = at_rest(0.0)                                           # unfiltered: every sample raw
+    assert np.linalg.norm(raw[0]) > 0.2 and np.std(raw) == pytest.approx(0.5, rel=0.1)
