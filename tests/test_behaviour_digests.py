@@ -19,7 +19,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DIGESTS = ROOT / "tests" / "data" / "result_digests.json"
 #: label -> scenario (a name, or a path under the repository)
-RUNS = {"case1": "case1", "case2": "case2", "liver-scan": "liver-scan", "paper-sec5": "paper-sec5",
+RUNS = {"case1": "case1", "case2": "case2", "liver-scan": "liver-scan", "liver-scan-franka": "liver-scan-franka",
+        "paper-sec5": "paper-sec5",
         "two-mass": "examples/two-mass.yaml", "multirate-demo": "examples/multirate-demo.yaml"}
 
 
