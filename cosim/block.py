@@ -280,6 +280,16 @@ class Block:
     def set_internal_state(self, state: Any) -> None:
         pass
 
+    @classmethod
+    def parameter_sources(cls, parameters: dict[str, Any]) -> dict[str, tuple[Any, str, str]]:
+        """Where the numbers of a component of this class come from, for the scenario's
+        ``parameters`` (name -> value): ``name -> (value, unit, source)`` for the parameters
+        whose value the block takes from a table of its own (a named model's datasheet) or whose
+        source it can name. The run records them in ``provenance.json`` and the report's
+        parameter table shows them; the default names none. Raises ValueError for a value the
+        block refuses."""
+        return {}
+
     # -- to implement ------------------------------------------------------------------------
     def initialize(self, t0: float) -> None:
         """Build the model from the parameter values; compute outputs at t0."""

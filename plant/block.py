@@ -47,6 +47,7 @@ from plant.ports import parameter as _parameter
 from plant.tissue import (ENVIRONMENTS, TissueParams, contact, contact_energies, contact_powers,
                           load_geometry, port_energy, stored_energy)
 from plant.sensor import SETTINGS as SENSOR_SETTINGS, FTSensor, resolve as resolve_sensor
+from plant.sensor import parameter_sources as sensor_sources
 from plant.step_kernel import torque_law
 from plant.solver import IncrementalSolver
 
@@ -119,6 +120,12 @@ class _PlantBlock(Block):
         # the contact's three powers and three energies
         self._get_previous = operator.itemgetter(*self._i_vel, *self._i_cf, self._i_pe,
                                                  *range(e + 4, e + 7), *range(e + 1, e + 4))
+
+    @classmethod
+    def parameter_sources(cls, parameters):
+        """The F/T sensor's values as it runs and where each comes from (its class's datasheet or
+        the scenario, :func:`plant.sensor.parameter_sources`)."""
+        return sensor_sources(parameters)
 
     # -- parameter checking ------------------------------------------------------------------
     def _bad(self, name, value, why):

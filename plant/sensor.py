@@ -40,7 +40,8 @@ import numpy as np
 
 from cosim.ops import PY
 
-__all__ = ["FTSensor", "MODELS", "SensorModel", "SensorSettings", "SETTINGS", "UNSET", "resolve", "update"]
+__all__ = ["FTSensor", "MODELS", "SensorModel", "SensorSettings", "SETTINGS", "UNSET", "parameter_sources",
+           "resolve", "update"]
 
 
 #: communication steps of random numbers drawn per refill (12 normals a step): drawing them in
@@ -209,6 +210,20 @@ def resolve(given: Mapping[str, Any]) -> tuple[SensorSettings, dict[str, str]]:
         values["torque_noise_std"] = values["noise_std"]
     return SensorSettings(**{k: (tuple(v) if isinstance(v, list) else v)
                              for k, v in values.items()}), sources
+
+
+def parameter_sources(parameters: Mapping[str, Any]) -> dict[str, tuple[Any, str, str]]:
+    """``name -> (value, unit, source)`` of every sensor parameter as the sensor runs with the
+    scenario's ``parameters``: the source is ``scenario`` for a value given, else what the class
+    cites (:func:`resolve`; ValueError as it raises)."""
+    settings, sources = resolve(parameters)
+    given = "sensor.model" in parameters
+    out = {"sensor.model": (parameters.get("sensor.model", "custom"), "", "scenario" if given else "default")}
+    for name, (field, i, unit) in SETTINGS.items():
+        value = getattr(settings, field)
+        out[name] = (value if i is None else value[i], unit,
+                     "scenario" if sources[name] == "given" else sources[name])
+    return out
 
 
 # -- the sensor --------------------------------------------------------------------------------

@@ -115,11 +115,37 @@ def _stat_rows(run: RunData) -> list[tuple[str, str]]:
     return rows
 
 
+def _parameter_rows(run: RunData) -> list[tuple[str, str, str, str]]:
+    """``(key, value, unit, source)``: the resolved scenario, flattened (source ``scenario``, or
+    what a component names for a value it also derives), and after each component's parameters
+    the values its block takes from elsewhere (provenance.json's ``parameters``, a datasheet)."""
+    prov = run.provenance if isinstance(run.provenance, dict) else {}
+    derived = prov.get("parameters") if isinstance(prov.get("parameters"), dict) else {}
+    derived = {str(k): d for k, d in derived.items() if isinstance(d, dict)}
+    rows, last = [], {}
+    for k, v in (flatten(run.scenario).items() if run.scenario else ()):
+        d = derived.get(k, {})
+        rows.append((k, fmt(v), str(d.get("unit", "")), str(d.get("source", "scenario"))))
+        if ".parameters." in k:
+            last[k.split(".parameters.")[0]] = len(rows)
+    extra: dict[int, list] = {}
+    for k, d in derived.items():
+        if run.scenario and k in dict.fromkeys(r[0] for r in rows):
+            continue
+        at = last.get(k.split(".parameters.")[0], len(rows))
+        extra.setdefault(at, []).append((k, fmt(d.get("value")), str(d.get("unit", "")),
+                                         str(d.get("source", ""))))
+    for at in sorted(extra, reverse=True):
+        rows[at:at] = extra[at]
+    return rows
+
+
 def _provenance_rows(run: RunData) -> list[tuple[str, str]]:
     prov = run.provenance
     if not prov:
         return []
-    rows = [(k, fmt(v)) for k, v in flatten(prov).items()]
+    # the parameters' sources are shown in the parameter table
+    rows = [(k, fmt(v)) for k, v in flatten(prov).items() if not k.startswith("parameters.")]
     pk = prov.get("packages") if isinstance(prov, dict) else None
     if isinstance(pk, dict):
         lower = {str(k).lower() for k in pk}
@@ -258,7 +284,7 @@ def write_report(run_dir: Path | str, out: Path | str | None = None) -> Path:
         plots=_sections(plots.SINGLE_PLOTS, run),
         stats=_stat_rows(run) if (run.stats or run.metrics) else [],
         stats_recorded=run.stats is not None,
-        parameters=[(k, fmt(v)) for k, v in flatten(run.scenario).items()] if run.scenario else [],
+        parameters=_parameter_rows(run),
         provenance=_provenance_rows(run),
         columns=_column_rows(run),
         n_rows=len(run.columns["time"]),

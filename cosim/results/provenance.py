@@ -2,7 +2,9 @@
 
 Keys: ``created_utc``, ``command`` (list of str or null), ``python``, ``platform``, ``git_commit``,
 ``git_dirty`` (bool or null), ``packages`` (name -> version or null), ``fmus`` (component ->
-``{"path", "guid", "model_name", "fmi_version", "generation_tool", "sha256"}``).
+``{"path", "guid", "model_name", "fmi_version", "generation_tool", "sha256"}``), ``parameters``
+(a scenario parameter's dotted key -> ``{"value", "unit", "source"}``: where a component's number
+comes from, :mod:`cosim.runs.parameters`).
 """
 from __future__ import annotations
 
@@ -78,7 +80,8 @@ def fmu_info(path: Path | str) -> dict[str, Any]:
     return info
 
 
-def collect(fmus: Mapping[str, Path | str] | None = None, command: Sequence[str] | None = None) -> dict[str, Any]:
+def collect(fmus: Mapping[str, Path | str] | None = None, command: Sequence[str] | None = None,
+            parameters: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The provenance record (see module docstring)."""
     commit, dirty = _PINNED["git"] if "git" in _PINNED else git_state()
     return {
@@ -90,11 +93,13 @@ def collect(fmus: Mapping[str, Path | str] | None = None, command: Sequence[str]
         "git_dirty": dirty,
         "packages": dict(_PINNED["packages"]) if "packages" in _PINNED else package_versions(),
         "fmus": {name: fmu_info(p) for name, p in (fmus or {}).items()},
+        "parameters": dict(parameters or {}),
     }
 
 
 def write_provenance(run_dir: Path | str, fmus: Mapping[str, Path | str] | None = None,
-                     command: Sequence[str] | None = None) -> Path:
+                     command: Sequence[str] | None = None,
+                     parameters: Mapping[str, Any] | None = None) -> Path:
     """Write ``run_dir/provenance.json`` atomically; return its path."""
     out = Path(run_dir) / "provenance.json"
-    return write_atomic(out, json.dumps(collect(fmus, command), indent=2) + "\n")
+    return write_atomic(out, json.dumps(collect(fmus, command, parameters), indent=2) + "\n")

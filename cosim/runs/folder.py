@@ -113,6 +113,7 @@ def write_run(result: RunResult, scenario, out: Path, write_report: bool = True,
         finally:
             folder.release()
     from cosim.results.provenance import write_provenance
+    from cosim.runs.parameters import parameter_sources
     from cosim.typed import dump_yaml
     from cosim.atomic import write_json_atomic
 
@@ -132,7 +133,7 @@ def write_run(result: RunResult, scenario, out: Path, write_report: bool = True,
         folder.metrics = metrics
         folder.write_metrics(metrics)
         stage = "provenance.json"
-        write_provenance(out, fmus=fmus or {}, command=sys.argv)
+        write_provenance(out, fmus=fmus or {}, command=sys.argv, parameters=parameter_sources(scenario))
         try:
             (out / "results.partial.parquet").unlink()
         except FileNotFoundError:

@@ -214,6 +214,22 @@ def test_provenance_record(tmp_path):
     assert "fmus.plant.guid" in h and "{abc}" in h and "packages.exudyn" in h
 
 
+def test_a_block_that_names_no_sources_leaves_the_scenario_the_only_source(tmp_path):
+    """Block.parameter_sources names none by default: provenance.json's parameters stay empty and
+    every row of the parameter table says scenario (the sensor's datasheet rows:
+    tests/plant/test_sensor_model.py)."""
+    import json
+
+    import cosim
+    from tests.support import ROOT
+
+    cosim.run(str(ROOT / "examples" / "two-mass.yaml"), stop_time=0.01, check=False, out=tmp_path / "r")
+    assert json.loads((tmp_path / "r" / "provenance.json").read_text())["parameters"] == {}
+    h = (tmp_path / "r" / "report.html").read_text().split('id="parameters"')[1].split("</section>")[0]
+    assert 'data-source="scenario"' in h and 'data-source="component"' not in h
+    assert "mass1.parameters.m</td>" in h
+
+
 @settings(max_examples=30, deadline=None)
 @given(st.integers(1, 30000), st.integers(10, 3000), st.integers(0, 2**31 - 1))
 def test_decimate_keeps_extremes_and_order(n, max_points, seed):

@@ -179,3 +179,38 @@ def test_a_filtered_sensor_starts_settled_so_its_first_sample_carries_no_raw_noi
     assert np.abs(settled).max() < 6 * stationary < 0.5
     raw = at_rest(0.0)                                           # unfiltered: every sample raw
     assert np.linalg.norm(raw[0]) > 0.2 and np.std(raw) == pytest.approx(0.5, rel=0.1)
+
+
+def _parameter_table(html):
+    import re
+
+    section = html.split('id="parameters"')[1].split("</section>")[0]
+    rows = re.findall(r'<tr class="parameter"[^>]*><td class="key">(.*?)</td><td class="num">(.*?)</td>'
+                      r'<td>(.*?)</td><td>(.*?)</td></tr>', section)
+    return {k: (v, u, src) for k, v, u, src in rows}
+
+
+def test_the_report_names_every_sensor_value_and_where_it_comes_from(tmp_path):
+    import json
+
+    import cosim
+
+    key = "system.components.plant.parameters."
+    cosim.run("liver-scan-franka", stop_time=0.01, use="block", prediction=False, check=False,
+              out=tmp_path / "franka")
+    recorded = json.loads((tmp_path / "franka" / "provenance.json").read_text())["parameters"]
+    assert recorded[key + "sensor.noise_std"]["value"] == 0.5
+    assert "libfranka" in recorded[key + "sensor.noise_std"]["source"]
+    table = _parameter_table((tmp_path / "franka" / "report.html").read_text())
+    assert table[key + "sensor.force_bias[3]"][:2] == ("0.7", "N")
+    assert "libfranka" in table[key + "sensor.force_bias[3]"][2]
+    assert table[key + "sensor.model"] == ("franka-estimate", "", "scenario")
+    assert table[key + "sensor.seed"][2] == "scenario"
+    # the other way: liver-scan gives its F/T sensor's numbers itself; the rest is custom's 0
+    cosim.run("liver-scan", stop_time=0.01, use="block", prediction=False, check=False,
+              out=tmp_path / "ft")
+    table = _parameter_table((tmp_path / "ft" / "report.html").read_text())
+    assert table[key + "sensor.noise_std"] == ("0.05", "N", "scenario")
+    assert table[key + "sensor.force_resolution"][0] == "0"
+    assert "custom" in table[key + "sensor.force_resolution"][2]
+    assert table[key + "sensor.torque_noise_std"][0] == "0.05"      # custom: the force's number
