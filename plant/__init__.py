@@ -12,7 +12,9 @@ Modules
     contact force of the tissue's law. Written once; used inside the Exudyn user functions and
     for the outputs.
 ``sensor``
-    6-axis F/T sensor model: seeded white noise, random-walk zero drift, first-order low-pass.
+    6-axis F/T sensor model: seeded white noise, random-walk zero drift, first-order low-pass,
+    constant bias, quantisation, a delay in samples; named classes (``ati-mini45``,
+    ``franka-estimate``) fill what a scenario leaves unset.
 ``solver``
     Incremental implicit stepping of one Exudyn system (build and ``InitializeSolver`` once,
     ``SolveSteps`` per communication step, no files, no console output).
