@@ -148,15 +148,15 @@ MODELS = {
         {"noise_std": 0.5, "torque_noise_std": 0.05, "drift_rate": 0.0, "cutoff": 4.0,
          "force_bias": (0.5, -0.5, 0.7), "torque_bias": (0.0, 0.0, 0.0), "force_resolution": 0.0,
          "torque_resolution": 0.0, "delay": 0},
-        {"noise_std": f"{_FRANKA}: about 0.5 N, ten times an F/T sensor's (docs/design.md, The F/T "
-                      "sensor and Franka's estimate)",
+        {"noise_std": "the project's figure for the Panda's estimate O_F_ext_hat_K: about 0.5 N, ten "
+                      "times an F/T sensor's (docs/design.md, The F/T sensor and Franka's estimate)",
          "torque_noise_std": "sensor.model franka-estimate: assumed, the 0.5 N at a 0.1 m lever "
                              "(no published figure)",
-         "force_bias": f"{_FRANKA}: a bias up to about 1 N (here (0.5, -0.5, 0.7) N, 0.99 N in "
-                       "all, as the estimate reads it after its load is set and before any tare)",
+         "force_bias": "the project's figure for the Panda's estimate: a bias up to about 1 N (here "
+                       "(0.5, -0.5, 0.7) N, 0.99 N in all)",
          "torque_bias": "sensor.model franka-estimate: assumed 0 (no published figure)",
-         "cutoff": f"{_FRANKA}: filtered; its cut-off is not published, the class takes the "
-                   "4 Hz first-order stage of the project's F/T scenarios",
+         "cutoff": f"{_FRANKA}: filtered, its cut-off not published; assumed one first-order "
+                   "4 Hz stage, the project's F/T scenarios' filter",
          "drift_rate": "sensor.model franka-estimate: no random walk",
          "force_resolution": "sensor.model franka-estimate: published as doubles (no quantisation)",
          "torque_resolution": "sensor.model franka-estimate: published as doubles (no quantisation)",

@@ -97,7 +97,8 @@ def test_the_sensor_classes_fill_what_is_unset_and_a_value_given_overrides_them(
     assert src["sensor.noise_std"] == "given" and src["sensor.cutoff"] != "given"
     franka, src = resolve({"sensor.model": "franka-estimate"})
     assert franka.noise_std == 0.5 and 0.9 < math.hypot(*franka.force_bias) < 1.1
-    assert franka.cutoff > 0.0 and "libfranka" in src["sensor.noise_std"]
+    assert franka.cutoff > 0.0 and "O_F_ext_hat_K" in src["sensor.noise_std"]
+    assert "libfranka" in src["sensor.cutoff"]
     # custom (the default) is today's sensor: the values given, the torque noise the force's number
     custom, _ = resolve({"sensor.noise_std": 0.05, "sensor.cutoff": 4.0})
     assert custom == SensorSettings(noise_std=0.05, torque_noise_std=0.05, cutoff=4.0)
@@ -200,10 +201,11 @@ def test_the_report_names_every_sensor_value_and_where_it_comes_from(tmp_path):
               out=tmp_path / "franka")
     recorded = json.loads((tmp_path / "franka" / "provenance.json").read_text())["parameters"]
     assert recorded[key + "sensor.noise_std"]["value"] == 0.5
-    assert "libfranka" in recorded[key + "sensor.noise_std"]["source"]
+    assert "O_F_ext_hat_K" in recorded[key + "sensor.noise_std"]["source"]
     table = _parameter_table((tmp_path / "franka" / "report.html").read_text())
     assert table[key + "sensor.force_bias[3]"][:2] == ("0.7", "N")
-    assert "libfranka" in table[key + "sensor.force_bias[3]"][2]
+    assert "up to about 1 N" in table[key + "sensor.force_bias[3]"][2]
+    assert "libfranka" in table[key + "sensor.cutoff"][2]
     assert table[key + "sensor.model"] == ("franka-estimate", "", "scenario")
     assert table[key + "sensor.seed"][2] == "scenario"
     # the other way: liver-scan gives its F/T sensor's numbers itself; the rest is custom's 0
