@@ -18,7 +18,7 @@ velocities; the start-of-step acceleration is recomputed from them at every step
 :mod:`plant.solver`), the sensor's random stream, offsets and filter and the contact law's internal
 state (a law with states, ``sls``: held over a step, updated after it from the penetration at its
 start and end), beside the port values (which hold the inputs, so the held commands/torques are
-restored too).
+restored too); the sensor's state holds its delay line.
 
 The Panda plant enforces the robot's limits (:mod:`plant.limits`, ``limits.mode``): in ``reflex``
 mode a breach fails the step with a BlockError in the master's safety form; ``saturate`` clips the
@@ -300,6 +300,8 @@ class PandaPlant(PlantBlock):
         self._omega = y[READ_BACK_FLANGE_OMEGA]
         self._com_velocity = y[READ_BACK_COM_VELOCITY]
         sensor.commit(y[READ_BACK_SENSOR_OFFSET], v[self._s_sensor])
+        if sensor.publishes:     # the kernel wrote the filter's output: bias, quantise, delay it
+            v[self._s_sensor] = sensor.publish(sensor.out)
         self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel]) if y[READ_BACK_BREACH] else None
 
     def step(self, t, h):
@@ -345,6 +347,8 @@ class PandaPlant(PlantBlock):
         self._omega = omega = y[READ_BACK_FLANGE_OMEGA]
         self._com_velocity = y[READ_BACK_COM_VELOCITY]
         sensor.commit(y[READ_BACK_SENSOR_OFFSET], v[self._s_sensor])
+        if sensor.publishes:
+            v[self._s_sensor] = sensor.publish(sensor.out)
         v[self._s_rates] = rates.record(t + h, v[self._s_q], v[self._s_qd], applied, v[self._s_vel], omega)
         if y[READ_BACK_BREACH]:     # the step kernel found a limit breached
             self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel])

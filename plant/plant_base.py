@@ -12,8 +12,9 @@ from cosim.block import Block, BlockError, Variable, real_vector
 from plant.breathing import Breathing
 from plant.contact_laws import DEFAULT_LAW, LAW_PARAMETERS, LAWS, load_law
 from plant.ports import parameter as _parameter
-from plant.ports import span
-from plant.sensor import FTSensor
+from plant.ports import sensor_parameters, span
+from plant.sensor import SETTINGS as SENSOR_SETTINGS, FTSensor, resolve as resolve_sensor
+from plant.sensor import parameter_sources as sensor_sources
 from plant.tissue import ENVIRONMENTS, TissueParams, load_geometry
 
 __all__ = ["PlantBlock", "tissue_parameters"]
@@ -60,16 +61,19 @@ def tissue_parameters(env: str, surface_height: float, substeps: int) -> list[Va
            "breath-to-breath relative standard deviation of the amplitude"),
         _parameter("tissue.breathing_seed", d.breathing_seed, "", "seed of the breathing jitter's "
            "random stream", "Integer"),
-        _parameter("sensor.noise_std", 0.0, "N", "F/T sensor white noise standard deviation (N; N.m for torque)"),
-        _parameter("sensor.drift_rate", 0.0, "N/s0.5", "F/T sensor zero-offset random walk intensity (N/sqrt(s))"),
-        _parameter("sensor.cutoff", 0.0, "Hz", "F/T sensor first-order low-pass cut-off, 0 = off"),
-        _parameter("sensor.seed", 0, "", "seed of the sensor's random stream", "Integer"),
+        *sensor_parameters(),
         _parameter("plant.substeps", substeps, "", "internal Exudyn steps per communication step", "Integer"),
     ]
 
 
 class PlantBlock(Block):
     """Shared parameter checks, tissue/sensor set-up, stepping and state of both plants."""
+
+    @classmethod
+    def parameter_sources(cls, parameters):
+        """The F/T sensor's values as it runs and where each comes from (its class's datasheet or
+        the scenario, :func:`plant.sensor.parameter_sources`)."""
+        return sensor_sources(parameters)
 
     def _init_indices(self):
         vr = self.vr
@@ -196,9 +200,11 @@ class PlantBlock(Block):
                                    tp.breathing_rate_jitter, tp.breathing_amplitude_jitter,
                                    tp.breathing_seed, t0)
         self._t_end = float(t0)   # the end of the last step (s): where the surface is read
-        self.sensor = FTSensor(self._real("sensor.noise_std", 0.0),
-                               self._real("sensor.drift_rate", 0.0),
-                               self._real("sensor.cutoff", 0.0), seed)
+        try:
+            settings, _ = resolve_sensor({k: self.param(k) for k in ("sensor.model", *SENSOR_SETTINGS)})
+        except ValueError as exc:
+            raise BlockError(f"{self.model_name}: {exc}") from None
+        self.sensor = FTSensor.from_settings(settings, seed)
         n = self.param("plant.substeps")
         if not isinstance(n, int) or n < 1:
             self._bad("plant.substeps", n, "must be an integer >= 1")

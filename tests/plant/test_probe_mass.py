@@ -48,7 +48,7 @@ def test_the_sensor_reads_the_probes_weight_less_its_inertia():
     qd = np.array([0.1, -0.2, 0.05, 0.3, -0.1, 0.2, 0.4])
     prev = (0.01, -0.02, 0.005)
     h = 1e-3
-    sensor = ([0.0] * 6, [0.0] * 6, [0.0] * 12, 0.0, 0.0, 1.0, 1.0)
+    sensor = ([0.0] * 6, [0.0] * 6, [0.0] * 12, 0.0, (0.0, 0.0), 1.0, 1.0)
     y = heavy(q, qd, 0.0, (0.0,) * 15, h, *sensor, com_velocity=prev)
     pc, _ = panda.forward_kinematics(q, (0.0, 0.0, DEFAULT_PROBE[1]))
     vc = np.asarray(panda.jacobian(q, point=pc))[0:3] @ qd

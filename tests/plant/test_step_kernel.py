@@ -27,7 +27,7 @@ SURFACE, SURFACE_MID = (0.003, 0.01), (0.00305, 0.0099)
 #: an F/T sensor step with noise, drift and a filter state (FTSensor.step_inputs)
 SENSOR_IN = ([0.01, 0.0, -0.02, 0.0, 0.001, 0.0], [1.0, 2.0, 3.0, 0.1, 0.2, 0.3],
              [0.3, -1.2, 0.5, 2.0, -0.7, 0.1, 1.1, -0.4, 0.9, -2.2, 0.05, 0.6],
-             0.02 * math.sqrt(H), 0.05, 1.0 - math.exp(-2.0 * math.pi * 4.0 * H), 0.0)
+             0.02 * math.sqrt(H), (0.05, 0.03), 1.0 - math.exp(-2.0 * math.pi * 4.0 * H), 0.0)
 SENSOR = (True, True)
 
 
@@ -157,7 +157,7 @@ def test_no_contact_gives_exact_zeros():
     below = TissueParams(environment="flat", surface_height=_tip(DEFAULT_Q_START)[2] - 0.05)
     k = PandaStepKernel(below, KIN, 0.0, DEFAULT_PROBE_LENGTH)
     y = k(np.asarray(DEFAULT_Q_START), np.full(7, -0.1), HH, PREVIOUS, H,
-          *SENSOR_IN[0:2], [0.0] * 12, 0.0, 0.0, 1.0, 1.0)
+          *SENSOR_IN[0:2], [0.0] * 12, 0.0, (0.0, 0.0), 1.0, 1.0)
     assert y[13] == 0.0 and y[9] == 0.0
     for x in (*y[6:9], *y[LAYOUT["wrench"]], *y[LAYOUT["contact_torque"]], *y[LAYOUT["sensor"]]):
         assert x == 0.0 and math.copysign(1.0, x) == 1.0
