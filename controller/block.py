@@ -75,8 +75,9 @@ from controller.layout import inner_layouts
 from controller.parameters import PARAM_INDEX, read_parameters
 from controller.ports import INNER_INPUTS, INNER_OUTPUTS, PLANNER_OUTPUTS, value_runs, variables
 from controller.skin import turn_to_skin
-from controller.switching import acceleration_bounded, speed_bound
 from controller.state import ControllerState
+from controller.switching import acceleration_bounded, in_contact_transition, in_sliding_segment, speed_bound
+from controller.tare import Tare
 from controller.torque_loop import inner_law
 from robots.panda import panda_model
 
@@ -157,8 +158,9 @@ class ControllerBlock(Block):
             self._N = int(round(ratio))
         self._Tin = self._T / self._N
         self._follow_skin = bool(P["orient.follow"]) and P["controller.mode"] == "torque"
-        #: N: the weight of the load between the F/T sensor and the tool, added back along +z W
-        self._load_weight = -float(P["sensor.load_mass"]) * panda_model()["gravity"][2]
+        #: the reading's corrections: the load's weight (N, added back along +z W) and the tare
+        self._tare = Tare(-float(P["sensor.load_mass"]) * panda_model()["gravity"][2],
+                          self._t0 + float(P["sensor.tare_time"]), self._T)
         self._spec = bfnn.make_spec(int(P["bfnn.n_mf"]), int(P["bfnn.n_enhance"]), int(P["bfnn.seed"]))
         nf = self._spec.n_features
         #: the inner sample's outputs as runs of consecutive value references (slice of values,
@@ -240,7 +242,7 @@ class ControllerBlock(Block):
         """The F/T reading (N, W) with the weight of the load below the sensor taken off
         (``sensor.load_mass``, gravity along -z W)."""
         F = self._in("sensor.force")
-        F[2] += self._load_weight
+        F += self._tare.correction(self._st)
         return F
 
     def _in(self, name):
@@ -276,9 +278,14 @@ class ControllerBlock(Block):
     # sample); the held state stays NumPy, as the inner sample and the NumPy law use it
     def _planner_sample(self, tk: float) -> None:
         st, v = self._st, self.values
-        F_e = self._get_force(v)
-        if self._load_weight:
-            F_e = (F_e[0], F_e[1], F_e[2] + self._load_weight)
+        F_e, tare = self._get_force(v), self._tare
+        taring = tare.taring(tk)
+        if taring:     # held still: the reading, its load's weight added back, is the zero's
+            tare.add(st, (F_e[0], F_e[1], F_e[2] + tare.load_weight))
+            F_e = (0.0, 0.0, 0.0)
+        else:
+            c = tare.correction(st)
+            F_e = (F_e[0] + c[0], F_e[1] + c[1], F_e[2] + c[2])
         xi_dot = self._get_vel(v)
         if st.xi_a is None:
             self._first_sample()
@@ -286,8 +293,8 @@ class ControllerBlock(Block):
         mag, F_d = self._desired_force(tk, n)
         xl = st.xi_a.tolist()
         F_planner = F_e if st.contact else (0.0, 0.0, 0.0)  # free space: below-threshold force = offset/noise
-        v_max = speed_bound(st, self._P["ds.scan_speed" if st.contact else "ds.approach_speed"],
-                            self._P["ds.accel_max"], self._T)
+        v_max = 0.0 if taring else speed_bound(
+            st, self._P["ds.scan_speed" if st.contact else "ds.approach_speed"], self._P["ds.accel_max"], self._T)
         if self._planner_compiled is not None:
             # the compiled field + planner_step (+ the port power) as one C call
             result = PlannerStepResult(*self._planner_compiled.step(
@@ -299,32 +306,18 @@ class ControllerBlock(Block):
         if lifting:
             if self._values_retract() <= 0.5:      # the commanded lift-off, not a safety retract
                 xdl = acceleration_bounded(st, xdl, *bounds)
-        elif self._in_contact_transition(tk) or st.slewing:
+        elif in_contact_transition(st, self._P, self._T, tk) or st.slewing:
             xdl = acceleration_bounded(st, xdl, *bounds, n if st.contact else None)
         self._commit(tk, F_e, n, xl, xdl, mag, F_d, result)
         if self._follow_skin and st.contact and not lifting and turn_to_skin(st, self._P, self._T, F_e, xi_dot):
             self._sync_compiled()
-        sliding = self._sliding(tk, lifting)
+        sliding = in_sliding_segment(st, self._P, self._T, tk, lifting)
         self.values[self._vr_sliding] = 1.0 if sliding else 0.0
         self.values[self._vr_phase] = (PHASE_WITHDRAWAL if lifting else PHASE_SLIDING if sliding
                                        else PHASE_CONTACT if self._st.contact else PHASE_FREE)
 
     def _values_retract(self) -> float:
         return self.values[self._vr_retract]
-
-    def _in_contact_transition(self, tk: float) -> bool:
-        """From the first contact to the end of the force ramp (``force.ramp_time``)."""
-        st = self._st
-        return (st.t_contact is not None
-                and tk < st.t_contact + self._P["force.ramp_time"] - 1e-9 * self._T)
-
-    def _sliding(self, tk: float, lifting: bool) -> bool:
-        """In the sliding segment at t_k: in contact, ``scan.settle_time`` after the F_d ramp, before
-        the lift-off."""
-        st, P = self._st, self._P
-        if lifting or not st.contact or st.t_contact is None:
-            return False
-        return tk >= st.t_contact + P["force.ramp_time"] + P["scan.settle_time"] - 1e-9 * self._T
 
     def _first_sample(self) -> None:
         """Step 1: the reference and the BFNN input centre start at the measured pose; torque mode
@@ -456,9 +449,11 @@ class ControllerBlock(Block):
             # the inputs and dt lead the buffer; the new BFNN weights (the state's W_* are views of
             # x) and the torques the next sample's rate limit starts from are carried into x
             inputs = self._get_inner_in(v)
-            if self._load_weight:   # the load's weight off the measured force (z, W)
+            c = self._tare.correction(st)
+            if c[0] or c[1] or c[2]:   # the load's weight and the tare off the measured force (W)
                 inputs = list(inputs)
-                inputs[_INNER_FORCE_Z] += self._load_weight
+                for i in range(3):
+                    inputs[_INNER_FORCE_Z - 2 + i] += c[i]
             call(v, 0, 0, inputs, tj - st.t_k)
             marg = v[self._vr_margin]
             if marg < st.margin_min:

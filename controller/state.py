@@ -65,6 +65,11 @@ class ControllerState:
     #: at first contact: the output along the normal still moving to the force loop's at
     #: ds.normal_accel_max
     entering: bool = False
+    #: the tare (controller.tare): the readings' sum (N, W) and count over its window, and the
+    #: offset (N, W) taken off every reading
+    tare_sum: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    tare_samples: int = 0
+    force_offset: tuple = (0.0, 0.0, 0.0)
 
     @classmethod
     def start(cls, t0: float, n_features: int, tank: float) -> "ControllerState":
@@ -84,4 +89,4 @@ class ControllerState:
 
 
 def _copied(v: Any) -> Any:
-    return v.copy() if isinstance(v, np.ndarray) else v
+    return v.copy() if isinstance(v, (np.ndarray, list)) else v

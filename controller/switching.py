@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["NO_SPEED_LIMIT", "speed_bound", "acceleration_bounded"]
+__all__ = ["NO_SPEED_LIMIT", "speed_bound", "acceleration_bounded", "in_contact_transition", "in_sliding_segment"]
 
 #: v_max of the planner when no speed bound is set (m/s): the bound never acts
 NO_SPEED_LIMIT = 1e9
@@ -61,3 +61,17 @@ def acceleration_bounded(st, xdl, a_max: float, normal_accel_max: float, T: floa
     if normal is None:
         return [prev[i] + s * d[i] for i in range(3)]
     return [prev[i] + s * d[i] + along * normal[i] for i in range(3)]
+
+
+def in_contact_transition(st, P, T: float, tk: float) -> bool:
+    """From the first contact to the end of the force ramp (``force.ramp_time``), at the planner
+    sample ``tk`` (s) of period ``T`` (s)."""
+    return st.t_contact is not None and tk < st.t_contact + P["force.ramp_time"] - 1e-9 * T
+
+
+def in_sliding_segment(st, P, T: float, tk: float, lifting: bool) -> bool:
+    """In the sliding segment at ``tk``: in contact, ``scan.settle_time`` after the F_d ramp,
+    before the lift-off."""
+    if lifting or not st.contact or st.t_contact is None:
+        return False
+    return tk >= st.t_contact + P["force.ramp_time"] + P["scan.settle_time"] - 1e-9 * T

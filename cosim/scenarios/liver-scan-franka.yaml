@@ -6,33 +6,37 @@
 #   estimate): white noise 0.5 N on the force (ten times liver-scan's F/T sensor), 0.05 N.m on the
 #   torque, a constant bias of (0.5, -0.5, 0.7) N (0.99 N: "up to about 1 N"), the estimate's
 #   filtering as one first-order 4 Hz stage, no quantisation, no delay, no random walk;
-# * adapt.K_r = 0.05 m/(N s), half Table I's: with K_r = 0.1 the estimate's noise, through the
-#   torque loop, accelerates the wrist beyond its limit (joint 6 at 1.32 of it, mean over the
-#   seeds, worst 1.66; the rotational acceleration beyond its limit on 2 of 5 seeds) even with no
-#   bias. A 2 Hz filter (sensor.cutoff) at K_r = 0.1 instead passes every seed as well; the lower
+# * sensor.tare_time = 0.5 s (controller/tare.py): the controller holds the probe still for the
+#   first 0.5 s, averages the estimate (its configured load's weight added back) and takes that
+#   zero off every later reading, as one zeroes the Panda's estimate before a contact task; the
+#   lift-off (scan.lift_off_time 12.5 s) and the stop (13.5 s) move by the same 0.5 s;
+# * adapt.K_r = 0.05 m/(N s), half Table I's K_r: with K_r = 0.1 the estimate's noise, through the
+#   torque loop, accelerates the wrist beyond its limit (joint 6 at 1.50 of it on seed 1) even with
+#   the bias tared. A 2 Hz filter (sensor.cutoff) at K_r = 0.1 instead is another way; the lower
 #   gain is the change that leaves the sensor as the robot delivers it.
 #
-# Verdict, over the noise seeds (`cosim run liver-scan-franka --seeds 5`): FAIL on every seed,
-# 4 criteria, and the cause is the bias. The estimate reads 0.99 N at rest, so the contact
-# threshold (force.contact_threshold = 1 N) is crossed in free space by the bias and the filtered
-# noise: the planner ramps F_d and starts its slide in the air, and over the slide the tissue
-# gets about 1.2 N less than F_d (scan_force_rms_error_N 1.83 mean, 1.88 worst;
-# scan_force_max_error_N and contact_transition_force_error_max_N 5 N, the whole F_d while still
-# in the air; joint 4 at 0.89-0.91 of its position range, the slide reaching further on).
+# Verdict, over the noise seeds 1-5 (`cosim run liver-scan-franka --seeds 5`): PASS on every seed,
+# every criterion: sliding RMS error 0.13-0.16 N (liver-scan's F/T sensor: 0.07-0.12), max 0.46 N
+# worst, slid 15.7 cm, first-contact overshoot 0.37 N worst, joint 6 at 0.72 of its acceleration
+# limit, joint 4 at 0.70 of its position range.
 #
-# What makes it pass: the bias removed. With sensor.force_bias[1..3] = 0 (--set
-# components.plant.parameters.sensor.force_bias[3]=0 and so on) every seed passes every
-# criterion: sliding RMS 0.13-0.14 N, max 0.46 N worst, joint 6 at 0.72 of its acceleration limit.
-# The controller here has no tare: zeroing the estimate at rest before the approach removes
-# a constant bias completely in this model (a real estimate's bias changes with the pose, so a
-# tare at the start leaves part of it). No gain or filter removes a bias: the loop holds the
-# measured force at F_d, so the tissue gets F_d less the bias's normal part, and the 1 N contact
-# threshold cannot tell 0.99 N of bias from a touch. Raising the threshold to 2 N instead still
-# fails 3 criteria on every seed (scan_force_rms_error_N 0.88 N: the bias's force error
-# remains). No criterion is loosened here.
-# tests/scenarios/test_liver_scan_franka.py asserts this verdict, and the pass without the bias.
+# Without the tare (--set components.controller.parameters.sensor.tare_time=0) it FAILS on every
+# seed, 4 criteria, on the bias: the estimate reads 0.99 N at rest, so the contact threshold
+# (force.contact_threshold = 1 N) is crossed in free space by the bias and the filtered noise; the
+# planner ramps F_d and starts its slide in the air, and over the slide the tissue gets about
+# 1.2 N less than F_d (scan_force_rms_error_N 1.75-1.85 N; scan_force_max_error_N and
+# contact_transition_force_error_max_N 5 N, the whole F_d in the air; joint 4 at 0.89-0.91 of its
+# position range, the slide reaching further). No gain or filter removes a bias: the loop holds
+# the measured force at F_d, so the tissue gets F_d less the bias's normal part.
+#
+# What the tare leaves: this model's bias is constant, so the tare takes it off completely, less
+# its average's noise. A real estimate's error changes with the pose and the arm's motion (its
+# dynamics model's error); a tare at the start leaves that part, which this scenario does not
+# simulate (docs/design.md, The F/T sensor and Franka's estimate). No criterion is loosened here.
+# tests/scenarios/test_liver_scan_franka.py asserts this verdict, the fail without the tare and
+# the wrist's acceleration at Table I's K_r.
 name: liver-scan-franka
-description: "liver-scan on the Panda's estimated external wrench instead of an F/T sensor (0.5 N noise, 0.99 N bias): fails on the bias; passes with it removed."
+description: "liver-scan on the Panda's estimated external wrench instead of an F/T sensor (0.5 N noise, 0.99 N bias), tared at rest for 0.5 s: passes; without the tare it fails on the bias."
 system:
   components:
     plant:
@@ -75,6 +79,7 @@ system:
         controller.mode: torque
         sensor.load_mass: 0.4            # kg, the end-effector load configured in the robot: its weight taken off the estimate
         robot.load_mass: 0.4             # kg, the probe in the gravity torque (robot.load_com 0.1 m)
+        sensor.tare_time: 0.5            # s, held still at the start: the estimate's zero averaged and taken off (see header)
         controller.rate: 100.0           # Hz
         ds.kind: line
         ds.goal[1]: 0.80                 # m, inside the body (see header)
@@ -83,7 +88,7 @@ system:
         ds.approach_speed: 0.03          # m/s, nominal DS bound in free space
         ds.scan_speed: 0.012             # m/s, nominal DS bound in contact (slides at ~21 mm/s)
         ds.speed_max: 0.05               # m/s, bound of the planner output xi_a_dot
-        scan.lift_off_time: 12.0         # s
+        scan.lift_off_time: 12.5         # s, liver-scan's 12 s after the tare's 0.5 s
         robot.q_start[1]: 0.0681         # rad, null-space posture = the start pose
         robot.q_start[2]: 0.4222
         robot.q_start[3]: 0.0549
@@ -117,7 +122,7 @@ system:
   init_order: [plant, controller]    # the controller starts from the plant's initial outputs (measured pose)
 experiment:
   start_time: 0.0
-  stop_time: 13.0
+  stop_time: 13.5
   step_size: 0.001
   master: gauss-seidel
   extrapolation: constant

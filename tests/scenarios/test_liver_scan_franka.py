@@ -1,6 +1,6 @@
 """liver-scan-franka, the scan on the Panda's estimated external wrench: the verdict its header
-claims over the noise seeds 1-5 (it fails, on the estimate's bias), and the other way on the
-variants the header names (the bias removed passes every seed; at Table I's K_r the noise alone
+claims over the noise seeds 1-5 (it passes, the estimate's bias tared at rest), and the other way on
+the variants the header names (without the tare it fails on the bias; at Table I's K_r the noise
 accelerates the wrist beyond its limit)."""
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import cosim
 PLANT = "components.plant.parameters."
 CTRL = "components.controller.parameters."
 SEEDS = (1, 2, 3, 4, 5)
-NO_BIAS = {PLANT + f"sensor.force_bias[{i}]": 0.0 for i in (1, 2, 3)}
+NO_TARE = {CTRL + "sensor.tare_time": 0.0}
 
 
 def _run(seed, **sets):
@@ -26,8 +26,16 @@ def _failed(m):
 
 
 @pytest.mark.parametrize("seed", SEEDS)
-def test_on_the_estimate_the_scan_fails_on_its_bias(seed):
+def test_tared_at_rest_every_seed_meets_every_criterion(seed):
     m = _run(seed)
+    assert m["verdict"] == "pass" and _failed(m) == set()
+    assert m["scan_force_rms_error_N"] < 0.17 and m["scan_force_max_error_N"] < 0.5
+    assert max(m["joint_acceleration_utilisation_max"]) < 0.8
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_without_the_tare_the_scan_fails_on_its_bias(seed):
+    m = _run(seed, **NO_TARE)
     assert m["verdict"] == "fail"
     # the header's criteria: the bias reads as a touch in free space, the slide presses too little
     assert _failed(m) == {"scan_force_rms_error_N", "scan_force_max_error_N",
@@ -36,17 +44,9 @@ def test_on_the_estimate_the_scan_fails_on_its_bias(seed):
     assert m["contact_transition_force_error_max_N"] == pytest.approx(5.0)   # all of F_d, in the air
 
 
-@pytest.mark.parametrize("seed", SEEDS)
-def test_with_the_bias_removed_every_seed_meets_every_criterion(seed):
-    m = _run(seed, **NO_BIAS)
-    assert m["verdict"] == "pass" and _failed(m) == set()
-    assert m["scan_force_rms_error_N"] < 0.15 and m["scan_force_max_error_N"] < 0.5
-    assert max(m["joint_acceleration_utilisation_max"]) < 0.8
-
-
 def test_at_table_one_gain_the_estimates_noise_is_beyond_the_wrists_acceleration():
-    """Why the scenario halves K_r: with no bias, the noise alone fails the joint acceleration."""
-    m = _run(1, **NO_BIAS, **{CTRL + "adapt.K_r": 0.1})
+    """Why the scenario halves K_r: with the bias tared, the noise alone fails the joint acceleration."""
+    m = _run(1, **{CTRL + "adapt.K_r": 0.1})
     assert "joint_acceleration_utilisation_max" in _failed(m)
     assert max(m["joint_acceleration_utilisation_max"]) > 1.0
     assert m["scan_force_rms_error_N"] < 0.2          # the force itself is held
