@@ -1,27 +1,35 @@
 # Liver ultrasound scan on the 7-DOF Franka Panda (standing in for the paper's Baxter), inside the
 # Panda's limits: approach the skin, press F_d, slide over the curved abdomen across its stiffness
-# variation at a clinical scanning speed, lift off. F_d: 5 N by default; 3 and 7 N with
+# variation at a clinical scanning speed with the probe along the skin's normal, lift off. F_d: 5 N
+# by default; 3 and 7 N with
 # --set components.controller.parameters.force.setpoints=3. The paper's own Sec. V set-up is
 # paper-sec5.yaml.
 #
 # Phases (planner at 100 Hz, torque loop at 1 kHz, Table I gains gamma, Delta_1, delta_p, delta_r,
 # betas, nus, K_r = 0.1, K_u = 0.5 unchanged):
-# * start with the tip at W (0.40, 0.05, 0.20) m, probe down, 7 cm above the skin;
+# * start with the tip at W (0.39, 0.05, 0.1945) m, probe down, 7 cm above the skin;
 # * approach along the straight-line DS (eq. 40, Q = diag(3,3,3)) towards the target
-#   (0.80, 0.05, -0.05) m inside the body, the nominal DS bounded to ds.approach_speed = 0.03 m/s
+#   (0.79, 0.05, -0.05) m inside the body, the nominal DS bounded to ds.approach_speed = 0.03 m/s
 #   (reached at ds.accel_max = 0.2 m/s^2) and the planner output to ds.speed_max = 0.05 m/s: the
-#   probe meets the skin at about 0.02 m/s along its normal (x = 0.47 m, t = 3.08 s: the skin
-#   rising with a breath);
+#   probe meets the skin at about 0.02 m/s along its normal (x = 0.461 m, t = 2.85 s: the skin
+#   rising with a breath), where the normal is 9 deg from the vertical;
 # * contact: F_d ramps over force.ramp_time = 0.5 s from the force met; in contact the nominal DS is
 #   bounded to ds.scan_speed = 0.012 m/s. The modulation cancels its normal part (lambda_1 = 0 at
 #   F_e = F_d) and doubles its tangential part (lambda_t = 1 + 1/|rho| = 2), so the probe slides
-#   along +x over the body at about 21 mm/s while the force loop presses F_d along the measured
-#   normal. The planner's output across the normal moves at most at ds.accel_max over the contact
+#   along +x over the top of the body at about 20 mm/s while the force loop presses F_d along the
+#   measured normal. The planner's output across the normal moves at most at ds.accel_max over the contact
 #   transition, along it the force loop acts unbounded (docs/design.md, Smooth switching);
-# * sliding segment (controller output scan.sliding, the report's shaded band): from 0.5 s
-#   (scan.settle_time) after the ramp to the lift-off;
-# * lift-off at scan.lift_off_time = 12 s: the planner withdraws along the outward normal at
-#   scan.lift_off_speed = 0.02 m/s with F_d = 0, its output reaching it at ds.accel_max.
+# * the probe follows the skin (orient.follow, docs/design.md, The probe follows the skin): in
+#   contact the held orientation turns towards the inward normal estimated from the measured F/T
+#   force with the friction of orient.friction = 0.1 added back (the tissue's: a calibrated
+#   coefficient), low-passed over orient.filter_time = 0.2 s, at most orient.rate_max = 0.25 rad/s;
+#   the compliant orientation law (robot.K_orient = 20 N m/rad, robot.D_orient = 1 N m s/rad)
+#   follows it. The plant's geometry is never read;
+# * sliding segment (controller output scan.sliding, the report's shaded band): from the end of
+#   the F_d ramp (scan.settle_time = 0) to the lift-off;
+# * lift-off at scan.lift_off_time = 11.5 s: the planner withdraws along the outward normal at
+#   scan.lift_off_speed = 0.01 m/s with F_d = 0, its output reaching it at ds.accel_max; the probe
+#   leaves the skin (breathing out towards it) by 12.11 / 12.66 / 13.47 s at 3 / 5 / 7 N.
 #
 # Deviations from the paper, and why:
 # * Speed bounds (ds.approach_speed, ds.scan_speed, ds.speed_max): the unbounded line DS asks for
@@ -36,8 +44,18 @@
 # * Smooth switching, ds.accel_max = 0.2 m/s^2: the speed bound ramps from rest and from the
 #   approach to the scan, the planner's output is slew-limited across the normal at contact and in
 #   the lift-off; with steps the wrist accelerates beyond its limits.
-# * Target and start pose: chosen so that the slide is >= 15 cm over the body's top and across
-#   half a wavelength of the stiffness variation (x = 0.49 .. 0.65 m: k from k0 to 1.3 k0).
+# * Target, start pose and timing: the slide is >= 15 cm over the body's top and across the
+#   stiffness variation's maximum (x = 0.48 .. 0.63 m: k from 0.87 k0 to 1.3 k0 at x = 0.575 m and
+#   back to 1.12 k0). Both ends are bounds: the first touch must come within 10 deg of the top (the
+#   probe arrives vertical and turns only once it feels the skin), and beyond x = 0.633 m, with the
+#   probe tilted 30 deg, the flange 0.2 m back along it takes the arm to the end of its reach,
+#   where the lift-off's transient accelerates joints 2 and 4 beyond their limits. Hence the
+#   sliding segment from the end of the ramp (scan.settle_time = 0), the lift-off at 11.5 s at
+#   10 mm/s, and the null-space posture (the controller's robot.q_start) a probe-down pose over the
+#   slide's far half, tip at (0.55, 0.05, 0.1229) m, held at robot.K_null = 12 N m/rad: with the
+#   start pose at the default 3 N m/rad the lift-off at x = 0.64 m reaches 2.4 times joint 4's
+#   acceleration limit; the posture's pull at the start is the run's largest joint acceleration
+#   (joint 7, 0.82).
 # * Torque loop at 1 kHz (controller.inner_rate): the robot's joint-torque interface (Panda FCI
 #   1 kHz); the planner stays at the paper's 100 Hz.
 # * Probe: a rigid 0.4 kg probe and holder on the flange (the plant's probe.mass default), whose
@@ -53,27 +71,34 @@
 #   in the small, and first contact through the torque-rate limit rings from K_r 0.204 by the model
 #   (a still patient and a massless probe: 0.215, runs over seeds 1-3 from 0.22) (docs/design.md,
 #   Stability analysis of a scenario).
-#   Noise 0.05 N, drift 0.02 N/sqrt(s).
+#   Noise 0.05 N, drift 0.02 N/sqrt(s); the rest from the sensor class sensor.model = ati-mini45
+#   (plant/sensor.py): quantisation to 1/16 N and 1/752 N m, torque noise 1/1504 N m, no bias, no
+#   delay (tared).
 # * Breathing (docs/design.md, A breathing patient): the skin moves out along its normal by up to
 #   tissue.breathing_amplitude = 8 mm (peak to peak) at 0.25 Hz, +-10 % from breath to breath, in
 #   the 5-15 mm at 12-20 breaths a minute reported for the abdomen; the controller does not know
 #   it, its force loop follows it. Off: --set components.plant.parameters.tissue.breathing_amplitude=0.
-# * Energy: the scan gives the tissue 0.05 / 0.09 / 0.13 J at 3 / 5 / 7 N, 97 % of it friction;
+# * Energy: the scan gives the tissue 0.05 / 0.09 / 0.12 J at 3 / 5 / 7 N, 92-97 % of it friction;
 #   the criteria ask for it within a budget of 0.5 J (passivity.budget_J, docs/design.md,
 #   Passivity with storage).
 # Full runs over the noise seeds 1-5 (`cosim run liver-scan --seeds 5 [--set
-# ...force.setpoints=3|7]`), 3 / 5 / 7 N, breathing, the 0.4 kg probe, every seed passing every
-# criterion: contact at 3.08 s, sliding segment 4.38-12.0 s; force error over it RMS mean 0.074 /
-# 0.080 / 0.087 N (worst seed 0.114 / 0.124 / 0.133 N), max worst 0.20 / 0.22 / 0.24 N; slid 15.6
-# / 15.7 / 15.8 cm (net chord) at 21 mm/s mean, no contact loss; first-contact overshoot worst
-# 0.16 / 0.31 / 0.47 N; largest utilisations: torque 0.54 (joint 2), torque rate 0.75 (the clip),
-# joint acceleration 0.72 (joint 6, at the impact), velocity 0.08. The probe is held as at the
-# start, so it tilts up to 39 deg from the skin on the far flank (probe_tilt_max_deg, no criterion:
-# docs/design.md, The probe follows the skin).
+# ...force.setpoints=3|7]`), 3 / 5 / 7 N, breathing, the 0.4 kg probe, the ATI sensor, every seed
+# passing every criterion: contact at 2.85 s, sliding segment 3.59-3.62 to 11.5 s; force error
+# over it RMS mean 0.075 / 0.085 / 0.097 N (worst seed 0.109 / 0.120 / 0.132 N), max worst 0.26 /
+# 0.31 / 0.43 N; slid 15.0-15.7 / 15.3-15.6 / 15.4-15.6 cm (net chord; worst 3 N seed 0.1503 m)
+# at 20 mm/s mean, no contact loss; first-contact overshoot worst 0.19 / 0.28 / 0.44 N; largest
+# utilisations: torque 0.69 (joint 2), torque rate 0.75 (the clip), joint acceleration 0.82 (joint
+# 7 at the start, the posture's pull; joint 4 0.84 at 7 N in the lift-off), velocity 0.30, joint
+# position 0.72 (joint 4, the start pose). The probe's tilt from the skin normal while in contact
+# (probe_tilt_max_deg, criterion <= 10 deg) is 8.7 deg on every run, at the first touch; over the
+# sliding segment (plant.probe.axis against plant.contact.normal) at most 5.05 / 4.68 / 4.45 deg
+# (3 N seed 1: in the first half second, the compliant law catching up with the first touch's
+# normal; 4.8 deg after it); held vertical (orient.follow false) it reaches 32 deg and fails on
+# the tilt alone (tests/controller/test_follow_skin.py).
 # The same verdict on every criterion at steps of 2, 1, 0.5 and 0.25 ms (docs/design.md, Results
 # under step refinement). tests/scenarios/test_liver_scan*.py.
 name: liver-scan
-description: "Panda scans a curved abdomen within its limits: approach at 3 cm/s, press F_d = 5 N (3 or 7 N by --set), slide 15 cm at ~21 mm/s over a breathing abdomen, lift off."
+description: "Panda scans a curved abdomen within its limits: approach at 3 cm/s, press F_d = 5 N (3 or 7 N by --set), slide 15 cm at ~20 mm/s over the top of a breathing abdomen, the probe along the skin normal, lift off."
 system:
   components:
     plant:
@@ -97,17 +122,18 @@ system:
         tissue.breathing_rate: 0.25      # Hz, 15 breaths a minute
         tissue.breathing_rate_jitter: 0.1       # breath-to-breath relative std
         tissue.breathing_amplitude_jitter: 0.1  # breath-to-breath relative std
+        sensor.model: ati-mini45         # the class's bias, quantisation (1/16 N, 1/752 N m) and delay; the three below override it
         sensor.noise_std: 0.05           # N
         sensor.drift_rate: 0.02          # N/sqrt(s)
         sensor.cutoff: 4.0               # Hz, F/T low-pass (the damped contact sampled at 100 Hz needs it, see header)
         sensor.seed: 1
         plant.substeps: 1
-        robot.q_start[1]: 0.0681          # rad: tip at W (0.40, 0.05, 0.20) m, probe down
-        robot.q_start[2]: 0.4222
-        robot.q_start[3]: 0.0549
-        robot.q_start[4]: -2.6092
-        robot.q_start[5]: 0.0276
-        robot.q_start[6]: 2.1873
+        robot.q_start[1]: 0.0706          # rad: tip at W (0.39, 0.05, 0.1945) m, probe down, 7 cm above the skin
+        robot.q_start[2]: 0.4475
+        robot.q_start[3]: 0.0559
+        robot.q_start[4]: -2.6459
+        robot.q_start[5]: 0.0299
+        robot.q_start[6]: 2.1987
         robot.q_start[7]: 0.78
     controller:
       fmu: fmus/Controller.fmu
@@ -120,20 +146,25 @@ system:
         robot.load_mass: 0.4             # kg, the probe in the gravity torque (robot.load_com 0.1 m)
         controller.rate: 100.0           # Hz
         ds.kind: line
-        ds.goal[1]: 0.80                 # m, inside the body (see header)
+        ds.goal[1]: 0.79                 # m, inside the body (see header)
         ds.goal[2]: 0.05
         ds.goal[3]: -0.05
         ds.approach_speed: 0.03          # m/s, nominal DS bound in free space
         ds.scan_speed: 0.012             # m/s, nominal DS bound in contact (slides at ~21 mm/s)
         ds.speed_max: 0.05               # m/s, bound of the planner output xi_a_dot
-        scan.lift_off_time: 12.0         # s
-        robot.q_start[1]: 0.0681         # rad, null-space posture = the start pose
-        robot.q_start[2]: 0.4222
-        robot.q_start[3]: 0.0549
-        robot.q_start[4]: -2.6092
-        robot.q_start[5]: 0.0276
-        robot.q_start[6]: 2.1873
+        scan.lift_off_time: 11.5         # s
+        scan.lift_off_speed: 0.01        # m/s, along the outward normal (see header)
+        scan.settle_time: 0.0            # s, the sliding segment from the end of the F_d ramp (see header)
+        robot.q_start[1]: 0.055          # rad, null-space posture: the tip at W (0.55, 0.05, 0.1229) m, probe down, the slide's far half (see header)
+        robot.q_start[2]: -0.0953
+        robot.q_start[3]: 0.0361
+        robot.q_start[4]: -2.1961
+        robot.q_start[5]: -0.0046
+        robot.q_start[6]: 2.2914
         robot.q_start[7]: 0.78
+        robot.K_null: 12.0               # N m/rad, the posture held against the tilted probe's reach (see header)
+        orient.follow: true              # the probe follows the skin normal estimated from the measured force
+        orient.friction: 0.1             # the friction the estimate adds back (the tissue's 0.1: a calibrated coefficient)
         ds.Q[1]: 3.0                     # 1/s
         ds.Q[2]: 3.0
         ds.Q[3]: 3.0
@@ -160,7 +191,7 @@ system:
   init_order: [plant, controller]    # the controller starts from the plant's initial outputs (measured pose)
 experiment:
   start_time: 0.0
-  stop_time: 13.0
+  stop_time: 14.0
   step_size: 0.001
   master: gauss-seidel
   extrapolation: constant
@@ -208,4 +239,5 @@ criteria:                          # acceptance (cosim/results/criteria.py): `co
   - {metric: contact_transition_force_error_max_N, max: 2.0, why: "approach and ramp: the force error stays within 2 N"}
   - {metric: indentation_max_m, max: 0.02, why: "clinical: the abdomen indented by at most 2 cm"}
   - {metric: tangential_force_max_N, max: 2.0, why: "clinical: the shear on the skin stays below 2 N"}
+  - {metric: probe_tilt_max_deg, max: 10.0, why: "imaging: the probe's axis within 10 deg of the skin normal while in contact"}
   - {metric: withdrawal_force_excess_max_N, max: 1.0, why: "lift-off unloads the tissue: it never presses harder than the scan"}

@@ -12,30 +12,52 @@ from cosim.results.metrics.signals import RunSignals
 CTRL = "components.controller.parameters."
 
 
-def _slide(follow: bool):
-    """liver-scan's slide over the top of the abdomen to x = 0.62 m (lift-off at 10 s)."""
-    return cosim.run("liver-scan", set={CTRL + "orient.follow": follow, CTRL + "orient.friction": 0.1,
-                                        CTRL + "scan.lift_off_time": 10.0},
-                     stop_time=10.5, criteria=False, prediction=False)
+def _scan(follow: bool):
+    """liver-scan's slide over the top of the abdomen (x = 0.48 .. 0.63 m), judged by its criteria."""
+    return cosim.run("liver-scan", set={CTRL + "orient.follow": follow}, use="block",
+                     prediction=False, check=False)
 
 
 @pytest.fixture(scope="module")
-def slides():
-    return _slide(False), _slide(True)
+def scans():
+    return _scan(False), _scan(True)
 
 
-def test_following_the_skin_keeps_the_tilt_within_5_degrees_where_holding_it_does_not(slides):
-    held, following = slides
-    assert held.metrics["probe_tilt_max_deg"] > 20.0
-    assert following.metrics["probe_tilt_max_deg"] <= 5.0
+def _sliding_tilt_deg(run) -> float:
+    """The largest angle (deg) between the probe's axis and the inward normal over the sliding segment."""
+    c = run.columns
+    seg = c["controller.scan.sliding"] > 0.5
+    a = np.stack([c[f"plant.probe.axis[{i}]"] for i in (1, 2, 3)], axis=1)[seg]
+    n = np.stack([c[f"plant.contact.normal[{i}]"] for i in (1, 2, 3)], axis=1)[seg]
+    return float(np.degrees(np.max(np.arccos(np.clip(-np.sum(a * n, axis=1), -1.0, 1.0)))))
 
 
-def test_following_the_skin_stays_within_the_robots_limits_and_its_energy_budget(slides):
-    _, following = slides
+def _criterion(run, metric):
+    [row] = [c for c in run.metrics["criteria"] if c["metric"] == metric]
+    return row
+
+
+def test_following_the_skin_keeps_the_tilt_within_5_degrees_where_holding_it_vertical_does_not(scans):
+    held, following = scans
+    assert held.status == following.status == "ok"
+    assert _sliding_tilt_deg(held) > 25.0
+    assert _sliding_tilt_deg(following) <= 5.0
+    # over the whole contact: the first touch meets the skin 9 deg from its top, probe vertical
+    assert following.metrics["probe_tilt_max_deg"] <= 10.0 < held.metrics["probe_tilt_max_deg"]
+
+
+def test_the_tilt_criterion_fails_the_probe_held_vertical_and_passes_it_following(scans):
+    held, following = scans
+    assert not _criterion(held, "probe_tilt_max_deg")["passed"] and held.verdict == "fail"
+    assert _criterion(following, "probe_tilt_max_deg")["passed"] and following.verdict == "pass"
+
+
+def test_following_the_skin_stays_within_the_robots_limits_and_its_energy_budget(scans):
+    _, following = scans
     m = following.metrics
-    assert following.status == "ok"
     assert max(m["joint_acceleration_utilisation_max"]) <= 1.0
     assert max(m["joint_torque_rate_utilisation_max"]) <= 0.8
+    assert max(m["joint_position_utilisation_max"]) <= 0.8
     assert m["passivity_margin_min_J"] >= 0.0
     assert m["scan_force_rms_error_N"] <= 0.2
 

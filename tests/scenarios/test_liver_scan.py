@@ -55,17 +55,17 @@ def test_targets_while_sliding(tmp_path, F_d):
 def test_full_scan_slides_15_cm_and_lifts_off(tmp_path):
     m, c = _run(tmp_path, None)
     t = c["time"]
-    assert m["status"] == "ok" and t[-1] == pytest.approx(13.0)
+    assert m["status"] == "ok" and t[-1] == pytest.approx(14.0)
     assert m["scan_distance_m"] >= 0.15, m["scan_distance_m"]
-    assert m["scan_end_s"] == pytest.approx(11.99, abs=0.011)    # up to the lift-off at 12 s
+    assert m["scan_end_s"] == pytest.approx(11.49, abs=0.011)    # up to the lift-off at 11.5 s
     assert m["scan_contact_losses"] == 0
     x = c["plant.probe.position[1]"]
     seg = c["controller.scan.sliding"] > 0.5
     assert x[seg][-1] - x[seg][0] > 0.12                          # across the stiffness variation in x
     k = c["plant.tissue.local_stiffness"][seg]
     assert k.max() / k.min() > 1.2
-    after = t >= 12.0 + 0.01
+    after = t >= 11.5 + 0.01
     assert np.all(c["controller.force.desired_normal"][after] == 0.0)
-    assert np.all(c["plant.contact.force_normal"][t >= 12.75] == 0.0)  # lifted off (at ds.accel_max)
+    assert np.all(c["plant.contact.force_normal"][t >= 13.25] == 0.0)  # lifted off (at 10 mm/s, the skin breathing out towards the probe)
     assert max(m["joint_torque_utilisation_max"]) <= 0.8
     assert max(m["joint_velocity_utilisation_max"]) <= 0.8
