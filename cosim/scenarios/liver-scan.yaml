@@ -67,9 +67,9 @@
 # * F/T low-pass 4 Hz (sensor.cutoff): the planner samples the force at 100 Hz and the Hunt-Crossley
 #   damping makes the sampled force loop delayed velocity feedback (K_r c_eff = 1.5-3.5 > 1);
 #   unfiltered the reduced loop (`cosim stability liver-scan`, at first contact, 5 N) is unstable
-#   with K_r = 0.1 (spectral radius 1.56) and the run rings; with 4 Hz it is stable up to K_r 0.37
-#   in the small, and first contact through the torque-rate limit rings from K_r 0.204 by the model
-#   (a still patient and a massless probe: 0.215, runs over seeds 1-3 from 0.22) (docs/design.md,
+#   with K_r = 0.1 (spectral radius 2.48) and the run rings; with 4 Hz it is stable up to K_r 0.37
+#   in the small, and first contact through the torque-rate limit rings from K_r 0.206 by the model
+#   (a still patient and a massless probe: 0.216, runs over seeds 1-3 from 0.22) (docs/design.md,
 #   Stability analysis of a scenario).
 #   Noise 0.05 N, drift 0.02 N/sqrt(s); the rest from the sensor class sensor.model = ati-mini45
 #   (plant/sensor.py): quantisation to 1/16 N and 1/752 N m, torque noise 1/1504 N m, no bias, no

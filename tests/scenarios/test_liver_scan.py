@@ -1,6 +1,6 @@
 """liver-scan scans inside the Panda's limits: approach <= 0.05 m/s, contact, slide at a clinical
-speed pressing F_d, lift off. Targets at 3, 5 and 7 N on shortened runs (7.5 s: contact at 3.48 s,
-sliding segment from 4.48 s), the >= 15 cm slide and the lift-off on one full run (13 s)."""
+speed pressing F_d, lift off. Targets at 3, 5 and 7 N on shortened runs (7.5 s: contact at 2.85 s,
+sliding segment from 3.6 s), the >= 15 cm slide and the lift-off on one full run (14 s)."""
 from __future__ import annotations
 
 from pathlib import Path
