@@ -208,9 +208,20 @@ def test_the_report_names_every_sensor_value_and_where_it_comes_from(tmp_path):
     assert "libfranka" in table[key + "sensor.cutoff"][2]
     assert table[key + "sensor.model"] == ("franka-estimate", "", "scenario")
     assert table[key + "sensor.seed"][2] == "scenario"
-    # the other way: liver-scan gives its F/T sensor's numbers itself; the rest is custom's 0
+    # liver-scan: the ATI class under the scenario's own noise, drift and cutoff
     cosim.run("liver-scan", stop_time=0.01, use="block", prediction=False, check=False,
-              out=tmp_path / "ft")
+              out=tmp_path / "ati")
+    table = _parameter_table((tmp_path / "ati" / "report.html").read_text())
+    assert table[key + "sensor.model"] == ("ati-mini45", "", "scenario")
+    assert table[key + "sensor.noise_std"] == ("0.05", "N", "scenario")
+    assert table[key + "sensor.cutoff"] == ("4", "Hz", "scenario")
+    assert table[key + "sensor.force_resolution"][:2] == ("0.0625", "N")
+    assert "1/16 N" in table[key + "sensor.force_resolution"][2]
+    assert table[key + "sensor.torque_resolution"][:2] == ("0.00132979", "N.m")
+    assert "tared" in table[key + "sensor.force_bias[3]"][2]
+    # the other way: the custom class gives only the numbers a scenario gives; the rest is 0
+    cosim.run("liver-scan", {"components.plant.parameters.sensor.model": "custom"}, stop_time=0.01,
+              use="block", prediction=False, check=False, out=tmp_path / "ft")
     table = _parameter_table((tmp_path / "ft" / "report.html").read_text())
     assert table[key + "sensor.noise_std"] == ("0.05", "N", "scenario")
     assert table[key + "sensor.force_resolution"][0] == "0"
