@@ -33,8 +33,10 @@ def _inputs(k):
                 pos=[0.45, 0.05, 0.30 - 2e-6 * k * k])
 
 
-@pytest.mark.parametrize("mode", ["ideal", "torque"])
-def test_fmu_matches_block(controller_fmu, mode):
+@pytest.mark.parametrize("mode, extra", [("ideal", {}), ("torque", {}),
+                                         ("torque", {"sensor.tare_time": 0.05, "sensor.load_mass": 0.4})],
+                         ids=["ideal", "torque", "torque-tared"])
+def test_fmu_matches_block(controller_fmu, mode, extra):
     md = read_model_description(str(controller_fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     outs = [v for v in md.modelVariables if v.causality == "output"]
@@ -49,7 +51,7 @@ def test_fmu_matches_block(controller_fmu, mode):
     blk.setup_experiment(0.0)
     blk.enter_initialization_mode()
     strs = {"controller.mode": mode, "force.setpoints": "4,8"}
-    reals = {"controller.rate": 500.0, "force.setpoint_period": 0.1}
+    reals = {"controller.rate": 500.0, "force.setpoint_period": 0.1, **extra}
     s.setString([vr[n] for n in strs], list(strs.values()))
     s.setReal([vr[n] for n in reals], list(reals.values()))
     blk.set_string([vr[n] for n in strs], list(strs.values()))
