@@ -17,7 +17,7 @@ import typer
 from cosim.errors import InputError
 
 from benchmarks.goals import (GOAL_DIRECT_RATIO, GOAL_FLOOR_RATIO, GOAL_MAIN_JOB_RTF, GOAL_MONOLITHIC_RATIO,
-                              GOAL_REALTIME_FACTOR)
+                              GOAL_OUTSIDE_SOLVE_RATIO, GOAL_REALTIME_FACTOR)
 
 
 def _ok(flag: bool) -> str:
@@ -136,6 +136,7 @@ def _print_bench(r: dict, echo) -> None:
     echo(f"master overhead (this scenario)  {r['master_overhead_us_per_step']:7.1f} us per communication "
          f"step, {r['master_overhead_us_per_component_step']:.1f} us per component step "
          f"(co-sim minus components alone)")
+    _print_breakdown(r, echo)
     sp = r.get("split")
     if sp:
         parts = ", ".join(f"{n} {v:.1f} ({sp['do_step_us_per_call'][n]:.1f} per call)"
@@ -162,6 +163,40 @@ def _print_bench(r: dict, echo) -> None:
                  f"loop in C is faster; master {v['master_us_per_step']:.1f} vs floor "
                  f"{v['direct_us_per_step']:.1f} us/step for 2 FMUs; bare fmpy loop "
                  f"{v['fmpy_loop_us_per_step_per_fmu']:.1f} us/step/FMU; {v['source']})")
+
+
+_SHARE_LABELS = {"exudyn_solve": "Exudyn SolveSteps", "restart": "restart (InitializeSolverInitialConditions)",
+                 "exudyn_api": "Exudyn API (Get/SetSystemState, SetObjectParameter)",
+                 "plant_glue": "plant glue (block step, hook, sensor, limits)",
+                 "plant_kernels": "plant kernels (compiled)", "controller": "controller (block and laws)",
+                 "master_fmi": "master and FMI (loop, ports, FMU shells)"}
+
+
+def _print_breakdown(r: dict, echo) -> None:
+    """The breakdown of one step (:func:`benchmarks.breakdown.time_breakdown`) and the compiled
+    reference, if measured."""
+    bd = r.get("breakdown")
+    if bd:
+        solve = bd["us_per_step"]["exudyn_solve"]
+        echo(f"where one step goes ({r.get('breakdown_variant')}, instrumented run, best of {r.get('repeat')}: "
+             f"{bd['wall_s'] / bd['steps'] * 1e6:.1f} us/step, of it {bd['timers_us_per_step']:.1f} the timers'):")
+        for k, label in _SHARE_LABELS.items():
+            v = bd["us_per_step"][k]
+            echo(f"  {label:<56} {v:8.1f} us/step  {v / solve:6.2f} x SolveSteps")
+        echo(f"ratio outside SolveSteps / SolveSteps: {bd['ratio_outside_solve']:.2f}   goal <= "
+             f"{GOAL_OUTSIDE_SOLVE_RATIO:g}  {_ok(bd['ratio_outside_solve'] <= GOAL_OUTSIDE_SOLVE_RATIO)}")
+    ref = r.get("compiled_reference")
+    if ref:
+        if "skipped" in ref:
+            echo(f"compiled-dynamics reference: skipped ({ref['skipped']})")
+        else:
+            main = r.get("cosim_all_fmu") or r["cosim"]
+            us = main["wall_s"] / max(main["steps"], 1) * 1e6
+            echo(f"compiled-dynamics reference: pinocchio {ref['version']} forward dynamics (ABA) of the same "
+                 f"Panda and probe from Python {ref['us_per_call']:.1f} us/call (gravity torques within "
+                 f"{ref['gravity_max_abs_diff_Nm']:.1e} N m of the project's); the main job's step "
+                 f"{us / ref['us_per_call']:.1f} x that"
+                 + (f", Exudyn's SolveSteps {solve / ref['us_per_call']:.1f} x" if bd else ""))
 
 
 def register(app: typer.Typer) -> None:

@@ -5,15 +5,17 @@ Each is a bound on a ratio or a realtime factor measured in one process run; no 
 from __future__ import annotations
 
 __all__ = ["GOAL_MONOLITHIC_RATIO", "GOAL_REALTIME_FACTOR", "GOAL_MAIN_JOB_RTF", "GOAL_FLOOR_RATIO",
-           "GOAL_DIRECT_RATIO"]
+           "GOAL_DIRECT_RATIO", "GOAL_OUTSIDE_SOLVE_RATIO"]
 
 #: co-sim / monolithic Exudyn script, at most
 GOAL_MONOLITHIC_RATIO = 1.15
 #: realtime factor (simulated s / wall s) of a variant with in-process blocks, at least
 GOAL_REALTIME_FACTOR = 10.0
 #: realtime factor of the main job (every component as its FMU), at least
-GOAL_MAIN_JOB_RTF = 20.0
+GOAL_MAIN_JOB_RTF = 25.0
 #: the main job's step / the plant's bare Exudyn step (restart + SolveSteps), at most
 GOAL_FLOOR_RATIO = 1.8
 #: co-sim / a hand-written loop over the same blocks (the master's own cost), at most
 GOAL_DIRECT_RATIO = 1.25
+#: everything of a step outside Exudyn's SolveSteps / SolveSteps itself, at most
+GOAL_OUTSIDE_SOLVE_RATIO = 1.0

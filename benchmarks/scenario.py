@@ -11,7 +11,9 @@
 * **hand-written loop**: the same blocks stepped without the master (:mod:`benchmarks.overhead`);
 * **components alone**: each component stepped alone on the inputs the co-simulation fed it, and
   the plant's bare Exudyn step of the same trajectory, the physics floor (:mod:`benchmarks.replay`);
-* the stability prediction a run pays before its first step (:func:`prediction_cost`).
+* the stability prediction a run pays before its first step (:func:`prediction_cost`);
+* where one step of the main job goes, Exudyn's solve against everything around it, and the
+  compiled-dynamics reference (:mod:`benchmarks.breakdown`).
 
 Repeats (``repeat``) interleave the variants and the minimum of each is kept; ratios therefore come
 from one process, one after the other. The master's overhead is (co-sim - sum of components stepped
@@ -26,6 +28,7 @@ from typing import Any, Callable, Sequence
 
 from cosim.errors import InputError
 
+from benchmarks.breakdown import compiled_reference, time_breakdown
 from benchmarks.monolithic import time_monolithic
 from benchmarks.overhead import time_cosim_split, time_direct_loop
 from benchmarks.replay import capture_inputs, time_alone, time_in_run_floor
@@ -176,6 +179,12 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
     res["prediction_s"] = prediction_cost(sc)
     say("instrumented co-sim run (time split)")
     res["split"] = time_cosim_split(sc_block)
+    if exu_plant:
+        say("instrumented co-sim run (where one step goes)")
+        res["breakdown"] = time_breakdown(sc_all if sc_all is not None else sc_block, repeat)
+        res["breakdown_variant"] = "every component as its FMU" if sc_all is not None else "in-process blocks"
+        say("compiled-dynamics reference")
+        res["compiled_reference"] = compiled_reference()
     res.update(best)
     cs = best["cosim"]
     res["multiples"] = {}

@@ -143,7 +143,7 @@ def test_bench_memory_with_every_component_as_its_fmu(tmp_path):
 
 
 def test_bench_prints_each_goal_beside_its_ratio():
-    """The main job's lines: floor ratio (goal 1.8), realtime factor (goal 20), master vs hand loop
+    """The main job's lines: floor ratio (goal 1.8), realtime factor (goal 25), master vs hand loop
     (goal 1.25); a miss reads MISS."""
     from benchmarks.cli import _print_bench
 
@@ -166,8 +166,88 @@ def test_bench_prints_each_goal_beside_its_ratio():
     _print_bench(r, lines.append)
     out = "\n".join(lines)
     assert "ratio co-sim(all FMUs) / Exudyn step   2.000   goal <= 1.8   MISS" in out
-    assert "realtime factor (all FMUs)         20.00   goal >= 20    OK  (the main job)" in out
+    assert "realtime factor (all FMUs)         20.00   goal >= 25    MISS  (the main job)" in out
     assert "ratio co-sim / hand-written loop   1.111   goal <= 1.25  OK" in out
+    r["realtime_factor_all_fmu"] = 25.0
+    lines.clear()
+    _print_bench(r, lines.append)
+    assert "realtime factor (all FMUs)         25.00   goal >= 25    OK  (the main job)" in "\n".join(lines)
+
+
+def _breakdown(solve, outside):
+    """A breakdown result with SolveSteps ``solve`` us and the rest ``outside`` us, spread evenly."""
+    from benchmarks.breakdown import SHARES
+
+    us = {k: (solve if k == "exudyn_solve" else outside / (len(SHARES) - 1)) for k in SHARES}
+    return {"steps": 10, "wall_s": (solve + outside) * 1e-5, "timers_us_per_step": 0.5, "us_per_step": us,
+            "ratio_outside_solve": outside / solve}
+
+
+def test_bench_prints_the_breakdown_beside_its_goal():
+    """Every share in us/step and against SolveSteps, the outside ratio against its goal 1.0 (OK at
+    1.0, MISS above), and the compiled reference or the note that it is skipped."""
+    from benchmarks.cli import _print_breakdown
+
+    lines = []
+    r = {"breakdown": _breakdown(20.0, 20.0), "breakdown_variant": "every component as its FMU", "repeat": 1,
+         "cosim": {"wall_s": 0.4, "steps": 10000},
+         "compiled_reference": {"skipped": "pinocchio not installed (pip install '.[benchmark]')"}}
+    _print_breakdown(r, lines.append)
+    out = "\n".join(lines)
+    assert "ratio outside SolveSteps / SolveSteps: 1.00   goal <= 1  OK" in out
+    assert "  Exudyn SolveSteps" in out and "20.0 us/step    1.00 x SolveSteps" in out
+    assert re.search(r"master and FMI .*\s3\.3 us/step\s+0\.17 x SolveSteps", out)
+    assert "compiled-dynamics reference: skipped (pinocchio not installed" in out
+    lines.clear()
+    r["breakdown"] = _breakdown(20.0, 56.0)
+    r["compiled_reference"] = {"version": "4.1.0", "us_per_call": 4.0, "gravity_max_abs_diff_Nm": 1e-15}
+    _print_breakdown(r, lines.append)
+    out = "\n".join(lines)
+    assert "ratio outside SolveSteps / SolveSteps: 2.80   goal <= 1  MISS" in out
+    assert "the main job's step 10.0 x that, Exudyn's SolveSteps 5.0 x" in out
+
+
+@pytest.mark.fmu
+@pytest.mark.skipif(not (SCENARIO_DIR / "liver-scan.yaml").is_file(), reason="liver-scan not present")
+def test_breakdown_of_the_main_job_adds_up():
+    """The instrumented run of the main job: one SolveSteps, one restart and one plant and controller
+    step per communication step; the shares add up to the run's wall time less the timers."""
+    from benchmarks.breakdown import SHARES, time_breakdown
+    from benchmarks.variants import use_overrides
+
+    sc0 = load_variant("liver-scan", None, 0.03, None)
+    r = time_breakdown(load_variant("liver-scan", None, 0.03, None, use_overrides(sc0, "fmu", "fmu")), 1)
+    n = r["calls_per_step"]
+    assert r["steps"] == 30 and n["solve"] == n["restart"] == n["plant"] == n["controller"] == 1.0
+    assert n["kernels"] >= 1.0 and n["api"] >= 3.0
+    us = r["us_per_step"]
+    assert set(us) == set(SHARES) and us["exudyn_solve"] > 0 and us["plant_kernels"] > 0
+    assert sum(us.values()) + r["timers_us_per_step"] == pytest.approx(r["wall_s"] / r["steps"] * 1e6)
+    assert r["ratio_outside_solve"] == pytest.approx((sum(us.values()) - us["exudyn_solve"]) / us["exudyn_solve"])
+
+
+def test_compiled_reference_is_the_same_panda_or_a_note():
+    """pinocchio's model of the Panda holds it against gravity with the project's torques; without
+    pinocchio the reference is a note, not an error."""
+    import builtins
+
+    from benchmarks.breakdown import compiled_reference
+
+    pytest.importorskip("pinocchio")
+    r = compiled_reference(200)
+    assert r["nq"] == 7 and r["us_per_call"] > 0 and r["gravity_max_abs_diff_Nm"] < 1e-9
+    real = builtins.__import__
+
+    def no_pinocchio(name, *a, **k):
+        if name == "pinocchio":
+            raise ImportError(name)
+        return real(name, *a, **k)
+
+    builtins.__import__ = no_pinocchio
+    try:
+        assert "pinocchio not installed" in compiled_reference(10)["skipped"]
+    finally:
+        builtins.__import__ = real
 
 
 @pytest.mark.fmu

@@ -1,0 +1,259 @@
+"""Where one step of a co-simulation run goes: an instrumented run of the master with the Exudyn
+plant's calls timed one by one (:func:`time_breakdown`), and a compiled-dynamics reference
+(:func:`compiled_reference`: pinocchio's forward dynamics on the same Panda data, when installed).
+
+The instrumented run wraps, at class level (an FMU's shell runs the same modules in this process):
+
+* **Exudyn solve**: ``SolveSteps`` less the Python pre-step hook it calls back (which counts as
+  plant glue);
+* **restart**: ``InitializeSolverInitialConditions`` (the per-step start acceleration);
+* **Exudyn API**: ``GetSystemState``/``SetSystemState`` and the joint-load ``SetObjectParameter``;
+* **plant kernels**: the plant's compiled calls (step kernel, torque law, mid-step contact load);
+* **plant glue**: the plant block's ``do_step`` less all of the above;
+* **controller**: the controller block's ``do_step`` (its Python and its compiled laws);
+* **master and FMI**: the run's wall time less everything above (the master's loop, the port
+  reads and writes, the FMU shells and the FMI calls).
+
+Each wrapper costs a ``perf_counter`` pair, measured here (``timer_us``) and taken off each share
+by its call count, so the shares and the timers add up to the run's wall time; the instrumented
+run is itself slower than an untimed one by about the timers' cost.
+"""
+from __future__ import annotations
+
+import gc
+import time
+from contextlib import contextmanager
+
+__all__ = ["time_breakdown", "compiled_reference", "SHARES"]
+
+_now = time.perf_counter
+
+#: the shares of a step, in the order printed
+SHARES = ("exudyn_solve", "restart", "exudyn_api", "plant_glue", "plant_kernels", "controller",
+          "master_fmi")
+
+
+def _timer_cost(n: int = 20000) -> float:
+    """Seconds one timed wrapper adds around a call (two perf_counter reads and the bookkeeping)."""
+    acc = [0.0, 0]
+
+    def f():
+        return None
+
+    def w():
+        t0 = _now()
+        try:
+            return f()
+        finally:
+            acc[0] += _now() - t0
+            acc[1] += 1
+
+    t0 = _now()
+    for _ in range(n):
+        f()
+    bare = _now() - t0
+    t0 = _now()
+    for _ in range(n):
+        w()
+    return max((_now() - t0 - bare) / n, 0.0)
+
+
+class _Acc:
+    """Accumulated seconds and calls per key."""
+
+    def __init__(self):
+        self.s: dict[str, float] = {}
+        self.n: dict[str, int] = {}
+
+    def wrap(self, key: str, fn):
+        s, n = self.s, self.n
+        s.setdefault(key, 0.0)
+        n.setdefault(key, 0)
+
+        def timed(*a, **k):
+            t0 = _now()
+            try:
+                return fn(*a, **k)
+            finally:
+                s[key] += _now() - t0
+                n[key] += 1
+
+        return timed
+
+
+@contextmanager
+def _instrumented(acc: _Acc):
+    """The plant's and the controller's classes with their calls timed into ``acc``."""
+    from controller.block import ControllerBlock
+    from plant import block as plant_block
+    from plant import robot as plant_robot
+    from plant import solver as plant_solver
+
+    patched = []
+
+    def patch(cls, name, new):
+        patched.append((cls, name, cls.__dict__.get(name)))
+        setattr(cls, name, new)
+
+    Solver = plant_solver.IncrementalSolver
+    init0, use0 = Solver.__init__, Solver._use_step
+
+    def wrap_solver(self):
+        self._init_ic = acc.wrap("restart", self._init_ic)
+        self._solve = acc.wrap("solve", self._solve)
+        self._get_sys = acc.wrap("api", self._get_sys)
+        self._set_sys = acc.wrap("api", self._set_sys)
+
+    def init(self, mbs, substeps, h=1e-3, pre_step=None, newton="mass"):
+        init0(self, mbs, substeps, h, pre_step, newton)
+        wrap_solver(self)
+        self._hook = acc.wrap("hook", self._hook)
+        mbs.SetPreStepUserFunction(self._hook)
+
+    def use_step(self, h):
+        use0(self, h)
+        wrap_solver(self)
+
+    patch(Solver, "__init__", init)
+    patch(Solver, "_use_step", use_step)
+    Model = plant_robot.PandaModel
+    for name in ("apply_load", "_apply"):
+        patch(Model, name, acc.wrap("api", getattr(Model, name)))
+    Panda = plant_block.PandaPlant
+    pinit0 = Panda.initialize
+
+    def pinit(self, t0):
+        pinit0(self, t0)
+        self._kernel_full = acc.wrap("kernels", self._kernel_full)
+        if self._kernel_carried is not None:
+            self._kernel_carried = acc.wrap("kernels", self._kernel_carried)
+        if self.guard.law is not None:
+            self.guard.law = acc.wrap("kernels", self.guard.law)
+        k = self.model.step_kernel
+        k.contact_load = acc.wrap("kernels", k.contact_load)
+
+    patch(Panda, "initialize", pinit)
+    from cosim.block import Block
+
+    patch(Panda, "do_step", acc.wrap("plant", Block.do_step))
+    patch(ControllerBlock, "do_step", acc.wrap("controller", Block.do_step))
+    try:
+        yield
+    finally:
+        for cls, name, old in reversed(patched):
+            if old is None:
+                delattr(cls, name)
+            else:
+                setattr(cls, name, old)
+
+
+def time_breakdown(sc, repeat: int = 3) -> dict:
+    """The shares of one step (:data:`SHARES`, µs per step) of the best of ``repeat`` instrumented
+    runs of scenario ``sc`` (fewest wall seconds), each share net of its timers' cost, and the
+    ratio of everything outside ``SolveSteps`` to ``SolveSteps``."""
+    from benchmarks.variants import build_master
+
+    c = _timer_cost()
+    best = None
+    for _ in range(max(1, repeat)):
+        acc = _Acc()
+        with _instrumented(acc):
+            system, m = build_master(sc)
+            try:
+                m.initialize()
+                for d in (acc.s, acc.n):
+                    for k in d:
+                        d[k] = 0
+                n = m.n_steps() - m.steps
+                gc.collect()
+                t0 = _now()
+                m.advance(n)
+                wall = _now() - t0
+            finally:
+                system.terminate()
+        if best is None or wall < best[0]:
+            best = (wall, n, dict(acc.s), dict(acc.n))
+    wall, steps, s, calls = best
+
+    # each key's seconds hold the timers of the calls timed inside it (c each), not its own
+    def own(key):
+        return s.get(key, 0.0)
+
+    def n(*keys):
+        return sum(calls.get(k, 0) for k in keys)
+
+    solve = own("solve") - own("hook") - c * n("hook")
+    restart, api, kernels = own("restart"), own("api"), own("kernels")
+    plant = (own("plant") - own("solve") - restart - api - kernels + own("hook")
+             - c * n("solve", "restart", "api", "kernels"))
+    controller = own("controller")
+    master = wall - own("plant") - controller - c * n("plant", "controller")
+    timers = c * sum(calls.values())
+    shares = {"exudyn_solve": solve, "restart": restart, "exudyn_api": api, "plant_glue": plant,
+              "plant_kernels": kernels, "controller": controller, "master_fmi": master}
+    us = {k: v / steps * 1e6 for k, v in shares.items()}
+    outside = sum(v for k, v in us.items() if k != "exudyn_solve")
+    return {"steps": steps, "wall_s": wall, "timer_us": c * 1e6, "timers_us_per_step": timers / steps * 1e6,
+            "us_per_step": us,
+            "ratio_to_solve": {k: v / us["exudyn_solve"] for k, v in us.items()},
+            "ratio_outside_solve": outside / us["exudyn_solve"],
+            "calls_per_step": {k: v / steps for k, v in calls.items()}}
+
+
+def compiled_reference(steps: int = 20000) -> dict:
+    """µs per call of pinocchio's forward dynamics (ABA) on the Panda of robots/ with the probe
+    (the 7-DOF chain the plant steps), called from Python with NumPy arrays: the compiled floor of
+    the physics. ``{"skipped": why}`` when pinocchio is not installed (the ``benchmark`` extra)."""
+    try:
+        import pinocchio as pin
+    except ImportError:
+        return {"skipped": "pinocchio not installed (pip install '.[benchmark]')"}
+    import numpy as np
+
+    from plant.robot import DEFAULT_PROBE
+    from robots.panda import Q_START, gravity_torque, with_load
+
+    model = _pinocchio_panda(pin)
+    data = model.createData()
+    q = np.array(Q_START, float)
+    v = np.zeros(model.nv)
+    tau = pin.rnea(model, data, q, v, np.zeros(model.nv))
+    aba = pin.aba
+    best = float("inf")
+    per = max(1, steps // 5)
+    for _ in range(5):
+        t0 = _now()
+        for _ in range(per):
+            aba(model, data, q, v, tau)
+        best = min(best, (_now() - t0) / per)
+    # the same data: pinocchio's gravity torques against the project's at the start pose
+    g = pin.computeGeneralizedGravity(model, data, q)
+    own = np.asarray(gravity_torque(Q_START, with_load(*DEFAULT_PROBE)), float).reshape(-1)
+    return {"us_per_call": best * 1e6, "nq": model.nq, "version": pin.__version__,
+            "gravity_max_abs_diff_Nm": float(np.max(np.abs(g - own)))}
+
+
+def _pinocchio_panda(pin):
+    """The Panda of :func:`robots.panda.with_load` (the plant's default probe merged into the last
+    link) as a pinocchio model: revolute z joints, each placed at the previous link's standard-DH
+    transform, the link's mass, centre and inertia (about the centre, link frame) in its joint."""
+    import numpy as np
+
+    from plant.robot import DEFAULT_PROBE
+    from robots.panda import with_load
+
+    mdl = with_load(*DEFAULT_PROBE)
+    model = pin.Model()
+    model.gravity.linear = np.asarray(mdl["gravity"], float)
+    parent, place = 0, pin.SE3.Identity()
+    for i in range(7):
+        _, d, a, al = mdl["dh"][i]
+        ca, sa = np.cos(al), np.sin(al)
+        dh = pin.SE3(np.array([[1.0, 0.0, 0.0], [0.0, ca, -sa], [0.0, sa, ca]]), np.array([a, 0.0, d]))
+        j = model.addJoint(parent, pin.JointModelRZ(), place, f"joint{i + 1}")
+        # the link frame is the joint frame times its DH transform: the inertia moved there
+        inertia = pin.Inertia(float(mdl["mass"][i]), np.asarray(mdl["com"][i], float),
+                              np.asarray(mdl["inertia"][i], float))
+        model.appendBodyToJoint(j, dh.act(inertia), pin.SE3.Identity())
+        parent, place = j, dh
+    return model
