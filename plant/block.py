@@ -40,7 +40,7 @@ from plant.kernel_layout import (KERNEL_ENERGIES, KERNEL_JOINT_ANGLES, KERNEL_PR
                                  READ_BACK_CONTACT_LOAD, READ_BACK_COM_VELOCITY,
                                  READ_BACK_FLANGE_OMEGA, READ_BACK_SENSOR_OFFSET, TORQUE_ACTED,
                                  TORQUE_APPLIED, TORQUE_JOINT_TOTAL, TORQUE_UTILISATION)
-from plant.limits import MODES, LimitGuard, Reflex, RobotRates
+from plant.limits import MODES, LimitGuard, Reflex, RobotRates, rates_law
 from plant.plant_base import PlantBlock, tissue_parameters
 from plant.ports import panda_variables, probe_variables, span
 from plant.solver import IncrementalSolver
@@ -239,7 +239,7 @@ class PandaPlant(PlantBlock):
             v[self._s_ta] = hold
         self.guard.prev = tuple(v[self._s_ta])   # where the first command's torque rate is taken from
         self._outputs(0.0)
-        self.rates = RobotRates()
+        self.rates = RobotRates(law=rates_law())
         self.rates.start(t0, v[self._s_qd], v[self._s_ta], v[self._s_vel], self._omega)
         v[self._s_rates] = self.rates.utilisations(v[self._s_q], (0.0,) * 7, (0.0,) * 7, (0.0,) * 7,
                                                    (v[self._s_vel], *[(0.0,) * 3] * 2, self._omega,

@@ -33,11 +33,11 @@ import math
 from operator import add
 
 from cosim.block import safety_message
-from cosim.ops import PY
+from cosim.ops import PY, scalar_ops
 from robots.panda import CONTROL_PERIOD_S, LIMITS
 
 __all__ = ["MODES", "LimitGuard", "Reflex", "TAU_MAX", "QD_MAX", "torque_limits", "state_breached",
-           "RobotRates", "ROBOT_PERIOD_S", "CARTESIAN_MAX"]
+           "RobotRates", "ROBOT_PERIOD_S", "CARTESIAN_MAX", "rate_utilisations", "rates_law"]
 
 MODES = ("reflex", "saturate")
 
@@ -221,10 +221,6 @@ CARTESIAN_MAX = tuple(float(LIMITS[k]) for k in (
     "rotation_speed_max", "rotation_acceleration_max", "rotation_jerk_max"))
 
 
-def _norm(x) -> float:
-    return math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
-
-
 class RobotRates:
     """Every limit the Panda publishes, measured on the robot's own cycle whatever the
     co-simulation step (docs/design.md, The robot's limits at its own rate).
@@ -239,9 +235,11 @@ class RobotRates:
     from the middle of its range over half the range: 1 at either end).
     """
 
-    def __init__(self, period: float = ROBOT_PERIOD_S):
+    def __init__(self, period: float = ROBOT_PERIOD_S, law=None):
         self.period = float(period)
         self._hist: list[tuple] = []     # (t, qd, tau, v, w, qdd, a, alpha), oldest first
+        #: :func:`rate_utilisations` compiled (:func:`rates_law`), or None to evaluate it on floats
+        self._law = law
 
     def get_state(self):
         return [tuple(e) for e in self._hist]
@@ -271,27 +269,71 @@ class RobotRates:
                 ref = e
                 break
         t0, qd0, tau0, v0, w0, qdd0, a0, al0 = ref
-        dt = t - t0
-        qdd = tuple((qd[j] - qd0[j]) / dt for j in range(7))
-        a = tuple((v[i] - v0[i]) / dt for i in range(3))
-        alpha = tuple((w[i] - w0[i]) / dt for i in range(3))
-        jerk = tuple((qdd[j] - qdd0[j]) / dt for j in range(7))
-        cj = tuple((a[i] - a0[i]) / dt for i in range(3))
-        rj = tuple((alpha[i] - al0[i]) / dt for i in range(3))
-        rate = tuple((tau[j] - tau0[j]) / self.period for j in range(7))
+        if self._law is not None:         # rate_utilisations compiled: one C call
+            y = self._law(q, qd, tau, v, w, qd0, tau0, v0, w0, qdd0, a0, al0, t - t0, self.period)
+            out, qdd, a, alpha = y[:_N_UTIL], tuple(y[_N_UTIL:_N_UTIL + 7]), tuple(y[-6:-3]), tuple(y[-3:])
+        else:
+            out, qdd, a, alpha = rate_utilisations(q, qd, tau, v, w, ref[1:], t - t0, self.period)
         hist.append((t, tuple(qd), tuple(tau), tuple(v), tuple(w), qdd, a, alpha))
         while len(hist) > 2 and hist[1][0] <= t - self.period * (1.0 - 1e-9):
             hist.pop(0)                   # keep one sample older than a cycle
-        return self.utilisations(q, qdd, jerk, rate, (v, a, cj, w, alpha, rj))
+        return out
 
     @staticmethod
-    def utilisations(q, qdd, jerk, rate, cartesian) -> list[float]:
+    def utilisations(q, qdd, jerk, rate, cartesian, o=PY) -> list[float]:
         """``[*position(7), *acceleration(7), *jerk(7), *torque rate(7), tip velocity, tip
         acceleration, tip jerk, rotation velocity, rotation acceleration, rotation jerk]``, each
-        value / limit (``robots.panda.LIMITS``)."""
-        out = [abs(q[j] - _Q_MID[j]) / _Q_HALF[j] for j in range(7)]
-        out += [abs(qdd[j]) / _QDD_MAX[j] for j in range(7)]
-        out += [abs(jerk[j]) / _QDDD_MAX[j] for j in range(7)]
-        out += [abs(rate[j]) / _RATE_MAX[j] for j in range(7)]
-        out += [_norm(x) / m for x, m in zip(cartesian, CARTESIAN_MAX)]
+        value / limit (``robots.panda.LIMITS``), on floats or CasADi symbols."""
+        out = [o.fabs(q[j] - _Q_MID[j]) / _Q_HALF[j] for j in range(7)]
+        out += [o.fabs(qdd[j]) / _QDD_MAX[j] for j in range(7)]
+        out += [o.fabs(jerk[j]) / _QDDD_MAX[j] for j in range(7)]
+        out += [o.fabs(rate[j]) / _RATE_MAX[j] for j in range(7)]
+        out += [o.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]) / m for x, m in zip(cartesian, CARTESIAN_MAX)]
         return out
+
+
+#: how many utilisations :meth:`RobotRates.utilisations` returns
+_N_UTIL = 4 * 7 + len(CARTESIAN_MAX)
+
+
+def rate_utilisations(q, qd, tau, v, w, ref, dt, period, o=PY):
+    """``(utilisations, qdd, a, alpha)`` at the end of a step: joint angles ``q`` (rad), rates
+    ``qd`` (rad/s), applied torques ``tau`` (N m), tip velocity ``v`` (m/s, W), flange angular
+    velocity ``w`` (rad/s, W), against the sample ``ref = (qd0, tau0, v0, w0, qdd0, a0, alpha0)``
+    ``dt`` (s) earlier; the torque rate over the robot's cycle ``period`` (s). The joint
+    accelerations ``qdd``, the tip's ``a`` and the flange's ``alpha`` are the next sample's
+    reference. On floats or CasADi symbols."""
+    qd0, tau0, v0, w0, qdd0, a0, al0 = ref
+    qdd = tuple((qd[j] - qd0[j]) / dt for j in range(7))
+    a = tuple((v[i] - v0[i]) / dt for i in range(3))
+    alpha = tuple((w[i] - w0[i]) / dt for i in range(3))
+    jerk = tuple((qdd[j] - qdd0[j]) / dt for j in range(7))
+    cj = tuple((a[i] - a0[i]) / dt for i in range(3))
+    rj = tuple((alpha[i] - al0[i]) / dt for i in range(3))
+    rate = tuple((tau[j] - tau0[j]) / period for j in range(7))
+    return RobotRates.utilisations(q, qdd, jerk, rate, (v, a, cj, w, alpha, rj), o), qdd, a, alpha
+
+
+def rates_law():
+    """:func:`rate_utilisations` compiled: ``law(q, qd, tau, v, w, qd0, tau0, v0, w0, qdd0, a0,
+    alpha0, dt, period)`` -> ``[*utilisations, *qdd, *a, *alpha]`` (47 floats), or None without a
+    C compiler (:class:`RobotRates` then evaluates the law on floats)."""
+    import functools
+    from pathlib import Path
+
+    import casadi as ca
+
+    from cosim.codegen import fast_function, flat_function
+
+    def law(q, qd, tau, v, w, qd0, tau0, v0, w0, qdd0, a0, al0, dt, period):
+        out, qdd, a, alpha = rate_utilisations(q, qd, tau, v, w, (qd0, tau0, v0, w0, qdd0, a0, al0),
+                                               dt, period, scalar_ops(q))
+        return ca.vertcat(*out, *qdd, *a, *alpha)
+
+    here = Path(__file__).resolve().parent
+    shapes = [(n, 1) for n in (7, 7, 7, 3, 3, 7, 7, 3, 3, 7, 3, 3, 1, 1)]
+    ff = fast_function(("plant_robot_rates",), lambda: flat_function("plant_robot_rates", law, shapes),
+                       sources=(here / "limits.py", here.parent / "robots", here.parent / "cosim" / "ops.py"))
+    if ff.backend != "c":
+        return None
+    return functools.partial(ff.fill_call, 0, _N_UTIL + 13)

@@ -313,3 +313,31 @@ def test_a_bad_limits_mode_in_a_scenario_is_bad_input(tmp_path):
                "--set", "components.plant.parameters.limits.mode=clip")
     assert p.returncode == 2, p.stdout + p.stderr
     assert "limits.mode" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_the_compiled_rates_law_records_what_the_float_law_records():
+    """RobotRates with the compiled rate_utilisations gives bit for bit the float law's
+    utilisations and history over steps shorter and longer than the robot's cycle, and the
+    compiled law itself moves with its inputs (a faster joint reads a higher utilisation)."""
+    from plant.limits import RobotRates, rates_law
+
+    law = rates_law()
+    if law is None:
+        pytest.skip("no C compiler: the float law is the only one")
+    rng = np.random.default_rng(3)
+    for h in (0.25e-3, 1e-3, 2e-3):
+        a, b = RobotRates(), RobotRates(law=law)
+        z3 = (0.0, 0.0, 0.0)
+        for r in (a, b):
+            r.start(0.0, (0.0,) * 7, (1.0,) * 7, z3, z3)
+        for k in range(1, 40):
+            q, qd, tau = (tuple(rng.normal(size=7).tolist()) for _ in range(3))
+            v, w = tuple(rng.normal(size=3).tolist()), tuple(rng.normal(size=3).tolist())
+            assert a.record(k * h, q, qd, tau, v, w) == b.record(k * h, q, qd, tau, v, w)
+            assert a.get_state() == b.get_state()
+    y = law((0.0,) * 7, (1.0,) + (0.0,) * 6, (0.0,) * 7, z3, z3, *([(0.0,) * 7] * 2), z3, z3, (0.0,) * 7,
+            z3, z3, 1e-3, 1e-3)
+    y2 = law((0.0,) * 7, (2.0,) + (0.0,) * 6, (0.0,) * 7, z3, z3, *([(0.0,) * 7] * 2), z3, z3, (0.0,) * 7,
+             z3, z3, 1e-3, 1e-3)
+    assert y2[7] == 2.0 * y[7] > 0.0 and y[0] == y2[0]   # joint 1's acceleration, not its position
+    assert y2[34] == 2000.0 and y[34] == 1000.0          # qdd of joint 1 (rad/s^2) carried out
