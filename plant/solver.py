@@ -120,6 +120,9 @@ class IncrementalSolver:
         self._get_sys = self._sd.GetSystemState
         self._set_sys = self._sd.SetSystemState
         self._first = False
+        # the system state the last step ended in (GetSystemState's arrays, which nothing
+        # writes), or None: read live, the system built or set by someone else since
+        self._state = None
         def hook(mbs_, t):
             if self._first:  # SolveSteps has just requested a Jacobian: iterate with M(q_n) instead
                 self._first = False
@@ -131,10 +134,12 @@ class IncrementalSolver:
 
     def advance(self, t: float, h: float, before=None):
         """Integrate [t, t + h]; ``before()`` (if given) runs after the restart, before the steps.
-        Returns the system state at t + h (``GetSystemState``: ``[q, q_t, ...]``, NumPy arrays)."""
-        # current -> initial configuration in one call (coordinates, velocities, empty ODE1/AE/data;
-        # read live: the system may have been stepped or restored outside this solver)
-        self._set_sys(self._get_sys(), _INITIAL)
+        Returns the system state at t + h (``GetSystemState``: ``[q, q_t, ...]``, NumPy arrays,
+        which the caller reads and does not write: the next step starts from them)."""
+        # current -> initial configuration in one call (coordinates, velocities, empty ODE1/AE/data):
+        # the state the last step returned, as only this solver steps or sets the system
+        st = self._state
+        self._set_sys(self._get_sys() if st is None else st, _INITIAL)
         if before is not None:
             before()
         if h != self._h:
@@ -145,10 +150,12 @@ class IncrementalSolver:
         it.endTime = t + h
         it.currentTime = t
         self._first = self.newton == "mass"
+        self._state = None    # a step that fails leaves the system where it stopped
         if not self._solve(self.mbs, self.sim):
             raise RuntimeError(f"Exudyn step [{t}, {t + h}] did not converge: "
                                f"{self.solver.GetErrorString()}")
-        return self._get_sys()
+        st = self._state = self._get_sys()
+        return st
 
     def _use_step(self, h: float) -> None:
         """Settings and solver for another communication step ``h`` (s). The solver is initialised
@@ -169,4 +176,5 @@ class IncrementalSolver:
         return [a.copy() for a in self.mbs.systemData.GetSystemState()]
 
     def set_state(self, state) -> None:
-        self.mbs.systemData.SetSystemState([a.copy() for a in state])
+        self._state = [a.copy() for a in state]
+        self.mbs.systemData.SetSystemState([a.copy() for a in self._state])
