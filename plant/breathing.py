@@ -47,6 +47,9 @@ class Breathing:
         self._starts = [float(t0)]      # t_k; the last entry is where the next breath starts
         self._periods: list[float] = []
         self._amplitudes: list[float] = []
+        # the breath the last call fell in: (t_k, t_k + T_k, 2 pi / T_k, A_k); a step reads the
+        # surface twice, and some thousand times within one breath
+        self._breath = (math.inf, -math.inf, 0.0, 0.0)
 
     def _extend(self) -> None:
         e = np.clip(self._rng.standard_normal((_BLOCK, 2)), -_CLIP, _CLIP)
@@ -58,12 +61,16 @@ class Breathing:
 
     def at(self, t: float) -> tuple[float, float]:
         """``(s, s_dot)``: the displacement (m) and its rate (m/s) at time ``t`` (s)."""
-        if not self.on or t <= self._starts[0]:
-            return STILL
-        while t >= self._starts[-1]:
-            self._extend()
-        k = bisect.bisect_right(self._starts, t) - 1
-        period, amplitude = self._periods[k], self._amplitudes[k]
-        w = 2.0 * math.pi / period
-        phase = w * (t - self._starts[k])
+        t_k, t_end, w, amplitude = self._breath
+        if not t_k <= t < t_end:
+            if not self.on or t <= self._starts[0]:
+                return STILL
+            while t >= self._starts[-1]:
+                self._extend()
+            k = bisect.bisect_right(self._starts, t) - 1
+            period, amplitude = self._periods[k], self._amplitudes[k]
+            w = 2.0 * math.pi / period
+            t_k = self._starts[k]
+            self._breath = (t_k, self._starts[k + 1], w, amplitude)
+        phase = w * (t - t_k)
         return 0.5 * amplitude * (1.0 - math.cos(phase)), 0.5 * amplitude * w * math.sin(phase)
