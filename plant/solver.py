@@ -44,9 +44,19 @@ from __future__ import annotations
 
 import exudyn as exu
 
-__all__ = ["IncrementalSolver", "simulation_settings"]
+__all__ = ["IncrementalSolver", "simulation_settings", "NEWTON_RELATIVE_TOLERANCE",
+           "NEWTON_ABSOLUTE_TOLERANCE"]
 
 _INITIAL = exu.ConfigurationType.Initial
+
+#: Newton's tolerance relative to a step's initial residual (~ M times the acceleration change
+#: over the step). Loose enough that a step of the Panda converges in one iteration, the fewest
+#: Exudyn takes; the iterates' error then stays ~1e3 below the internal step's discretisation
+#: error and the closed loop within 1e-6 rad of a tight-tolerance reference over the liver-scan's
+#: contact phase (tests/plant/test_newton_tolerance.py)
+NEWTON_RELATIVE_TOLERANCE = 1e-3
+#: Newton's absolute tolerance (of the scaled residual)
+NEWTON_ABSOLUTE_TOLERANCE = 1e-10
 
 
 def simulation_settings(substeps: int, h: float, jacobian_per_step: bool = False) -> "exu.SimulationSettings":
@@ -65,11 +75,8 @@ def simulation_settings(substeps: int, h: float, jacobian_per_step: bool = False
     ti.generalizedAlpha.computeInitialAccelerations = True
     ti.newton.useModifiedNewton = True
     ti.newton.modifiedNewtonJacUpdatePerStep = bool(jacobian_per_step)  # see the module docstring
-    # relative to the step's initial residual (~ M times the acceleration change over one step):
-    # loose enough to spare Newton iterations against a tight tolerance, tight enough that the
-    # iterates' error stays orders of magnitude below the internal step's discretisation error
-    ti.newton.relativeTolerance = 1e-5
-    ti.newton.absoluteTolerance = 1e-10
+    ti.newton.relativeTolerance = NEWTON_RELATIVE_TOLERANCE
+    ti.newton.absoluteTolerance = NEWTON_ABSOLUTE_TOLERANCE
     ti.adaptiveStep = False
     ti.automaticStepSize = False
     ti.stepInformation = 0

@@ -99,7 +99,7 @@ def test_mass_matrix_newton_matches_per_step_jacobians():
     assert na / STEPS < 3.5
     b, (nb, jb), db = _liver_scan(STOP, per_step_jacobian=True)
     assert jb >= STEPS                                    # the reference differentiated every step
-    # both to Newton tolerance (1e-5): differences ~1e3 times below the discretisation error
+    # both to the plant's Newton tolerance: differences ~1e3 times below the discretisation error
     # (halving the internal step moves the force by 0.12 N, the tip by 47 um)
     assert np.max(np.abs(da["plant.robot.q[1]"] - db["plant.robot.q[1]"])) < 2e-6
     assert np.max(np.abs(da["plant.probe.position[3]"] - db["plant.probe.position[3]"])) < 1e-6
