@@ -12,8 +12,8 @@ import plant.solver as plant_solver
 pytestmark = pytest.mark.skipif(not (SCENARIO_DIR / "liver-scan.yaml").is_file(),
                                 reason="liver-scan not present")
 
-#: s: from before the first contact (3.08 s) past the ramp to the set force and into the slide
-STOP = 4.5
+#: s: the whole run, its contact phase from the first contact (3.08 s) to the lift-off (12 s)
+STOP = 13.0
 BOUND_RAD = 1e-6
 
 
@@ -41,7 +41,8 @@ def _joints(monkeypatch, rel=None, ab=None, restart=True):
                 self._init_ic = first
 
             mp.setattr(plant_solver.IncrementalSolver, "__init__", once)
-        run = cosim.run("liver-scan", stop_time=STOP, use="block", criteria=False, prediction=False)
+        run = cosim.run("liver-scan", stop_time=STOP, use="block", criteria=False, prediction=False,
+                        check=restart)
     c = run.columns
     return np.column_stack([c[f"plant.robot.q[{i}]"] for i in range(1, 8)]), np.asarray(c["plant.contact.force_normal"])
 
@@ -56,4 +57,5 @@ def test_the_plants_tolerance_holds_the_closed_loop_within_1e_6_rad_in_contact(m
     assert 0.0 < err[contact].max() < BOUND_RAD               # a difference, and within the bound
     # the case built to fail: without the per-step restart the loop leaves the bound by far
     q_no_restart, _ = _joints(monkeypatch, restart=False)
-    assert np.abs(q_no_restart - ref).max(axis=1)[contact].max() > 100 * BOUND_RAD
+    n = min(len(q_no_restart), len(ref))
+    assert np.abs(q_no_restart[:n] - ref[:n]).max(axis=1)[contact[:n]].max() > 100 * BOUND_RAD
