@@ -122,6 +122,7 @@ class IncrementalSolver:
         # bound once: pybind attribute lookups are dear on the per-step path
         self._sd = mbs.systemData
         self._it = self.solver.it          # a reference to the solver's own iteration data
+        self._conv = self.solver.conv      # and to its convergence flags
         self._init_ic = self.solver.InitializeSolverInitialConditions
         self._solve = self.solver.SolveSteps
         self._get_sys = self._sd.GetSystemState
@@ -133,7 +134,7 @@ class IncrementalSolver:
         def hook(mbs_, t):
             if self._first:  # SolveSteps has just requested a Jacobian: iterate with M(q_n) instead
                 self._first = False
-                self.solver.conv.jacobianUpdateRequested = False
+                self._conv.jacobianUpdateRequested = False
             return True if pre_step is None else pre_step(mbs_, t)
 
         self._hook = hook  # keep the Python function alive
@@ -173,6 +174,7 @@ class IncrementalSolver:
         self.sim = simulation_settings(self.substeps, h, jacobian_per_step=self.newton == "jacobian")
         self.solver.InitializeSolver(self.mbs, self.sim)
         self._it = self.solver.it
+        self._conv = self.solver.conv
         self._init_ic = self.solver.InitializeSolverInitialConditions
         self._solve = self.solver.SolveSteps
 
