@@ -50,11 +50,11 @@ __all__ = ["IncrementalSolver", "simulation_settings", "NEWTON_RELATIVE_TOLERANC
 _INITIAL = exu.ConfigurationType.Initial
 
 #: Newton's tolerance relative to a step's initial residual (~ M times the acceleration change
-#: over the step). Loose enough that a step of the Panda converges in one iteration, the fewest
-#: Exudyn takes; the iterates' error then stays ~1e3 below the internal step's discretisation
-#: error and the closed loop within 1e-6 rad of a tight-tolerance reference over the liver-scan's
-#: contact phase (tests/plant/test_newton_tolerance.py)
-NEWTON_RELATIVE_TOLERANCE = 1e-3
+#: over the step): loose enough to spare Newton iterations against a tight tolerance, tight enough
+#: that the iterates' error stays orders of magnitude below the internal step's discretisation
+#: error; the closed loop stays within 1e-6 rad of a tight-tolerance reference over the
+#: liver-scan's contact phase (tests/plant/test_newton_tolerance.py)
+NEWTON_RELATIVE_TOLERANCE = 1e-5
 #: Newton's absolute tolerance (of the scaled residual)
 NEWTON_ABSOLUTE_TOLERANCE = 1e-10
 

@@ -48,7 +48,6 @@ def _joints(monkeypatch, rel=None, ab=None, restart=True):
 
 
 def test_the_plants_tolerance_holds_the_closed_loop_within_1e_6_rad_in_contact(monkeypatch):
-    assert plant_solver.NEWTON_RELATIVE_TOLERANCE >= 1e-3     # the loose tolerance is what is held
     ref, f_ref = _joints(monkeypatch, 1e-12, 1e-14)
     contact = f_ref > 0.0
     assert contact.sum() > 1000 and f_ref.max() > 4.0          # pressing on the abdomen, near F_d
