@@ -44,9 +44,19 @@ from __future__ import annotations
 
 import exudyn as exu
 
-__all__ = ["IncrementalSolver", "simulation_settings"]
+__all__ = ["IncrementalSolver", "simulation_settings", "NEWTON_RELATIVE_TOLERANCE",
+           "NEWTON_ABSOLUTE_TOLERANCE"]
 
 _INITIAL = exu.ConfigurationType.Initial
+
+#: Newton's tolerance relative to a step's initial residual (~ M times the acceleration change
+#: over the step): loose enough to spare Newton iterations against a tight tolerance, tight enough
+#: that the iterates' error stays orders of magnitude below the internal step's discretisation
+#: error; the closed loop stays within 1e-6 rad of a tight-tolerance reference over the
+#: liver-scan's contact phase (tests/plant/test_newton_tolerance.py)
+NEWTON_RELATIVE_TOLERANCE = 1e-5
+#: Newton's absolute tolerance (of the scaled residual)
+NEWTON_ABSOLUTE_TOLERANCE = 1e-10
 
 
 def simulation_settings(substeps: int, h: float, jacobian_per_step: bool = False) -> "exu.SimulationSettings":
@@ -65,11 +75,8 @@ def simulation_settings(substeps: int, h: float, jacobian_per_step: bool = False
     ti.generalizedAlpha.computeInitialAccelerations = True
     ti.newton.useModifiedNewton = True
     ti.newton.modifiedNewtonJacUpdatePerStep = bool(jacobian_per_step)  # see the module docstring
-    # relative to the step's initial residual (~ M times the acceleration change over one step):
-    # loose enough to spare Newton iterations against a tight tolerance, tight enough that the
-    # iterates' error stays orders of magnitude below the internal step's discretisation error
-    ti.newton.relativeTolerance = 1e-5
-    ti.newton.absoluteTolerance = 1e-10
+    ti.newton.relativeTolerance = NEWTON_RELATIVE_TOLERANCE
+    ti.newton.absoluteTolerance = NEWTON_ABSOLUTE_TOLERANCE
     ti.adaptiveStep = False
     ti.automaticStepSize = False
     ti.stepInformation = 0
@@ -115,15 +122,19 @@ class IncrementalSolver:
         # bound once: pybind attribute lookups are dear on the per-step path
         self._sd = mbs.systemData
         self._it = self.solver.it          # a reference to the solver's own iteration data
+        self._conv = self.solver.conv      # and to its convergence flags
         self._init_ic = self.solver.InitializeSolverInitialConditions
         self._solve = self.solver.SolveSteps
         self._get_sys = self._sd.GetSystemState
         self._set_sys = self._sd.SetSystemState
         self._first = False
+        # the system state the last step ended in (GetSystemState's arrays, which nothing
+        # writes), or None: read live, the system built or set by someone else since
+        self._state = None
         def hook(mbs_, t):
             if self._first:  # SolveSteps has just requested a Jacobian: iterate with M(q_n) instead
                 self._first = False
-                self.solver.conv.jacobianUpdateRequested = False
+                self._conv.jacobianUpdateRequested = False
             return True if pre_step is None else pre_step(mbs_, t)
 
         self._hook = hook  # keep the Python function alive
@@ -131,10 +142,12 @@ class IncrementalSolver:
 
     def advance(self, t: float, h: float, before=None):
         """Integrate [t, t + h]; ``before()`` (if given) runs after the restart, before the steps.
-        Returns the system state at t + h (``GetSystemState``: ``[q, q_t, ...]``, NumPy arrays)."""
-        # current -> initial configuration in one call (coordinates, velocities, empty ODE1/AE/data;
-        # read live: the system may have been stepped or restored outside this solver)
-        self._set_sys(self._get_sys(), _INITIAL)
+        Returns the system state at t + h (``GetSystemState``: ``[q, q_t, ...]``, NumPy arrays,
+        which the caller reads and does not write: the next step starts from them)."""
+        # current -> initial configuration in one call (coordinates, velocities, empty ODE1/AE/data):
+        # the state the last step returned, as only this solver steps or sets the system
+        st = self._state
+        self._set_sys(self._get_sys() if st is None else st, _INITIAL)
         if before is not None:
             before()
         if h != self._h:
@@ -145,10 +158,12 @@ class IncrementalSolver:
         it.endTime = t + h
         it.currentTime = t
         self._first = self.newton == "mass"
+        self._state = None    # a step that fails leaves the system where it stopped
         if not self._solve(self.mbs, self.sim):
             raise RuntimeError(f"Exudyn step [{t}, {t + h}] did not converge: "
                                f"{self.solver.GetErrorString()}")
-        return self._get_sys()
+        st = self._state = self._get_sys()
+        return st
 
     def _use_step(self, h: float) -> None:
         """Settings and solver for another communication step ``h`` (s). The solver is initialised
@@ -159,6 +174,7 @@ class IncrementalSolver:
         self.sim = simulation_settings(self.substeps, h, jacobian_per_step=self.newton == "jacobian")
         self.solver.InitializeSolver(self.mbs, self.sim)
         self._it = self.solver.it
+        self._conv = self.solver.conv
         self._init_ic = self.solver.InitializeSolverInitialConditions
         self._solve = self.solver.SolveSteps
 
@@ -169,4 +185,5 @@ class IncrementalSolver:
         return [a.copy() for a in self.mbs.systemData.GetSystemState()]
 
     def set_state(self, state) -> None:
-        self.mbs.systemData.SetSystemState([a.copy() for a in state])
+        self._state = [a.copy() for a in state]
+        self.mbs.systemData.SetSystemState([a.copy() for a in self._state])
