@@ -76,7 +76,8 @@ from controller.parameters import PARAM_INDEX, read_parameters
 from controller.ports import INNER_INPUTS, INNER_OUTPUTS, PLANNER_OUTPUTS, value_runs, variables
 from controller.skin import turn_to_skin
 from controller.state import ControllerState
-from controller.switching import acceleration_bounded, in_contact_transition, in_sliding_segment, speed_bound
+from controller.switching import (acceleration_bounded, in_contact_transition, in_sliding_segment,
+                                  lift_off_due, speed_bound)
 from controller.tare import Tare
 from controller.torque_loop import inner_law
 from robots.panda import panda_model
@@ -383,16 +384,16 @@ class ControllerBlock(Block):
         """Safety retract and scan lift-off: remembers the last measured outward normal; while
         ``safety.retract`` is set (or from ``scan.lift_off_time`` on), overrides the planner
         velocity with the motion along it at ``safety.retract_speed`` (``scan.lift_off_speed``) and
-        drops F_d. Returns ``(xi_a_dot, |F_d|, F_d, withdrawing)``."""
+        drops F_d; the scan lifts off once it has covered ``scan.length`` too
+        (:func:`controller.switching.lift_off_due`). Returns ``(xi_a_dot, |F_d|, F_d, withdrawing)``."""
         st, v, P = self._st, self.values, self._P
         if nF >= 0.5 * P["force.contact_threshold"]:     # last measured outward normal
             F0, F1, F2 = F_e
             st.retract_omega = (F0 / nF, F1 / nF, F2 / nF)
-        lift = P["scan.lift_off_time"]
         s_r = None
         if v[self._vr_retract] > 0.5:   # away from the tissue
             s_r = v[self._vr_retract_speed]
-        elif lift > 0 and tk >= self._t0 + lift - 1e-9 * self._T:
+        elif lift_off_due(st, P, self._t0, self._T, tk, self._get_pos(v)):
             s_r = P["scan.lift_off_speed"]
         if s_r is not None:
             omega = st.retract_omega

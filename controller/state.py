@@ -67,6 +67,10 @@ class ControllerState:
     entering: bool = False
     #: the tare (controller.tare): the readings' sum (N, W) and count over its window, and the
     #: offset (N, W) taken off every reading
+    #: the tip's position (m, W) where the sliding segment began (scan.length); None before
+    slide_start: tuple | None = None
+    #: the scan's lift-off is due (it stays so)
+    lifted: bool = False
     tare_sum: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
     tare_samples: int = 0
     force_offset: tuple = (0.0, 0.0, 0.0)

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["NO_SPEED_LIMIT", "speed_bound", "acceleration_bounded", "in_contact_transition", "in_sliding_segment"]
+__all__ = ["NO_SPEED_LIMIT", "speed_bound", "acceleration_bounded", "in_contact_transition", "in_sliding_segment",
+           "lift_off_due"]
 
 #: v_max of the planner when no speed bound is set (m/s): the bound never acts
 NO_SPEED_LIMIT = 1e9
@@ -75,3 +76,23 @@ def in_sliding_segment(st, P, T: float, tk: float, lifting: bool) -> bool:
     if lifting or not st.contact or st.t_contact is None:
         return False
     return tk >= st.t_contact + P["force.ramp_time"] + P["scan.settle_time"] - 1e-9 * T
+
+
+def lift_off_due(st, P, t0: float, T: float, tk: float, tip) -> bool:
+    """Whether the scan lifts off at the planner sample ``tk`` (s): from ``scan.lift_off_time``
+    (after t0, 0 = never), or once the tip (``tip``, m, W, as measured) is ``scan.length`` (m,
+    0 = no such end) in a straight line from where the sliding segment began. A scan that ends
+    when its path is covered takes as long as the patient needs; the time stays its latest end.
+    Once due it stays due (``st.lifted``)."""
+    if st.lifted:
+        return True
+    lift, length = P["scan.lift_off_time"], P["scan.length"]
+    if lift > 0 and tk >= t0 + lift - 1e-9 * T:
+        st.lifted = True
+    elif length > 0 and in_sliding_segment(st, P, T, tk, False):
+        if st.slide_start is None:
+            st.slide_start = tuple(tip)
+        s0 = st.slide_start
+        d = ((tip[0] - s0[0]) ** 2 + (tip[1] - s0[1]) ** 2 + (tip[2] - s0[2]) ** 2) ** 0.5
+        st.lifted = d >= length
+    return st.lifted
