@@ -195,6 +195,7 @@ COSIM_LAYERS = (
     {"scenario"},
     {"interop", "runs"},
     {"sweeps"},
+    {"certify"},
     {"api", "docgen"},
     {"cli"},
     {"__main__", ""},

@@ -17,7 +17,8 @@ one does not, and ``None`` when the scenario has no criteria or they were skippe
 (``cosim run --no-criteria``; ``criteria`` is then ``None`` too). A failed run (``status`` not
 ``ok``) fails: its first row is ``status == ok``. A criterion whose metric is ``null`` (or a list with a ``null``
 entry) fails: what cannot be measured is not shown to hold. ``criteria`` lists every criterion
-with its value, its bounds and ``passed``.
+with its value, its bounds, ``passed`` and its ``margin`` (:func:`margin`); the run-level
+``margin`` is its worst criterion's (:func:`run_margin`).
 """
 from __future__ import annotations
 
@@ -28,7 +29,12 @@ from typing import Any, Mapping, Sequence
 from cosim.errors import InputError
 from cosim.results.metrics.definitions import METRIC_KEYS
 
-__all__ = ["CriterionSpec", "evaluate", "judge", "describe", "margin", "margin_words", "report_verdict"]
+__all__ = ["CriterionSpec", "evaluate", "judge", "describe", "margin", "run_margin", "margin_words",
+           "report_verdict", "UNMEASURED_MARGIN"]
+
+
+#: the keys the criteria write themselves: no criterion judges them
+_NOT_JUDGED = ("verdict", "criteria", "margin")
 
 
 @dataclass
@@ -41,9 +47,9 @@ class CriterionSpec:
     why: str = ""                               #: the claim or bound it encodes (shown in the report)
 
     def validate(self, file, key):
-        if self.metric not in METRIC_KEYS or self.metric in ("verdict", "criteria"):
+        if self.metric not in METRIC_KEYS or self.metric in _NOT_JUDGED:
             raise InputError(f"{file}: {key}.metric: unknown metric {self.metric!r}; known: "
-                             f"{', '.join(k for k in METRIC_KEYS if k not in ('verdict', 'criteria'))}")
+                             f"{', '.join(k for k in METRIC_KEYS if k not in _NOT_JUDGED)}")
         for n in ("min", "max"):
             v = getattr(self, n)
             if v is not None and not math.isfinite(v):
@@ -93,6 +99,8 @@ def evaluate(metrics: Mapping[str, Any], criteria: Sequence[Any] | None) -> tupl
             passed = _holds(value, c)
         rows.append({"metric": c.metric, "value": value, "min": c.min, "max": c.max,
                      "equals": c.equals, "why": c.why, "passed": bool(passed)})
+    for r in rows:
+        r["margin"] = margin(r)
     return ("pass" if all(r["passed"] for r in rows) else "fail"), rows
 
 
@@ -106,6 +114,7 @@ def judge(metrics: dict[str, Any], scenario: Mapping[str, Any] | None) -> dict[s
     section = scenario.get("criteria") if isinstance(scenario, Mapping) else None
     specs = load_typed(list[CriterionSpec], section or [], "scenario", "criteria")
     metrics["verdict"], metrics["criteria"] = evaluate(to_json_safe(metrics), specs)
+    metrics["margin"] = run_margin(metrics["criteria"])
     return metrics
 
 
@@ -150,6 +159,28 @@ def margin(row: Mapping[str, Any]) -> float | None:
             if _number(b):
                 out.append(sign * (v - b) / (abs(b) if b != 0 else 1.0))
     return min(out) + 0.0 if out else None      # + 0.0: no -0 at a bound
+
+
+#: the margin of a criterion that fails without a number to measure it by (an ``equals`` criterion,
+#: a metric that is null, a failed run): one bound beyond, so a search for the lowest margin finds it
+UNMEASURED_MARGIN = -1.0
+
+
+def run_margin(rows: Sequence[Mapping[str, Any]] | None) -> float | None:
+    """A run's margin: its worst criterion's :func:`margin` (0 at the bound, positive when every
+    criterion holds inside its bound). A criterion that fails without a margin counts as
+    :data:`UNMEASURED_MARGIN`; one that holds without a margin (``equals``) does not count. None
+    without criteria."""
+    if not rows:
+        return None
+    ms = []
+    for r in rows:
+        m = margin(r)
+        if m is None and not r.get("passed"):
+            m = UNMEASURED_MARGIN
+        if m is not None:
+            ms.append(m)
+    return min(ms) if ms else None
 
 
 def margin_words(row: Mapping[str, Any]) -> str:

@@ -122,6 +122,8 @@ def _register_own() -> None:
     SECTIONS["criteria"] = list[CriterionSpec]   # acceptance criteria (cosim/results/criteria.py)
     SECTIONS["passivity"] = PassivitySpec        # port passivity signals (cosim/results/metrics/energy.py)
     SECTIONS["seeds"] = list[str]                # the noise seeds' --set keys (cosim/runs/seeds.py)
+    from cosim.scenario.uncertainty import UncertaintySpec
+    SECTIONS["uncertainty"] = UncertaintySpec    # the population of cosim certify (cosim/certify)
 
 
 def register_section(name: str, tp: Any = dict[str, Any]) -> None:

@@ -36,7 +36,7 @@ from cosim.sweeps.backends import (BACKENDS, checked_task_result, run_on_dask, r
 from cosim.sweeps.grid import MAX_RUNS, check_keys, check_runs_bound, make_runs, parse_grid
 from cosim.sweeps.table import complete_metrics, gather
 
-__all__ = ["STATUS_BY_EXIT", "exit_code", "run_sweep", "resolve_scenario"]
+__all__ = ["STATUS_BY_EXIT", "exit_code", "run_sweep", "execute_runs", "resolve_scenario"]
 
 #: exit 3 is a completed run that fails its criteria: status ok, ``verdict`` fail in its row
 STATUS_BY_EXIT = {0: "ok", 1: "failed", 2: "bad-input", 3: "ok"}
@@ -108,7 +108,6 @@ def run_sweep(scenario: str, grid: Sequence[str], *, out: Path | str, samples: i
     locked against a second sweep. A KeyboardInterrupt stops the workers, writes the table of what
     completed and propagates.
     """
-    from cosim.report.sweep import write_sweep_page
     from cosim.results.out_folder import FolderLock
     from cosim.scenario.schema import load_scenario
 
@@ -135,51 +134,67 @@ def run_sweep(scenario: str, grid: Sequence[str], *, out: Path | str, samples: i
                  "scheduler": scheduler,           # None: local workers (or the caller's client)
                  "backend": "dask" if dask else "pool",
                  "runs": [{"id": r["id"], "set": r["set"]} for r in runs]}
-        write_json_atomic(out / "sweep.json", index)
+        return execute_runs(scen, runs, params, out, index, extra, dask=dask, client=client,
+                            scheduler=scheduler, workers=workers, pool=pool, report=report,
+                            timeout=timeout, html=html, progress=progress)
 
-        todo = [r for r in runs if complete_metrics(out / "runs" / r["id"]) is None]
-        env = task_env()
-        t0 = time.perf_counter()
-        executed = 0
-        t_sub = time.perf_counter()
 
-        def record(r, result_or_exc) -> None:
-            nonlocal executed
-            rd = out / "runs" / r["id"]
-            rec = _record(r, result_or_exc)
-            rec["finished_after_s"] = time.perf_counter() - t_sub
-            rd.mkdir(parents=True, exist_ok=True)      # (a run that never started made none)
-            write_json_atomic(rd / "sweep_run.json", rec)
-            executed += 1
-            if progress is not None:
-                progress(rec)
+def execute_runs(scen: str, runs: list[dict], params: Sequence, out: Path, index: dict,
+                 extra: Sequence[str], *, dask: bool = False, client=None, scheduler: str | None = None,
+                 workers: int = 2, pool=None, report: bool = False, timeout: float | None = None,
+                 html: bool = True, progress: Callable[[dict], None] | None = None) -> dict:
+    """The runs (``[{"id", "set", "values"}]``, :func:`cosim.sweeps.grid.make_runs`) of a checked
+    sweep into the folder ``out`` the caller holds locked: ``sweep.json`` (``index``), each run not
+    yet complete executed (on local workers, or Dask when ``dask``), the table and, with ``html``,
+    the page. The summary of :func:`run_sweep`."""
+    from cosim.report.sweep import write_sweep_page
 
-        for r in todo:      # each run makes its own folder when it starts
-            rd = out / "runs" / r["id"]
-            if rd.is_dir():
-                (rd / "metrics.json").unlink(missing_ok=True)
-                (rd / "sweep_run.json").unlink(missing_ok=True)   # would outlive an interrupt
-        try:
-            if todo and dask:
-                run_on_dask(todo, scen, out, extra, report, timeout, env, client, scheduler,
-                            workers, record)
-            elif todo:
-                run_on_pool(todo, scen, out, extra, report, timeout, env, pool, workers, record)
-        except KeyboardInterrupt:
-            # what completed is written; the runs in flight say "running" and are redone on resume
-            table = gather(out, runs, params)
-            if html:
-                write_sweep_page(out, table, index)
-            raise
-        wall = time.perf_counter() - t0
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / "sweep.json", index)
+    todo = [r for r in runs if complete_metrics(out / "runs" / r["id"]) is None]
+    env = task_env()
+    t0 = time.perf_counter()
+    executed = 0
+    t_sub = time.perf_counter()
+
+    def record(r, result_or_exc) -> None:
+        nonlocal executed
+        rd = out / "runs" / r["id"]
+        rec = _record(r, result_or_exc)
+        rec["finished_after_s"] = time.perf_counter() - t_sub
+        rd.mkdir(parents=True, exist_ok=True)      # (a run that never started made none)
+        write_json_atomic(rd / "sweep_run.json", rec)
+        executed += 1
+        if progress is not None:
+            progress(rec)
+
+    for r in todo:      # each run makes its own folder when it starts
+        rd = out / "runs" / r["id"]
+        if rd.is_dir():
+            (rd / "metrics.json").unlink(missing_ok=True)
+            (rd / "sweep_run.json").unlink(missing_ok=True)   # would outlive an interrupt
+    try:
+        if todo and dask:
+            run_on_dask(todo, scen, out, extra, report, timeout, env, client, scheduler,
+                        workers, record)
+        elif todo:
+            run_on_pool(todo, scen, out, extra, report, timeout, env, pool, workers, record)
+    except KeyboardInterrupt:
+        # what completed is written; the runs in flight say "running" and are redone on resume
         table = gather(out, runs, params)
         if html:
             write_sweep_page(out, table, index)
-        by: dict[str, int] = {}
-        for s in table["status"]:
-            by[s] = by.get(s, 0) + 1
-        failed_criteria = sum(1 for v in table.get("verdict") or [] if v == "fail")
-        return {"runs": len(runs), "executed": executed, "skipped": len(runs) - len(todo),
-                "by_status": by, "criteria_failed": failed_criteria, "wall_s": wall,
-                "out": str(out), "parquet": str(out / "sweep.parquet"),
-                "html": str(out / "sweep.html") if html else None}
+        raise
+    wall = time.perf_counter() - t0
+    table = gather(out, runs, params)
+    if html:
+        write_sweep_page(out, table, index)
+    by: dict[str, int] = {}
+    for s in table["status"]:
+        by[s] = by.get(s, 0) + 1
+    failed_criteria = sum(1 for v in table.get("verdict") or [] if v == "fail")
+    return {"runs": len(runs), "executed": executed, "skipped": len(runs) - len(todo),
+            "by_status": by, "criteria_failed": failed_criteria, "wall_s": wall,
+            "out": str(out), "parquet": str(out / "sweep.parquet"),
+            "html": str(out / "sweep.html") if html else None}

@@ -10,7 +10,7 @@ import pytest
 
 from cosim.cli import main
 from cosim.errors import InputError
-from cosim.results.criteria import CriterionSpec, evaluate
+from cosim.results.criteria import UNMEASURED_MARGIN, CriterionSpec, evaluate, run_margin
 from cosim.paths import SCENARIO_DIR
 from cosim.scenario.schema import load_scenario
 
@@ -76,7 +76,24 @@ def test_evaluate_bounds_equals_lists_and_nulls():
     assert v == "fail" and rows[0]["metric"] == "status" and rows[1]["passed"] is True
     row = evaluate(m, [c(metric="a", max=0.5, why="w")])[1][0]
     assert row == {"metric": "a", "value": 1.0, "min": None, "max": 0.5, "equals": None,
-                   "why": "w", "passed": False}
+                   "why": "w", "passed": False, "margin": -1.0}
+
+
+def test_run_margin_is_the_worst_criterions_and_a_failure_without_number_counts_minus_one():
+    m = {"a": 1.0, "b": None, "c": [0.1, 0.4], "f": "passive"}
+    c = lambda **kw: CriterionSpec(**kw)  # noqa: E731
+    _, rows = evaluate(m, [c(metric="a", max=2.0), c(metric="c", min=0.05)])
+    assert [r["margin"] for r in rows] == [0.5, 1.0]             # (2 - 1) / 2; (0.1 - 0.05) / 0.05
+    assert run_margin(rows) == 0.5
+    _, rows = evaluate(m, [c(metric="a", max=2.0), c(metric="f", equals="passive")])
+    assert rows[1]["margin"] is None and run_margin(rows) == 0.5     # an equals that holds: no say
+    _, rows = evaluate(m, [c(metric="a", max=2.0), c(metric="f", equals="active")])
+    assert run_margin(rows) == UNMEASURED_MARGIN
+    _, rows = evaluate(m, [c(metric="a", max=2.0), c(metric="b", max=1.0)])     # null: fails
+    assert run_margin(rows) == UNMEASURED_MARGIN
+    _, rows = evaluate(m, [c(metric="a", max=0.8)])
+    assert run_margin(rows) == (0.8 - 1.0) / 0.8 < 0
+    assert run_margin(None) is None and run_margin([]) is None
 
 
 def test_run_fails_its_criteria_exit_3_and_passes_when_met(tmp_path, capsys):

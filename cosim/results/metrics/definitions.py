@@ -211,7 +211,12 @@ METRICS: tuple[Metric, ...] = (
     Metric("verdict", "", "criteria", "the scenario's acceptance criteria: pass, fail or null (none)",
            "the scenario's acceptance criteria: `pass`, `fail`, or null (no criteria, or `--no-criteria`)"),
     Metric("criteria", "", "criteria", "each criterion: value, bounds, passed",
-           "per criterion: `metric`, `value`, `min`, `max`, `equals`, `why`, `passed` (null without "
+           "per criterion: `metric`, `value`, `min`, `max`, `equals`, `why`, `passed` and `margin` "
+           "(signed, normalised: 0 at its bound, positive inside, in units of the bound; null for "
+           "`equals`) (null without criteria)"),
+    Metric("margin", "1", "criteria", "the run's worst criterion margin (0 at its bound, > 0 inside)",
+           "the run's margin: its worst criterion's `margin` (0 at the bound, positive inside, in "
+           "units of the bound; a criterion failing without a number counts -1) (null without "
            "criteria)"),
 )
 

@@ -1,0 +1,5 @@
+"""Certification of a controller over a population of patients (``cosim certify``): see
+:mod:`cosim.certify.run`."""
+from cosim.certify.run import certify, exit_code
+
+__all__ = ["certify", "exit_code"]
