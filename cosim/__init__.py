@@ -24,6 +24,9 @@ Modules
     One law evaluated on NumPy and on CasADi symbols; C code generation and its compiled cache.
 ``sweeps``
     Parameter grids and Monte-Carlo samples on Dask.
+``certification``
+    Certification over a population of patients (``cosim certify``): the Clopper-Pearson bound,
+    the worst case, falsification, sensitivity.
 ``cli``
     The ``cosim`` command; packages above the framework add commands (entry points
     ``cosim.commands``).
@@ -34,7 +37,8 @@ Python API
 ----------
 ``run(scenario, set=..., step_size=..., master=..., use=..., out=None) -> Run``;
 ``load_run(folder) -> Run``; ``compare(runs, labels, out=...)``; ``scenarios()``;
-``sweep(scenario, grid, workers=...) -> Sweep``; ``stability(scenario, ...) -> dict``.
+``sweep(scenario, grid, workers=...) -> Sweep``; ``stability(scenario, ...) -> dict``;
+``certify(scenario, samples, ...) -> Certification``.
 Errors: ``InputError`` (bad input), ``RunFailed`` (failed run), ``CriteriaFailed`` (failed criteria),
 ``SimulationFailed`` (their base for a failed simulation). ``dir(cosim)`` lists these names
 (docs/python.md)::
@@ -46,7 +50,7 @@ Errors: ``InputError`` (bad input), ``RunFailed`` (failed run), ``CriteriaFailed
 The layering and the data flow of a run are drawn in ``docs/architecture.md``.
 """
 
-__all__ = ["run", "load_run", "compare", "scenarios", "sweep", "stability", "Run", "Sweep", "RunFailed",
+__all__ = ["run", "load_run", "compare", "scenarios", "sweep", "stability", "certify", "Run", "Sweep", "RunFailed",
            "CriteriaFailed", "InputError", "SimulationFailed", "__version__"]
 
 

@@ -195,7 +195,7 @@ COSIM_LAYERS = (
     {"scenario"},
     {"interop", "runs"},
     {"sweeps"},
-    {"certify"},
+    {"certification"},
     {"api", "docgen"},
     {"cli"},
     {"__main__", ""},

@@ -27,7 +27,7 @@ import numpy as np
 from cosim.errors import InputError, SimulationFailed
 
 __all__ = ["Run", "Sweep", "RunFailed", "CriteriaFailed", "run", "load_run", "compare", "scenarios",
-           "sweep", "stability"]
+           "sweep", "stability", "certify"]
 
 
 from cosim.api.checks import _checked, checked_call  # noqa: F401 - the API's one argument check
@@ -420,6 +420,40 @@ def sweep(scenario: str | Path, grid: Mapping[str, Sequence[Any]] | Sequence[str
         except (OSError, ValueError, AttributeError):
             name = Path(str(scenario)).stem
         return Sweep(name, table.to_pandas(), params, Path(out) if out is not None else None)
+
+
+@_checked
+def certify(scenario: str | Path, samples: int, *, out: Path | str | None = None, seed: int = 0,
+            confidence: float = 0.95, uncertainty: Mapping[str, str] | Sequence[str] = (),
+            set: Sequence[str] = (), stop_time: float | None = None, workers: int = 2,
+            falsify: int = 0, design: str = "mc", scheduler: str | None = None):
+    """Certify a scenario over its ``uncertainty:`` set (``cosim certify``); a
+    :class:`cosim.certification.api.Certification`: ``samples`` (a pandas DataFrame of the samples'
+    parameters and margins) and the fields of ``certify.json`` (``lower_bound``, ``worst``, ...).
+    ``uncertainty`` adds or replaces entries (``{"key": "uniform(a, b)"}`` or ``["key=DIST"]``).
+    The folder is ``out`` (with ``certify.html``), a temporary one if None.
+
+    Examples
+    --------
+    >>> c = cosim.certify("liver-scan", 30, uncertainty={
+    ...     "components.plant.parameters.tissue.friction": "uniform(0.05, 0.2)"})
+    >>> c.lower_bound, c.worst["replay"], c.samples[["margin", "worst_criterion"]]
+    """
+    from cosim.certification.api import load_certification
+    from cosim.certification.run import certify as _certify
+
+    entries = list(uncertainty) if not isinstance(uncertainty, Mapping) else \
+        [f"{k}={v}" for k, v in uncertainty.items()]
+    with tempfile.TemporaryDirectory(prefix="cosim_certify_") as tmp:
+        folder = Path(out) if out is not None else Path(tmp)
+        _certify(str(scenario), samples, out=folder, seed=seed, confidence=confidence,
+                 uncertainty=entries, sets=list(set), stop_time=stop_time, workers=workers,
+                 falsify=falsify, design=design, scheduler=scheduler, html=out is not None)
+        c = load_certification(folder)
+        c.samples = c.samples.copy()
+        if out is None:
+            c.folder = None
+        return c
 
 
 @_checked

@@ -7,7 +7,8 @@ from importlib.metadata import entry_points
 
 import typer
 
-COMMAND_MODULES = ("build", "run", "scenarios", "report", "sweep", "export", "vars", "plot", "cache")
+COMMAND_MODULES = ("build", "run", "scenarios", "report", "sweep", "certify", "export", "vars", "plot",
+                   "cache")
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   context_settings={"help_option_names": ["-h", "--help"]},

@@ -123,7 +123,7 @@ def _register_own() -> None:
     SECTIONS["passivity"] = PassivitySpec        # port passivity signals (cosim/results/metrics/energy.py)
     SECTIONS["seeds"] = list[str]                # the noise seeds' --set keys (cosim/runs/seeds.py)
     from cosim.scenario.uncertainty import UncertaintySpec
-    SECTIONS["uncertainty"] = UncertaintySpec    # the population of cosim certify (cosim/certify)
+    SECTIONS["uncertainty"] = UncertaintySpec    # the population of cosim certify (cosim/certification)
 
 
 def register_section(name: str, tp: Any = dict[str, Any]) -> None:

@@ -1,5 +1,5 @@
 """The scenario's ``uncertainty:`` section: the population a controller is certified over
-(``cosim certify``, :mod:`cosim.certify`).
+(``cosim certify``, :mod:`cosim.certification`).
 
 Schema (strict keys, :func:`cosim.typed.load_typed`)::
 

@@ -168,6 +168,40 @@ record: []
 seeds: [components.plant.parameters.sensor.seed]   # the noise seeds of `cosim run --seeds N`
 metrics:
   setpoint_step_min_N: 0.5         # N: the F_d ramp (<= 0.14 N per 10 ms planner sample) is not a setpoint change
+uncertainty:                       # the patients `cosim certify liver-scan` certifies over (docs/scenarios.md, Certification)
+  parameters:
+    components.plant.parameters.tissue.stiffness:
+      dist: "uniform(4500, 12000)"     # N/m^1.5
+      why: "k_eff = 1.5 k0^(2/3) F^(1/3) = 0.69-1.3 kN/m at 5 N, within the published soft-tissue contact stiffness 0.8-1.6 kN/m (header) and below it for a soft patient"
+    components.plant.parameters.tissue.damping:
+      dist: "uniform(3, 8)"            # s/m
+      why: "c_eff = c F_d = 15-40 N s/m at 5 N: the published soft-tissue damping range (header)"
+    components.plant.parameters.tissue.friction:
+      dist: "uniform(0.05, 0.15)"
+      why: "gel-lubricated skin: friction coefficients of wet or lubricated skin against smooth probes of about 0.05-0.15 (the nominal 0.1)"
+    components.plant.parameters.tissue.abdomen_radius:
+      dist: "uniform(0.22, 0.28)"      # m
+      why: "adult abdomen: the cylinder's radius +-3 cm about the nominal 0.25 m"
+    components.plant.parameters.tissue.abdomen_center[1]:
+      dist: "uniform(0.49, 0.51)"      # m
+      why: "the patient placed on the table to +-1 cm along the scan"
+    components.plant.parameters.tissue.abdomen_center[3]:
+      dist: "uniform(-0.11, -0.09)"    # m
+      why: "the patient's height above the table to +-1 cm"
+    components.plant.parameters.tissue.breathing_amplitude:
+      dist: "uniform(0.005, 0.012)"    # m, peak to peak
+      why: "abdominal skin excursion 5-15 mm in calm breathing (header); to 12 mm: a patient asked to breathe calmly"
+    components.plant.parameters.tissue.breathing_rate:
+      dist: "uniform(0.2, 0.333)"      # Hz
+      why: "12-20 breaths a minute at rest (header)"
+    components.plant.parameters.sensor.noise_std:
+      dist: "uniform(0.03, 0.08)"      # N
+      why: "F/T sensor noise about the nominal 0.05 N (a wrist F/T sensor's resolution 0.02-0.1 N)"
+    components.plant.parameters.probe.mass:
+      dist: "uniform(0.37, 0.43)"      # kg
+      why: "the probe and holder weighed to +-30 g: the plant's mass against the 0.4 kg the controller carries (robot.load_mass, sensor.load_mass)"
+    # sensor bias (sensor.force_bias[1..3]) and delay (samples): to be added here with the sensor model's keys
+  seeds: [components.plant.parameters.sensor.seed, components.plant.parameters.tissue.breathing_seed]
 safety:                            # watched by the master every communication step (cosim/master/safety.py)
   max_contact_force_N: 30.0        # N, on plant.contact.force_normal (abdominal scanning ~20-35 N, docs/design.md)
   barrier_margin_min_m: 0.0        # m, on controller.blf.margin (tan-BLF feasibility)

@@ -5,7 +5,7 @@ design for Sobol indices (``design="sobol"``), each a run of the sweep engine
 Sample ``i`` of seed ``s`` draws its uniforms from ``numpy.random.default_rng([s, i])``: the same
 seed gives the same samples, and sample ``i`` is the same whatever ``--samples`` is, so a larger
 certification into the same folder reuses the smaller one's runs. Each parameter's value is the
-inverse CDF of its uniform (:func:`cosim.certify.distributions.ppf`); each seed an integer in
+inverse CDF of its uniform (:func:`cosim.certification.distributions.ppf`); each seed an integer in
 ``[0, 2**31)``.
 """
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from cosim.certify.distributions import ppf, set_text
+from cosim.certification.distributions import ppf, set_text
 from cosim.errors import InputError
 from cosim.scenario.uncertainty import Distribution
 from cosim.sweeps.grid import _run_id
@@ -49,7 +49,7 @@ def saltelli_base(n: int, d: int) -> int:
 def make_samples(dists: Mapping[str, Distribution], seeds: Sequence[str], n: int, seed: int,
                  design: str = "mc") -> tuple[list[dict], np.ndarray | None]:
     """The runs, and for ``sobol`` the design's points in [0, 1)^d (rows in run order) that
-    :func:`cosim.certify.sensitivity.sobol` reads back."""
+    :func:`cosim.certification.sensitivity.sobol` reads back."""
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise InputError(f"--samples: must be an integer >= 1, got {n!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:

@@ -13,8 +13,8 @@ import math
 from pathlib import Path
 from typing import Any, Sequence
 
-from cosim.certify.bound import lower_bound
-from cosim.certify.distributions import set_text
+from cosim.certification.bound import lower_bound
+from cosim.certification.distributions import set_text
 
 __all__ = ["read_samples", "summarise", "criterion_margins", "replay_command"]
 

@@ -1,7 +1,7 @@
 """Falsification: CMA-ES (the ``cma`` package) searches the uncertainty set's box for the lowest
 run margin in a budget of runs (docs/design.md, Certification).
 
-Each parameter maps to an interval (:func:`cosim.certify.distributions.box`: the support of a
+Each parameter maps to an interval (:func:`cosim.certification.distributions.box`: the support of a
 bounded distribution, quantiles 0.001-0.999 of an unbounded one, the index range of a
 ``choice``), scaled to [0, 1]; CMA-ES runs on that unit box with its bounds handling, from the
 worst Monte-Carlo sample (step size 0.3 of the box), seeded by the certification's seed, each
@@ -18,9 +18,9 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from cosim.certify.distributions import from_box, to_box
-from cosim.certify.results import read_samples, replay_command
-from cosim.certify.sampling import run_of
+from cosim.certification.distributions import from_box, to_box
+from cosim.certification.results import read_samples, replay_command
+from cosim.certification.sampling import run_of
 from cosim.results.criteria import UNMEASURED_MARGIN
 
 __all__ = ["falsify", "SIGMA0"]

@@ -4,8 +4,8 @@ sensitivity and, when asked, a falsification search (docs/design.md, Certificati
 
 Folder ``<out>``: ``samples/`` (a sweep folder: ``sweep.json``, ``sweep.parquet``, ``runs/<id>``),
 ``falsify/`` (the same, the search's runs), ``certify.json`` (:func:`certify`'s answer) and
-``certify.html`` (:mod:`cosim.certify.page`). A completed run is never run again (resume), and the
-samples follow from ``seed`` alone (:mod:`cosim.certify.sampling`).
+``certify.html`` (:mod:`cosim.certification.page`). A completed run is never run again (resume), and the
+samples follow from ``seed`` alone (:mod:`cosim.certification.sampling`).
 """
 from __future__ import annotations
 
@@ -15,10 +15,10 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from cosim.atomic import write_json_atomic
-from cosim.certify.bound import lower_bound, runs_needed
-from cosim.certify.distributions import box, ppf, set_text
-from cosim.certify.results import read_samples, replay_command, summarise
-from cosim.certify.sampling import make_samples
+from cosim.certification.bound import lower_bound, runs_needed
+from cosim.certification.distributions import box, ppf, set_text
+from cosim.certification.results import read_samples, replay_command, summarise
+from cosim.certification.sampling import make_samples
 from cosim.errors import InputError
 from cosim.scenario.uncertainty import with_entries
 from cosim.sweeps.grid import Param
@@ -143,12 +143,12 @@ def certify(scenario: str, samples: int, *, out: Path | str, seed: int = 0,
             result["throughput"] = _throughput(summary, table, wall, workers, dask)
             result["claims"] = [{"level": lv, "confidence": confidence,
                                  "runs": runs_needed(lv, confidence)} for lv in CLAIM_LEVELS]
-            from cosim.certify.sensitivity import sensitivity
+            from cosim.certification.sensitivity import sensitivity
 
             result["sensitivity"] = sensitivity(table, list(dists), dists, design, points)
             result["falsification"] = None
             if falsify:
-                from cosim.certify.falsify import falsify as search
+                from cosim.certification.falsify import falsify as search
 
                 result["falsification"] = search(
                     dists, spec.seeds, table, falsify, seed, lambda b, idx: batch(
@@ -162,7 +162,7 @@ def certify(scenario: str, samples: int, *, out: Path | str, seed: int = 0,
         result["exit_code"] = exit_code(result)
         write_json_atomic(out / "certify.json", result)
         if html:
-            from cosim.certify.page import write_certify_page
+            from cosim.certification.page import write_certify_page
 
             write_certify_page(out, result, table)
         return result
