@@ -14,7 +14,10 @@ def _check(confidence: float) -> float:
         from cosim.errors import InputError
 
         raise InputError(f"--confidence: must be in (0, 1), got {confidence!r}")
-    return 1.0 - float(confidence)
+    # alpha as the confidence is written (1 - 0.95 is 0.05, not 0.050000000000000044)
+    from decimal import Decimal
+
+    return float(1 - Decimal(repr(float(confidence))))
 
 
 def lower_bound(k: int, n: int, confidence: float = 0.95) -> float:

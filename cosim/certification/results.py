@@ -107,7 +107,7 @@ def summarise(table, *, confidence: float, scenario: str, sets: Sequence[str],
             continue
         passed = table[f"passed:{c}"]
         # a run without the criterion's row (it crashed before judging) has not met it
-        k = int((passed.fillna(False).astype(bool) & (table["status"] == "ok")).sum())
+        k = int(sum(bool(p is True or p == 1) and s == "ok" for p, s in zip(passed, table["status"])))
         ms = [_num(v) for v in table[f"margin:{c}"]]
         ms = [v for v in ms if v is not None]
         crit.append({"metric": c, "met": k, "fraction_met": k / n, "lower_bound": lower_bound(k, n, confidence),

@@ -31,19 +31,25 @@ CLAIM_LEVELS = (0.9, 0.95, 0.99)
 
 
 def _check_keys(scen: str, extra: Sequence[str], dists: dict, seeds: Sequence[str]) -> None:
-    """Every uncertain key is one a run can set, over its whole box: the scenario loads and its
-    system builds with every parameter at its box's low end, then its high end (seeds at 1).
-    When one of the two does not, the key that makes it fail is found and named (InputError)."""
-    from cosim.scenario.schema import allow_local_plugins, load_scenario
-    from cosim.system import build_system
+    """Every uncertain key is one a run can set, over its whole box: the scenario runs one step
+    (loaded, its system built and initialised, the components checking their parameters) with
+    every parameter at its box's low end, then its high end (seeds at 1). When one of the two
+    does not, the key that makes it fail is found and named (InputError)."""
+    import tempfile
+
+    from cosim.runs.scenario import run_scenario
+    from cosim.scenario.schema import load_scenario
+
+    ex = load_scenario(scen, list(extra)).experiment
 
     def tries(vals: dict) -> InputError | None:
-        try:
-            sc = load_scenario(scen, [*extra, *(f"{k}={set_text(v)}" for k, v in vals.items())])
-            allow_local_plugins(sc)
-            build_system(sc).terminate()
-        except InputError as exc:
-            return exc
+        with tempfile.TemporaryDirectory(prefix="cosim_certify_check_") as tmp:
+            try:
+                run_scenario(scen, [*extra, *(f"{k}={set_text(v)}" for k, v in vals.items())],
+                             Path(tmp) / "run", stop_time=ex.start_time + ex.step_size,
+                             write_report=False, criteria=False, prediction=False)
+            except InputError as exc:
+                return exc
         return None
 
     ends = []
@@ -53,14 +59,15 @@ def _check_keys(scen: str, extra: Sequence[str], dists: dict, seeds: Sequence[st
         vals.update({k: 1 for k in seeds})
         ends.append(vals)
     for vals in ends:
-        if tries(vals) is None:
+        first = tries(vals)
+        if first is None:
             continue
         for k, v in vals.items():       # which key: each alone at this end
             exc = tries({k: v})
             if exc is not None:
                 raise InputError(f"uncertainty {k}: {set_text(v)} gives no valid run ({exc})")
         raise InputError(f"uncertainty: the set's {'low' if vals is ends[0] else 'high'} ends "
-                         f"together give no valid run ({tries(vals)})")
+                         f"together give no valid run ({first})")
 
 
 def exit_code(result: dict) -> int:
