@@ -15,7 +15,8 @@ from cosim.certification.sensitivity import ranked
 __all__ = ["write_certify_page", "TABLE_ROWS"]
 
 TABLE_ROWS = 300      #: rows of the samples' table on the page (all of them in the parquet)
-_PASS, _FAIL = "#2ca02c", "#d62728"
+#: run margin colours: red beyond a bound, grey at it, green inside
+_SCALE = [[0.0, "#d62728"], [0.5, "#e8e8e8"], [1.0, "#2ca02c"]]
 
 
 def _short(key: str) -> str:
@@ -32,7 +33,7 @@ def _margins_figure(result: dict, table):
         ms = np.asarray(table[f"margin:{c['metric']}"], float)
         fig.add({"type": "box", "x": [float(v) for v in ms if np.isfinite(v)], "name": c["metric"],
                  "orientation": "h", "boxpoints": "outliers", "marker": {"size": 3},
-                 "line": {"width": 1}, "fillcolor": "rgba(31,119,180,0.2)",
+                 "line": {"width": 1, "color": "#1f77b4"}, "fillcolor": "rgba(31,119,180,0.2)",
                  "hovertemplate": f"{c['metric']}<br>margin %{{x:.3g}}<extra></extra>"})
     fig.layout["showlegend"] = False
     fig.xaxis(title={"text": "margin (0 at the bound, > 0 inside, in units of the bound)"})
@@ -51,7 +52,7 @@ def _region_figure(result: dict, table, keys: list[str]):
     x = table[keys[0]].tolist()
     y = table[keys[1]].tolist() if len(keys) > 1 else m.tolist()
     fig.add({"type": "scatter", "mode": "markers", "x": x, "y": y, "text": table["run_id"].tolist(),
-             "marker": {"color": m.tolist(), "colorscale": "RdYlGn", "cmin": -lim, "cmax": lim,
+             "marker": {"color": m.tolist(), "colorscale": _SCALE, "cmin": -lim, "cmax": lim,
                         "size": 8, "line": {"width": [1.5 if not ok else 0 for ok in table["met"]],
                                             "color": "black"},
                         "colorbar": {"title": {"text": "run margin"}}},
