@@ -167,3 +167,25 @@ def test_a_bad_entry_in_the_scenarios_section_names_its_key(scenario, tmp_path, 
     assert f"uncertainty.parameters.{DAMPING}.dist: lognormal: sigma must be > 0" in capsys.readouterr().err
     with pytest.raises(InputError, match="--confidence"):
         certify(scenario, 2, out=tmp_path / "c", confidence=1.0)
+
+
+def test_sensitivity_ranks_the_parameter_that_moves_the_margin():
+    """On a margin that depends on one parameter only, both methods put it first; Sobol's total
+    index of the others is near 0."""
+    import pandas as pd
+
+    from cosim.certification.sensitivity import sensitivity
+
+    d = {"a": parse_distribution("uniform(0, 1)", "a"), "b": parse_distribution("normal(0, 1)", "b")}
+    for design, n in (("sobol", 200), ("mc", 50)):
+        runs, pts = make_samples(d, [], n, 0, design)
+        t = pd.DataFrame([r["values"] for r in runs])
+        t["margin"] = 4 * t["a"] - 1
+        s = sensitivity(t, list(d), d, design, pts)
+        assert s["method"] == ("sobol" if design == "sobol" else "spearman")
+        first, other = s["parameters"]
+        assert first["key"] == "a"
+        if design == "sobol":
+            assert first["ST"] > 0.9 and abs(other["ST"]) < 0.05
+        else:
+            assert first["spearman"] == pytest.approx(1.0) and abs(other["spearman"]) < 0.3
