@@ -176,16 +176,25 @@ def certify(scenario: str, samples: int, *, out: Path | str, seed: int = 0,
 
 
 def _throughput(summary: dict, table, wall: float, workers: int, dask: bool) -> dict:
-    """Runs per minute of this certification's executed runs and the share of a worker's time
-    that is not the simulation loop (building the system, metrics, files, hand-over)."""
+    """Runs per minute of the runs this certification executed, and the share of a worker's time
+    per run that is not the simulation loop (building the system, metrics, files, hand-over):
+    ``1 - (mean simulation wall time) / (workers * wall / runs)``. On a machine shared with other
+    work both stretch, the share less than either."""
     n = summary["executed"]
-    sim = [w for w, rid in zip(table["wall_time_s"], table["run_id"]) if isinstance(w, (int, float))]
+    sim = [float(w) for w in table["wall_time_s"] if isinstance(w, (int, float)) and w == w]
     if not n or wall <= 0:
         return {"executed": n, "wall_s": wall, "runs_per_min": None, "overhead_fraction": None,
                 "workers": workers}
     per_run = workers * wall / n
-    simulated = (sum(sim[-n:]) / min(n, len(sim))) if sim else None
+    simulated = sum(sim) / len(sim) if sim else None
     frac = None if simulated is None else max(0.0, 1.0 - simulated / per_run)
+    load = None
+    try:
+        import os
+
+        load = list(os.getloadavg())
+    except (OSError, AttributeError):
+        pass
     return {"executed": n, "wall_s": wall, "runs_per_min": 60.0 * n / wall, "workers": workers,
             "backend": "dask" if dask else "pool", "worker_s_per_run": per_run,
-            "simulation_s_per_run": simulated, "overhead_fraction": frac}
+            "simulation_s_per_run": simulated, "overhead_fraction": frac, "load_average": load}

@@ -110,7 +110,8 @@ def _certify(scenario, samples, out, scheduler, workers, seed, confidence, uncer
     if t.get("runs_per_min"):
         typer.echo(f"throughput: {t['runs_per_min']:.1f} runs/min on {t['workers']} workers "
                    f"({t['executed']} runs in {t['wall_s']:.0f} s); per-run time outside the "
-                   f"simulation {_pct(t['overhead_fraction'])} of the run")
+                   f"simulation {_pct(t['overhead_fraction'])} of the run"
+                   + (f"; load average {t['load_average'][0]:.1f}" if t.get("load_average") else ""))
     typer.echo(f"{out}/certify.json, {out}/certify.html")
     code = exit_code(r)
     if code:
