@@ -135,7 +135,7 @@ def certify(scenario: str, samples: int, *, out: Path | str, seed: int = 0,
             def batch(folder: Path, batch_runs: list[dict], idx: dict, stage: str) -> dict:
                 return execute_runs(scen, batch_runs, params, folder, idx, extra, dask=dask,
                                     client=client, scheduler=scheduler, workers=workers, pool=pool,
-                                    timeout=timeout, html=False,
+                                    timeout=timeout, html=False, prediction=False,
                                     progress=(lambda rec: progress(stage, rec)) if progress else None)
 
             t0 = time.perf_counter()

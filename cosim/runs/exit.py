@@ -17,14 +17,17 @@ from cosim.errors import InputError, SimulationFailed
 __all__ = ["run_to_exit_code", "main"]
 
 
-def run_to_exit_code(scenario: str, out: Path | str, sets: Sequence[str] = (), report: bool = False) -> int:
+def run_to_exit_code(scenario: str, out: Path | str, sets: Sequence[str] = (), report: bool = False,
+                     prediction: bool = True) -> int:
     """Run ``scenario`` with the ``key=value`` overrides ``sets`` into the run folder ``out`` (with
-    ``report.html`` if ``report``); the error line goes to stderr as ``cosim run`` prints it."""
+    ``report.html`` if ``report``; without the stability prediction unless ``prediction``); the
+    error line goes to stderr as ``cosim run`` prints it."""
     from cosim.results.criteria import report_verdict
     from cosim.runs.scenario import run_scenario
 
     try:
-        res = run_scenario(scenario, list(sets), Path(out), write_report=report)
+        res = run_scenario(scenario, list(sets), Path(out), write_report=report,
+                           prediction=prediction)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -39,16 +42,19 @@ def run_to_exit_code(scenario: str, out: Path | str, sets: Sequence[str] = (), r
 
 
 def main(argv: Sequence[str]) -> int:
-    """``SCENARIO OUT [--report] [key=value ...]``."""
+    """``SCENARIO OUT [--report] [--no-prediction] [key=value ...]``."""
     args = list(argv)
     report = "--report" in args
     if report:
         args.remove("--report")
+    prediction = "--no-prediction" not in args
+    if not prediction:
+        args.remove("--no-prediction")
     if len(args) < 2:
         print("usage: python -m cosim.runs.exit SCENARIO OUT [--report] [key=value ...]", file=sys.stderr)
         return 2
     scenario, out, *sets = args
-    return run_to_exit_code(scenario, out, sets, report)
+    return run_to_exit_code(scenario, out, sets, report, prediction)
 
 
 if __name__ == "__main__":

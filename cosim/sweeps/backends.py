@@ -56,8 +56,10 @@ def warm_request(scenario: str, sets: Sequence[str], report: bool = False) -> di
 
 
 def _command(scenario: str, run_dir: Path, sets: dict[str, str], extra: Sequence[str],
-             report: bool) -> list[str]:
+             report: bool, prediction: bool = True) -> list[str]:
     kv = [f"{k}={v}" for k, v in sets.items()] + list(extra)
+    if not prediction:
+        kv.insert(0, "--no-prediction")
     if report:
         return [sys.executable, "-m", "cosim.runs.exit", scenario, str(run_dir), "--report", *kv]
     return [sys.executable, "-m", "cosim.runs.exit", scenario, str(run_dir), *kv]
@@ -109,7 +111,7 @@ def _client(scheduler: str | None, workers: int):
 
 
 def run_on_dask(todo, scen, out, extra, report, timeout, env, client, scheduler, workers,
-                 record) -> None:
+                 record, prediction: bool = True) -> None:
     """Each run a fresh subprocess (:func:`run_task`) on a Dask cluster."""
     own = client is None
     cluster = None
@@ -120,7 +122,7 @@ def run_on_dask(todo, scen, out, extra, report, timeout, env, client, scheduler,
 
         futs = {}
         for r in todo:
-            cmd = _command(scen, out / "runs" / r["id"], r["set"], extra, report)
+            cmd = _command(scen, out / "runs" / r["id"], r["set"], extra, report, prediction)
             f = client.submit(run_task, cmd, str(ROOT), env, timeout,
                               key=f"run-{r['id']}-{time.time_ns()}", pure=False)
             futs[f] = r
@@ -137,7 +139,8 @@ def run_on_dask(todo, scen, out, extra, report, timeout, env, client, scheduler,
                 cluster.close()
 
 
-def run_on_pool(todo, scen, out, extra, report, timeout, env, pool, workers, record) -> None:
+def run_on_pool(todo, scen, out, extra, report, timeout, env, pool, workers, record,
+                prediction: bool = True) -> None:
     """The runs on long-lived local workers (:mod:`cosim.sweeps.pool`)."""
     from cosim.sweeps.pool import WorkerPool
 
@@ -151,7 +154,8 @@ def run_on_pool(todo, scen, out, extra, report, timeout, env, pool, workers, rec
     try:
         reqs = [(i, {"op": "run", "scenario": scen, "out": str(out / "runs" / r["id"]),
                      "sets": [f"{k}={v}" for k, v in r["set"].items()] + list(extra),
-                     "report": bool(report)}) for i, r in enumerate(todo)]
+                     "report": bool(report), "prediction": bool(prediction)})
+                for i, r in enumerate(todo)]
         pool.map(reqs, timeout, lambda i, ans: record(todo[i], ans))
     finally:
         if own:

@@ -286,7 +286,7 @@ def _run_request(msg: dict) -> tuple[int, str]:
         with warnings.catch_warnings():      # restored filters: each run warns afresh
             warnings.simplefilter("default")
             rc = run_to_exit_code(msg["scenario"], msg["out"], msg.get("sets", []),
-                                  bool(msg.get("report")))
+                                  bool(msg.get("report")), bool(msg.get("prediction", True)))
     except SystemExit as exc:
         rc = exc.code if isinstance(exc.code, int) else 1
     except BaseException:  # noqa: BLE001 - as an uncaught exception ends a fresh process: exit 1

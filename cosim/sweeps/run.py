@@ -142,11 +142,13 @@ def run_sweep(scenario: str, grid: Sequence[str], *, out: Path | str, samples: i
 def execute_runs(scen: str, runs: list[dict], params: Sequence, out: Path, index: dict,
                  extra: Sequence[str], *, dask: bool = False, client=None, scheduler: str | None = None,
                  workers: int = 2, pool=None, report: bool = False, timeout: float | None = None,
-                 html: bool = True, progress: Callable[[dict], None] | None = None) -> dict:
+                 html: bool = True, progress: Callable[[dict], None] | None = None,
+                 prediction: bool = True) -> dict:
     """The runs (``[{"id", "set", "values"}]``, :func:`cosim.sweeps.grid.make_runs`) of a checked
     sweep into the folder ``out`` the caller holds locked: ``sweep.json`` (``index``), each run not
     yet complete executed (on local workers, or Dask when ``dask``), the table and, with ``html``,
-    the page. The summary of :func:`run_sweep`."""
+    the page; ``prediction`` False runs without the stability prediction (the verdict does not
+    use it). The summary of :func:`run_sweep`."""
     from cosim.report.sweep import write_sweep_page
 
     out = Path(out)
@@ -177,9 +179,10 @@ def execute_runs(scen: str, runs: list[dict], params: Sequence, out: Path, index
     try:
         if todo and dask:
             run_on_dask(todo, scen, out, extra, report, timeout, env, client, scheduler,
-                        workers, record)
+                        workers, record, prediction)
         elif todo:
-            run_on_pool(todo, scen, out, extra, report, timeout, env, pool, workers, record)
+            run_on_pool(todo, scen, out, extra, report, timeout, env, pool, workers, record,
+                        prediction)
     except KeyboardInterrupt:
         # what completed is written; the runs in flight say "running" and are redone on resume
         table = gather(out, runs, params)
