@@ -51,7 +51,8 @@ def _region_figure(result: dict, table, keys: list[str]):
     lim = float(np.nanmax(np.abs(m))) if np.isfinite(m).any() else 1.0
     x = table[keys[0]].tolist()
     y = table[keys[1]].tolist() if len(keys) > 1 else m.tolist()
-    fig.add({"type": "scatter", "mode": "markers", "x": x, "y": y, "text": table["run_id"].tolist(),
+    fig.add({"type": "scatter", "mode": "markers", "name": "samples", "x": x, "y": y,
+             "text": table["run_id"].tolist(),
              "marker": {"color": m.tolist(), "colorscale": _SCALE, "cmin": -lim, "cmax": lim,
                         "size": 8, "line": {"width": [1.5 if not ok else 0 for ok in table["met"]],
                                             "color": "black"},
