@@ -34,6 +34,7 @@ def valid_arguments(fn_name: str, saved, tmp: Path) -> tuple[list, dict]:
             "scenarios": ([], {}),
             "sweep": ([TWO_MASS, ["components.mass1.parameters.k=5"]], {"stop_time": 0.01, "workers": 1}),
             "stability": (["case2"], {}),
+            "certify": (["liver-scan", 2], {"stop_time": 0.01, "workers": 1}),
             "Run.report": ([saved, tmp / "r.html"], {}),
             "Run.save": ([saved, tmp / "saved"], {}),
             "Run.plot": ([saved, "mass1.x"], {})}[fn_name]
