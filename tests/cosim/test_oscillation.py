@@ -85,14 +85,17 @@ def test_liver_scan_with_franka_level_noise_does_not_oscillate_and_beyond_the_bo
     K_r beyond the stability boundary (critical about 0.23 m/(N s)) it rings on a limit cycle."""
     import cosim
 
-    def metrics(**sets):
-        r = cosim.run("liver-scan", set=sets, use="block", criteria=False, prediction=False)
+    def metrics(stop_time=None, **sets):
+        r = cosim.run("liver-scan", set=sets, use="block", criteria=False, prediction=False,
+                      stop_time=stop_time)
         return r.metrics
 
     noisy = metrics(**{"components.plant.parameters.sensor.noise_std": 0.5})
     assert noisy["force_error_sign_change_rate_Hz"] < 5.0
     assert noisy["force_error_oscillation_amplitude_N"] < 0.5
-    ringing = metrics(**{CTRL + "adapt.K_r": 0.3})
+    # up to 10 s: the limit cycle grows until joint 4 reaches its velocity limit and the reflex
+    # stops the arm (at 10.8 s)
+    ringing = metrics(stop_time=10.0, **{CTRL + "adapt.K_r": 0.3})
     assert ringing["force_error_sign_change_rate_Hz"] > 10.0
     assert ringing["force_error_oscillation_amplitude_N"] > 0.5
     assert ringing["force_error_peak_to_floor"] > 10 * noisy["force_error_peak_to_floor"]
