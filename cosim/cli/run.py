@@ -50,10 +50,16 @@ def _inside_fmu(frame) -> bool:
     return False
 
 
+def _in_import_machinery(frame) -> bool:
+    """True if ``frame`` is importlib's own code (a module lock's weakref callback, the import
+    system): an exception raised there is printed as ignored and the interrupt lost."""
+    return frame is not None and frame.f_code.co_filename.startswith("<frozen importlib")
+
+
 def _on_signal(signum, frame):
-    """Raise KeyboardInterrupt in the master, never inside an FMU's Python code nor while the
-    master holds interrupts (:func:`cosim.master.interrupts.holding_interrupts`): there it is
-    deferred (re-checked every 2 ms with SIGALRM) until the FMU call or the held block is done."""
+    """Raise KeyboardInterrupt in the master, never inside an FMU's Python code, importlib's
+    machinery nor while the master holds interrupts
+    (:func:`cosim.master.interrupts.holding_interrupts`): there it is deferred (re-checked every 2 ms with SIGALRM) until the FMU call or the held block is done."""
     import signal
 
     interrupts_held, note_interrupt = _INTERRUPTS_API
@@ -65,7 +71,7 @@ def _on_signal(signum, frame):
         _PENDING.append(msg)
     if not _PENDING:
         return
-    if _inside_fmu(frame) or interrupts_held():
+    if _inside_fmu(frame) or _in_import_machinery(frame) or interrupts_held():
         signal.signal(signal.SIGALRM, _on_signal)
         signal.setitimer(signal.ITIMER_REAL, 0.002)
         return

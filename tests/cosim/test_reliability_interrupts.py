@@ -266,3 +266,33 @@ def test_a_signal_while_cosim_components_imports_is_the_interrupt(monkeypatch):
         cli_run._PENDING.clear()
         from cosim.master.interrupts import _INTERRUPTS
         _INTERRUPTS.clear()
+
+
+def _frame_in(filename: str):
+    ns: dict = {}
+    exec(compile("import sys\nframe = sys._getframe()", filename, "exec"), ns)
+    return ns["frame"]
+
+
+@pytest.mark.parametrize("filename, raises", [("<frozen importlib._bootstrap>", False),
+                                              ("/some/module.py", True)])
+def test_a_signal_inside_importlibs_machinery_is_deferred_not_lost(filename, raises):
+    """A signal landing in importlib's own code (a module lock's weakref callback, where an
+    exception is printed as ignored and lost) is deferred to the next 2 ms check; elsewhere it
+    raises at once."""
+    import cosim.cli.run as run
+
+    old = run.install_signal_handlers()
+    try:
+        if raises:
+            with pytest.raises(KeyboardInterrupt, match="SIGTERM"):
+                run._on_signal(signal.SIGTERM, _frame_in(filename))
+        else:
+            run._on_signal(signal.SIGTERM, _frame_in(filename))      # deferred: no raise here
+            assert run._PENDING == ["interrupted (SIGTERM)"]
+            assert signal.getitimer(signal.ITIMER_REAL)[0] > 0.0     # the re-check is armed
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        run._PENDING.clear()
+        run._RECEIVED.clear()
+        run.restore_signal_handlers(old)
