@@ -20,7 +20,6 @@ run is itself slower than an untimed one by about the timers' cost.
 """
 from __future__ import annotations
 
-import gc
 import time
 from contextlib import contextmanager
 
@@ -64,6 +63,12 @@ class _Acc:
     def __init__(self):
         self.s: dict[str, float] = {}
         self.n: dict[str, int] = {}
+
+    def clear(self) -> None:
+        """Every key back to zero (the initialisation's calls are not the steps')."""
+        for d in (self.s, self.n):
+            for k in d:
+                d[k] = 0
 
     def wrap(self, key: str, fn):
         s, n = self.s, self.n
@@ -151,7 +156,7 @@ def time_breakdown(sc, repeat: int = 3) -> dict:
     """The shares of one step (:data:`SHARES`, µs per step) of the best of ``repeat`` instrumented
     runs of scenario ``sc`` (fewest wall seconds), each share net of its timers' cost, and the
     ratio of everything outside ``SolveSteps`` to ``SolveSteps``."""
-    from benchmarks.variants import build_master
+    from benchmarks.variants import build_master, timed_advance
 
     c = _timer_cost()
     best = None
@@ -160,15 +165,7 @@ def time_breakdown(sc, repeat: int = 3) -> dict:
         with _instrumented(acc):
             system, m = build_master(sc)
             try:
-                m.initialize()
-                for d in (acc.s, acc.n):
-                    for k in d:
-                        d[k] = 0
-                n = m.n_steps() - m.steps
-                gc.collect()
-                t0 = _now()
-                m.advance(n)
-                wall = _now() - t0
+                wall, n = timed_advance(m, acc.clear)
             finally:
                 system.terminate()
         if best is None or wall < best[0]:

@@ -120,16 +120,24 @@ def build_master(sc):
     return system, m
 
 
+def timed_advance(m, after_init=None) -> tuple[float, int]:
+    """Initialise master ``m`` (then call ``after_init``) and time its remaining fixed steps:
+    ``(wall s, steps)``, initialisation excluded."""
+    m.initialize()
+    if after_init is not None:
+        after_init()
+    n = m.n_steps() - m.steps
+    gc.collect()
+    t0 = _now()
+    m.advance(n)
+    return _now() - t0, n
+
+
 def time_cosim(sc) -> dict:
     """Time the master's fixed-step loop (initialisation excluded)."""
     system, m = build_master(sc)
     try:
-        m.initialize()
-        n = m.n_steps() - m.steps
-        gc.collect()
-        t0 = _now()
-        m.advance(n)
-        wall = _now() - t0
+        wall, n = timed_advance(m)
     finally:
         system.terminate()
     return {"wall_s": wall, "steps": n, "sim_s": m.t - m.t0,
