@@ -195,6 +195,7 @@ COSIM_LAYERS = (
     {"scenario"},
     {"interop", "runs"},
     {"sweeps"},
+    {"certification"},
     {"api", "docgen"},
     {"cli"},
     {"__main__", ""},

@@ -27,7 +27,7 @@ def test_a_misspelt_scenario_gets_did_you_mean(capsys):
     assert "unknown scenario 'liver-scn'; did you mean 'liver-scan'?" in err
     assert main(["run", "zzz-nothing"]) == 2
     err = capsys.readouterr().err
-    assert "did you mean" not in err and "known: case1, case2, liver-scan, paper-sec5" in err
+    assert "did you mean" not in err and "known: case1, case2, liver-scan, liver-scan-franka, paper-sec5" in err
 
 
 def test_a_missing_fmu_names_cosim_build_and_the_path_it_writes(capsys, monkeypatch, tmp_path):
