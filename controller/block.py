@@ -77,7 +77,7 @@ from controller.ports import INNER_INPUTS, INNER_OUTPUTS, PLANNER_OUTPUTS, value
 from controller.skin import turn_to_skin
 from controller.state import ControllerState
 from controller.switching import (acceleration_bounded, in_contact_transition, in_sliding_segment,
-                                  lift_off_due, speed_bound)
+                                  lift_off_due, lift_off_speed, speed_bound)
 from controller.tare import Tare
 from controller.torque_loop import inner_law
 from robots.panda import panda_model
@@ -296,12 +296,14 @@ class ControllerBlock(Block):
         F_planner = F_e if st.contact else (0.0, 0.0, 0.0)  # free space: below-threshold force = offset/noise
         v_max = 0.0 if taring else speed_bound(
             st, self._P["ds.scan_speed" if st.contact else "ds.approach_speed"], self._P["ds.accel_max"], self._T)
+        # until the first contact the field is moved by ds.approach_shift (its own approach target)
+        xf = st.xi_a - self._P["ds.approach_shift"] if st.t_contact is None else st.xi_a
         if self._planner_compiled is not None:
             # the compiled field + planner_step (+ the port power) as one C call
             result = PlannerStepResult(*self._planner_compiled.step(
-                xl, F_planner, F_d, st.corr, st.tank, xi_dot, F_e, v_max))
+                xf.tolist(), F_planner, F_d, st.corr, st.tank, xi_dot, F_e, v_max))
         else:
-            result = self._planner_step_numpy(st.xi_a, F_planner, F_d, xi_dot, F_e, v_max)
+            result = self._planner_step_numpy(xf, F_planner, F_d, xi_dot, F_e, v_max)
         xdl, mag, F_d, lifting = self._retract(F_e, nF, result.xa_dot, mag, F_d, tk)
         bounds = (self._P["ds.accel_max"], self._P["ds.normal_accel_max"], self._T)
         if lifting:
@@ -394,7 +396,7 @@ class ControllerBlock(Block):
         if v[self._vr_retract] > 0.5:   # away from the tissue
             s_r = v[self._vr_retract_speed]
         elif lift_off_due(st, P, self._t0, self._T, tk, self._get_pos(v)):
-            s_r = P["scan.lift_off_speed"]
+            s_r = lift_off_speed(st, P, self._get_pos(v))
         if s_r is not None:
             omega = st.retract_omega
             if omega is None:

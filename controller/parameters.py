@@ -37,6 +37,7 @@ PARAMETERS: list[Parameter] = [
     Parameter("ds.kind", None, "String", "", "line", None, "nominal DS: ds1 | ds2 | limit_cycle | line | module:function"),
     Parameter("ds.plane", None, "String", "", "xy", None, "plane of the planar fields (xy | xz | yz)"),
     Parameter("ds.goal", 3, "Real", "m", [0.75, 0.16, 0.05], None, "target of the straight-line DS (eq. 40), W"),
+    Parameter("ds.approach_shift", 3, "Real", "m", [0.0, 0.0, 0.0], None, "until the first contact the nominal DS is its field moved by this vector (a line DS approaches ds.goal + ds.approach_shift: an approach along the registered skin normal), from it the field itself; W"),
     Parameter("ds.Q", 3, "Real", "1/s", [3.0, 3.0, 3.0], "nonneg", "gain diagonal of the straight-line DS (eq. 40)"),
     Parameter("ds.center", 3, "Real", "m", [0.0, 0.0, 0.0], None, "centre of the limit cycle (eq. 37-38), W"),
     Parameter("ds.K_a", None, "Real", "1/s", 4.0, "nonneg", "radial gain of the limit cycle"),
@@ -103,6 +104,7 @@ PARAMETERS: list[Parameter] = [
     Parameter("scan.lift_off_time", None, "Real", "s", 0.0, "nonneg", "from this time (from t0) the planner lifts the probe off along the outward normal with F_d = 0; 0 = never"),
     Parameter("scan.length", None, "Real", "m", 0.0, "nonneg", "the scan lifts off once the measured tip is this far in a straight line from where the sliding segment began (the path covered), or at scan.lift_off_time if that comes first; 0 = at the time only"),
     Parameter("scan.lift_off_speed", None, "Real", "m/s", 0.02, "pos", "lift-off speed along the outward normal"),
+    Parameter("scan.lift_off_distance", None, "Real", "m", 0.0, "nonneg", "the lift-off stops once the measured tip is this far in a straight line from where it began (the probe then held clear of the skin); 0 = it goes on to the run's end"),
     Parameter("scan.settle_time", None, "Real", "s", 0.5, "nonneg", "the sliding segment (scan.sliding) starts this long after F_d reaches its first setpoint"),
     Parameter("robot.tool_offset", 3, "Real", "m", [0.0, 0.0, 0.20], None, "probe tip in the last link (flange) frame; plant default probe.length 0.20 (Exudyn's model tool HT is 0.11)"),
 ]

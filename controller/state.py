@@ -65,12 +65,14 @@ class ControllerState:
     #: at first contact: the output along the normal still moving to the force loop's at
     #: ds.normal_accel_max
     entering: bool = False
-    #: the tare (controller.tare): the readings' sum (N, W) and count over its window, and the
-    #: offset (N, W) taken off every reading
     #: the tip's position (m, W) where the sliding segment began (scan.length); None before
     slide_start: tuple | None = None
     #: the scan's lift-off is due (it stays so)
     lifted: bool = False
+    #: the tip's position (m, W) where the lift-off began (scan.lift_off_distance); None before
+    lift_start: tuple | None = None
+    #: the tare (controller.tare): the readings' sum (N, W) and count over its window, and the
+    #: offset (N, W) taken off every reading
     tare_sum: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
     tare_samples: int = 0
     force_offset: tuple = (0.0, 0.0, 0.0)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 
 __all__ = ["NO_SPEED_LIMIT", "speed_bound", "acceleration_bounded", "in_contact_transition", "in_sliding_segment",
-           "lift_off_due"]
+           "lift_off_due", "lift_off_speed"]
 
 #: v_max of the planner when no speed bound is set (m/s): the bound never acts
 NO_SPEED_LIMIT = 1e9
@@ -96,3 +96,18 @@ def lift_off_due(st, P, t0: float, T: float, tk: float, tip) -> bool:
         d = ((tip[0] - s0[0]) ** 2 + (tip[1] - s0[1]) ** 2 + (tip[2] - s0[2]) ** 2) ** 0.5
         st.lifted = d >= length
     return st.lifted
+
+
+def lift_off_speed(st, P, tip) -> float:
+    """The scan's lift-off speed (m/s) along the outward normal at a planner sample with the tip at
+    ``tip`` (m, W, as measured): ``scan.lift_off_speed`` until the tip is ``scan.lift_off_distance``
+    (m, 0 = no such end) from where the lift-off began, then 0: the probe is held clear of the skin
+    instead of going on along a tilted normal towards the end of the arm's reach."""
+    if st.lift_start is None:
+        st.lift_start = tuple(tip)
+    limit = P["scan.lift_off_distance"]
+    if limit > 0:
+        s0 = st.lift_start
+        if ((tip[0] - s0[0]) ** 2 + (tip[1] - s0[1]) ** 2 + (tip[2] - s0[2]) ** 2) ** 0.5 >= limit:
+            return 0.0
+    return P["scan.lift_off_speed"]
