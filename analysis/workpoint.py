@@ -160,9 +160,11 @@ def _candidates(P: dict, C: dict, F_d: float, file: str):
                           stiffness_wavelength=lam)
         goal = np.array(_vec(C, "ds.goal", _CONTROLLER_DEFAULTS["ds.goal"]))
         y = goal[1]
-        # the scanned stretch: from where the DS path from the start tip first meets the body to
-        # above the goal (the slide follows the DS's tangential part), on the body's top
-        x_hit = _first_contact_x(P, C, goal, (cx, cz), R)
+        # the scanned stretch: from where the approach from the start tip towards its target
+        # (ds.goal + ds.approach_shift) first meets the body to above the goal (the slide follows
+        # the DS's tangential part), on the body's top
+        shift = np.array(_vec(C, "ds.approach_shift", _CONTROLLER_DEFAULTS["ds.approach_shift"]))
+        x_hit = _first_contact_x(P, C, goal + shift, (cx, cz), R)
         x_end = float(np.clip(goal[0], cx - 0.8 * R, cx + 0.8 * R))
         x0 = x_hit if x_hit is not None else cx - 0.8 * R
         for x in np.linspace(x0, x_end, 41):
@@ -182,8 +184,8 @@ def _candidates(P: dict, C: dict, F_d: float, file: str):
 
 
 def _first_contact_x(P: dict, C: dict, goal: np.ndarray, axis_xz: tuple, R: float) -> float | None:
-    """x (m, W) where the straight path from the Panda's start tip to the DS goal first enters the
-    abdomen cylinder; None if it does not."""
+    """x (m, W) where the straight path from the Panda's start tip to ``goal`` (m, W, the approach's
+    target) first enters the abdomen cylinder; None if it does not."""
     from robots import panda as robot_panda
 
     q = _vec(P, "robot.q_start", _vec(C, "robot.q_start", _CONTROLLER_DEFAULTS["robot.q_start"]))

@@ -13,15 +13,16 @@ def test_abdomen_scans_are_analysed_where_the_probe_slides():
 
     from cosim.scenario.schema import SCENARIO_DIR
 
-    # liver scan: the path runs from first contact (x = 0.48 m) towards the goal beyond x = 0.7 m;
-    # of its points the torque loop is closest to its boundary at first contact, not at the
-    # stiffest point (x = 0.575 m, where the normal is tilted 17 degrees against the BLF's axes)
+    # liver scan: the path runs from first contact (x = 0.467 m on the still body, the normal 7.7
+    # degrees from the vertical) towards the goal; of its points the torque loop is closest to its
+    # boundary at first contact, not at the stiffest point (x = 0.575 m, where the normal is tilted
+    # 17 degrees against the BLF's axes)
     ls = reduction.load("liver-scan")
-    assert abs(_x(ls) - 0.48) < 0.01 and abs(ls.tilt) < 0.1
+    assert abs(_x(ls) - 0.467) < 0.005 and 0.11 < abs(ls.tilt) < 0.16
     data = yaml.safe_load((SCENARIO_DIR / "liver-scan.yaml").read_text())
     pts = workpoint.working_points(data, "liver-scan", 5.0)
     xs = [p.point[0] for p in pts]
-    assert 0.47 < min(xs) and max(xs) < 0.71
+    assert 0.46 < min(xs) and max(xs) < 0.71
     stiffest = max(pts, key=lambda p: p.stiffness)
     C = data["system"]["components"]["controller"]["parameters"]
     P = data["system"]["components"]["plant"]["parameters"]
@@ -45,7 +46,7 @@ def test_the_first_contact_is_where_the_path_from_the_start_tip_enters_the_body(
     P = data["system"]["components"]["plant"]["parameters"]
     goal = workpoint.np.array([C["ds.goal[1]"], C["ds.goal[2]"], C["ds.goal[3]"]])
     x = workpoint._first_contact_x(P, C, goal, (0.5, -0.1), 0.25)
-    assert abs(x - 0.48) < 0.01            # the scenario's header: the probe meets the skin at x = 0.48 m
+    assert abs(x - 0.467) < 0.005          # the still body; breathing brings the skin to the probe at x = 0.461 m (the header)
     assert workpoint._first_contact_x(P, C, goal, (0.5, -0.1), 0.01) is None   # a body it never meets
 
 
