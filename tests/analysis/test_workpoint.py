@@ -13,12 +13,12 @@ def test_abdomen_scans_are_analysed_where_the_probe_slides():
 
     from cosim.scenario.schema import SCENARIO_DIR
 
-    # liver scan: the path runs from first contact (x = 0.467 m on the still body, the normal 7.7
-    # degrees from the vertical) towards the goal; of its points the torque loop is closest to its
-    # boundary at first contact, not at the stiffest point (x = 0.575 m, where the normal is tilted
-    # 17 degrees against the BLF's axes)
+    # liver scan: the path runs from first contact (x = 0.460 m, where the approach along the
+    # planned landing's normal meets the body, the normal 9.2 degrees from the vertical) towards
+    # the goal; of its points the torque loop is closest to its boundary at first contact, not at
+    # the stiffest point (x = 0.575 m, where the normal is tilted 17 degrees against the BLF's axes)
     ls = reduction.load("liver-scan")
-    assert abs(_x(ls) - 0.467) < 0.005 and 0.11 < abs(ls.tilt) < 0.16
+    assert abs(_x(ls) - 0.460) < 0.003 and 0.14 < abs(ls.tilt) < 0.18
     data = yaml.safe_load((SCENARIO_DIR / "liver-scan.yaml").read_text())
     pts = workpoint.working_points(data, "liver-scan", 5.0)
     xs = [p.point[0] for p in pts]
@@ -46,7 +46,10 @@ def test_the_first_contact_is_where_the_path_from_the_start_tip_enters_the_body(
     P = data["system"]["components"]["plant"]["parameters"]
     goal = workpoint.np.array([C["ds.goal[1]"], C["ds.goal[2]"], C["ds.goal[3]"]])
     x = workpoint._first_contact_x(P, C, goal, (0.5, -0.1), 0.25)
-    assert abs(x - 0.467) < 0.005          # the still body; breathing brings the skin to the probe at x = 0.461 m (the header)
+    shift = workpoint.np.array([C["ds.approach_shift[1]"], C["ds.approach_shift[2]"], C["ds.approach_shift[3]"]])
+    # the approach towards its own target meets the skin at the planned landing (the header)
+    assert abs(workpoint._first_contact_x(P, C, goal + shift, (0.5, -0.1), 0.25) - 0.460) < 0.002
+    assert abs(x - 0.516) < 0.005          # the line from the start tip to ds.goal itself, without the approach's target
     assert workpoint._first_contact_x(P, C, goal, (0.5, -0.1), 0.01) is None   # a body it never meets
 
 
