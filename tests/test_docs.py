@@ -95,7 +95,7 @@ def test_python_api_page_runs(tmp_path, monkeypatch):
             exec(compile(body, "docs/python.md", "exec"), ns)
     assert ns["run"].status == "ok" and (tmp_path / "liver-7N.html").is_file()
     assert ns["run"].verdict == "pass" and ns["short"].verdict is None
-    assert ns["units"]["plant.contact.force_normal"] == "N" and len(ns["df"]) == 13001
+    assert ns["units"]["plant.contact.force_normal"] == "N" and len(ns["df"]) == 17001
 
 
 def test_scenario_page_describes_every_schema_key():

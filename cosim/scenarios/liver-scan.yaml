@@ -7,12 +7,17 @@
 #
 # Phases (planner at 100 Hz, torque loop at 1 kHz, Table I gains gamma, Delta_1, delta_p, delta_r,
 # betas, nus, K_r = 0.1, K_u = 0.5 unchanged):
-# * start with the tip at W (0.39, 0.05, 0.1945) m, probe down, 7 cm above the skin;
-# * approach along the straight-line DS (eq. 40, Q = diag(3,3,3)) towards the target
-#   (0.79, 0.05, -0.05) m inside the body, the nominal DS bounded to ds.approach_speed = 0.03 m/s
-#   (reached at ds.accel_max = 0.2 m/s^2) and the planner output to ds.speed_max = 0.05 m/s: the
-#   probe meets the skin at about 0.02 m/s along its normal (x = 0.461 m, t = 2.85 s: the skin
-#   rising with a breath), where the normal is 9 deg from the vertical;
+# * start with the tip at W (0.452, 0.05, 0.1961) m, the probe along the inward normal of the
+#   planned landing, 5 cm above it: the point x = 0.46 m of the registered (nominal) body, its
+#   normal 9.2 deg from the vertical;
+# * tare (sensor.tare_time = 0.5 s, controller/tare.py): the probe held still, the F/T reading's
+#   average (its load's weight added back) taken off every later reading;
+# * approach along that normal: the line DS (eq. 40, Q = diag(3,3,3)) towards its approach target
+#   ds.goal + ds.approach_shift = (0.476, 0.05, 0.048) m, 10 cm inside the planned landing, bounded
+#   to ds.approach_speed = 0.015 m/s (reached at ds.accel_max = 0.2 m/s^2) and the planner output to
+#   ds.speed_max = 0.05 m/s: the probe meets the skin head-on at 15 mm/s (x = 0.460 m, t = 3.86 s,
+#   tilted 0.1 deg from its normal); from the first contact the DS's target is ds.goal
+#   (0.79, 0.05, -0.05) m inside the body (docs/design.md, The approach along the planned normal);
 # * contact: F_d ramps over force.ramp_time = 0.5 s from the force met; in contact the nominal DS is
 #   bounded to ds.scan_speed = 0.012 m/s. The modulation cancels its normal part (lambda_1 = 0 at
 #   F_e = F_d) and doubles its tangential part (lambda_t = 1 + 1/|rho| = 2), so the probe slides
@@ -22,21 +27,25 @@
 # * the probe follows the skin (orient.follow, docs/design.md, The probe follows the skin): in
 #   contact the held orientation turns towards the inward normal estimated from the measured F/T
 #   force with the friction of orient.friction = 0.1 added back (the tissue's: a calibrated
-#   coefficient), low-passed over orient.filter_time = 0.2 s, at most orient.rate_max = 0.25 rad/s;
+#   coefficient), low-passed over orient.filter_time = 0.1 s (at 0.2 s the slide's start tilts
+#   the probe 5.3 deg from the normal on seed 1 at 3 N), at most orient.rate_max = 0.25 rad/s;
 #   the compliant orientation law (robot.K_orient = 20 N m/rad, robot.D_orient = 1 N m s/rad)
 #   follows it. The plant's geometry is never read;
 # * sliding segment (controller output scan.sliding, the report's shaded band): from the end of
-#   the F_d ramp (scan.settle_time = 0) to the lift-off;
-# * lift-off at scan.lift_off_time = 11.5 s: the planner withdraws along the outward normal at
-#   scan.lift_off_speed = 0.01 m/s with F_d = 0, its output reaching it at ds.accel_max; the probe
-#   leaves the skin (breathing out towards it) by 12.11 / 12.66 / 13.47 s at 3 / 5 / 7 N.
+#   the F_d ramp (scan.settle_time = 0, 4.63 s) until the path is covered: the measured tip
+#   scan.length = 0.155 m in a straight line from the segment's start (at x = 0.621 m, 12.5-12.8
+#   s), scan.lift_off_time = 15 s its latest end;
+# * lift-off: the planner withdraws along the outward normal at scan.lift_off_speed = 0.01 m/s
+#   with F_d = 0, its output reaching it at ds.accel_max, for scan.lift_off_distance = 0.03 m, then
+#   holds the probe clear of the skin; the probe leaves the skin (breathing out towards it) by
+#   13.85 / 14.00 / 14.11 s at 3 / 5 / 7 N; the run stops at 17 s.
 #
 # Deviations from the paper, and why:
 # * Speed bounds (ds.approach_speed, ds.scan_speed, ds.speed_max): the unbounded line DS asks for
 #   Q |goal - xi| ~ 1 m/s at the start; the Panda then needs joint rates up to 2x its limits and
 #   torques up to 3x (joint 6), and the probe touches the skin at ~0.5 m/s. Robotic scans approach at
-#   a few cm/s and slide at 10-30 mm/s (docs/design.md, The real robot). At 0.04 m/s the impact
-#   takes the wrist to 1.03 of its acceleration limit at a 2 ms step (0.85 at 1 ms).
+#   a few cm/s and slide at 10-30 mm/s (docs/design.md, The real robot); head-on, the approach's
+#   speed is the impact's (see Target, start pose and timing).
 # * Actuator limits in the controller: torques clipped to limits.torque_scale = 0.95 of tau_max,
 #   their change to limits.rate_scale = 0.75 of 1000 N m/s over the robot's 1 ms cycle (within the
 #   0.8 the criteria allow), BFNN weight laws frozen while a clip acts (docs/design.md, Actuator
@@ -45,17 +54,20 @@
 #   approach to the scan, the planner's output is slew-limited across the normal at contact and in
 #   the lift-off; with steps the wrist accelerates beyond its limits.
 # * Target, start pose and timing: the slide is >= 15 cm over the body's top and across the
-#   stiffness variation's maximum (x = 0.48 .. 0.63 m: k from 0.87 k0 to 1.3 k0 at x = 0.575 m and
-#   back to 1.12 k0). Both ends are bounds: the first touch must come within 10 deg of the top (the
-#   probe arrives vertical and turns only once it feels the skin), and beyond x = 0.633 m, with the
-#   probe tilted 30 deg, the flange 0.2 m back along it takes the arm to the end of its reach,
-#   where the lift-off's transient accelerates joints 2 and 4 beyond their limits. Hence the
-#   sliding segment from the end of the ramp (scan.settle_time = 0), the lift-off at 11.5 s at
-#   10 mm/s, and the null-space posture (the controller's robot.q_start) a probe-down pose over the
-#   slide's far half, tip at (0.55, 0.05, 0.1229) m, held at robot.K_null = 12 N m/rad: with the
-#   start pose at the default 3 N m/rad the lift-off at x = 0.64 m reaches 2.4 times joint 4's
-#   acceleration limit; the posture's pull at the start is the run's largest joint acceleration
-#   (joint 7, 0.82).
+#   stiffness variation's maximum (x = 0.46 .. 0.62 m: k from 0.78 k0 to 1.3 k0 at x = 0.575 m and
+#   back to 1.17 k0). Both ends are bounds: the landing's normal within 10 deg of the probe over
+#   the patients the certification covers, and beyond x = 0.633 m, with the probe tilted 30 deg,
+#   the flange 0.2 m back along it takes the arm to the end of its reach, where the lift-off's
+#   transient accelerates joints 2 and 4 beyond their limits. Hence the approach along the
+#   planned landing's normal (a vertical approach along the line to ds.goal lands where the
+#   patient's height and radius put the skin, 0.42-0.51 m over the certified set, so the first
+#   touch tilts up to 17 deg and the far end lies beyond the reach), the path's end by its length
+#   (scan.length) and the null-space posture (the controller's robot.q_start) a probe-down pose
+#   over the slide's far half, tip at (0.55, 0.05, 0.1229) m, held at robot.K_null = 12 N m/rad:
+#   with the start pose at the default 3 N m/rad the lift-off at the far end reaches 2.4 times
+#   joint 4's acceleration limit; the posture's pull at the start is joint 7's largest
+#   acceleration (0.79). The approach at 15 mm/s head-on: at 30 mm/s along the normal the impact
+#   takes the wrist (joint 6) to 1.24 of its acceleration limit, at 20 mm/s to 1.14.
 # * Torque loop at 1 kHz (controller.inner_rate): the robot's joint-torque interface (Panda FCI
 #   1 kHz); the planner stays at the paper's 100 Hz.
 # * Probe: a rigid 0.4 kg probe and holder on the flange (the plant's probe.mass default), whose
@@ -67,9 +79,10 @@
 # * F/T low-pass 4 Hz (sensor.cutoff): the planner samples the force at 100 Hz and the Hunt-Crossley
 #   damping makes the sampled force loop delayed velocity feedback (K_r c_eff = 1.5-3.5 > 1);
 #   unfiltered the reduced loop (`cosim stability liver-scan`, at first contact, 5 N) is unstable
-#   with K_r = 0.1 (spectral radius 2.48) and the run rings; with 4 Hz it is stable up to K_r 0.37
-#   in the small, and first contact through the torque-rate limit rings from K_r 0.206 by the model
-#   (a still patient and a massless probe: 0.216, runs over seeds 1-3 from 0.22) (docs/design.md,
+#   with K_r = 0.1 (spectral radius 2.56) and the run rings; with 4 Hz it is stable up to K_r 0.37
+#   in the small, and first contact through the torque-rate limit rings from K_r 0.207 by the model
+#   (a still patient and a massless probe: 0.244, while runs over seeds 1-3 ring from 0.18-0.20: on
+#   the approach along the planned normal the model is not conservative) (docs/design.md,
 #   Stability analysis of a scenario).
 #   Noise 0.05 N, drift 0.02 N/sqrt(s); the rest from the sensor class sensor.model = ati-mini45
 #   (plant/sensor.py): quantisation to 1/16 N and 1/752 N m, torque noise 1/1504 N m, no bias, no
@@ -78,27 +91,28 @@
 #   tissue.breathing_amplitude = 8 mm (peak to peak) at 0.25 Hz, +-10 % from breath to breath, in
 #   the 5-15 mm at 12-20 breaths a minute reported for the abdomen; the controller does not know
 #   it, its force loop follows it. Off: --set components.plant.parameters.tissue.breathing_amplitude=0.
-# * Energy: the scan gives the tissue 0.05 / 0.09 / 0.12 J at 3 / 5 / 7 N, 92-97 % of it friction;
-#   the criteria ask for it within a budget of 0.5 J (passivity.budget_J, docs/design.md,
-#   Passivity with storage).
+# * Energy: the scan gives the tissue 0.023-0.028 / 0.041-0.044 / 0.059-0.062 J at 3 / 5 / 7 N,
+#   most of it friction; the criteria ask for it within a budget of 0.5 J (passivity.budget_J,
+#   docs/design.md, Passivity with storage).
 # Full runs over the noise seeds 1-5 (`cosim run liver-scan --seeds 5 [--set
 # ...force.setpoints=3|7]`), 3 / 5 / 7 N, breathing, the 0.4 kg probe, the ATI sensor, every seed
-# passing every criterion: contact at 2.85 s, sliding segment 3.59-3.62 to 11.5 s; force error
-# over it RMS mean 0.075 / 0.085 / 0.097 N (worst seed 0.109 / 0.120 / 0.132 N), max worst 0.26 /
-# 0.31 / 0.43 N; slid 15.0-15.7 / 15.3-15.6 / 15.4-15.6 cm (net chord; worst 3 N seed 0.1503 m)
-# at 20 mm/s mean, no contact loss; first-contact overshoot worst 0.19 / 0.28 / 0.44 N; largest
-# utilisations: torque 0.69 (joint 2), torque rate 0.75 (the clip), joint acceleration 0.82 (joint
-# 7 at the start, the posture's pull; joint 4 0.84 at 7 N in the lift-off), velocity 0.30, joint
-# position 0.72 (joint 4, the start pose). The probe's tilt from the skin normal while in contact
-# (probe_tilt_max_deg, criterion <= 10 deg) is 8.7 deg on every run, at the first touch; over the
-# sliding segment (plant.probe.axis against plant.contact.normal) at most 5.05 / 4.68 / 4.45 deg
-# (3 N seed 1: in the first half second, the compliant law catching up with the first touch's
-# normal; 4.8 deg after it); held vertical (orient.follow false) it reaches 32 deg and fails on
-# the tilt alone (tests/controller/test_follow_skin.py).
+# passing every criterion: contact at 3.86 s (x = 0.460 m), sliding segment 4.62-4.63 s to
+# 12.5-12.8 s (the path covered); force error over it RMS mean 0.075 / 0.086 / 0.099 N (worst seed
+# 0.113 / 0.125 / 0.138 N), max worst 0.25 / 0.41 / 0.55 N; slid 15.5 cm (net chord) at 19-20 mm/s
+# mean, no contact loss; first-contact overshoot worst 0.22 / 0.35 / 0.53 N; impact 15 mm/s;
+# largest utilisations: torque 0.67 (joint 2), torque rate 0.75 (the clip), joint acceleration
+# 0.85 (joint 6 in the force ramp; joint 7 0.79 at the start, the posture's pull), velocity 0.27,
+# joint position 0.75 (joint 4, the start pose). The probe's tilt from the skin normal while in
+# contact (probe_tilt_max_deg, criterion <= 10 deg; plant.probe.axis against plant.contact.normal)
+# is 0.1 deg at the first touch and at most 4.70 / 4.09 / 3.78 deg (seed 1, as the slide starts;
+# the other seeds 1.6-3.2 deg); held at its start orientation (orient.follow false) it reaches 39
+# deg at the slide's far end and fails on the tilt alone (tests/controller/test_follow_skin.py).
+# `cosim certify liver-scan` over the patients of its uncertainty: section: docs/scenarios.md,
+# Certification of liver-scan.
 # The same verdict on every criterion at steps of 2, 1, 0.5 and 0.25 ms (docs/design.md, Results
 # under step refinement). tests/scenarios/test_liver_scan*.py.
 name: liver-scan
-description: "Panda scans a curved abdomen within its limits: approach at 3 cm/s, press F_d = 5 N (3 or 7 N by --set), slide 15 cm at ~20 mm/s over the top of a breathing abdomen, the probe along the skin normal, lift off."
+description: "Panda scans a curved abdomen within its limits: approach along the skin normal at 15 mm/s, press F_d = 5 N (3 or 7 N by --set), slide 15.5 cm at ~20 mm/s over the top of a breathing abdomen, the probe along the skin normal, lift off."
 system:
   components:
     plant:
@@ -128,12 +142,12 @@ system:
         sensor.cutoff: 4.0               # Hz, F/T low-pass (the damped contact sampled at 100 Hz needs it, see header)
         sensor.seed: 1
         plant.substeps: 1
-        robot.q_start[1]: 0.0706          # rad: tip at W (0.39, 0.05, 0.1945) m, probe down, 7 cm above the skin
-        robot.q_start[2]: 0.4475
-        robot.q_start[3]: 0.0559
-        robot.q_start[4]: -2.6459
-        robot.q_start[5]: 0.0299
-        robot.q_start[6]: 2.1987
+        robot.q_start[1]: 0.0592          # rad: tip at W (0.452, 0.05, 0.1961) m, the probe along the planned landing's inward normal, 5 cm above it (see header)
+        robot.q_start[2]: 0.3772
+        robot.q_start[3]: 0.0603
+        robot.q_start[4]: -2.6301
+        robot.q_start[5]: 0.0053
+        robot.q_start[6]: 2.4131
         robot.q_start[7]: 0.78
     controller:
       fmu: fmus/Controller.fmu
@@ -149,11 +163,17 @@ system:
         ds.goal[1]: 0.79                 # m, inside the body (see header)
         ds.goal[2]: 0.05
         ds.goal[3]: -0.05
-        ds.approach_speed: 0.03          # m/s, nominal DS bound in free space
+        ds.approach_shift[1]: -0.314     # m: the approach's target ds.goal + this, 10 cm inside the planned landing along its normal (see header)
+        ds.approach_shift[2]: 0.0
+        ds.approach_shift[3]: 0.098
+        ds.approach_speed: 0.015         # m/s, nominal DS bound in free space: the probe meets the skin head-on at 15 mm/s
         ds.scan_speed: 0.012             # m/s, nominal DS bound in contact (slides at ~21 mm/s)
         ds.speed_max: 0.05               # m/s, bound of the planner output xi_a_dot
-        scan.lift_off_time: 11.5         # s
+        sensor.tare_time: 0.5            # s, held still at the start: the sensor's zero averaged and taken off (see header)
+        scan.length: 0.155               # m, the path: lift off once the tip is this far from the slide's start (see header)
+        scan.lift_off_time: 15.0         # s, the scan's latest end
         scan.lift_off_speed: 0.01        # m/s, along the outward normal (see header)
+        scan.lift_off_distance: 0.03     # m, then the probe is held clear of the skin
         scan.settle_time: 0.0            # s, the sliding segment from the end of the F_d ramp (see header)
         robot.q_start[1]: 0.055          # rad, null-space posture: the tip at W (0.55, 0.05, 0.1229) m, probe down, the slide's far half (see header)
         robot.q_start[2]: -0.0953
@@ -165,6 +185,7 @@ system:
         robot.K_null: 12.0               # N m/rad, the posture held against the tilted probe's reach (see header)
         orient.follow: true              # the probe follows the skin normal estimated from the measured force
         orient.friction: 0.1             # the friction the estimate adds back (the tissue's 0.1: a calibrated coefficient)
+        orient.filter_time: 0.1          # s, the normal estimate's low-pass: the tilt within 5 deg as the slide starts (see header)
         ds.Q[1]: 3.0                     # 1/s
         ds.Q[2]: 3.0
         ds.Q[3]: 3.0
@@ -191,7 +212,7 @@ system:
   init_order: [plant, controller]    # the controller starts from the plant's initial outputs (measured pose)
 experiment:
   start_time: 0.0
-  stop_time: 14.0
+  stop_time: 17.0
   step_size: 0.001
   master: gauss-seidel
   extrapolation: constant

@@ -13,7 +13,8 @@ CTRL = "components.controller.parameters."
 
 
 def _scan(follow: bool):
-    """liver-scan's slide over the top of the abdomen (x = 0.48 .. 0.63 m), judged by its criteria."""
+    """liver-scan's slide over the top of the abdomen (x = 0.46 .. 0.62 m), judged by its criteria;
+    not following, the probe keeps its start orientation (along the planned landing's normal)."""
     return cosim.run("liver-scan", set={CTRL + "orient.follow": follow}, use="block",
                      prediction=False, check=False)
 
@@ -37,16 +38,16 @@ def _criterion(run, metric):
     return row
 
 
-def test_following_the_skin_keeps_the_tilt_within_5_degrees_where_holding_it_vertical_does_not(scans):
+def test_following_the_skin_keeps_the_tilt_within_5_degrees_where_holding_its_start_orientation_does_not(scans):
     held, following = scans
     assert held.status == following.status == "ok"
     assert _sliding_tilt_deg(held) > 25.0
     assert _sliding_tilt_deg(following) <= 5.0
-    # over the whole contact: the first touch meets the skin 9 deg from its top, probe vertical
+    # over the whole contact: the probe meets the skin along the planned landing's normal
     assert following.metrics["probe_tilt_max_deg"] <= 10.0 < held.metrics["probe_tilt_max_deg"]
 
 
-def test_the_tilt_criterion_fails_the_probe_held_vertical_and_passes_it_following(scans):
+def test_the_tilt_criterion_fails_the_probe_held_still_and_passes_it_following(scans):
     held, following = scans
     assert not _criterion(held, "probe_tilt_max_deg")["passed"] and held.verdict == "fail"
     assert _criterion(following, "probe_tilt_max_deg")["passed"] and following.verdict == "pass"

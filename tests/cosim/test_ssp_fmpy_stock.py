@@ -22,6 +22,12 @@ pytestmark = pytest.mark.fmu
 #: N: fmpy against `cosim run` (Gauss-Seidel) after the start-up
 TOLERANCE_N = 0.05
 START_UP_S = 0.5
+#: liver-scan's reading unquantised: fmpy's own loop is Jacobi (each FMU steps on the others'
+#: outputs of the step before; cosim runs liver-scan Gauss-Seidel), so the two part by up to
+#: 0.02 N once the arm moves at the tare's end, and a quantised reading turns that into whole
+#: 1/16 N steps of its closed loop
+UNQUANTISED = {"liver-scan": ("--set", "components.plant.parameters.sensor.force_resolution=0",
+                              "--set", "components.plant.parameters.sensor.torque_resolution=0")}
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +40,7 @@ def archives(fmu_dir, tmp_path_factory):
     out = {}
     for name, plant, stop in (("case2", "PlantProbe", 6.0), ("liver-scan", "PlantPanda", 13.0)):
         sets = ["--set", f"components.plant.fmu={fmus[plant]}",
-                "--set", f"components.controller.fmu={fmus['Controller']}"]
+                "--set", f"components.controller.fmu={fmus['Controller']}", *UNQUANTISED.get(name, ())]
         ssp = d / f"{name}.ssp"
         assert main(["export", name, "--ssp", str(ssp), *sets]) == 0
         run = d / f"{name}-run"

@@ -1,6 +1,7 @@
 """liver-scan scans inside the Panda's limits: approach <= 0.05 m/s, contact, slide at a clinical
-speed pressing F_d, lift off. Targets at 3, 5 and 7 N on shortened runs (7.5 s: contact at 2.85 s,
-sliding segment from 3.6 s), the >= 15 cm slide and the lift-off on one full run (14 s)."""
+speed pressing F_d, lift off. Targets at 3, 5 and 7 N on shortened runs (7.5 s: the tare to 0.5 s,
+contact at 3.5 s, sliding segment from 4.26 s), the >= 15 cm slide and the lift-off once the path
+is covered on one full run (15.5 s)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -55,17 +56,18 @@ def test_targets_while_sliding(tmp_path, F_d):
 def test_full_scan_slides_15_cm_and_lifts_off(tmp_path):
     m, c = _run(tmp_path, None)
     t = c["time"]
-    assert m["status"] == "ok" and t[-1] == pytest.approx(14.0)
-    assert m["scan_distance_m"] >= 0.15, m["scan_distance_m"]
-    assert m["scan_end_s"] == pytest.approx(11.49, abs=0.011)    # up to the lift-off at 11.5 s
+    assert m["status"] == "ok" and t[-1] == pytest.approx(15.5)
+    # the scan ends when its 0.155 m path is covered (scan.length), before its latest end at 13.5 s
+    assert m["scan_distance_m"] == pytest.approx(0.155, abs=0.001)
+    assert 11.5 < m["scan_end_s"] < 13.0
     assert m["scan_contact_losses"] == 0
     x = c["plant.probe.position[1]"]
     seg = c["controller.scan.sliding"] > 0.5
     assert x[seg][-1] - x[seg][0] > 0.12                          # across the stiffness variation in x
     k = c["plant.tissue.local_stiffness"][seg]
     assert k.max() / k.min() > 1.2
-    after = t >= 11.5 + 0.01
+    after = t >= m["scan_end_s"] + 0.011
     assert np.all(c["controller.force.desired_normal"][after] == 0.0)
-    assert np.all(c["plant.contact.force_normal"][t >= 13.25] == 0.0)  # lifted off (at 10 mm/s, the skin breathing out towards the probe)
+    assert np.all(c["plant.contact.force_normal"][t >= m["scan_end_s"] + 2.0] == 0.0)  # lifted off (at 10 mm/s, the skin breathing out towards the probe)
     assert max(m["joint_torque_utilisation_max"]) <= 0.8
     assert max(m["joint_velocity_utilisation_max"]) <= 0.8

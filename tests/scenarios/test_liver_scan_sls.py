@@ -7,6 +7,7 @@ it and rings above it, as it rings at the scenario's own K_r = 0.1 (docs/design.
 standard linear solid)."""
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from analysis import predict
@@ -41,8 +42,13 @@ def test_the_scan_on_sls_completes_within_its_criteria_at_a_lower_gain_and_its_e
     assert m["scan_distance_m"] >= 0.15 and m["scan_force_rms_error_N"] < 0.2
     assert _balance(m) < 1e-5, m["energy_balance_residual_J"]
     assert c["plant.contact.damping_energy"][-1] > 0.0                    # the dashpot dissipated
-    # lifted off at 12 s, the surface is still recovering at 13 s: its springs hold energy
-    assert c["plant.contact.force_normal"][-1] == 0.0 and m["environment_stored_energy_J"] > 1e-3
+    # lifted off, the surface is still recovering a second later: its springs hold energy, which
+    # the Maxwell arm's dashpot then dissipates
+    t, stored = c["time"], c["plant.contact.stored_energy"]
+    last = int(np.flatnonzero(c["plant.contact.force_normal"] > 0.0)[-1])
+    later = int(np.searchsorted(t, t[last] + 1.0))
+    assert c["plant.contact.force_normal"][-1] == 0.0 and stored[later] > 1e-3
+    assert m["environment_stored_energy_J"] < 0.5 * stored[later]
     assert m["prediction"]["applicable"] is False
     reason = m["prediction"]["reason"]
     assert "tissue.law" in reason and "'sls'" in reason and "kelvin-voigt" in reason

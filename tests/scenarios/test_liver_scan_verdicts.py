@@ -44,9 +44,16 @@ def test_a_fast_impact_fails_the_impact_speed():
 
 
 def test_a_contact_without_its_force_ramp_fails_the_transition(nominal):
-    m = _run(stop=5.0, **{CTRL + "force.ramp_time": 0.0})
+    # the transition kept 0.5 s long (scan.settle_time): liver-scan's slide starts where its ramp ends
+    m = _run(stop=6.0, **{CTRL + "force.ramp_time": 0.0, CTRL + "scan.settle_time": 0.5})
     assert m["contact_transition_force_error_max_N"] > 2.0 > nominal["contact_transition_force_error_max_N"]
     assert not _criterion(m, "contact_transition_force_error_max_N")["passed"]
+    # with neither ramp nor settling there is no transition: its criteria fail unmeasured and the
+    # force step's error lands in the slide
+    m = _run(stop=6.0, **{CTRL + "force.ramp_time": 0.0})
+    assert m["contact_transition_force_error_max_N"] is None
+    assert not _criterion(m, "contact_transition_force_error_max_N")["passed"]
+    assert m["scan_force_max_error_N"] > 2.0 and not _criterion(m, "scan_force_max_error_N")["passed"]
 
 
 def test_a_slippery_gel_gone_dry_fails_the_shear(nominal):
@@ -57,8 +64,9 @@ def test_a_slippery_gel_gone_dry_fails_the_shear(nominal):
 
 def test_switching_without_smooth_acceleration_is_beyond_the_robots_accelerations():
     """ds.accel_max = 0: the reference steps at the start and at contact, the robust term steps
-    the torques at the controller's rate clip and the wrist accelerates beyond its limit."""
-    m = _run(stop=4.0, **{CTRL + "ds.accel_max": 0.0})
+    the torques at the controller's rate clip and the wrist accelerates beyond its limit (at
+    contact: the slow approach's step at the start stays within it)."""
+    m = _run(stop=6.0, **{CTRL + "ds.accel_max": 0.0})
     assert max(m["joint_acceleration_utilisation_max"]) > 1.0
     assert not _criterion(m, "joint_acceleration_utilisation_max")["passed"]
 
