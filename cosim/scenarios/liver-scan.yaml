@@ -91,9 +91,10 @@
 #   tissue.breathing_amplitude = 8 mm (peak to peak) at 0.25 Hz, +-10 % from breath to breath, in
 #   the 5-15 mm at 12-20 breaths a minute reported for the abdomen; the controller does not know
 #   it, its force loop follows it. Off: --set components.plant.parameters.tissue.breathing_amplitude=0.
-# * Energy: the scan gives the tissue 0.023-0.028 / 0.041-0.044 / 0.059-0.062 J at 3 / 5 / 7 N,
-#   most of it friction; the criteria ask for it within a budget of 0.5 J (passivity.budget_J,
-#   docs/design.md, Passivity with storage).
+# * Energy: the robot has given the tissue 0.023-0.028 / 0.041-0.044 / 0.059-0.062 J at 3 / 5 / 7 N
+#   by the end (at 5 N up to 0.087 J during the scan): friction over the slide dissipates 0.082 J,
+#   the breathing surface's work the rest; the criteria ask for it within a budget of 0.5 J
+#   (passivity.budget_J, docs/design.md, Passivity with storage).
 # Full runs over the noise seeds 1-5 (`cosim run liver-scan --seeds 5 [--set
 # ...force.setpoints=3|7]`), 3 / 5 / 7 N, breathing, the 0.4 kg probe, the ATI sensor, every seed
 # passing every criterion: contact at 3.86 s (x = 0.460 m), sliding segment 4.62-4.63 s to

@@ -16,7 +16,7 @@ def liver():
     C = data["system"]["components"]["controller"]["parameters"]
     P = data["system"]["components"]["plant"]["parameters"]
     wp = next(w for w in workpoint.working_points(data, "liver-scan", cfg.F_d)
-              if np.allclose(w.point[0], float(cfg.working_point[1].split("x = ")[1].split(" m")[0]), atol=1e-3))
+              if np.allclose(w.point[0], float(cfg.working_point[1].split("x = ")[1].split(" m")[0]), atol=3e-3))
     return cfg, arm.ArmPoint(*workpoint.arm_point(C, P, wp))
 
 

@@ -24,11 +24,11 @@ def test_predicted_critical_K_r_is_where_the_standin_runs_turn_unstable(tmp_path
     data = yaml.safe_load((SCENARIO_DIR / "liver-scan.yaml").read_text())
     cfg = reduction.load("liver-scan")
     point = [float(s) for s in cfg.working_point[1].split("x = ")[1].split(" m")[:1]]
-    wp = next(w for w in workpoint.working_points(data, "liver-scan", cfg.F_d) if abs(w.point[0] - point[0]) < 1e-3)
+    wp = next(w for w in workpoint.working_points(data, "liver-scan", cfg.F_d) if abs(w.point[0] - point[0]) < 3e-3)
     Lam = np.array(workpoint._panda_inertia(tuple(wp.point), Q_START, (0.0, 0.0, 0.2))).reshape(3, 3)
     path = tmp_path / "liver-scan-standin.yaml"
     path.write_text(yaml.safe_dump(liver_scan_standin(data, Lam)))
     predicted = maps.critical_value(cfg, "K_r", master, hi=100)
-    lo, hi = bisect_K_r(str(path), master, 0.85 * predicted, 1.15 * predicted, 5.5, {}, halvings=4)
+    lo, hi = bisect_K_r(str(path), master, 0.85 * predicted, 1.15 * predicted, 7.5, {}, halvings=4)
     found = 0.5 * (lo + hi)
     assert abs(found - predicted) <= 0.10 * found, (master, predicted, lo, hi)

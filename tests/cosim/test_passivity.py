@@ -48,15 +48,17 @@ def _run(tmp_path, name, beta, c=5.0, stop=4.0, push=-0.05, z0=-0.005):
 
 
 def test_liver_scan_stays_within_its_stated_budget_and_says_so(tmp_path):
-    """Table I on the liver scan: the robot gives the abdomen about 0.09 J, most of it friction
-    over the slide; with its kinetic energy that is within the 0.5 J budget the scenario states,
+    """Table I on the liver scan: the robot has given the abdomen about 0.04 J at the end (up to
+    0.09 J during the scan); friction over the slide dissipates 0.08 J, the breathing surface's
+    work the rest; with its kinetic energy that is within the 0.5 J budget the scenario states,
     and the verdict says "within an energy budget", not "passive"."""
     out = tmp_path / "liver"
     assert run_scenario("liver-scan", out_dir=out, write_report=True).status == "ok"
     m = json.loads((out / "metrics.json").read_text())
     assert m["passivity_verdict"] == "within an energy budget of 0.5 J"
     assert m["passivity_budget_J"] == 0.5
-    assert m["port_energy_delivered_J"] == pytest.approx(0.091, abs=0.01)
+    assert m["port_energy_delivered_J"] == pytest.approx(0.043, abs=0.01)
+    assert m["port_energy_delivered_max_J"] == pytest.approx(0.087, abs=0.01)
     assert 0.0 < m["passivity_margin_min_J"] < 0.5 - m["port_energy_delivered_J"]
     assert 0.0 < m["robot_kinetic_energy_max_J"] < 0.1
     # the balance from its own terms: friction most of it, the residual a small figure

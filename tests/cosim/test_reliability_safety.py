@@ -106,13 +106,13 @@ def test_retract_withdraws_the_probe_then_stops(tmp_path):
 
 def test_retract_in_torque_mode_lifts_the_panda_probe_off_the_abdomen(tmp_path):
     """liver-scan (Panda, joint torques at 1 kHz) at F_d = 7 N, force limit 6 N during the F_d ramp
-    after first contact (3.48 s): the retract reference along the measured normal is tracked by the
+    after first contact (3.86 s): the retract reference along the measured normal is tracked by the
     BLF torque law, the contact opens and the tip ends outside the abdomen (cylinder axis x = 0.5,
     z = -0.1 m, R = 0.25 m)."""
     r = run_scenario("liver-scan", ["safety.max_contact_force_N=6",
                                     "components.controller.parameters.force.setpoints=7",
                                     "components.controller.parameters.safety.retract_speed=0.1"],
-                     out_dir=tmp_path / "out", stop_time=4.7, write_report=False)
+                     out_dir=tmp_path / "out", stop_time=5.5, write_report=False)
     assert r.status == "failed" and "retracted (controller.safety.retract = 1) for 0.5 s" in r.reason
     [ev] = r.safety_events
     assert ev["action"] == "retract" and 6.0 < ev["value"] < 7.0

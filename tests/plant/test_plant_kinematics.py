@@ -63,8 +63,8 @@ def test_contact_joint_load_equals_exudyn_tip_force_load():
     assert np.allclose(r1 - r0, J.T @ F, rtol=1e-10, atol=1e-10)
 
 
-#: liver-scan to 0.4 s past the first contact (2.42 s, at the approach speed), F_d ramping
-STOP, STEPS = 3.9, 3900
+#: liver-scan to 0.44 s past the first contact (3.86 s, at the approach speed), F_d ramping
+STOP, STEPS = 4.3, 4300
 
 
 def _liver_scan(stop_time, per_step_jacobian, substeps=1):

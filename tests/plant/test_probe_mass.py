@@ -12,8 +12,9 @@ from plant.tissue import TissueParams
 from robots import panda
 
 PLANT, CTRL = "components.plant.parameters.", "components.controller.parameters."
+#: no tare either: these tests read the load's compensation by its configured mass alone
 QUIET = {PLANT + "sensor.noise_std": 0.0, PLANT + "sensor.drift_rate": 0.0,
-         PLANT + "tissue.breathing_amplitude": 0.0}
+         PLANT + "tissue.breathing_amplitude": 0.0, CTRL + "sensor.tare_time": 0.0}
 WEIGHT_N = DEFAULT_PROBE[0] * 9.81
 
 

@@ -148,9 +148,10 @@ def test_bad_limits_mode_is_a_one_line_error():
 
 # -- scenario runs: reflex exit 1, saturate reports the time -----------------------------------
 #: liver-scan with the controller's limits, smooth switching and speed bounds off: the unbounded
-#: line DS
+#: line DS from the first step (no tare holding the arm still)
 UNLIMITED = [f"{CP}.limits.torque_scale=0", f"{CP}.limits.rate_scale=0", f"{CP}.ds.accel_max=0",
              f"{CP}.ds.approach_speed=0", f"{CP}.ds.speed_max=0", f"{CP}.ds.scan_speed=0"]
+NO_TARE = [f"{CP}.sensor.tare_time=0"]
 
 
 def _cosim(*args):
@@ -160,7 +161,7 @@ def _cosim(*args):
 
 def test_a_scenario_beyond_the_torque_limit_fails_with_the_reflex(tmp_path):
     out = tmp_path / "run"
-    sets = [a for s in UNLIMITED[:5] for a in ("--set", s)]
+    sets = [a for s in NO_TARE + UNLIMITED[:5] for a in ("--set", s)]
     p = _cosim("run", "liver-scan", "--stop-time", "0.5", "-q", "--no-criteria", "--out", str(out), *sets)
     assert p.returncode == 1, p.stdout + p.stderr
     text = p.stdout + p.stderr
@@ -177,7 +178,7 @@ def test_a_scenario_beyond_the_torque_limit_fails_with_the_reflex(tmp_path):
 
 def test_the_same_scenario_in_saturate_mode_runs_and_reports_the_time(tmp_path):
     out = tmp_path / "run"
-    sets = [a for s in UNLIMITED[:3] + ["components.plant.parameters.limits.mode=saturate"]
+    sets = [a for s in NO_TARE + UNLIMITED[:3] + ["components.plant.parameters.limits.mode=saturate"]
             for a in ("--set", s)]
     p = _cosim("run", "liver-scan", "--stop-time", "0.3", "-q", "--no-criteria", "--out", str(out), *sets)
     assert p.returncode == 0, p.stdout + p.stderr
@@ -298,7 +299,7 @@ def test_the_reflex_through_the_plant_fmu_is_a_failed_run_not_bad_input(tmp_path
     p = _cosim("build", "PlantPanda", "--out", str(tmp_path / "fmus"))
     assert p.returncode == 0, p.stderr
     out = tmp_path / "run"
-    sets = [a for s in UNLIMITED[:2] + [f"{CP}.ds.approach_speed=0", f"{CP}.ds.speed_max=0",
+    sets = [a for s in NO_TARE + UNLIMITED[:2] + [f"{CP}.ds.approach_speed=0", f"{CP}.ds.speed_max=0",
                                         "components.plant.use=fmu",
                                         f"components.plant.fmu={tmp_path / 'fmus' / 'PlantPanda.fmu'}"]
             for a in ("--set", s)]

@@ -1,7 +1,7 @@
 """liver-scan scans inside the Panda's limits: approach <= 0.05 m/s, contact, slide at a clinical
 speed pressing F_d, lift off. Targets at 3, 5 and 7 N on shortened runs (7.5 s: the tare to 0.5 s,
-contact at 3.5 s, sliding segment from 4.26 s), the >= 15 cm slide and the lift-off once the path
-is covered on one full run (15.5 s)."""
+contact at 3.86 s, sliding segment from 4.63 s), the >= 15 cm slide and the lift-off once the path
+is covered on one full run (17 s)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -56,8 +56,8 @@ def test_targets_while_sliding(tmp_path, F_d):
 def test_full_scan_slides_15_cm_and_lifts_off(tmp_path):
     m, c = _run(tmp_path, None)
     t = c["time"]
-    assert m["status"] == "ok" and t[-1] == pytest.approx(15.5)
-    # the scan ends when its 0.155 m path is covered (scan.length), before its latest end at 13.5 s
+    assert m["status"] == "ok" and t[-1] == pytest.approx(17.0)
+    # the scan ends when its 0.155 m path is covered (scan.length), before its latest end at 15 s
     assert m["scan_distance_m"] == pytest.approx(0.155, abs=0.001)
     assert 11.5 < m["scan_end_s"] < 13.0
     assert m["scan_contact_losses"] == 0

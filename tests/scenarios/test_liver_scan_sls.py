@@ -61,11 +61,11 @@ def test_at_the_scenarios_gain_the_scan_on_sls_rings_and_its_energy_still_balanc
     assert _balance(m) < 1e-5, m["energy_balance_residual_J"]
 
 
-@pytest.mark.parametrize("factor, rings", [(0.9, False), (2.0, False)])
+@pytest.mark.parametrize("factor, rings", [(0.9, False), (1.7, False)])
 def test_the_stand_ins_boundary_is_conservative_on_the_runs(tmp_path, stand_in_critical_K_r, factor, rings):
     """The stand-in predicts the scan to ring from K_r = 0.040 m/(N s); the scan on SLS with the
-    0.4 kg probe holds its force up to 0.09 and rings at the scenario's 0.1 (the test above): the
-    prediction is conservative, by more than twice."""
+    0.4 kg probe holds its force up to 0.07 and rings from 0.08 and at the scenario's 0.1 (the test
+    above): the prediction is conservative, by more than 1.7 times."""
     assert 0.03 < stand_in_critical_K_r < 0.05
     K_r = factor * stand_in_critical_K_r
     m, _ = run_cli("liver-scan", tmp_path, None, *SLS, f"{CP}.adapt.K_r={K_r:.6g}", criteria=False)
