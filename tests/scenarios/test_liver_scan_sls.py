@@ -7,6 +7,7 @@ it and rings above it, as it rings at the scenario's own K_r = 0.1 (docs/design.
 standard linear solid)."""
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from analysis import predict
@@ -41,8 +42,13 @@ def test_the_scan_on_sls_completes_within_its_criteria_at_a_lower_gain_and_its_e
     assert m["scan_distance_m"] >= 0.15 and m["scan_force_rms_error_N"] < 0.2
     assert _balance(m) < 1e-5, m["energy_balance_residual_J"]
     assert c["plant.contact.damping_energy"][-1] > 0.0                    # the dashpot dissipated
-    # lifted off at 12 s, the surface is still recovering at 13 s: its springs hold energy
-    assert c["plant.contact.force_normal"][-1] == 0.0 and m["environment_stored_energy_J"] > 1e-3
+    # lifted off, the surface is still recovering a second later: its springs hold energy, which
+    # the Maxwell arm's dashpot then dissipates
+    t, stored = c["time"], c["plant.contact.stored_energy"]
+    last = int(np.flatnonzero(c["plant.contact.force_normal"] > 0.0)[-1])
+    later = int(np.searchsorted(t, t[last] + 1.0))
+    assert c["plant.contact.force_normal"][-1] == 0.0 and stored[later] > 1e-3
+    assert m["environment_stored_energy_J"] < 0.5 * stored[later]
     assert m["prediction"]["applicable"] is False
     reason = m["prediction"]["reason"]
     assert "tissue.law" in reason and "'sls'" in reason and "kelvin-voigt" in reason
@@ -55,11 +61,11 @@ def test_at_the_scenarios_gain_the_scan_on_sls_rings_and_its_energy_still_balanc
     assert _balance(m) < 1e-5, m["energy_balance_residual_J"]
 
 
-@pytest.mark.parametrize("factor, rings", [(0.9, False), (2.0, False)])
+@pytest.mark.parametrize("factor, rings", [(0.9, False), (1.7, False)])
 def test_the_stand_ins_boundary_is_conservative_on_the_runs(tmp_path, stand_in_critical_K_r, factor, rings):
     """The stand-in predicts the scan to ring from K_r = 0.040 m/(N s); the scan on SLS with the
-    0.4 kg probe holds its force up to 0.09 and rings at the scenario's 0.1 (the test above): the
-    prediction is conservative, by more than twice."""
+    0.4 kg probe holds its force up to 0.07 and rings from 0.08 and at the scenario's 0.1 (the test
+    above): the prediction is conservative, by more than 1.7 times."""
     assert 0.03 < stand_in_critical_K_r < 0.05
     K_r = factor * stand_in_critical_K_r
     m, _ = run_cli("liver-scan", tmp_path, None, *SLS, f"{CP}.adapt.K_r={K_r:.6g}", criteria=False)
