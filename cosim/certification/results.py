@@ -4,7 +4,7 @@ Clopper-Pearson bound, each criterion's fraction and worst margin, the worst sam
 The table (pandas DataFrame, one row per run): ``run_id``, each uncertain key and seed (column =
 dotted key), ``status``, ``verdict``, ``met`` (bool: the run completed and met every criterion),
 ``margin`` (the run's, :func:`cosim.results.criteria.run_margin`), ``worst_criterion``, one
-``margin:<metric>`` column per criterion, ``run`` (the run folder) and ``wall_time_s``.
+``margin:<metric>`` column per criterion, ``run`` (the run folder), ``wall_time_s`` and ``setup_wall_s``.
 """
 from __future__ import annotations
 
@@ -69,7 +69,8 @@ def read_samples(folder: Path, runs: list[dict], keys: Sequence[str]):
                                "met": status == "ok" and m.get("verdict") == "pass",
                                "margin": rm, "worst_criterion": worst,
                                "error": rec.get("error") or (m.get("reason") if status != "ok" else None),
-                               "run": str(rd), "wall_time_s": m.get("wall_time_s")}
+                               "run": str(rd), "wall_time_s": m.get("wall_time_s"),
+                               "setup_wall_s": m.get("setup_wall_s")}
         for k, (v, passed) in margins.items():
             row[f"margin:{k}"] = v
             row[f"passed:{k}"] = passed
@@ -131,7 +132,7 @@ def summarise(table, *, confidence: float, scenario: str, sets: Sequence[str],
 
 
 _NOT_PARAMS = {"run_id", "status", "verdict", "met", "margin", "worst_criterion", "error", "run",
-               "wall_time_s"}
+               "wall_time_s", "setup_wall_s"}
 
 
 def _plain(v):

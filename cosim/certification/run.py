@@ -176,10 +176,11 @@ def certify(scenario: str, samples: int, *, out: Path | str, seed: int = 0,
 
 
 def _throughput(summary: dict, table, wall: float, workers: int, dask: bool) -> dict:
-    """Runs per minute of the runs this certification executed, and the share of a worker's time
-    per run that is not the simulation loop (building the system, metrics, files, hand-over):
-    ``1 - (mean simulation wall time) / (workers * wall / runs)``. On a machine shared with other
-    work both stretch, the share less than either."""
+    """Runs per minute of the runs this certification executed; the share of a worker's time per
+    run that is not the simulation loop (loading, building the system, metrics, files, hand-over):
+    ``1 - (mean simulation wall time) / (workers * wall / runs)``; and the share of it that is the
+    run's start-up, before its first step (``setup_wall_s``: loading, building and checking the
+    system). On a machine shared with other work both stretch, the shares less than either."""
     n = summary["executed"]
     sim = [float(w) for w in table["wall_time_s"] if isinstance(w, (int, float)) and w == w]
     if not n or wall <= 0:
@@ -188,6 +189,8 @@ def _throughput(summary: dict, table, wall: float, workers: int, dask: bool) -> 
     per_run = workers * wall / n
     simulated = sum(sim) / len(sim) if sim else None
     frac = None if simulated is None else max(0.0, 1.0 - simulated / per_run)
+    setups = [float(w) for w in table.get("setup_wall_s", ()) if isinstance(w, (int, float)) and w == w]
+    setup = sum(setups) / len(setups) / per_run if setups else None
     load = None
     try:
         import os
@@ -197,4 +200,5 @@ def _throughput(summary: dict, table, wall: float, workers: int, dask: bool) -> 
         pass
     return {"executed": n, "wall_s": wall, "runs_per_min": 60.0 * n / wall, "workers": workers,
             "backend": "dask" if dask else "pool", "worker_s_per_run": per_run,
-            "simulation_s_per_run": simulated, "overhead_fraction": frac, "load_average": load}
+            "simulation_s_per_run": simulated, "overhead_fraction": frac, "setup_fraction": setup,
+            "load_average": load}

@@ -49,8 +49,8 @@ def register(app: typer.Typer) -> None:
             restore_signal_handlers(old)
 
 
-def _pct(x: float) -> str:
-    return f"{100 * x:.1f} %"
+def _pct(x: float | None) -> str:
+    return "n/a" if x is None else f"{100 * x:.1f} %"
 
 
 def _certify(scenario, samples, out, scheduler, workers, seed, confidence, uncertainty, falsify,
@@ -109,8 +109,9 @@ def _certify(scenario, samples, out, scheduler, workers, seed, confidence, uncer
     t = r.get("throughput") or {}
     if t.get("runs_per_min"):
         typer.echo(f"throughput: {t['runs_per_min']:.1f} runs/min on {t['workers']} workers "
-                   f"({t['executed']} runs in {t['wall_s']:.0f} s); per-run time outside the "
-                   f"simulation {_pct(t['overhead_fraction'])} of the run"
+                   f"({t['executed']} runs in {t['wall_s']:.0f} s); per-run start-up "
+                   f"{_pct(t.get('setup_fraction'))} of the run, all its time outside the simulation "
+                   f"{_pct(t['overhead_fraction'])}"
                    + (f"; load average {t['load_average'][0]:.1f}" if t.get("load_average") else ""))
     typer.echo(f"{out}/certify.json, {out}/certify.html")
     code = exit_code(r)

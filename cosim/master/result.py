@@ -37,12 +37,13 @@ class RunResult:
     fmus: dict[str, str] = field(default_factory=dict)   # component -> FMU path, for provenance
     prediction: dict | None = None       # cosim.prediction's answer before the run; None = not asked
     parameters: list = field(default_factory=list)   # cosim.system.parameter_rows of the run
+    setup_wall_s: float | None = None    # loading and building before Master.run (cosim.runs.scenario)
 
     def stats(self) -> dict[str, Any]:
         keys = ("status", "master", "step_size_s", "sim_time_s", "wall_time_s", "realtime_factor",
                 "steps", "rejected_steps", "component_steps", "energy_residual_J",
                 "energy_residual_signed_J", "adaptive", "h_used_min_s", "h_used_max_s",
-                "failed_time_s", "failed_component", "reason", "safety_events")
+                "failed_time_s", "failed_component", "reason", "safety_events", "setup_wall_s")
         return {k: getattr(self, k) for k in keys}
 
     def data(self) -> dict:

@@ -19,7 +19,7 @@ from cosim.atomic import write_atomic
 __all__ = ["write_sweep_page", "TIMINGS"]
 
 #: the timings, drawn last
-TIMINGS = ("wall_time_s", "realtime_factor", "finished_after_s")
+TIMINGS = ("wall_time_s", "realtime_factor", "setup_wall_s", "finished_after_s")
 _SKIP_METRICS = {"step_size_s", "sim_time_s", "steps", "exit_code", "verdict", "criteria",
                  "status", *TIMINGS}
 _PASS, _FAIL, _NONE = "#2ca02c", "#d62728", "#7f7f7f"

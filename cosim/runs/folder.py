@@ -20,7 +20,7 @@ __all__ = ["checkpointing", "run_metrics", "write_run"]
 
 #: the master's own keys in metrics.json: kept as measured, never replaced by derived metrics
 _MASTER_KEYS = ("status", "master", "step_size_s", "sim_time_s", "wall_time_s", "realtime_factor",
-                "steps")
+                "steps", "setup_wall_s")
 
 
 def checkpointing(progress, out: Path, scenario):

@@ -1,6 +1,7 @@
 """Run a scenario end to end: load, override, build the system, run the master, write the folder."""
 from __future__ import annotations
 
+import time as _time
 from pathlib import Path
 from typing import Any, Callable
 
@@ -67,6 +68,7 @@ def run_scenario(path_or_name, overrides: dict | list | None = None, out_dir: Pa
     """
     from cosim.scenario.schema import allow_local_plugins, load_scenario
 
+    entered = _time.perf_counter()
     scenario = load_scenario(path_or_name, _overrides(overrides, step_size, stop_time, master, adaptive))
     allow_local_plugins(scenario)
     prefer = None if controller is None else {"fmu": "fmu", "python": "block", "block": "block"}.get(controller)
@@ -79,7 +81,7 @@ def run_scenario(path_or_name, overrides: dict | list | None = None, out_dir: Pa
         folder = RunFolder.open(Path(out_dir))
     try:
         return _run(scenario, prefer, folder, progress, trace, write_report, on_start, criteria,
-                    prediction, on_prediction)
+                    prediction, on_prediction, entered)
     except KeyboardInterrupt as exc:   # set-up: the stepping loop turns it into a failed result
         if folder is None or folder.completed:   # or after the run: its folder stands
             raise
@@ -112,7 +114,7 @@ def _predict(scenario, on_prediction) -> dict:
 
 
 def _run(scenario, prefer, folder, progress, trace, write_report, on_start, criteria,
-         prediction=True, on_prediction=None) -> RunResult:
+         prediction=True, on_prediction=None, entered=None) -> RunResult:
     from cosim.system import build_system, parameter_rows
 
     pred = _predict(scenario, on_prediction) if prediction else None   # before anything is built
@@ -131,7 +133,9 @@ def _run(scenario, prefer, folder, progress, trace, write_report, on_start, crit
         raise
     if on_start is not None:
         on_start(m)
+    started = _time.perf_counter()
     result = m.run()
+    result.setup_wall_s = None if entered is None else started - entered
     result.scenario = scenario
     result.prediction = pred
     result.fmus = {n: c.source for n, c in system.components.items() if c.kind == "fmu"}

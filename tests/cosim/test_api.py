@@ -12,7 +12,7 @@ import cosim
 from tests.support import FAILING_AT_50MS, ROOT
 
 SET = {"components.controller.parameters.adapt.K_r": 0.25}
-NONDETERMINISTIC = {"wall_time_s", "realtime_factor"}
+NONDETERMINISTIC = {"wall_time_s", "realtime_factor", "setup_wall_s"}
 
 
 def _cli(*args, cwd=None):

@@ -22,13 +22,13 @@ from cosim.scenario.uncertainty import parse_distribution
 
 DAMPING = "components.plant.parameters.tissue.damping"
 FRICTION = "components.plant.parameters.tissue.friction"
-STOP = 6.0     # s: contact at 3.08 s, the ringing of a stiffly damped contact shows by 6 s
+STOP = 6.0     # s: contact at 3.86 s, the ringing of a stiffly damped contact shows by 6 s
 
 
 @pytest.fixture(scope="module")
 def scenario(tmp_path_factory) -> str:
     """liver-scan up to 6 s, judged by its two stability criteria only (its scan criteria need
-    the full 13 s), its uncertainty set replaced by the tissue damping in 4-6 s/m."""
+    the full 17 s), its uncertainty set replaced by the tissue damping in 4-6 s/m."""
     d = yaml.safe_load((SCENARIO_DIR / "liver-scan.yaml").read_text())
     d["name"] = "liver-ring"
     d["experiment"]["stop_time"] = STOP
@@ -92,6 +92,11 @@ def test_a_safe_set_meets_every_criterion_with_the_exact_bound(safe):
     assert saved["lower_bound"] == r["lower_bound"] and (out / "certify.html").is_file()
     m = json.loads((Path(r["worst"]["run"]) / "metrics.json").read_text())
     assert m["margin"] == r["worst"]["margin"] == min(c["margin"] for c in m["criteria"])
+    # the run's start-up (loading, building) is timed apart from its simulation and is part of
+    # what a worker spends outside it
+    assert 0.0 < m["setup_wall_s"] < m["wall_time_s"]
+    t = r["throughput"]
+    assert 0.0 < t["setup_fraction"] < t["overhead_fraction"] < 1.0
 
 
 def test_resumed_and_grown_certifications_equal_an_uninterrupted_one(scenario, safe, tmp_path):

@@ -15,7 +15,7 @@ from cosim.runs import run_scenario
 from tests.support import TWO_MASS
 
 ROOT = Path(__file__).resolve().parents[2]
-TIMING = ("wall_time_s", "realtime_factor")
+TIMING = ("wall_time_s", "realtime_factor", "setup_wall_s")
 
 
 def same_data(a, b):

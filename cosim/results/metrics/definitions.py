@@ -42,6 +42,9 @@ METRICS: tuple[Metric, ...] = (
     Metric("wall_time_s", "s", "run", "wall-clock time of the run",
            "wall-clock time of the simulation loop"),
     Metric("realtime_factor", "1", "run", "simulated s per wall s", "simulated s per wall s"),
+    Metric("setup_wall_s", "s", "run", "wall-clock time of the run's start-up",
+           "wall-clock time from the run's start to the simulation loop's: loading the scenario, the "
+           "stability prediction when asked, building and checking the system"),
     Metric("steps", "", "run", "communication steps", "communication steps done"),
     # -- force tracking over the evaluation window
     Metric("force_rms_error_N", "N", "force", "RMS of F_e − F_d along the normal, evaluation window",

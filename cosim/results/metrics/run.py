@@ -1,5 +1,6 @@
-"""The master's statistics in ``metrics.json``: status, scheme, step, simulated and wall time, steps
-(from ``stats.json``; derived from the time column where the statistics are absent)."""
+"""The master's statistics in ``metrics.json``: status, scheme, step, simulated and wall time, steps,
+the start-up's wall time (from ``stats.json``; derived from the time column where the statistics
+are absent, the start-up then unknown)."""
 from __future__ import annotations
 
 from typing import Any
@@ -24,6 +25,7 @@ def compute(run: RunSignals) -> dict[str, Any]:
         m["sim_time_s"] = float(time[-1] - time[0])
     m["wall_time_s"] = finite_or_none(stats.get("wall_time_s"))
     m["realtime_factor"] = finite_or_none(stats.get("realtime_factor"))
+    m["setup_wall_s"] = finite_or_none(stats.get("setup_wall_s"))
     if m["realtime_factor"] is None and m["sim_time_s"] is not None and m["wall_time_s"]:
         m["realtime_factor"] = m["sim_time_s"] / m["wall_time_s"]
     steps = stats.get("steps")
