@@ -395,8 +395,8 @@ class ControllerBlock(Block):
         s_r = None
         if v[self._vr_retract] > 0.5:   # away from the tissue
             s_r = v[self._vr_retract_speed]
-        elif lift_off_due(st, P, self._t0, self._T, tk, self._get_pos(v)):
-            s_r = lift_off_speed(st, P, self._get_pos(v))
+        elif lift_off_due(st, P, self._t0, self._T, tk, tip := self._get_pos(v)):
+            s_r = lift_off_speed(st, P, tip)
         if s_r is not None:
             omega = st.retract_omega
             if omega is None:

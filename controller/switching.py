@@ -92,9 +92,7 @@ def lift_off_due(st, P, t0: float, T: float, tk: float, tip) -> bool:
     elif length > 0 and in_sliding_segment(st, P, T, tk, False):
         if st.slide_start is None:
             st.slide_start = tuple(tip)
-        s0 = st.slide_start
-        d = ((tip[0] - s0[0]) ** 2 + (tip[1] - s0[1]) ** 2 + (tip[2] - s0[2]) ** 2) ** 0.5
-        st.lifted = d >= length
+        st.lifted = _distance(tip, st.slide_start) >= length
     return st.lifted
 
 
@@ -106,8 +104,11 @@ def lift_off_speed(st, P, tip) -> float:
     if st.lift_start is None:
         st.lift_start = tuple(tip)
     limit = P["scan.lift_off_distance"]
-    if limit > 0:
-        s0 = st.lift_start
-        if ((tip[0] - s0[0]) ** 2 + (tip[1] - s0[1]) ** 2 + (tip[2] - s0[2]) ** 2) ** 0.5 >= limit:
-            return 0.0
+    if limit > 0 and _distance(tip, st.lift_start) >= limit:
+        return 0.0
     return P["scan.lift_off_speed"]
+
+
+def _distance(a, b) -> float:
+    """The straight-line distance (m) between the points ``a`` and ``b`` (m, W)."""
+    return ((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2) ** 0.5

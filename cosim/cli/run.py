@@ -59,7 +59,8 @@ def _in_import_machinery(frame) -> bool:
 def _on_signal(signum, frame):
     """Raise KeyboardInterrupt in the master, never inside an FMU's Python code, importlib's
     machinery nor while the master holds interrupts
-    (:func:`cosim.master.interrupts.holding_interrupts`): there it is deferred (re-checked every 2 ms with SIGALRM) until the FMU call or the held block is done."""
+    (:func:`cosim.master.interrupts.holding_interrupts`): there it is deferred (re-checked every
+    2 ms with SIGALRM) until the FMU call or the held block is done."""
     import signal
 
     interrupts_held, note_interrupt = _INTERRUPTS_API

@@ -10,7 +10,7 @@ from cosim.components.base import Component, StepFailed, VarInfo
 from cosim.errors import InputError
 from cosim.fmi.runtime import call_module
 
-__all__ = ["BlockComponent"]
+__all__ = ["BlockComponent", "block_class"]
 
 
 class _BlockPort(list):
@@ -36,21 +36,28 @@ class _BlockPort(list):
             self.get = lambda v: ()
 
 
+def block_class(block_path: str, key: str) -> type:
+    """The :class:`cosim.block.Block` subclass ``block_path`` (``module:Class``) names; InputError
+    naming ``key`` when it does not import or is no Block subclass (checked before anything is
+    called: a scenario names a block class, not any callable)."""
+    mod, _, cls = block_path.partition(":")
+    try:
+        klass = getattr(importlib.import_module(mod), cls)
+    except (ImportError, AttributeError) as exc:
+        raise InputError(f"{key}.block: cannot import {block_path!r}: {exc}") from None
+    if not (isinstance(klass, type) and issubclass(klass, Block)):
+        raise InputError(f"{key}.block: {block_path!r} is not a cosim.block.Block "
+                         f"subclass ({type(klass).__name__} {klass!r:.80})")
+    return klass
+
+
 class BlockComponent(Component):
     """An in-process :class:`cosim.block.Block`."""
 
     kind = "block"
 
     def __init__(self, name: str, block_path: str, block_kwargs: dict | None = None, key: str = ""):
-        mod, _, cls = block_path.partition(":")
-        try:
-            klass = getattr(importlib.import_module(mod), cls)
-        except (ImportError, AttributeError) as exc:
-            raise InputError(f"{key or name}.block: cannot import {block_path!r}: {exc}") from None
-        if not (isinstance(klass, type) and issubclass(klass, Block)):
-            # checked before anything is called: a scenario names a block class, not any callable
-            raise InputError(f"{key or name}.block: {block_path!r} is not a cosim.block.Block "
-                             f"subclass ({type(klass).__name__} {klass!r:.80})")
+        klass = block_class(block_path, key or name)
         try:
             self.block = klass(**(block_kwargs or {}))
         except (TypeError, ValueError) as exc:

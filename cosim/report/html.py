@@ -163,8 +163,9 @@ def _parameter_rows(run: RunData) -> list[tuple[str, str, str, str]]:
         if ".parameters." in k:
             last[k.split(".parameters.")[0]] = len(rows)
     extra: dict[int, list] = {}
+    shown = {r[0] for r in rows}
     for k, d in derived.items():
-        if run.scenario and k in dict.fromkeys(r[0] for r in rows):
+        if k in shown:
             continue
         at = last.get(k.split(".parameters.")[0], len(rows))
         extra.setdefault(at, []).append((k, fmt(d.get("value")), str(d.get("unit", "")),

@@ -4,11 +4,11 @@ a datasheet), recorded in ``provenance.json`` under ``parameters`` and shown in 
 parameter table beside the scenario's own values."""
 from __future__ import annotations
 
-import importlib
 import sys
 from typing import Any
 
-from cosim.block import Block
+from cosim.components.inprocess import block_class
+from cosim.errors import InputError
 
 __all__ = ["parameter_sources"]
 
@@ -22,13 +22,9 @@ def parameter_sources(scenario) -> dict[str, dict[str, Any]]:
     for name, comp in scenario.system.components.items():
         if not comp.block:
             continue
-        module, _, cls = comp.block.partition(":")
         try:
-            klass = getattr(importlib.import_module(module), cls)
-            if not (isinstance(klass, type) and issubclass(klass, Block)):
-                continue
-            rows = klass.parameter_sources(dict(comp.parameters))
-        except (ImportError, AttributeError, ValueError) as exc:
+            rows = block_class(comp.block, name).parameter_sources(dict(comp.parameters))
+        except (InputError, ValueError) as exc:
             print(f"warning: {name}: no parameter sources ({type(exc).__name__}: {exc})", file=sys.stderr)
             continue
         for param, (value, unit, source) in rows.items():
