@@ -6,7 +6,8 @@ The instrumented run wraps, at class level (an FMU's shell runs the same modules
 
 * **Exudyn solve**: ``SolveSteps`` less the Python pre-step hook it calls back (which counts as
   plant glue);
-* **restart**: ``InitializeSolverInitialConditions`` (the per-step start acceleration);
+* **restart**: ``InitializeSolverInitialConditions`` (the implicit solver's per-step start
+  acceleration; none with the explicit one);
 * **Exudyn API**: ``GetSystemState``/``SetSystemState`` and the joint-load ``SetObjectParameter``;
 * **plant kernels**: the plant's compiled calls (step kernel, torque law, mid-step contact load);
 * **plant glue**: the plant block's ``do_step`` less all of the above;
@@ -121,6 +122,22 @@ def _instrumented(acc: _Acc):
 
     patch(Solver, "__init__", init)
     patch(Solver, "_use_step", use_step)
+    Explicit = plant_solver.ExplicitSolver
+    xinit0, xstart0 = Explicit.__init__, Explicit._start
+
+    def xstart(self, h):
+        xstart0(self, h)
+        self._solve = acc.wrap("solve", self._solve)
+
+    def xinit(self, mbs, substeps, h=1e-3, pre_step=None):
+        xinit0(self, mbs, substeps, h, pre_step)
+        self._get_sys = acc.wrap("api", self._get_sys)
+        self._set_sys = acc.wrap("api", self._set_sys)
+        if pre_step is not None and self._pre is None:   # Exudyn calls it back, inside the solve
+            mbs.SetPreStepUserFunction(acc.wrap("hook", pre_step))
+
+    patch(Explicit, "__init__", xinit)
+    patch(Explicit, "_start", xstart)
     Model = plant_robot.PandaModel
     for name in ("apply_load", "_apply"):
         patch(Model, name, acc.wrap("api", getattr(Model, name)))

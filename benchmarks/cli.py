@@ -72,7 +72,7 @@ def _print_bench(r: dict, echo) -> None:
     echo(f"  {r['plant'] + ' alone (recorded inputs, no master)':<50}  {pa['wall_s']:9.4f} s  "
          f"{r['plant_alone_us_per_step']:9.1f} us/step")
     if "solvesteps_us_per_step" in r:
-        echo(f"  {'Exudyn step alone (restart + SolveSteps, floor)':<50}  {r['solvesteps_wall_s']:9.4f} s  "
+        echo(f"  {'Exudyn step alone (the solver advancing, floor)':<50}  {r['solvesteps_wall_s']:9.4f} s  "
              f"{r['solvesteps_us_per_step']:9.1f} us/step (best of its replays)")
     if "in_run_solvesteps_us_per_step" in r:
         fr = r["floor_in_run"]
@@ -165,7 +165,7 @@ def _print_bench(r: dict, echo) -> None:
                  f"{v['fmpy_loop_us_per_step_per_fmu']:.1f} us/step/FMU; {v['source']})")
 
 
-_SHARE_LABELS = {"exudyn_solve": "Exudyn SolveSteps", "restart": "restart (InitializeSolverInitialConditions)",
+_SHARE_LABELS = {"exudyn_solve": "Exudyn SolveSteps", "restart": "restart (implicit: InitializeSolverInitialConditions)",
                  "exudyn_api": "Exudyn API (Get/SetSystemState, SetObjectParameter)",
                  "plant_glue": "plant glue (block step, hook, sensor, limits)",
                  "plant_kernels": "plant kernels (compiled)", "controller": "controller (block and laws)",

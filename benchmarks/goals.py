@@ -13,7 +13,7 @@ GOAL_MONOLITHIC_RATIO = 1.15
 GOAL_REALTIME_FACTOR = 10.0
 #: realtime factor of the main job (every component as its FMU), at least
 GOAL_MAIN_JOB_RTF = 25.0
-#: the main job's step / the plant's bare Exudyn step (restart + SolveSteps), at most
+#: the main job's step / the plant's bare Exudyn step (the solver's advance), at most
 GOAL_FLOOR_RATIO = 1.8
 #: co-sim / a hand-written loop over the same blocks (the master's own cost), at most
 GOAL_DIRECT_RATIO = 1.25

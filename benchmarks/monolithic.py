@@ -103,9 +103,11 @@ def time_monolithic(sc, with_controller: bool = True) -> dict:
             return True
 
         mbs.SetPreStepUserFunction(pre_step)
-        from plant.solver import simulation_settings
+        from plant.solver import ExplicitSolver, explicit_settings, simulation_settings
 
-        sim = simulation_settings(n * sub, n * h)
+        explicit = isinstance(plant.solver, ExplicitSolver)   # the plant's own integrator
+        sim = (explicit_settings(n * sub, n * h, ExplicitSolver.method) if explicit
+               else simulation_settings(n * sub, n * h))
         sim.timeIntegration.startTime = t0s
         sim.timeIntegration.endTime = t0s + n * h
         # a Jacobian per step saves more Newton iterations than it costs against one reused
@@ -114,7 +116,11 @@ def time_monolithic(sc, with_controller: bool = True) -> dict:
         sim.timeIntegration.newton.modifiedNewtonJacUpdatePerStep = True
         gc.collect()
         t0 = _now()
-        exu.SolveDynamic(mbs, sim, updateInitialValues=True)
+        if explicit:
+            exu.SolveDynamic(mbs, sim, solverType=sim.timeIntegration.solverType,
+                             updateInitialValues=True)
+        else:
+            exu.SolveDynamic(mbs, sim, updateInitialValues=True)
         wall = _now() - t0
         outputs(h)
         tip = list(model.tip()[0])

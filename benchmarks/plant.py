@@ -14,8 +14,8 @@ communication step for
 * ``fmu_master``: a third instance driven as the co-simulation master drives it
   (:class:`cosim.components.FMUComponent` ports: the C calls of :mod:`cosim.fmi.runtime` when
   compiled, else ctypes);
-* ``exudyn``: the bare Exudyn step of the same system (``IncrementalSolver.advance``: the per-step
-  restart and ``SolveSteps``; nothing of the plant's Python around it),
+* ``exudyn``: the bare Exudyn step of the same system (the solver's ``advance``: ``SolveSteps``
+  and, implicit, the per-step restart; nothing of the plant's Python around it),
 
 and the ratios ``(fmu - block) / block`` (goal below 10 %), ``(fmu_prealloc - block) / block`` and
 ``(fmu_master - block) / block``. The block and the three FMU instances (same plant, same inputs)

@@ -3,8 +3,9 @@ step: the physics floor.
 
 :func:`capture_inputs` records, in an untimed run, the inputs written before each of a component's
 steps; :func:`time_alone` replays them on a fresh system without the master; :func:`time_exudyn_steps`
-times only the plant's ``IncrementalSolver.advance`` (the per-step restart and ``SolveSteps``) in
-such a replay, and :func:`time_in_run_floor` the same steps inside a co-simulation run.
+times only the plant's Exudyn step (the solver's ``advance``: ``SolveSteps``, and the implicit
+solver's per-step restart) in such a replay, and :func:`time_in_run_floor` the same steps inside
+a co-simulation run.
 """
 from __future__ import annotations
 
@@ -105,8 +106,8 @@ def time_alone(sc, name: str, cap: dict) -> dict:
 
 
 def time_exudyn_steps(sc, name: str, cap: dict) -> float:
-    """Wall time (s) spent in the plant's Exudyn step (``IncrementalSolver.advance``: restart and
-    ``SolveSteps``) during a replay of the captured inputs on a fresh system: the physics floor of
+    """Wall time (s) spent in the plant's Exudyn step (the solver's ``advance``: ``SolveSteps``
+    and, implicit, the restart) during a replay of the captured inputs on a fresh system: the physics floor of
     the same trajectory, without the plant's Python around it."""
     system, c, in_port = start_alone(sc, name, cap)
     try:
@@ -132,27 +133,30 @@ def time_exudyn_steps(sc, name: str, cap: dict) -> float:
 
 
 def time_in_run_floor(sc) -> dict:
-    """An instrumented co-sim run: wall time inside the plant's Exudyn step (every
-    ``IncrementalSolver.advance``, FMUs included: their shells run the same module in this
+    """An instrumented co-sim run: wall time inside the plant's Exudyn step (every solver's
+    ``advance``, FMUs included: their shells run the same module in this
     process). The same physics as the isolated floor, paid in the main job's own run: it differs
     from the floor by what the rest of the step does to the caches."""
     from plant import solver as plant_solver
 
-    cls = plant_solver.IncrementalSolver
-    advance = cls.advance
     acc = [0.0, 0]
+    originals = [(cls, cls.advance) for cls in set(plant_solver.INTEGRATORS.values())]
 
-    def timed(self, t, h, before=None):
-        t0 = _now()
-        try:
-            return advance(self, t, h, before)
-        finally:
-            acc[0] += _now() - t0
-            acc[1] += 1
+    def timer(advance):
+        def timed(self, t, h, before=None):
+            t0 = _now()
+            try:
+                return advance(self, t, h, before)
+            finally:
+                acc[0] += _now() - t0
+                acc[1] += 1
+        return timed
 
-    cls.advance = timed
+    for cls, advance in originals:
+        cls.advance = timer(advance)
     try:
         r = time_cosim(sc)
     finally:
-        cls.advance = advance
+        for cls, advance in originals:
+            cls.advance = advance
     return {"wall_s": acc[0], "steps": acc[1], "cosim_wall_s": r["wall_s"]}

@@ -2,7 +2,8 @@
 
 Ports follow docs/interfaces.md. Both blocks build their Exudyn system and initialise its solver
 once (``initialize``); every communication step applies the held inputs, integrates
-``plant.substeps`` internal implicit steps with ``SolveSteps`` and writes the outputs. Every output
+``plant.substeps`` internal steps with ``SolveSteps`` (implicit trapezoidal for the probe, the
+Panda's ``plant.integrator``: explicit RK44 by default, :mod:`plant.solver`) and writes the outputs. Every output
 depends on the state only (``depends_on=()``): no direct feedthrough.
 
 The contact outputs (``contact.*``, ``tissue.local_stiffness``) are the tissue law of
@@ -14,10 +15,9 @@ results land, :mod:`plant.kernel_layout`). The blocks' variables are declared in
 the tissue's parameters and their set-up, which both blocks share, in :mod:`plant.plant_base`.
 
 State (``get_state``/``set_state``): the Exudyn system state (``GetSystemState``: coordinates and
-velocities; the start-of-step acceleration is recomputed from them at every step, see
-:mod:`plant.solver`), the sensor's random stream, offsets and filter and the contact law's internal
-state (a law with states, ``sls``: held over a step, updated after it from the penetration at its
-start and end), beside the port values (which hold the inputs, so the held commands/torques are
+velocities; a step depends on nothing else of Exudyn's, see :mod:`plant.solver`), the sensor's
+random stream, offsets and filter and the contact law's internal state (a law with states,
+``sls``: held over a step, updated after it from the penetration at its start and end), beside the port values (which hold the inputs, so the held commands/torques are
 restored too); the sensor's state holds its delay line.
 
 The Panda plant enforces the robot's limits (:mod:`plant.limits`, ``limits.mode``): in ``reflex``
@@ -43,7 +43,7 @@ from plant.kernel_layout import (KERNEL_ENERGIES, KERNEL_JOINT_ANGLES, KERNEL_PR
 from plant.limits import MODES, LimitGuard, Reflex, RobotRates, rates_law
 from plant.plant_base import PlantBlock, tissue_parameters
 from plant.ports import panda_variables, probe_variables, span
-from plant.solver import IncrementalSolver
+from plant.solver import INTEGRATORS, IncrementalSolver, make_solver
 from plant.step_kernel import torque_law
 from plant.tissue import contact, contact_energies, contact_powers, law_state, port_energy, stored_energy
 
@@ -215,6 +215,9 @@ class PandaPlant(PlantBlock):
         mode = self.param("limits.mode")
         if mode not in MODES:
             self._bad("limits.mode", mode, f"must be one of {', '.join(MODES)}")
+        integrator = self.param("plant.integrator")
+        if integrator not in INTEGRATORS:
+            self._bad("plant.integrator", integrator, f"must be one of {', '.join(INTEGRATORS)}")
         self.guard = LimitGuard(mode, torque_law(mode == "saturate"))
         self._check_inputs()
         self.model = PandaModel(self.tissue, q0, length, sensor=self.sensor.config,
@@ -245,7 +248,7 @@ class PandaPlant(PlantBlock):
                                                    (v[self._s_vel], *[(0.0,) * 3] * 2, self._omega,
                                                     *[(0.0,) * 3] * 2))
         self.model.hold_contact_torque(self._mid[1])  # before the solver's initial accelerations
-        self.solver = IncrementalSolver(self.model.mbs, self.substeps, pre_step=self.model.pre_step)
+        self.solver = make_solver(integrator, self.model.mbs, self.substeps, pre_step=self.model.pre_step)
 
     def apply_inputs(self, t: float = 0.0, h: float = 0.0, load=None, tau=None) -> None:
         """Hand the current joint torques (``tau``: those of values, if already read) to the

@@ -143,6 +143,9 @@ def panda_variables() -> list[Variable]:
         parameter("probe.com", DEFAULT_PROBE[1], "m", "the probe's centre of mass along the flange z axis"),
         *real_vector("probe.inertia", 3, "parameter", "kg.m2", "the probe's inertia about its centre, "
                      "diagonal in the flange's axes", DEFAULT_PROBE[2]),
+        parameter("plant.integrator", "rk4", "", "Exudyn's integrator of the arm: rk4 (explicit "
+                  "Runge-Kutta, RK44) | trapezoidal (implicit, with the per-step restart; "
+                  "plant.solver)", "String"),
         *real_vector("robot.tau", 7, "input", "N.m", "joint torques (about the joint axes)"),
         *common_outputs("at the flange"),
         *real_vector("robot.q", 7, "output", "rad", "joint angles"),

@@ -38,14 +38,22 @@ A step then takes a Newton iteration or so more than with a fresh Jacobian and n
 ``newton="jacobian"`` (the probe plant, whose 10 kN/m servo makes K matter) keeps Exudyn's Jacobian
 at every internal step.
 
+:class:`ExplicitSolver` integrates with Exudyn's classical Runge-Kutta instead (RK44,
+``exu.MainSolverExplicit``), the Panda's default (``plant.integrator``). Against the Panda's
+joint torques and the contact's held joint load nothing in the tree is stiff (the contact enters as
+an explicit load, :mod:`plant.robot`), so an explicit step at 1 ms is accurate to far below the
+implicit one (fourth order, no Newton tolerance) while it needs neither a restart nor Newton: its
+four stages read (q, q_t), the inputs and the parameters only, so a step depends on nothing else
+and a restored system steps bitwise identically without any copy of the state per step.
+
 No solution, sensor or solver-information files are written and nothing is printed.
 """
 from __future__ import annotations
 
 import exudyn as exu
 
-__all__ = ["IncrementalSolver", "simulation_settings", "NEWTON_RELATIVE_TOLERANCE",
-           "NEWTON_ABSOLUTE_TOLERANCE"]
+__all__ = ["IncrementalSolver", "ExplicitSolver", "INTEGRATORS", "make_solver", "simulation_settings",
+           "explicit_settings", "NEWTON_RELATIVE_TOLERANCE", "NEWTON_ABSOLUTE_TOLERANCE"]
 
 _INITIAL = exu.ConfigurationType.Initial
 
@@ -91,6 +99,17 @@ def simulation_settings(substeps: int, h: float, jacobian_per_step: bool = False
     sim.show.statistics = False
     sim.show.globalTimers = False
     sim.linearSolver.solverType = exu.LinearSolverType.EigenDense
+    return sim
+
+
+def explicit_settings(substeps: int, h: float, method: str = "RK44") -> "exu.SimulationSettings":
+    """The plant's settings for Exudyn's explicit ``method`` (a ``exu.DynamicSolverType`` name):
+    ``substeps`` steps over [0, h], no end-of-step accelerations (no output reads them: they would
+    cost a fifth right-hand side), no files, no console output."""
+    sim = simulation_settings(substeps, h)
+    ti = sim.timeIntegration
+    ti.solverType = getattr(exu.DynamicSolverType, method)
+    ti.explicit.computeEndOfStepAccelerations = False
     return sim
 
 
@@ -187,3 +206,75 @@ class IncrementalSolver:
     def set_state(self, state) -> None:
         self._state = [a.copy() for a in state]
         self.mbs.systemData.SetSystemState([a.copy() for a in self._state])
+
+
+class ExplicitSolver:
+    """Owns the explicit solver (RK44, module docstring) of an assembled ``mbs``; the interface of
+    :class:`IncrementalSolver`. ``pre_step`` runs at the start of every internal step: with one
+    internal step it is called here, before ``SolveSteps`` (Exudyn calling it back costs more and
+    does the same), with several Exudyn calls it."""
+
+    #: Exudyn's explicit method (``exu.DynamicSolverType``)
+    method = "RK44"
+
+    def __init__(self, mbs, substeps: int, h: float = 1e-3, pre_step=None):
+        self.mbs = mbs
+        self.substeps = int(substeps)
+        self._pre = pre_step if self.substeps == 1 else None
+        mbs.SetPreStepUserFunction(pre_step if pre_step is not None and self.substeps > 1 else 0)
+        self.solver = exu.MainSolverExplicit()
+        self._start(h)
+        sd = mbs.systemData
+        self._get_sys = sd.GetSystemState
+        self._set_sys = sd.SetSystemState
+
+    def _start(self, h: float) -> None:
+        """Settings and solver for the communication step ``h`` (s): the internal step is taken
+        from the settings, so a new ``h`` initialises the solver anew."""
+        self._h = h
+        self.sim = explicit_settings(self.substeps, h, self.method)
+        self.solver.InitializeSolver(self.mbs, self.sim)
+        self._it = self.solver.it
+        self._solve = self.solver.SolveSteps
+
+    def advance(self, t: float, h: float, before=None):
+        """Integrate [t, t + h] from the current state; ``before()`` (if given) runs first. Returns
+        the system state at t + h (``GetSystemState``, read and not written by the caller)."""
+        if before is not None:
+            before()
+        if h != self._h:
+            self._use_step(h)
+        it = self._it
+        it.startTime = t
+        it.endTime = t + h
+        it.currentTime = t
+        if self._pre is not None:
+            self._pre(self.mbs, t)
+        if not self._solve(self.mbs, self.sim):
+            raise RuntimeError(f"Exudyn step [{t}, {t + h}] did not converge: "
+                               f"{self.solver.GetErrorString()}")
+        return self._get_sys()
+
+    def _use_step(self, h: float) -> None:
+        """Another communication step ``h``: InitializeSolver resets the system to its initial
+        configuration, so the current state is carried over it."""
+        st = [a.copy() for a in self._get_sys()]
+        self._start(h)
+        self._set_sys(st)
+
+    def get_state(self):
+        """A snapshot (copies) of the system state: everything the next step depends on besides
+        inputs and parameters."""
+        return [a.copy() for a in self._get_sys()]
+
+    def set_state(self, state) -> None:
+        self._set_sys([a.copy() for a in state])
+
+
+#: ``plant.integrator`` -> the solver class
+INTEGRATORS = {"rk4": ExplicitSolver, "trapezoidal": IncrementalSolver}
+
+
+def make_solver(integrator: str, mbs, substeps: int, h: float = 1e-3, pre_step=None):
+    """The solver ``integrator`` names (:data:`INTEGRATORS`) for an assembled ``mbs``."""
+    return INTEGRATORS[integrator](mbs, substeps, h, pre_step=pre_step)

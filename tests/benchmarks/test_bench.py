@@ -210,18 +210,20 @@ def test_bench_prints_the_breakdown_beside_its_goal():
 @pytest.mark.fmu
 @pytest.mark.skipif(not (SCENARIO_DIR / "liver-scan.yaml").is_file(), reason="liver-scan not present")
 def test_breakdown_of_the_main_job_adds_up():
-    """The instrumented run of the main job: one SolveSteps, one restart and one plant and controller
-    step per communication step; the shares add up to the run's wall time less the timers."""
+    """The instrumented run of the main job: one SolveSteps and one plant and controller step per
+    communication step, no restart (the explicit integrator); the shares add up to the run's wall
+    time less the timers."""
     from benchmarks.breakdown import SHARES, time_breakdown
     from benchmarks.variants import use_overrides
 
     sc0 = load_variant("liver-scan", None, 0.03, None)
     r = time_breakdown(load_variant("liver-scan", None, 0.03, None, use_overrides(sc0, "fmu", "fmu")), 1)
     n = r["calls_per_step"]
-    assert r["steps"] == 30 and n["solve"] == n["restart"] == n["plant"] == n["controller"] == 1.0
-    assert n["kernels"] >= 1.0 and n["api"] >= 3.0
+    assert r["steps"] == 30 and n["solve"] == n["plant"] == n["controller"] == 1.0
+    assert n.get("restart", 0) == 0 and n["kernels"] >= 1.0 and n["api"] >= 2.0
     us = r["us_per_step"]
     assert set(us) == set(SHARES) and us["exudyn_solve"] > 0 and us["plant_kernels"] > 0
+    assert us["restart"] == 0.0
     assert sum(us.values()) + r["timers_us_per_step"] == pytest.approx(r["wall_s"] / r["steps"] * 1e6)
     assert r["ratio_outside_solve"] == pytest.approx((sum(us.values()) - us["exudyn_solve"]) / us["exudyn_solve"])
 

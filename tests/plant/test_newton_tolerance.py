@@ -1,6 +1,7 @@
-"""The plant's Newton tolerance (plant.solver.NEWTON_RELATIVE_TOLERANCE) against a tight one: the
-liver-scan's closed loop stays within 1e-6 rad over its contact phase; dropping the per-step
-restart, an integration error of the kind the bound is there to catch, leaves it."""
+"""The implicit integrator's Newton tolerance (plant.solver.NEWTON_RELATIVE_TOLERANCE; the Panda's
+``plant.integrator=trapezoidal``) against a tight one: the liver-scan's closed loop stays within
+1e-6 rad over its contact phase; dropping the per-step restart, an integration error of the kind
+the bound is there to catch, leaves it."""
 from __future__ import annotations
 
 import numpy as np
@@ -41,7 +42,8 @@ def _joints(monkeypatch, rel=None, ab=None, restart=True):
                 self._init_ic = first
 
             mp.setattr(plant_solver.IncrementalSolver, "__init__", once)
-        run = cosim.run("liver-scan", stop_time=STOP, use="block", criteria=False, prediction=False,
+        run = cosim.run("liver-scan", {"components.plant.parameters.plant.integrator": "trapezoidal"},
+                        stop_time=STOP, use="block", criteria=False, prediction=False,
                         check=restart)
     c = run.columns
     return np.column_stack([c[f"plant.robot.q[{i}]"] for i in range(1, 8)]), np.asarray(c["plant.contact.force_normal"])

@@ -67,9 +67,9 @@ def test_contact_joint_load_equals_exudyn_tip_force_load():
 STOP, STEPS = 4.3, 4300
 
 
-def _liver_scan(stop_time, per_step_jacobian, substeps=1):
-    """The closed-loop liver-scan (in-process blocks) to ``stop_time``; returns the plant block,
-    its Exudyn solver and the recorded data."""
+def _liver_scan(stop_time, per_step_jacobian, substeps=1, integrator="trapezoidal"):
+    """The closed-loop liver-scan (in-process blocks) to ``stop_time`` (the Newton counts are the
+    implicit integrator's); returns the plant block, its Exudyn solver and the recorded data."""
     from cosim.master import Master
     from cosim.scenario.schema import load_scenario
     from cosim.system import build_system
@@ -77,7 +77,8 @@ def _liver_scan(stop_time, per_step_jacobian, substeps=1):
     sc = load_scenario("liver-scan", {"experiment.stop_time": stop_time,
                                       "components.plant.use": "block",
                                       "components.controller.use": "block",
-                                      "components.plant.parameters.plant.substeps": substeps})
+                                      "components.plant.parameters.plant.substeps": substeps,
+                                      "components.plant.parameters.plant.integrator": integrator})
     system = build_system(sc)
     try:
         m = Master.from_scenario(sc, system)
@@ -87,7 +88,8 @@ def _liver_scan(stop_time, per_step_jacobian, substeps=1):
         if per_step_jacobian:  # Exudyn re-requests a Jacobian after the pre-step hook: one every step
             s.newton.modifiedNewtonJacUpdatePerStep = True
         m.advance(m.n_steps())
-        return plant, (s.it.newtonStepsCount, s.it.newtonJacobiCount), m.recorder.data()
+        counts = (s.it.newtonStepsCount, s.it.newtonJacobiCount) if integrator == "trapezoidal" else None
+        return plant, counts, m.recorder.data()
     finally:
         system.terminate()
 
@@ -106,21 +108,24 @@ def test_mass_matrix_newton_matches_per_step_jacobians():
     assert np.max(np.abs(da["plant.contact.force_normal"] - db["plant.contact.force_normal"])) < 1e-3
 
 
-def test_internal_substeps_refresh_the_contact_load_in_the_pre_step(monkeypatch):
+@pytest.mark.parametrize("integrator", ["trapezoidal", "rk4"])
+def test_internal_substeps_refresh_the_contact_load_in_the_pre_step(monkeypatch, integrator):
     """plant.substeps = 2: the second internal step's contact load comes from the pre-step (state
     read from Exudyn); the trajectory stays within the discretisation error of one substep."""
+    implicit = integrator == "trapezoidal"
     calls = []   # contact loads set: with the torques at a step's start, alone in the pre-step
     orig, orig_load = PandaModel._set_contact_torque, PandaModel.apply_load
     monkeypatch.setattr(PandaModel, "_set_contact_torque",
                         lambda self, tau_c: (calls.append(1), orig(self, tau_c))[1])
     monkeypatch.setattr(PandaModel, "apply_load",
                         lambda self, *a: (calls.append(1), orig_load(self, *a))[1])
-    _, (n1, j1), d1 = _liver_scan(STOP, False)
+    _, c1, d1 = _liver_scan(STOP, False, integrator=integrator)
     assert len(calls) == STEPS + 1                 # once per step (and once at initialisation)
     calls.clear()
-    _, (n2, j2), d2 = _liver_scan(STOP, False, substeps=2)
+    _, c2, d2 = _liver_scan(STOP, False, substeps=2, integrator=integrator)
     assert len(calls) == 2 * STEPS + 1             # and once more per step, in the pre-step
-    assert j2 == 0 and n2 > n1                    # two Newton solves per step, still no Jacobian
+    if implicit:                                   # two Newton solves per step, still no Jacobian
+        assert c2[1] == 0 and c2[0] > c1[0]
     f1, f2 = d1["plant.contact.force_normal"], d2["plant.contact.force_normal"]
     assert max(f2) > 2.0
     assert np.max(np.abs(f1 - f2)) < 0.3          # N; 0.12 N measured
