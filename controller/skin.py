@@ -44,15 +44,22 @@ def turn_to_skin(st, P, T: float, F_e, xi_dot) -> bool:
         mn = math.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2])
         n = [x / mn for x in m]
     st.normal_estimate = tuple(n)
-    R = np.asarray(st.R_d, dtype=float)
-    axis, target = R[:, 2], -np.asarray(n)
-    k = np.cross(axis, target)
-    s, c = float(np.linalg.norm(k)), float(axis @ target)
+    # the rotation on floats: NumPy's per-call cost on 3-vectors is most of this sample's
+    r = np.asarray(st.R_d, dtype=float).tolist()
+    axis, target = (r[0][2], r[1][2], r[2][2]), (-n[0], -n[1], -n[2])
+    k = (axis[1] * target[2] - axis[2] * target[1], axis[2] * target[0] - axis[0] * target[2],
+         axis[0] * target[1] - axis[1] * target[0])
+    s = math.sqrt(k[0] * k[0] + k[1] * k[1] + k[2] * k[2])
+    c = axis[0] * target[0] + axis[1] * target[1] + axis[2] * target[2]
     angle = math.atan2(s, c)
     if angle < 1e-9:
         return False
     step = min(angle, P["orient.rate_max"] * T)
-    kx, ky, kz = k / s
-    K = np.array([[0.0, -kz, ky], [kz, 0.0, -kx], [-ky, kx, 0.0]])
-    st.R_d = (np.eye(3) + math.sin(step) * K + (1.0 - math.cos(step)) * (K @ K)) @ R
+    kx, ky, kz = k[0] / s, k[1] / s, k[2] / s
+    # Rodrigues: I + sin K + (1 - cos) K K, with K K = k k^T - I for the unit axis k
+    sn, cs = math.sin(step), 1.0 - math.cos(step)
+    M = ((1.0 + cs * (kx * kx - 1.0), cs * kx * ky - sn * kz, cs * kx * kz + sn * ky),
+         (cs * kx * ky + sn * kz, 1.0 + cs * (ky * ky - 1.0), cs * ky * kz - sn * kx),
+         (cs * kx * kz - sn * ky, cs * ky * kz + sn * kx, 1.0 + cs * (kz * kz - 1.0)))
+    st.R_d = np.array([[m[0] * r[0][j] + m[1] * r[1][j] + m[2] * r[2][j] for j in range(3)] for m in M])
     return True

@@ -263,11 +263,13 @@ class RobotRates:
     def record(self, t: float, q, qd, tau, v, w) -> list[float]:
         """The utilisations at ``t`` (see :meth:`utilisations`) after a step ending there."""
         hist = self._hist
+        old = t - self.period * (1.0 - 1e-9)   # a sample at or before this is a cycle old
         ref = hist[-1]
-        for e in reversed(hist):          # the newest sample at least one cycle old
-            if e[0] <= t - self.period * (1.0 - 1e-9):
-                ref = e
-                break
+        if ref[0] > old:
+            for e in reversed(hist):          # the newest sample at least one cycle old
+                if e[0] <= old:
+                    ref = e
+                    break
         t0, qd0, tau0, v0, w0, qdd0, a0, al0 = ref
         if self._law is not None:         # rate_utilisations compiled: one C call
             y = self._law(q, qd, tau, v, w, qd0, tau0, v0, w0, qdd0, a0, al0, t - t0, self.period)
@@ -275,7 +277,7 @@ class RobotRates:
         else:
             out, qdd, a, alpha = rate_utilisations(q, qd, tau, v, w, ref[1:], t - t0, self.period)
         hist.append((t, tuple(qd), tuple(tau), tuple(v), tuple(w), qdd, a, alpha))
-        while len(hist) > 2 and hist[1][0] <= t - self.period * (1.0 - 1e-9):
+        while len(hist) > 2 and hist[1][0] <= old:
             hist.pop(0)                   # keep one sample older than a cycle
         return out
 

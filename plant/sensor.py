@@ -303,9 +303,9 @@ class FTSensor:
     def publish(self, filtered) -> list[float]:
         """The 6 channels the sensor outputs for the filtered channels of this sample: biased,
         quantised and delayed (module docstring). The first sample fills the delay line."""
-        b, r = self._bias, self._resolution
-        now = [filtered[i] + b[i] for i in range(6)]
-        now = [r[i] * math.floor(now[i] / r[i] + 0.5) if r[i] > 0.0 else now[i] for i in range(6)]
+        floor = math.floor
+        now = [r * floor((x + b) / r + 0.5) if r > 0.0 else x + b
+               for x, b, r in zip(filtered, self._bias, self._resolution)]
         d = self.delay
         if not d:
             return now
