@@ -9,9 +9,12 @@ The instrumented run wraps, at class level (an FMU's shell runs the same modules
 * **restart**: ``InitializeSolverInitialConditions`` (the implicit solver's per-step start
   acceleration; none with the explicit one);
 * **Exudyn API**: ``GetSystemState``/``SetSystemState`` and the joint-load ``SetObjectParameter``;
-* **plant kernels**: the plant's compiled calls (step kernel, torque law, mid-step contact load);
-* **plant glue**: the plant block's ``do_step`` less all of the above;
-* **controller**: the controller block's ``do_step`` (its Python and its compiled laws);
+* **plant kernels**: the plant's compiled calls (step kernel, torque law, rate law, mid-step
+  contact load);
+* **plant glue**: the plant block's ``do_step`` less all of the above (with the solver's three
+  iteration-time sets, about a microsecond each);
+* **controller kernels**: the controller's compiled calls (inner sample, planner sample);
+* **controller**: the controller block's ``do_step`` less its kernels (its Python);
 * **master and FMI**: the run's wall time less everything above (the master's loop, the port
   reads and writes, the FMU shells and the FMI calls).
 
@@ -24,13 +27,15 @@ from __future__ import annotations
 import time
 from contextlib import contextmanager
 
-__all__ = ["time_breakdown", "compiled_reference", "SHARES"]
+__all__ = ["time_breakdown", "compiled_reference", "SHARES", "COMPILED_SHARES"]
 
 _now = time.perf_counter
 
 #: the shares of a step, in the order printed
 SHARES = ("exudyn_solve", "restart", "exudyn_api", "plant_glue", "plant_kernels", "controller",
-          "master_fmi")
+          "controller_kernels", "master_fmi")
+#: the shares no Python removes: Exudyn's own calls and the compiled laws
+COMPILED_SHARES = ("exudyn_solve", "restart", "exudyn_api", "plant_kernels", "controller_kernels")
 
 
 def _timer_cost(n: int = 20000) -> float:
@@ -92,7 +97,6 @@ def _instrumented(acc: _Acc):
     """The plant's and the controller's classes with their calls timed into ``acc``."""
     from controller.block import ControllerBlock
     from plant import block as plant_block
-    from plant import robot as plant_robot
     from plant import solver as plant_solver
 
     patched = []
@@ -138,23 +142,34 @@ def _instrumented(acc: _Acc):
 
     patch(Explicit, "__init__", xinit)
     patch(Explicit, "_start", xstart)
-    Model = plant_robot.PandaModel
-    for name in ("apply_load", "_apply"):
-        patch(Model, name, acc.wrap("api", getattr(Model, name)))
     Panda = plant_block.PandaPlant
     pinit0 = Panda.initialize
 
     def pinit(self, t0):
         pinit0(self, t0)
+        self.model.set_joint_load = acc.wrap("api", self.model.set_joint_load)
         self._kernel_full = acc.wrap("kernels", self._kernel_full)
         if self._kernel_carried is not None:
             self._kernel_carried = acc.wrap("kernels", self._kernel_carried)
         if self.guard.law is not None:
             self.guard.law = acc.wrap("kernels", self.guard.law)
+        if self.rates._law is not None:
+            self.rates._law = acc.wrap("kernels", self.rates._law)
         k = self.model.step_kernel
         k.contact_load = acc.wrap("kernels", k.contact_load)
 
     patch(Panda, "initialize", pinit)
+    claws0 = ControllerBlock._build_laws
+
+    def claws(self, P, nf):
+        claws0(self, P, nf)
+        if self._inner_call is not None:
+            self._inner_call = acc.wrap("controller_kernels", self._inner_call)
+        if self._planner_compiled is not None:
+            fast = self._planner_compiled.fast
+            fast.fill_call = acc.wrap("controller_kernels", fast.fill_call)
+
+    patch(ControllerBlock, "_build_laws", claws)
     from cosim.block import Block
 
     patch(Panda, "do_step", acc.wrap("plant", Block.do_step))
@@ -171,8 +186,10 @@ def _instrumented(acc: _Acc):
 
 def time_breakdown(sc, repeat: int = 3) -> dict:
     """The shares of one step (:data:`SHARES`, µs per step) of the best of ``repeat`` instrumented
-    runs of scenario ``sc`` (fewest wall seconds), each share net of its timers' cost, and the
-    ratio of everything outside ``SolveSteps`` to ``SolveSteps``."""
+    runs of scenario ``sc`` (fewest wall seconds), each share net of its timers' cost, the ratio
+    of everything outside ``SolveSteps`` to ``SolveSteps``, and what no Python removes: the
+    :data:`COMPILED_SHARES` per step and the realtime factor they alone would allow (a ceiling:
+    the master's own loop and the solver's iteration-time sets are not in it)."""
     from benchmarks.variants import build_master, timed_advance
 
     c = _timer_cost()
@@ -200,14 +217,20 @@ def time_breakdown(sc, repeat: int = 3) -> dict:
     restart, api, kernels = own("restart"), own("api"), own("kernels")
     plant = (own("plant") - own("solve") - restart - api - kernels + own("hook")
              - c * n("solve", "restart", "api", "kernels"))
-    controller = own("controller")
-    master = wall - own("plant") - controller - c * n("plant", "controller")
+    ckernels = own("controller_kernels")
+    controller = own("controller") - ckernels - c * n("controller_kernels")
+    master = wall - own("plant") - own("controller") - c * n("plant", "controller")
     timers = c * sum(calls.values())
     shares = {"exudyn_solve": solve, "restart": restart, "exudyn_api": api, "plant_glue": plant,
-              "plant_kernels": kernels, "controller": controller, "master_fmi": master}
+              "plant_kernels": kernels, "controller": controller, "controller_kernels": ckernels,
+              "master_fmi": master}
     us = {k: v / steps * 1e6 for k, v in shares.items()}
     outside = sum(v for k, v in us.items() if k != "exudyn_solve")
-    return {"steps": steps, "wall_s": wall, "timer_us": c * 1e6, "timers_us_per_step": timers / steps * 1e6,
+    compiled = sum(us[k] for k in COMPILED_SHARES)
+    step_s = sc.experiment.step_size
+    return {"compiled_us_per_step": compiled,
+            "realtime_factor_ceiling": step_s / (compiled * 1e-6) if compiled > 0 else float("inf"),
+            "steps": steps, "wall_s": wall, "timer_us": c * 1e6, "timers_us_per_step": timers / steps * 1e6,
             "us_per_step": us,
             "ratio_to_solve": {k: v / us["exudyn_solve"] for k, v in us.items()},
             "ratio_outside_solve": outside / us["exudyn_solve"],

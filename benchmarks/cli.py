@@ -168,7 +168,8 @@ def _print_bench(r: dict, echo) -> None:
 _SHARE_LABELS = {"exudyn_solve": "Exudyn SolveSteps", "restart": "restart (implicit: InitializeSolverInitialConditions)",
                  "exudyn_api": "Exudyn API (Get/SetSystemState, SetObjectParameter)",
                  "plant_glue": "plant glue (block step, hook, sensor, limits)",
-                 "plant_kernels": "plant kernels (compiled)", "controller": "controller (block and laws)",
+                 "plant_kernels": "plant kernels (compiled)", "controller": "controller (block, its Python)",
+                 "controller_kernels": "controller kernels (compiled)",
                  "master_fmi": "master and FMI (loop, ports, FMU shells)"}
 
 
@@ -185,6 +186,11 @@ def _print_breakdown(r: dict, echo) -> None:
             echo(f"  {label:<56} {v:8.1f} us/step  {v / solve:6.2f} x SolveSteps")
         echo(f"ratio outside SolveSteps / SolveSteps: {bd['ratio_outside_solve']:.2f}   goal <= "
              f"{GOAL_OUTSIDE_SOLVE_RATIO:g}  {_ok(bd['ratio_outside_solve'] <= GOAL_OUTSIDE_SOLVE_RATIO)}")
+        if "compiled_us_per_step" in bd:
+            ceiling = bd["realtime_factor_ceiling"]
+            echo(f"what no Python removes (Exudyn's calls and the compiled laws): {bd['compiled_us_per_step']:.1f} "
+                 f"us/step; realtime factor at most {ceiling:.1f} with nothing else per step  goal >= "
+                 f"{GOAL_MAIN_JOB_RTF:g}  {_ok(ceiling >= GOAL_MAIN_JOB_RTF)}")
     ref = r.get("compiled_reference")
     if ref:
         if "skipped" in ref:

@@ -32,6 +32,7 @@ z = 0.15 m at x = 0.5 m). Computed once with :func:`solve_tip_pose` and stored.
 """
 from __future__ import annotations
 
+import functools
 from operator import add
 
 import numpy as np
@@ -135,6 +136,8 @@ class PandaModel:
         self.node, self.tree = kt["nodeGeneric"], kt["objectKinematicTree"]
         mbs.SetNodeParameter(self.node, "initialCoordinates", [float(x) for x in q_start])
         mbs.SetObjectParameter(self.tree, "jointForceVector", [0.0] * 7)
+        #: ``set_joint_load(tau)``: the tree's joint load (N m, 7 joints), bound once for the per-step path
+        self.set_joint_load = functools.partial(mbs.SetObjectParameter, self.tree, "jointForceVector")
         last = robot.NumberOfLinks() - 1
         self.tip_marker = mbs.AddMarker(eii.MarkerKinematicTreeRigid(
             objectNumber=self.tree, linkNumber=last,
@@ -176,7 +179,7 @@ class PandaModel:
     def _apply(self) -> None:
         """jointForceVector = joint torques + contact load (N m)."""
         self._dirty = False
-        self.mbs.SetObjectParameter(self.tree, "jointForceVector", list(map(add, self._tau, self._tau_c)))
+        self.set_joint_load(list(map(add, self._tau, self._tau_c)))
 
     def _set_contact_torque(self, tau_c) -> None:
         if tau_c != self._tau_c:
@@ -201,7 +204,7 @@ class PandaModel:
         if self.contact_on:
             self._tau_c = tau_c
         self._dirty = False
-        self.mbs.SetObjectParameter(self.tree, "jointForceVector", total)
+        self.set_joint_load(total)
         self._fresh = True
 
     def set_inputs(self, tau) -> None:

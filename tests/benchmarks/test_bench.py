@@ -176,16 +176,19 @@ def test_bench_prints_each_goal_beside_its_ratio():
 
 def _breakdown(solve, outside):
     """A breakdown result with SolveSteps ``solve`` us and the rest ``outside`` us, spread evenly."""
-    from benchmarks.breakdown import SHARES
+    from benchmarks.breakdown import COMPILED_SHARES, SHARES
 
     us = {k: (solve if k == "exudyn_solve" else outside / (len(SHARES) - 1)) for k in SHARES}
+    compiled = sum(us[k] for k in COMPILED_SHARES)
     return {"steps": 10, "wall_s": (solve + outside) * 1e-5, "timers_us_per_step": 0.5, "us_per_step": us,
-            "ratio_outside_solve": outside / solve}
+            "ratio_outside_solve": outside / solve, "compiled_us_per_step": compiled,
+            "realtime_factor_ceiling": 1e-3 / (compiled * 1e-6)}
 
 
 def test_bench_prints_the_breakdown_beside_its_goal():
     """Every share in us/step and against SolveSteps, the outside ratio against its goal 1.0 (OK at
-    1.0, MISS above), and the compiled reference or the note that it is skipped."""
+    1.0, MISS above), the realtime factor the compiled shares alone allow against the main job's
+    goal (OK and MISS), and the compiled reference or the note that it is skipped."""
     from benchmarks.cli import _print_breakdown
 
     lines = []
@@ -196,7 +199,10 @@ def test_bench_prints_the_breakdown_beside_its_goal():
     out = "\n".join(lines)
     assert "ratio outside SolveSteps / SolveSteps: 1.00   goal <= 1  OK" in out
     assert "  Exudyn SolveSteps" in out and "20.0 us/step    1.00 x SolveSteps" in out
-    assert re.search(r"master and FMI .*\s3\.3 us/step\s+0\.17 x SolveSteps", out)
+    assert re.search(r"master and FMI .*\s2\.9 us/step\s+0\.14 x SolveSteps", out)
+    # Exudyn's 20 and the four other compiled shares of 20/7 each: 31.4 us, a ceiling of 31.8
+    assert ("what no Python removes (Exudyn's calls and the compiled laws): 31.4 us/step; realtime "
+            "factor at most 31.8 with nothing else per step  goal >= 25  OK") in out
     assert "compiled-dynamics reference: skipped (pinocchio not installed" in out
     lines.clear()
     r["breakdown"] = _breakdown(20.0, 56.0)
@@ -204,6 +210,7 @@ def test_bench_prints_the_breakdown_beside_its_goal():
     _print_breakdown(r, lines.append)
     out = "\n".join(lines)
     assert "ratio outside SolveSteps / SolveSteps: 2.80   goal <= 1  MISS" in out
+    assert "52.0 us/step; realtime factor at most 19.2 with nothing else per step  goal >= 25  MISS" in out
     assert "the main job's step 10.0 x that, Exudyn's SolveSteps 5.0 x" in out
 
 
@@ -213,17 +220,21 @@ def test_breakdown_of_the_main_job_adds_up():
     """The instrumented run of the main job: one SolveSteps and one plant and controller step per
     communication step, no restart (the explicit integrator); the shares add up to the run's wall
     time less the timers."""
-    from benchmarks.breakdown import SHARES, time_breakdown
+    from benchmarks.breakdown import COMPILED_SHARES, SHARES, time_breakdown
     from benchmarks.variants import use_overrides
 
     sc0 = load_variant("liver-scan", None, 0.03, None)
     r = time_breakdown(load_variant("liver-scan", None, 0.03, None, use_overrides(sc0, "fmu", "fmu")), 1)
     n = r["calls_per_step"]
     assert r["steps"] == 30 and n["solve"] == n["plant"] == n["controller"] == 1.0
-    assert n.get("restart", 0) == 0 and n["kernels"] >= 1.0 and n["api"] >= 2.0
+    assert n.get("restart", 0) == 0 and n["kernels"] >= 3.0 and n["api"] >= 2.0
+    assert n["controller_kernels"] >= 1.0     # the inner sample's call every step, the planner's too
     us = r["us_per_step"]
     assert set(us) == set(SHARES) and us["exudyn_solve"] > 0 and us["plant_kernels"] > 0
-    assert us["restart"] == 0.0
+    assert us["restart"] == 0.0 and us["controller_kernels"] > 0 and us["controller"] > 0
+    # what no Python removes, and the realtime factor it alone allows at the 1 ms step
+    assert r["compiled_us_per_step"] == pytest.approx(sum(us[k] for k in COMPILED_SHARES))
+    assert r["realtime_factor_ceiling"] == pytest.approx(1e-3 / (r["compiled_us_per_step"] * 1e-6))
     assert sum(us.values()) + r["timers_us_per_step"] == pytest.approx(r["wall_s"] / r["steps"] * 1e6)
     assert r["ratio_outside_solve"] == pytest.approx((sum(us.values()) - us["exudyn_solve"]) / us["exudyn_solve"])
 
