@@ -151,7 +151,8 @@ def execute_runs(scen: str, runs: list[dict], params: Sequence, out: Path, index
     use it). The summary of :func:`run_sweep`."""
     from cosim.report.sweep import write_sweep_page
 
-    out = Path(out)
+    # absolute: the workers run in the project's folder, not the caller's
+    out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "sweep.json", index)
     todo = [r for r in runs if complete_metrics(out / "runs" / r["id"]) is None]

@@ -194,3 +194,13 @@ def test_sensitivity_ranks_the_parameter_that_moves_the_margin():
             assert first["ST"] > 0.9 and abs(other["ST"]) < 0.05
         else:
             assert first["spearman"] == pytest.approx(1.0) and abs(other["spearman"]) < 0.3
+
+
+def test_a_relative_out_from_another_directory_counts_every_run(scenario, tmp_path, monkeypatch):
+    """The workers run in the project's folder: a relative ``--out`` given from elsewhere is the
+    caller's, and the certification counts the runs written there."""
+    monkeypatch.chdir(tmp_path)
+    r = certify(scenario, 2, out=Path("c"), seed=3, workers=2, html=False)
+    assert (r["samples"], r["met"], r["crashed"]) == (2, 2, 0)
+    runs = sorted((tmp_path / "c" / "samples" / "runs").iterdir())
+    assert len(runs) == 2 and all((d / "metrics.json").is_file() for d in runs)

@@ -184,3 +184,19 @@ def test_unreachable_scheduler_is_an_input_error(tmp_path, monkeypatch, address)
     monkeypatch.setattr(backends, "SCHEDULER_TIMEOUT_S", 1.0)
     with pytest.raises(InputError, match=r"--scheduler .*cannot connect"):
         run_sweep(TWO_MASS, [f"{K}=5"], out=tmp_path / "x", scheduler=address, html=False)
+
+
+@pytest.mark.parametrize("backend", ["pool", "dask"])
+def test_a_relative_out_from_another_directory_holds_every_run(tmp_path, monkeypatch, backend, client):
+    """The workers run in the project's folder: a relative ``--out`` given from elsewhere is the
+    caller's, so every run's files land there and the table counts them."""
+    monkeypatch.chdir(tmp_path)
+    kw = {"client": client} if backend == "dask" else {"workers": 2}
+    r = run_sweep(TWO_MASS, [f"{K}=5,10"], out=Path("sw"), stop_time=0.05, html=False,
+                  backend=backend, **kw)
+    assert r["by_status"] == {"ok": 2}
+    runs = sorted((tmp_path / "sw" / "runs").iterdir())
+    assert len(runs) == 2 and all((d / "metrics.json").is_file() for d in runs)
+    rows = pq.read_table(tmp_path / "sw" / "sweep.parquet").to_pylist()
+    assert [row["status"] for row in rows] == ["ok", "ok"] and all(row["steps"] > 0 for row in rows)
+    assert not (ROOT / "sw").exists()
