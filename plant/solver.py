@@ -39,12 +39,12 @@ A step then takes a Newton iteration or so more than with a fresh Jacobian and n
 at every internal step.
 
 :class:`ExplicitSolver` integrates with Exudyn's classical Runge-Kutta instead (RK44,
-``exu.MainSolverExplicit``), the Panda's default (``plant.integrator``). Against the Panda's
-joint torques and the contact's held joint load nothing in the tree is stiff (the contact enters as
-an explicit load, :mod:`plant.robot`), so an explicit step at 1 ms is accurate to far below the
-implicit one (fourth order, no Newton tolerance) while it needs neither a restart nor Newton: its
-four stages read (q, q_t), the inputs and the parameters only, so a step depends on nothing else
-and a restored system steps bitwise identically without any copy of the state per step.
+``exu.MainSolverExplicit``), the Panda's default (``plant.integrator``). Nothing in the Panda's
+tree is stiff: the joint torques and the contact's load are held over the step (the contact enters
+as an explicit load, :mod:`plant.robot`). So an explicit step at 1 ms is far more accurate than
+the implicit one (fourth order, no Newton tolerance; docs/design.md, The plant's integrator), and
+it needs neither a restart nor Newton. Its four stages read (q, q_t), the inputs and the parameters
+only, so a restored system steps bitwise identically without a copy of the state per step.
 
 No solution, sensor or solver-information files are written and nothing is printed.
 """
@@ -251,8 +251,7 @@ class ExplicitSolver:
         if self._pre is not None:
             self._pre(self.mbs, t)
         if not self._solve(self.mbs, self.sim):
-            raise RuntimeError(f"Exudyn step [{t}, {t + h}] did not converge: "
-                               f"{self.solver.GetErrorString()}")
+            raise RuntimeError(f"Exudyn step [{t}, {t + h}] failed: {self.solver.GetErrorString()}")
         return self._get_sys()
 
     def _use_step(self, h: float) -> None:
