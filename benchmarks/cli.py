@@ -16,8 +16,8 @@ import typer
 
 from cosim.errors import InputError
 
-from benchmarks.goals import (GOAL_DIRECT_RATIO, GOAL_FLOOR_RATIO, GOAL_MAIN_JOB_RTF, GOAL_MONOLITHIC_RATIO,
-                              GOAL_OUTSIDE_SOLVE_RATIO, GOAL_REALTIME_FACTOR)
+from benchmarks.goals import (GOAL_DIRECT_RATIO, GOAL_FLOOR_RATIO, GOAL_LIBCOSIM_RATIO, GOAL_MAIN_JOB_RTF,
+                              GOAL_MONOLITHIC_RATIO, GOAL_OUTSIDE_SOLVE_RATIO, GOAL_REALTIME_FACTOR)
 
 
 def _ok(flag: bool) -> str:
@@ -117,6 +117,13 @@ def _print_bench(r: dict, echo) -> None:
     if r.get("ratio_cosim_all_fmu_in_run_solvesteps") is not None:
         echo(f"ratio co-sim(all FMUs) / its own Exudyn steps {r['ratio_cosim_all_fmu_in_run_solvesteps']:7.3f}"
              f"   (the same run's physics: what the floor ratio is without the cache share)")
+    if r.get("ratio_libcosim_cosim_all_fmu") is not None:
+        x = r["ratio_libcosim_cosim_all_fmu"]
+        echo(f"ratio libcosim / co-sim(all FMUs) {x:7.3f}   goal >= {GOAL_LIBCOSIM_RATIO:g}    "
+             f"{_ok(x >= GOAL_LIBCOSIM_RATIO)}  (libcosim {r['libcosim_us_per_step']:.1f} us/step on the same "
+             f"FMUs, the system exported as SSP)")
+    elif r.get("libcosim_note"):
+        echo(f"ratio libcosim / co-sim(all FMUs) n/a ({r['libcosim_note']})")
     rf = r["realtime_factor"]
     g = GOAL_REALTIME_FACTOR
     echo(f"realtime factor (sim s / wall s) {rf:7.2f}   goal >= {g:<4g}  {_ok(rf >= g)}")

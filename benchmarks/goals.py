@@ -5,7 +5,7 @@ Each is a bound on a ratio or a realtime factor measured in one process run; no 
 from __future__ import annotations
 
 __all__ = ["GOAL_MONOLITHIC_RATIO", "GOAL_REALTIME_FACTOR", "GOAL_MAIN_JOB_RTF", "GOAL_FLOOR_RATIO",
-           "GOAL_DIRECT_RATIO", "GOAL_OUTSIDE_SOLVE_RATIO"]
+           "GOAL_DIRECT_RATIO", "GOAL_OUTSIDE_SOLVE_RATIO", "GOAL_LIBCOSIM_RATIO"]
 
 #: co-sim / monolithic Exudyn script, at most
 GOAL_MONOLITHIC_RATIO = 1.15
@@ -19,3 +19,5 @@ GOAL_FLOOR_RATIO = 1.8
 GOAL_DIRECT_RATIO = 1.25
 #: everything of a step outside Exudyn's SolveSteps / SolveSteps itself, at most
 GOAL_OUTSIDE_SOLVE_RATIO = 1.0
+#: libcosim's step on the same FMUs / the main job's step, at least
+GOAL_LIBCOSIM_RATIO = 4.0

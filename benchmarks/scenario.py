@@ -29,11 +29,12 @@ from typing import Any, Callable, Sequence
 from cosim.errors import InputError
 
 from benchmarks.breakdown import compiled_reference, time_breakdown
+from benchmarks.libcosim import time_libcosim
 from benchmarks.monolithic import time_monolithic
 from benchmarks.overhead import time_cosim_split, time_direct_loop
 from benchmarks.replay import capture_inputs, time_alone, time_in_run_floor
 from benchmarks.variants import (bench_fmus, built_fmu, dual_source, load_variant, plant_name, time_cosim,
-                                 use_overrides)
+                                 use_overrides, variant_overrides)
 
 __all__ = ["bench_scenario", "prediction_cost"]
 
@@ -91,6 +92,10 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
     fmu_over = {f"components.{n}.fmu": str(fmu_paths[n]) for n in fmu_built}
     # every dual-source component as its FMU: the main job's configuration (`--use fmu`)
     all_fmu = want_fmu and len(fmu_paths) > 1 and len(fmu_paths) == len(dual_source(sc))
+
+    #: the main job's overrides, for libcosim's copy of it
+    all_fmu_overrides = variant_overrides(overrides, stop_time, step_size,
+                                          {**use_overrides(sc, "fmu", "fmu"), **fmu_over})
 
     def load_fmu_variants():
         a = (load_variant(scenario, overrides, stop_time, step_size, {**use_overrides(sc, "fmu"), **fmu_over})
@@ -154,6 +159,12 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
             r = time_cosim(sc_all)
             main_job_runs.append(r["wall_s"])
             keep("cosim_all_fmu", r)
+            say(f"repeat {rep + 1}: libcosim (the same FMUs)")
+            lc = time_libcosim(scenario, all_fmu_overrides, r["steps"], sc.experiment.step_size)
+            if "wall_s" in lc:
+                keep("libcosim", lc)
+            elif "libcosim" not in best:
+                res["libcosim_note"] = lc.get("skipped") or lc.get("error")
             if exu_plant:
                 say(f"repeat {rep + 1}: co-sim (all FMUs), its Exudyn steps timed")
                 inrun = time_in_run_floor(sc_all)
@@ -226,6 +237,11 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
             res["ratio_cosim_all_fmu_in_run_solvesteps"] = ca["wall_s"] / fr["wall_s"]
         res["ratio_cosim_all_fmu_monolithic"] = (ca["wall_s"] / best["monolithic"]["wall_s"]
                                                  if "monolithic" in best else None)
+        lc = best.get("libcosim")
+        if lc is not None:
+            res.pop("libcosim_note", None)
+            res["libcosim_us_per_step"] = lc["wall_s"] / lc["steps"] * 1e6
+            res["ratio_libcosim_cosim_all_fmu"] = res["libcosim_us_per_step"] / (ca["wall_s"] / ca["steps"] * 1e6)
     alone_sum = sum(best[f"alone:{n}"]["wall_s"] for n in names)
     comp_steps = sum(cs["component_steps"].values())
     res["components_alone_s"] = {n: best[f"alone:{n}"]["wall_s"] for n in names}

@@ -12,7 +12,7 @@ from typing import Any
 
 from cosim.errors import InputError
 
-__all__ = ["default_scenario", "load_variant", "plant_name", "built_fmu", "dual_source", "use_overrides",
+__all__ = ["default_scenario", "load_variant", "variant_overrides", "plant_name", "built_fmu", "dual_source", "use_overrides",
            "bench_fmus", "build_master", "time_cosim"]
 
 _now = time.perf_counter
@@ -31,6 +31,11 @@ def load_variant(scenario, overrides, stop_time, step_size, extra: dict | None =
     stop time and step size (s; None: the scenario's) and the ``extra`` overrides of a variant."""
     from cosim.scenario.schema import load_scenario
 
+    return load_scenario(scenario, variant_overrides(overrides, stop_time, step_size, extra))
+
+
+def variant_overrides(overrides, stop_time, step_size, extra: dict | None = None) -> dict[str, Any]:
+    """The overrides :func:`load_variant` applies, as one dict of dotted keys."""
     ov: dict[str, Any] = {}
     if isinstance(overrides, dict):
         ov.update(overrides)
@@ -46,7 +51,7 @@ def load_variant(scenario, overrides, stop_time, step_size, extra: dict | None =
             raise InputError(f"--step-size: must be positive, got {step_size!r}")
         ov["experiment.step_size"] = step_size
     ov.update(extra or {})
-    return load_scenario(scenario, ov)
+    return ov
 
 
 def plant_name(sc) -> str:

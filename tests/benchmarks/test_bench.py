@@ -126,6 +126,11 @@ def test_bench_liver_scan_with_every_component_as_its_fmu(tmp_path):
     assert isinstance(r["ratio_cosim_all_fmu_monolithic"], float)
     # what a run pays for its stability prediction is measured with the run
     assert r["prediction_s"]["cold"] > 0 and r["prediction_s"]["warm"] > 0
+    # libcosim steps the same FMUs (the system exported as SSP), timed after its first step
+    assert r["libcosim"]["steps"] == 19 and r["libcosim"]["wall_s"] > 0
+    assert r["ratio_libcosim_cosim_all_fmu"] == pytest.approx(
+        r["libcosim_us_per_step"] / (r["cosim_all_fmu"]["wall_s"] / 20 * 1e6))
+    assert "ratio libcosim / co-sim(all FMUs)" in p.stdout
 
 
 @pytest.mark.fmu
@@ -144,7 +149,8 @@ def test_bench_memory_with_every_component_as_its_fmu(tmp_path):
 
 def test_bench_prints_each_goal_beside_its_ratio():
     """The main job's lines: floor ratio (goal 1.8), realtime factor (goal 25), master vs hand loop
-    (goal 1.25); a miss reads MISS."""
+    (goal 1.25), libcosim on the same FMUs against the main job (goal 4, or the note why it is not
+    measured); a miss reads MISS."""
     from benchmarks.cli import _print_bench
 
     run = {"wall_s": 0.1, "steps": 2000, "sim_s": 2.0, "sources": {"plant": "fmu", "controller": "fmu"},
@@ -161,17 +167,27 @@ def test_bench_prints_each_goal_beside_its_ratio():
          "ratio_cosim_plant_alone": 1.25, "ratio_cosim_solvesteps": 2.0,
          "ratio_cosim_all_fmu_solvesteps": 2.0, "realtime_factor": 20.0,
          "realtime_factor_all_fmu": 20.0, "master_overhead_us_per_step": 1.0,
-         "master_overhead_us_per_component_step": 0.5}
+         "master_overhead_us_per_component_step": 0.5,
+         "libcosim_note": "libcosimpy not installed (pip install '.[test]')"}
     lines = []
     _print_bench(r, lines.append)
     out = "\n".join(lines)
     assert "ratio co-sim(all FMUs) / Exudyn step   2.000   goal <= 1.8   MISS" in out
     assert "realtime factor (all FMUs)         20.00   goal >= 25    MISS  (the main job)" in out
     assert "ratio co-sim / hand-written loop   1.111   goal <= 1.25  OK" in out
+    assert "ratio libcosim / co-sim(all FMUs) n/a (libcosimpy not installed" in out
     r["realtime_factor_all_fmu"] = 25.0
+    r.update(ratio_libcosim_cosim_all_fmu=4.2, libcosim_us_per_step=210.0)
     lines.clear()
     _print_bench(r, lines.append)
-    assert "realtime factor (all FMUs)         25.00   goal >= 25    OK  (the main job)" in "\n".join(lines)
+    out = "\n".join(lines)
+    assert "realtime factor (all FMUs)         25.00   goal >= 25    OK  (the main job)" in out
+    assert ("ratio libcosim / co-sim(all FMUs)   4.200   goal >= 4    OK  (libcosim 210.0 us/step on the "
+            "same FMUs") in out
+    r["ratio_libcosim_cosim_all_fmu"] = 3.5
+    lines.clear()
+    _print_bench(r, lines.append)
+    assert "ratio libcosim / co-sim(all FMUs)   3.500   goal >= 4    MISS" in "\n".join(lines)
 
 
 def _breakdown(solve, outside):
