@@ -52,3 +52,30 @@ def test_the_plants_integrator_holds_the_closed_loop_within_1e_6_rad_in_contact(
     q_euler, _ = _joints(monkeypatch, method="ExplicitEuler")
     n = min(len(q_euler), len(ref))
     assert np.abs(q_euler[:n] - ref[:n]).max(axis=1)[contact[:n]].max() > 100 * BOUND_RAD
+
+
+def test_each_integrator_steps_the_arm_and_a_bad_one_is_a_one_line_error():
+    """Both integrators turn the arm alike under a held torque over a few steps (apart by less
+    than the implicit one's error); an unknown name is the parameter's one-line error."""
+    from cosim.block import BlockError
+    from plant.block import PandaPlant
+    from plant.checks import make
+    from plant.robot import DEFAULT_Q_START, gravity_torques, make_robot
+
+    tau = gravity_torques(make_robot(), DEFAULT_Q_START)
+    hold = {"robot.tau[*]": list(tau)}
+    push = {"robot.tau[*]": [tau[0] + 0.5, *tau[1:]]}    # 0.5 N m more on joint 1: the arm turns
+
+    def q_after(integrator, steps=50):
+        b = make(PandaPlant, push, **{"tissue.environment": "none", "plant.integrator": integrator})
+        for k in range(steps):
+            b.do_step(k * 1e-3, 1e-3)
+        assert isinstance(b.solver, plant_solver.INTEGRATORS[integrator])
+        return np.asarray(b.get_by_name("robot.q[*]"))
+
+    q_rk4, q_trap = q_after("rk4"), q_after("trapezoidal")
+    assert abs(q_rk4[0] - DEFAULT_Q_START[0]) > 1e-4          # joint 1 turned
+    assert 0.0 < np.abs(q_rk4 - q_trap).max() < 1e-6
+    with pytest.raises(BlockError, match=r"parameter 'plant.integrator' must be one of rk4, "
+                                         r"trapezoidal, got 'euler'"):
+        make(PandaPlant, hold, **{"tissue.environment": "none", "plant.integrator": "euler"})
