@@ -110,10 +110,11 @@ def time_monolithic(sc, with_controller: bool = True) -> dict:
                else simulation_settings(n * sub, n * h))
         sim.timeIntegration.startTime = t0s
         sim.timeIntegration.endTime = t0s + n * h
-        # a Jacobian per step saves more Newton iterations than it costs against one reused
-        # across steps, so it is Exudyn's faster setting for this one solve (the co-simulated
-        # plant's restart gives Newton the current mass matrix instead, see plant.solver)
-        sim.timeIntegration.newton.modifiedNewtonJacUpdatePerStep = True
+        if not explicit:
+            # a Jacobian per step saves more Newton iterations than it costs against one reused
+            # across steps, so it is Exudyn's faster setting for this one solve (the co-simulated
+            # plant's restart gives Newton the current mass matrix instead, see plant.solver)
+            sim.timeIntegration.newton.modifiedNewtonJacUpdatePerStep = True
         gc.collect()
         t0 = _now()
         if explicit:

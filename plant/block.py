@@ -3,8 +3,8 @@
 Ports follow docs/interfaces.md. Both blocks build their Exudyn system and initialise its solver
 once (``initialize``); every communication step applies the held inputs, integrates
 ``plant.substeps`` internal steps with ``SolveSteps`` (implicit trapezoidal for the probe, the
-Panda's ``plant.integrator``: explicit RK44 by default, :mod:`plant.solver`) and writes the outputs. Every output
-depends on the state only (``depends_on=()``): no direct feedthrough.
+Panda's ``plant.integrator``: explicit RK44 by default, :mod:`plant.solver`) and writes the
+outputs. Every output depends on the state only (``depends_on=()``): no direct feedthrough.
 
 The contact outputs (``contact.*``, ``tissue.local_stiffness``) are the tissue law of
 :mod:`plant.tissue` evaluated at the end-of-step tip state; ``sensor.*`` is the F/T sensor model of
@@ -17,8 +17,9 @@ the tissue's parameters and their set-up, which both blocks share, in :mod:`plan
 State (``get_state``/``set_state``): the Exudyn system state (``GetSystemState``: coordinates and
 velocities; a step depends on nothing else of Exudyn's, see :mod:`plant.solver`), the sensor's
 random stream, offsets and filter and the contact law's internal state (a law with states,
-``sls``: held over a step, updated after it from the penetration at its start and end), beside the port values (which hold the inputs, so the held commands/torques are
-restored too); the sensor's state holds its delay line.
+``sls``: held over a step, updated after it from the penetration at its start and end), beside
+the port values (which hold the inputs, so the held commands/torques are restored too); the
+sensor's state holds its delay line.
 
 The Panda plant enforces the robot's limits (:mod:`plant.limits`, ``limits.mode``): in ``reflex``
 mode a breach fails the step with a BlockError in the master's safety form; ``saturate`` clips the
