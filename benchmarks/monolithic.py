@@ -117,11 +117,7 @@ def time_monolithic(sc, with_controller: bool = True) -> dict:
             sim.timeIntegration.newton.modifiedNewtonJacUpdatePerStep = True
         gc.collect()
         t0 = _now()
-        if explicit:
-            exu.SolveDynamic(mbs, sim, solverType=sim.timeIntegration.solverType,
-                             updateInitialValues=True)
-        else:
-            exu.SolveDynamic(mbs, sim, updateInitialValues=True)
+        exu.SolveDynamic(mbs, sim, solverType=sim.timeIntegration.solverType, updateInitialValues=True)
         wall = _now() - t0
         outputs(h)
         tip = list(model.tip()[0])

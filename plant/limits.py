@@ -237,6 +237,8 @@ class RobotRates:
 
     def __init__(self, period: float = ROBOT_PERIOD_S, law=None):
         self.period = float(period)
+        # a sample this much or more before a time is a robot cycle old (a cycle less rounding)
+        self._cycle = self.period * (1.0 - 1e-9)
         self._hist: list[tuple] = []     # (t, qd, tau, v, w, qdd, a, alpha), oldest first
         #: :func:`rate_utilisations` compiled (:func:`rates_law`), or None to evaluate it on floats
         self._law = law
@@ -256,20 +258,19 @@ class RobotRates:
         """The torques applied one robot cycle before ``t_end`` (N m): those of the newest sample
         at least a cycle older, the start's if there is none."""
         for e in reversed(self._hist):
-            if e[0] <= t_end - self.period * (1.0 - 1e-9):
+            if e[0] <= t_end - self._cycle:
                 return e[2]
         return self._hist[0][2]
 
     def record(self, t: float, q, qd, tau, v, w) -> list[float]:
         """The utilisations at ``t`` (see :meth:`utilisations`) after a step ending there."""
         hist = self._hist
-        old = t - self.period * (1.0 - 1e-9)   # a sample at or before this is a cycle old
+        old = t - self._cycle
         ref = hist[-1]
-        if ref[0] > old:
-            for e in reversed(hist):          # the newest sample at least one cycle old
-                if e[0] <= old:
-                    ref = e
-                    break
+        for e in reversed(hist):          # the newest sample at least one cycle old
+            if e[0] <= old:
+                ref = e
+                break
         t0, qd0, tau0, v0, w0, qdd0, a0, al0 = ref
         if self._law is not None:         # rate_utilisations compiled: one C call
             y = self._law(q, qd, tau, v, w, qd0, tau0, v0, w0, qdd0, a0, al0, t - t0, self.period)
