@@ -25,7 +25,7 @@ __all__ = ["throughput", "print_throughput", "register"]
 #: goals of ``cosim bench-sweep`` on the pool: runs/s per worker against one run's
 #: simulation (1 / its ``wall_time_s``), and two workers against one
 GOAL_PER_WORKER = 0.8
-GOAL_TWO_WORKERS = 1.8
+GOAL_TWO_WORKERS = 1.9
 GOAL_TWO_WORKERS_DASK = 1.7
 
 
