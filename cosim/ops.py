@@ -88,7 +88,7 @@ CA = SimpleNamespace(
     name="casadi",
     vec=_ca_vec, mat=_ca_mat,
     sqrt=ca.sqrt, sin=ca.sin, cos=ca.cos, tan=ca.tan, tanh=ca.tanh, exp=ca.exp,
-    fabs=ca.fabs, sign=ca.sign, fmax=ca.fmax, fmin=ca.fmin, if_else=ca.if_else,
+    fabs=ca.fabs, sign=ca.sign, fmax=ca.fmax, fmin=ca.fmin, if_else=ca.if_else, floor=ca.floor,
     dot=ca.dot,
     outer=lambda a, b: ca.mtimes(a, b.T),
     mv=ca.mtimes, mm=ca.mtimes, T=lambda A: A.T,
@@ -112,7 +112,7 @@ def _py_if_else(c, a, b):
 PY = SimpleNamespace(
     name="python",
     sqrt=math.sqrt, sin=math.sin, cos=math.cos, exp=math.exp, atan2=math.atan2, hypot=math.hypot,
-    fabs=abs,
+    fabs=abs, floor=math.floor,
     fmin=min, fmax=max, if_else=_py_if_else,
 )
 

@@ -36,10 +36,11 @@ import operator
 from cosim.block import BlockError
 
 from plant.kernel_layout import (KERNEL_ENERGIES, KERNEL_JOINT_ANGLES, KERNEL_PROBE_AXIS,
-                                 KERNEL_QD_UTILISATION, KERNEL_READ_BACK, KERNEL_SENSOR_READING,
-                                 KERNEL_TIP_VELOCITY, KERNEL_VALUES, READ_BACK_BREACH,
-                                 READ_BACK_CONTACT_LOAD, READ_BACK_COM_VELOCITY,
-                                 READ_BACK_FLANGE_OMEGA, READ_BACK_SENSOR_OFFSET, TORQUE_ACTED,
+                                 KERNEL_QD_UTILISATION, KERNEL_READ_BACK, KERNEL_SENSOR_PUBLISHED,
+                                 KERNEL_SENSOR_READING, KERNEL_TIP_VELOCITY, KERNEL_VALUES,
+                                 READ_BACK_BREACH, READ_BACK_CONTACT_LOAD, READ_BACK_COM_VELOCITY,
+                                 READ_BACK_FLANGE_OMEGA, READ_BACK_SENSOR_FILTERED,
+                                 READ_BACK_SENSOR_OFFSET, TORQUE_ACTED,
                                  TORQUE_APPLIED, TORQUE_JOINT_TOTAL, TORQUE_UTILISATION)
 from plant.limits import MODES, LimitGuard, Reflex, RobotRates, rates_law
 from plant.plant_base import PlantBlock, tissue_parameters
@@ -222,12 +223,22 @@ class PandaPlant(PlantBlock):
         self.guard = LimitGuard(mode, torque_law(mode == "saturate"))
         self._check_inputs()
         self.model = PandaModel(self.tissue, q0, length, sensor=self.sensor.config,
-                                breathing=self.breathing, probe=probe)
+                                breathing=self.breathing, probe=probe,
+                                publish=self.sensor.kernel_publish)
         # the kernel's outputs from probe.position to robot.qd and the utilisations written
         # straight into values; what the next step starts from (the port energy's previous
         # outputs, the sensor's offsets and channels) carried in the kernel when compiled
+        a = self._s_values.start
+        if self.model.step_kernel.publishes:   # the published sample where the filtered one was
+            values = [(a, KERNEL_VALUES.start, KERNEL_SENSOR_READING.start),
+                      (self._s_sensor.start, KERNEL_SENSOR_PUBLISHED.start, KERNEL_SENSOR_PUBLISHED.stop),
+                      (a + KERNEL_SENSOR_READING.stop, KERNEL_SENSOR_READING.stop, KERNEL_VALUES.stop)]
+        else:
+            values = [(a, KERNEL_VALUES.start, KERNEL_VALUES.stop)]
+        #: the sensor's bias, quantisation or delay is left to the sensor in Python
+        self._publish_here = self.sensor.publishes and not self.model.step_kernel.publishes
         self._kernel_full, self._kernel_carried = self.model.step_kernel.writers(
-            [(self._s_values.start, KERNEL_VALUES.start, KERNEL_VALUES.stop),
+            [*values,
              (self._s_qu.start, KERNEL_QD_UTILISATION.start, KERNEL_QD_UTILISATION.stop),
              (self._s_energies.start, KERNEL_ENERGIES.start, KERNEL_ENERGIES.stop),
              (self._s_axis.start, KERNEL_PROBE_AXIS.start, KERNEL_PROBE_AXIS.stop)])
@@ -303,8 +314,8 @@ class PandaPlant(PlantBlock):
         self._mid = (hh, y[READ_BACK_CONTACT_LOAD])
         self._omega = y[READ_BACK_FLANGE_OMEGA]
         self._com_velocity = y[READ_BACK_COM_VELOCITY]
-        sensor.commit(y[READ_BACK_SENSOR_OFFSET], v[self._s_sensor])
-        if sensor.publishes:     # the kernel wrote the filter's output: bias, quantise, delay it
+        sensor.commit(y[READ_BACK_SENSOR_OFFSET], y[READ_BACK_SENSOR_FILTERED])
+        if self._publish_here:     # the kernel wrote the filter's output: bias, quantise, delay it
             v[self._s_sensor] = sensor.publish(sensor.out)
         self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel]) if y[READ_BACK_BREACH] else None
 
@@ -350,8 +361,8 @@ class PandaPlant(PlantBlock):
         self._mid = (hh, y[READ_BACK_CONTACT_LOAD])
         self._omega = omega = y[READ_BACK_FLANGE_OMEGA]
         self._com_velocity = y[READ_BACK_COM_VELOCITY]
-        sensor.commit(y[READ_BACK_SENSOR_OFFSET], v[self._s_sensor])
-        if sensor.publishes:
+        sensor.commit(y[READ_BACK_SENSOR_OFFSET], y[READ_BACK_SENSOR_FILTERED])
+        if self._publish_here:
             v[self._s_sensor] = sensor.publish(sensor.out)
         v[self._s_rates] = rates.record(t + h, v[self._s_q], v[self._s_qd], applied, v[self._s_vel], omega)
         if y[READ_BACK_BREACH]:     # the step kernel found a limit breached

@@ -125,7 +125,7 @@ class PandaModel:
     """Exudyn system of the Panda variant (see module docstring)."""
 
     def __init__(self, tissue: TissueParams, q_start, probe_length: float = DEFAULT_PROBE_LENGTH,
-                 sensor: tuple = (False, False), breathing=None, probe=DEFAULT_PROBE):
+                 sensor: tuple = (False, False), breathing=None, probe=DEFAULT_PROBE, publish=None):
         self.tissue = tissue
         #: the surface's respiration (plant.breathing.Breathing): the later internal steps' load
         self.breathing = breathing if breathing is not None else Breathing()
@@ -146,8 +146,10 @@ class PandaModel:
             objectNumber=self.tree, linkNumber=last, localPosition=[0.0, 0.0, FLANGE_OFFSET]))
         self.kin = PandaKinematics(0.0, float(probe_length))
         #: the per-step kinematics, contact, outputs and the F/T sensor's step (``sensor``: its
-        #: configuration (active, filtered)) in one call (plant.step_kernel)
-        self.step_kernel = PandaStepKernel(tissue, self.kin, 0.0, float(probe_length), sensor, probe)
+        #: configuration (active, filtered); ``publish``: its bias and resolution for the kernel to
+        #: publish the sample with) in one call (plant.step_kernel)
+        self.step_kernel = PandaStepKernel(tissue, self.kin, 0.0, float(probe_length), sensor, probe,
+                                           publish)
         self.contact_on = tissue.environment != "none"
         self.substep = 1e-3
         self._tau = (0.0,) * 7    # joint torques from the controller (N m)

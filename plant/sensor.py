@@ -14,8 +14,9 @@ The filter starts at the first sample's noise-free value ``true + offset``, wher
 run before t0 has settled (no start-up transient, and no unfiltered noise in the first sample: the
 Panda's 0.5 N estimate would read about 1 N at t0 otherwise), and the delay line starts full of the
 first published sample, so a sensor at rest reads its rest value from t0. Noise, drift and
-the filter (:func:`update`) run inside the Panda's compiled step kernel; the bias, the quantisation
-and the delay (:meth:`FTSensor.publish`) act on the filter's output in Python and only when they
+the filter (:func:`update`) run inside the Panda's compiled step kernel. The bias and the
+quantisation (:func:`biased_quantised`) act on the filter's output, in the kernel too when the
+sensor has no delay, else with the delay in Python (:meth:`FTSensor.publish`), and only when they
 are set, so the filter's state is the unquantised value and a sensor without them measures what
 the filter gives. The bias is added after the linear filter: the same as a bias before it, the
 filter starting at its first sample.
@@ -40,7 +41,7 @@ import numpy as np
 
 from cosim.ops import PY
 
-__all__ = ["FTSensor", "MODELS", "SensorModel", "SensorSettings", "SETTINGS", "UNSET", "parameter_sources",
+__all__ = ["FTSensor", "biased_quantised", "MODELS", "SensorModel", "SensorSettings", "SETTINGS", "UNSET", "parameter_sources",
            "resolve", "update"]
 
 
@@ -73,6 +74,14 @@ def update(true6, offset, out, w, dr, ns, alpha, first, active: bool, filtered: 
     return offset, [o.if_else(first != 0.0, settled[i],
                               o.if_else(alpha == 1.0, raw[i], out[i] + alpha * (raw[i] - out[i])))
                     for i in range(6)]
+
+
+def biased_quantised(filtered, bias, resolution, quantised, o=PY) -> list:
+    """The published channels of one sample before the delay (module docstring): the filtered
+    channels plus ``bias`` (N, N m), rounded to ``resolution`` (N, N m) on the channels
+    ``quantised`` marks (those whose resolution is above 0), on floats or CasADi symbols."""
+    return [r * o.floor((x + b) / r + 0.5) if qz else x + b
+            for x, b, r, qz in zip(filtered, bias, resolution, quantised)]
 
 
 # -- the sensor's numbers: classes and their resolution ------------------------------------------
@@ -254,6 +263,7 @@ class FTSensor:
         self._buf_state = self.rng.bit_generator.state
         self._bias = (*s.force_bias, *s.torque_bias)
         self._resolution = (s.force_resolution,) * 3 + (s.torque_resolution,) * 3
+        self._quantised = tuple(r > 0.0 for r in self._resolution)
         self.delay = int(s.delay)
         #: bias, quantisation or delay set: :meth:`publish` has work to do
         self.publishes = any(self._bias) or any(self._resolution) or self.delay > 0
@@ -303,9 +313,7 @@ class FTSensor:
     def publish(self, filtered) -> list[float]:
         """The 6 channels the sensor outputs for the filtered channels of this sample: biased,
         quantised and delayed (module docstring). The first sample fills the delay line."""
-        floor = math.floor
-        now = [r * floor((x + b) / r + 0.5) if r > 0.0 else x + b
-               for x, b, r in zip(filtered, self._bias, self._resolution)]
+        now = biased_quantised(filtered, self._bias, self._resolution, self._quantised)
         d = self.delay
         if not d:
             return now
@@ -314,6 +322,15 @@ class FTSensor:
             line.extend([now] * d)
         line.append(now)
         return line.popleft()
+
+    @property
+    def kernel_publish(self) -> tuple | None:
+        """``(bias, resolution)`` for a step kernel that publishes the sample itself
+        (:func:`biased_quantised`), when the sensor biases or quantises and has no delay; else
+        None (:meth:`publish` then does all of it, or there is nothing to do)."""
+        if not self.publishes or self.delay:
+            return None
+        return self._bias, self._resolution
 
     @property
     def config(self) -> tuple:

@@ -15,15 +15,18 @@ traced: the kernel then evaluates the same laws on floats, around the compiled k
 The output vector ``y`` (:data:`LAYOUT`): first the plant's outputs in their value order, from
 ``probe.position`` to ``robot.qd`` (tip position (m, W), tip velocity (m/s, W), contact force (N,
 W), its normal component (N), outward normal (W), penetration (m), the F/T sensor's filtered force
-(N) and torque (N m) (its noise, drift and low-pass; the block adds the bias, quantisation and
-delay, :meth:`plant.sensor.FTSensor.publish`), local stiffness (N/m^n), port energy and stored energy (J), ``q``, ``qd``); then
-``|qd_j| / qd_max_j``; the mid-step contact load (N m, 7 joints); 1.0 if the state is beyond a
-limit of the robot's (:func:`plant.limits.state_breached`), else 0.0; the sensor's offsets after
-the step; the flange's angular velocity (rad/s, W); the true wrench at the flange (N, N m, W); the
-kinetic energy of the arm (J), the contact's friction, damping and field energies (J) and powers
-(W) (:func:`plant.tissue.contact_powers`), in the block's value order; the probe's axis, flange
-to tip (unit, W); for a contact law with internal states
-(:attr:`plant.contact_laws.ContactLaw.states`), last, its state after the step.
+(N) and torque (N m) (its noise, drift and low-pass), local stiffness (N/m^n), port energy and
+stored energy (J), ``q``, ``qd``); then ``|qd_j| / qd_max_j``; the mid-step contact load (N m, 7
+joints); 1.0 if the state is beyond a limit of the robot's (:func:`plant.limits.state_breached`),
+else 0.0; the sensor's offsets after the step; the flange's angular velocity (rad/s, W); the
+probe centre's velocity (m/s, W); the sensor's filtered channels again (what the block reads
+back); the true wrench at the flange (N, N m, W); the kinetic energy of the arm (J), the
+contact's friction, damping and field energies (J) and powers (W)
+(:func:`plant.tissue.contact_powers`), in the block's value order; the probe's axis, flange to
+tip (unit, W); the sensor's published sample, biased and quantised
+(:func:`plant.sensor.biased_quantised`) when the kernel publishes it, else the filtered one; for a
+contact law with internal states (:attr:`plant.contact_laws.ContactLaw.states`), last, its state
+after the step.
 
 A contact law with states is updated in the kernel from the penetration the last outputs had to
 this step's (:func:`plant.tissue.law_state`); the updated state is what the outputs and the coming
@@ -42,7 +45,7 @@ from cosim.ops import PY, scalar_ops
 from plant.contact_laws import LAWS
 from plant.limits import QD_MAX, state_breached, torque_limits
 from plant.breathing import STILL
-from plant.sensor import update as sensor_update
+from plant.sensor import biased_quantised, update as sensor_update
 from plant.tissue import (TissueParams, contact, contact_energies, contact_powers, law_state,
                           port_energy, stored_energy)
 from robots.panda import (flange_angular_velocity, forward_kinematics, jacobian, kinetic_energy,
@@ -61,20 +64,23 @@ LAYOUT = {"values": slice(0, 37), "tip_contact": slice(0, 14), "velocity": slice
           "stiffness_energy": slice(20, 23), "q": slice(23, 30), "qd": slice(30, 37),
           "qd_utilisation": slice(37, 44), "contact_torque": slice(44, 51),
           "state_breach": slice(51, 52), "sensor_offset": slice(52, 58), "flange_omega": slice(58, 61),
-          "probe_com_velocity": slice(61, 64), "wrench": slice(64, 70), "energies": slice(70, 79),
-          "contact_energies": slice(71, 75), "contact_powers": slice(75, 79), "probe_axis": slice(79, 82)}
+          "probe_com_velocity": slice(61, 64), "sensor_filtered": slice(64, 70),
+          "wrench": slice(70, 76), "energies": slice(76, 85), "contact_energies": slice(77, 81),
+          "contact_powers": slice(81, 85), "probe_axis": slice(85, 88),
+          "sensor_published": slice(88, 94)}
 
-#: the compiled kernel's input, in order: the step's own values first and, last, what one step
+#: the compiled kernel's input, in order: the step's own values first, then what one step
 #: hands the next (the energies' previous outputs: tip velocity, contact force, port energy, the
 #: contact's three powers and energies; the sensor's offsets and channels), which
-#: :meth:`PandaStepKernel.writers` carries
+#: :meth:`PandaStepKernel.writers` carries, and last the sensor's bias (N, N m) and resolution
+#: (N, N m; 0 for none), set once
 _INPUT = (("q", 7), ("qd", 7), ("surface_mid", 2), ("hh", 1), ("h", 1), ("surface", 2), ("w", 12),
           ("dr", 1), ("ns", 2), ("alpha", 1), ("first", 1), ("previous", 15), ("offset", 6),
-          ("out", 6), ("com_velocity", 3))
+          ("out", 6), ("com_velocity", 3), ("bias", 6), ("resolution", 6))
 #: name -> where it starts in the kernel's input
 _INPUT_START = dict(zip((k for k, _ in _INPUT), accumulate((n for _, n in _INPUT), initial=0)))
 #: where the contact law's state follows in the output, for a law with states
-LAW_STATE_START = LAYOUT["probe_axis"].stop
+LAW_STATE_START = LAYOUT["sensor_published"].stop
 #: the penetration (m) among the outputs of LAYOUT
 _PENETRATION = LAYOUT["tip_contact"].stop - 1
 #: (y from, y to, x at): the carry of :meth:`PandaStepKernel.writers`, from the outputs of LAYOUT
@@ -129,7 +135,7 @@ def _probe_load(q, qd, pf, probe, com_velocity_prev, h, o):
 
 def outputs(tissue: TissueParams, q, qd, p, v, pf, pm, vm, J, previous, h, sensor_inputs,
             sensor: tuple, surface=STILL, surface_mid=STILL, probe=MASSLESS_PROBE,
-            com_velocity_prev=(0.0, 0.0, 0.0), law_start=(), d_prev=0.0):
+            com_velocity_prev=(0.0, 0.0, 0.0), law_start=(), d_prev=0.0, publish=None):
     """The kernel's outputs (a list in :data:`LAYOUT` order) from the kinematics at (q, qd): tip
     ``p``, ``v``, flange ``pf``, and at mid-step tip ``pm``, ``vm`` and the row-major 3x7 tip
     Jacobian ``J`` (any indexable of 21); ``previous``: the last outputs' tip velocity, contact
@@ -140,7 +146,9 @@ def outputs(tissue: TissueParams, q, qd, p, v, pf, pm, vm, J, previous, h, senso
     ``(active, filtered)``; ``probe`` the rigid probe on the flange and ``com_velocity_prev`` its
     centre's velocity at the last outputs (m/s, W); for a contact law with states ``law_start``,
     its state over the step, and ``d_prev``, the penetration (m) of the last outputs (the updated
-    state follows the outputs). On floats or on CasADi symbols."""
+    state follows the outputs); ``publish`` the sensor's ``(bias, resolution, quantised)`` of
+    :func:`plant.sensor.biased_quantised` for the published sample, or None to publish the filtered
+    one. On floats or on CasADi symbols."""
     o = scalar_ops(p, v)
     stateful = bool(tissue.contact_law.states)
     s = law_state(law_start, d_prev, p, h, tissue, o, surface) if stateful else ()
@@ -163,15 +171,16 @@ def outputs(tissue: TissueParams, q, qd, p, v, pf, pm, vm, J, previous, h, senso
     omega = flange_angular_velocity(q, qd)
     load = _contact_load(tissue, pm, vm, J, o, surface_mid, s)
     _, R = forward_kinematics(q, (0.0, 0.0, 0.0))     # the probe lies along the flange's z axis
+    published = meas if publish is None else biased_quantised(meas, *publish, o)
     return [p[0], p[1], p[2], v[0], v[1], v[2], f0, f1, f2, fn, nrm[0], nrm[1], nrm[2], pen,
             *meas, k, energy, stored_energy(pen, k, tissue, o, s),
             *[q[j] for j in range(7)], *[qd[j] for j in range(7)],
             *[o.fabs(qd[j]) / QD_MAX[j] for j in range(7)],
             *load,
             state_breached(q, qd, v, o),
-            *offset, omega[0], omega[1], omega[2], *com_velocity, *wrench,
+            *offset, omega[0], omega[1], omega[2], *com_velocity, *meas, *wrench,
             kinetic_energy(q, qd, with_load(*probe)), *energies, *powers, R[0, 2], R[1, 2], R[2, 2],
-            *s]
+            *published, *s]
 
 
 class PandaStepKernel:
@@ -184,13 +193,18 @@ class PandaStepKernel:
     floats (a user geometry)."""
 
     def __init__(self, tissue: TissueParams, kinematics, flange_offset: float, tip_offset: float,
-                 sensor: tuple = (False, False), probe=MASSLESS_PROBE):
+                 sensor: tuple = (False, False), probe=MASSLESS_PROBE, publish=None):
         self.tissue = tissue
         #: the rigid probe (mass (kg), centre along the flange z (m), inertia diagonal (kg m^2))
         self.probe = probe = (float(probe[0]), float(probe[1]), tuple(float(x) for x in probe[2]))
         self._kin = kinematics
         self._sensor = tuple(bool(x) for x in sensor)
         self.compiled = tissue.user_geometry is None
+        #: the kernel writes the sensor's published sample (``publish``: its ``(bias, resolution)``,
+        #: :meth:`plant.sensor.FTSensor.kernel_publish`) at ``sensor_published``; else that is
+        #: the filtered sample, and the bias and quantisation are the sensor's own
+        self.publishes = self.compiled and publish is not None
+        quantised = tuple(r > 0.0 for r in publish[1]) if self.publishes else None
         ns = self._ns = len(tissue.contact_law.states)
         # the contact law's state over the coming step and the last outputs' penetration (m); the
         # compiled kernel keeps them in its input (_law_input), the float path here
@@ -215,14 +229,17 @@ class PandaStepKernel:
         # the input in the order of _INPUT
         # (then, for a law with states, its state and d_prev)
         def law(q, qd, surface_mid, hh, h, surface, w, dr, noise_std, alpha, first, previous, offset,
-                out, com_velocity, *law_in):
+                out, com_velocity, bias, resolution, *law_in):
             p, v, pf, pm, vm, Jm = kin(q, qd, hh)
             J = [Jm[r, c] for r in range(3) for c in range(7)]
             start = ([law_in[0][i] for i in range(ns)], law_in[1]) if ns else ((), 0.0)
+            pub = None if quantised is None else ([bias[i] for i in range(6)],
+                                                  [resolution[i] for i in range(6)], quantised)
             return ca.vertcat(*outputs(tissue, q, qd, p, v, pf, pm, vm, J, previous, h,
                                        (offset, out, w, dr, noise_std, alpha, first), sensor_cfg,
                                        (surface[0], surface[1]), (surface_mid[0], surface_mid[1]),
-                                       probe, [com_velocity[r] for r in range(3)], *start))
+                                       probe, [com_velocity[r] for r in range(3)], *start,
+                                       publish=pub))
 
         # the tissue's numbers and its law by the scenario's name for it (the loaded functions
         # are code): a plug-in law lives outside _SOURCES, so its library is not indexed on disk
@@ -230,11 +247,14 @@ class PandaStepKernel:
                        if f.name not in ("user_geometry", "contact_law"))
         shapes = [(n, 1) for _, n in inputs]
         self._ff = fast_function(("plant_step", float(flange_offset), float(tip_offset), params,
-                                  sensor_cfg, probe),
+                                  sensor_cfg, probe, quantised),
                                  lambda: flat_function("plant_step", law, shapes), sources=_SOURCES,
                                  persist=tissue.law in LAWS)
         self._fill_call = self._ff.fill_call
         self._n = self._ff.y.size
+        if self.publishes:    # constant over the run: set once, after the carried inputs
+            b = _INPUT_START["bias"]
+            self._ff.x[b:b + 12] = [*map(float, publish[0]), *map(float, publish[1])]
 
     def __call__(self, q, qd, hh: float, previous, h: float, *sensor_inputs, surface=STILL,
                  surface_mid=STILL, com_velocity=(0.0, 0.0, 0.0)) -> list:

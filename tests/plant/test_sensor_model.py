@@ -71,6 +71,23 @@ def test_a_delay_shifts_it_by_that_many_samples(plant, delay):
     assert not np.array_equal(late[delay + 1:], now[:-delay - 1])    # by d samples, not d + 1
 
 
+def test_the_step_kernel_publishes_bit_for_bit_what_the_sensor_publishes_itself():
+    # without a delay the Panda's step kernel biases and quantises the sample; with one, the
+    # sensor does it in Python: one sample apart, the two are the same bits
+    pub = {"sensor.force_bias[1]": 0.3, "sensor.force_bias[3]": -0.7, "sensor.torque_bias[2]": 0.01,
+           "sensor.force_resolution": 1.0 / 16.0, "sensor.torque_resolution": 1.0 / 752.0}
+    b = make(PandaPlant, None, **PRESSED["panda"][2], **NOISY, **pub)
+    assert b.model.step_kernel.publishes and not b._publish_here
+    d = make(PandaPlant, None, **PRESSED["panda"][2], **NOISY, **pub, **{"sensor.delay": 1})
+    assert not d.model.step_kernel.publishes and d._publish_here
+    now, _ = _trace("panda", **NOISY, **pub)
+    late, _ = _trace("panda", **NOISY, **pub, **{"sensor.delay": 1})
+    assert np.array_equal(late[1:], now[:-1])
+    assert len(np.unique(now[:, 2])) >= 4                              # the force moved over the grid
+    filtered, _ = _trace("panda", **NOISY, **{"sensor.force_bias[1]": 0.3})
+    assert not np.array_equal(now[:, 2], filtered[:, 2])               # and it was quantised
+
+
 @pytest.mark.parametrize("plant", list(PRESSED))
 def test_quantisation_puts_every_channel_on_its_resolution_grid(plant):
     rf, rt = 1.0 / 16.0, 1.0 / 752.0
