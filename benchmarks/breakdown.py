@@ -9,8 +9,9 @@ The instrumented run wraps, at class level (an FMU's shell runs the same modules
 * **restart**: ``InitializeSolverInitialConditions`` (the implicit solver's per-step start
   acceleration; none with the explicit one);
 * **Exudyn API**: ``GetSystemState``/``SetSystemState`` and the joint-load ``SetObjectParameter``;
-* **plant kernels**: the plant's compiled calls (step kernel, torque law, rate law, mid-step
-  contact load);
+* **plant kernels**: the plant's compiled calls (step kernel with the robot's rates, torque law;
+  the rate law alone at a step shorter than the robot's cycle, the mid-step contact load alone
+  on the general path);
 * **plant glue**: the plant block's ``do_step`` less all of the above (with the solver's three
   iteration-time sets, about a microsecond each);
 * **controller kernels**: the controller's compiled calls (inner sample, planner sample);

@@ -46,7 +46,7 @@ from plant.limits import MODES, LimitGuard, Reflex, RobotRates, rates_law
 from plant.plant_base import PlantBlock, tissue_parameters
 from plant.ports import panda_variables, probe_variables, span
 from plant.solver import INTEGRATORS, IncrementalSolver, make_solver
-from plant.step_kernel import torque_law
+from plant.step_kernel import NO_TORQUES, torque_law
 from plant.tissue import contact, contact_energies, contact_powers, law_state, port_energy, stored_energy
 
 __all__ = ["ProbePlant", "PandaPlant"]
@@ -235,13 +235,19 @@ class PandaPlant(PlantBlock):
                       (a + KERNEL_SENSOR_READING.stop, KERNEL_SENSOR_READING.stop, KERNEL_VALUES.stop)]
         else:
             values = [(a, KERNEL_VALUES.start, KERNEL_VALUES.stop)]
+        kernel = self.model.step_kernel
+        rl = kernel.rates_layout["utilisations"]
+        # the robot rates straight into values from the compiled kernel; a step that takes them in
+        # Python (RobotRates.in_kernel says which) writes its own over them
+        rates_run = [(self._s_rates.start, rl.start, rl.stop)] if kernel.compiled else []
         #: the sensor's bias, quantisation or delay is left to the sensor in Python
         self._publish_here = self.sensor.publishes and not self.model.step_kernel.publishes
         self._kernel_full, self._kernel_carried = self.model.step_kernel.writers(
             [*values,
              (self._s_qu.start, KERNEL_QD_UTILISATION.start, KERNEL_QD_UTILISATION.stop),
              (self._s_energies.start, KERNEL_ENERGIES.start, KERNEL_ENERGIES.stop),
-             (self._s_axis.start, KERNEL_PROBE_AXIS.start, KERNEL_PROBE_AXIS.stop)])
+             (self._s_axis.start, KERNEL_PROBE_AXIS.start, KERNEL_PROBE_AXIS.stop),
+             *rates_run])
         self._carried = False
         self.model.substep = 1e-3 / self.substeps
         self.apply_inputs()
@@ -256,6 +262,9 @@ class PandaPlant(PlantBlock):
         self._outputs(0.0)
         self.rates = RobotRates(law=rates_law())
         self.rates.start(t0, v[self._s_qd], v[self._s_ta], v[self._s_vel], self._omega)
+        if kernel.compiled and self._kernel_carried is not None:
+            self.rates.attach_kernel(kernel.input, *kernel.rates_input)
+            kernel.set_rates_period(self.rates.period)
         v[self._s_rates] = self.rates.utilisations(v[self._s_q], (0.0,) * 7, (0.0,) * 7, (0.0,) * 7,
                                                    (v[self._s_vel], *[(0.0,) * 3] * 2, self._omega,
                                                     *[(0.0,) * 3] * 2))
@@ -302,14 +311,15 @@ class PandaPlant(PlantBlock):
         hh = 0.5 * m.substep
         sensor, v = self.sensor, self.values
         t, at = self._t_end, self.breathing.at
+        # the robot rates are the caller's (RobotRates.record): the kernel's are not taken
         if self._carried:
             y = self._kernel_carried(v, KERNEL_READ_BACK.start, KERNEL_READ_BACK.stop, st[0], st[1],
-                                     at(t + hh), hh, h, at(t), *sensor.step_noise(h))
+                                     at(t + hh), hh, h, at(t), *sensor.step_noise(h), NO_TORQUES, 1.0)
         else:    # the first step, or after a restore: everything from values and the sensor
             y = self._kernel_full(v, KERNEL_READ_BACK.start, KERNEL_READ_BACK.stop, st[0], st[1],
-                                  at(t + hh), hh, h, at(t),
-                                  *sensor.step_noise(h), self._get_previous(v), sensor.offset,
-                                  sensor.out, self._com_velocity)
+                                  at(t + hh), hh, h, at(t), *sensor.step_noise(h), NO_TORQUES, 1.0,
+                                  self._get_previous(v), sensor.offset, sensor.out,
+                                  self._com_velocity)
             self._carried = self._kernel_carried is not None
         self._mid = (hh, y[READ_BACK_CONTACT_LOAD])
         self._omega = y[READ_BACK_FLANGE_OMEGA]
@@ -339,7 +349,9 @@ class PandaPlant(PlantBlock):
         # same calls and writes (tests/plant/test_plant_step_paths.py holds the two paths equal)
         load = mid[1]
         rates = self.rates
-        ref, period = rates.torque_reference(t + h), rates.period
+        t_end = self._t_end
+        in_kernel = rates.in_kernel(t_end)   # the step kernel takes the robot rates this step
+        ref, period = rates.torque_reference(t_end), rates.period
         y = law(tau, ref, period, load)
         if y[TORQUE_ACTED] or g.saturated:    # a clip or breach now, or a clip flag to clear
             try:
@@ -357,14 +369,19 @@ class PandaPlant(PlantBlock):
         sensor = self.sensor
         at = self.breathing.at
         y = self._kernel_carried(v, KERNEL_READ_BACK.start, KERNEL_READ_BACK.stop, st[0], st[1],
-                                 at(t + h + hh), hh, h, at(t + h), *sensor.step_noise(h))
+                                 at(t_end + hh), hh, h, at(t_end), *sensor.step_noise(h), applied,
+                                 t_end - rates.last_time())
         self._mid = (hh, y[READ_BACK_CONTACT_LOAD])
         self._omega = omega = y[READ_BACK_FLANGE_OMEGA]
         self._com_velocity = y[READ_BACK_COM_VELOCITY]
         sensor.commit(y[READ_BACK_SENSOR_OFFSET], y[READ_BACK_SENSOR_FILTERED])
         if self._publish_here:
             v[self._s_sensor] = sensor.publish(sensor.out)
-        v[self._s_rates] = rates.record(t + h, v[self._s_q], v[self._s_qd], applied, v[self._s_vel], omega)
+        if in_kernel:
+            rates.kernel_recorded(t_end, applied)
+        else:
+            v[self._s_rates] = rates.record(t_end, v[self._s_q], v[self._s_qd], applied, v[self._s_vel],
+                                            omega)
         if y[READ_BACK_BREACH]:     # the step kernel found a limit breached
             self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel])
             self._check_state(t + h, h)
@@ -374,6 +391,7 @@ class PandaPlant(PlantBlock):
     def _step_general(self, t, h, tau):
         """A step through :meth:`apply_inputs` and :meth:`_outputs`: the first step, the first
         after a restore or a change of step size, and every step on the float laws."""
+        self.rates.leave_kernel()
         m = self.model
         mid = self._mid
         if mid is None or mid[0] != 0.5 * m.substep:  # another step size, or restored: recompute

@@ -37,7 +37,8 @@ from cosim.ops import PY, scalar_ops
 from robots.panda import CONTROL_PERIOD_S, LIMITS
 
 __all__ = ["MODES", "LimitGuard", "Reflex", "TAU_MAX", "QD_MAX", "torque_limits", "state_breached",
-           "RobotRates", "ROBOT_PERIOD_S", "CARTESIAN_MAX", "rate_utilisations", "rates_law"]
+           "RobotRates", "ROBOT_PERIOD_S", "CARTESIAN_MAX", "rate_utilisations", "rates_law",
+           "N_UTILISATIONS", "SAMPLE_SIZE"]
 
 MODES = ("reflex", "saturate")
 
@@ -242,21 +243,88 @@ class RobotRates:
         self._hist: list[tuple] = []     # (t, qd, tau, v, w, qdd, a, alpha), oldest first
         #: :func:`rate_utilisations` compiled (:func:`rates_law`), or None to evaluate it on floats
         self._law = law
+        # a step kernel's input that can hold the last two samples (attach_kernel), and whether it
+        # does now instead of _hist: then _t_last, _t_prev (None: no older sample) and _tau_last
+        # are the samples' times and the last one's torques
+        self._x = None
+        self._in_x = False
+        self._t_last = self._t_prev = self._tau_last = None
+
+    def attach_kernel(self, x, last: int, older: int) -> None:
+        """Let a step kernel carry the history while every step is at least a robot cycle long
+        (:meth:`in_kernel`): ``x`` its input (a float64 array), where the last sample starts at
+        ``last`` and the one before it at ``older``, each in the order of a history entry without
+        its time (:data:`SAMPLE_SIZE` values); the kernel computes :func:`rate_utilisations`
+        against the last, and carries the new sample into ``last`` and the last into ``older``."""
+        self._x, self._at = x, (slice(last, last + SAMPLE_SIZE), slice(older, older + SAMPLE_SIZE))
+        self._in_x = False
+
+    def in_kernel(self, t_end: float) -> bool:
+        """Whether the step ending at ``t_end`` takes its rates in the attached step kernel: the
+        last sample is then a robot cycle old, so it is the reference :meth:`record` would take.
+        Moves the history into the kernel's input or back into the list as the answer changes."""
+        if self._in_x:
+            if self._t_last <= t_end - self._cycle:
+                return True
+            self._hist, self._in_x = self._listed(), False
+            return False
+        if self._x is None:
+            return False
+        hist = self._hist
+        last = hist[-1]
+        if not last[0] <= t_end - self._cycle:
+            return False
+        self._x[self._at[0]] = [x for f in last[1:] for x in f]
+        self._t_prev = None
+        if len(hist) > 1:
+            self._x[self._at[1]] = [x for f in hist[-2][1:] for x in f]
+            self._t_prev = hist[-2][0]
+        self._t_last, self._tau_last, self._in_x = last[0], last[2], True
+        return True
+
+    def kernel_recorded(self, t_end: float, tau) -> None:
+        """The attached kernel took the sample at ``t_end`` with the applied torques ``tau`` (N m)."""
+        self._t_prev, self._t_last, self._tau_last = self._t_last, t_end, tau
+
+    def last_time(self) -> float:
+        """The time (s) of the newest sample."""
+        return self._t_last if self._in_x else self._hist[-1][0]
+
+    def leave_kernel(self) -> None:
+        """The history back in the list (before a step that does not go through the kernel)."""
+        if self._in_x:
+            self._hist, self._in_x = self._listed(), False
+
+    def _listed(self) -> list[tuple]:
+        """The history the kernel holds, as :meth:`record` would have kept it."""
+        def entry(t, f):
+            return (t, tuple(f[0:7]), tuple(f[7:14]), tuple(f[14:17]), tuple(f[17:20]),
+                    tuple(f[20:27]), tuple(f[27:30]), tuple(f[30:33]))
+        last = entry(self._t_last, self._x[self._at[0]].tolist())
+        if self._t_prev is None:
+            return [last]
+        return [entry(self._t_prev, self._x[self._at[1]].tolist()), last]
 
     def get_state(self):
-        return [tuple(e) for e in self._hist]
+        return [tuple(e) for e in (self._listed() if self._in_x else self._hist)]
 
     def set_state(self, s) -> None:
         self._hist = [tuple(e) for e in s]
+        self._in_x = False
 
     def start(self, t: float, qd, tau, v, w) -> None:
         """The state at the start: at rest or moving, with no acceleration known yet."""
         z7, z3 = (0.0,) * 7, (0.0, 0.0, 0.0)
         self._hist = [(t, tuple(qd), tuple(tau), tuple(v), tuple(w), z7, z3, z3)]
+        self._in_x = False
 
     def torque_reference(self, t_end: float):
         """The torques applied one robot cycle before ``t_end`` (N m): those of the newest sample
         at least a cycle older, the start's if there is none."""
+        if self._in_x:
+            if self._t_last <= t_end - self._cycle:
+                return self._tau_last
+            self.leave_kernel()
         for e in reversed(self._hist):
             if e[0] <= t_end - self._cycle:
                 return e[2]
@@ -264,6 +332,7 @@ class RobotRates:
 
     def record(self, t: float, q, qd, tau, v, w) -> list[float]:
         """The utilisations at ``t`` (see :meth:`utilisations`) after a step ending there."""
+        self.leave_kernel()
         hist = self._hist
         old = t - self._cycle
         ref = hist[-1]
@@ -297,6 +366,9 @@ class RobotRates:
 
 #: how many utilisations :meth:`RobotRates.utilisations` returns
 _N_UTIL = 4 * 7 + len(CARTESIAN_MAX)
+N_UTILISATIONS = _N_UTIL
+#: the values of one history sample without its time: qd, tau, v, w, qdd, a, alpha
+SAMPLE_SIZE = 7 + 7 + 3 + 3 + 7 + 3 + 3
 
 
 def rate_utilisations(q, qd, tau, v, w, ref, dt, period, o=PY):

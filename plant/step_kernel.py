@@ -43,7 +43,8 @@ from pathlib import Path
 
 from cosim.ops import PY, scalar_ops
 from plant.contact_laws import LAWS
-from plant.limits import QD_MAX, state_breached, torque_limits
+from plant.limits import (N_UTILISATIONS, QD_MAX, SAMPLE_SIZE, rate_utilisations, state_breached,
+                          torque_limits)
 from plant.breathing import STILL
 from plant.sensor import biased_quantised, update as sensor_update
 from plant.tissue import (TissueParams, contact, contact_energies, contact_powers, law_state,
@@ -56,7 +57,7 @@ MASSLESS_PROBE = (0.0, 0.0, (0.0, 0.0, 0.0))
 #: gravity (m/s^2, W)
 _GRAVITY = (0.0, 0.0, -9.81)
 
-__all__ = ["PandaStepKernel", "LAYOUT", "LAW_STATE_START", "MASSLESS_PROBE", "torque_law"]
+__all__ = ["PandaStepKernel", "LAYOUT", "LAW_STATE_START", "MASSLESS_PROBE", "NO_TORQUES", "torque_law"]
 
 #: name -> slice of the kernel's output vector
 LAYOUT = {"values": slice(0, 37), "tip_contact": slice(0, 14), "velocity": slice(3, 6),
@@ -69,14 +70,18 @@ LAYOUT = {"values": slice(0, 37), "tip_contact": slice(0, 14), "velocity": slice
           "contact_powers": slice(81, 85), "probe_axis": slice(85, 88),
           "sensor_published": slice(88, 94)}
 
-#: the compiled kernel's input, in order: the step's own values first, then what one step
-#: hands the next (the energies' previous outputs: tip velocity, contact force, port energy, the
-#: contact's three powers and energies; the sensor's offsets and channels), which
-#: :meth:`PandaStepKernel.writers` carries, and last the sensor's bias (N, N m) and resolution
-#: (N, N m; 0 for none), set once
+#: the compiled kernel's input, in order: the step's own values first (among them the torques
+#: applied over the step, N m, and the time since the robot rates' last sample, s), then what one
+#: step hands the next (the energies' previous outputs: tip velocity, contact force, port energy,
+#: the contact's three powers and energies; the sensor's offsets and channels; the robot rates'
+#: last two samples, :meth:`plant.limits.RobotRates.attach_kernel`), which
+#: :meth:`PandaStepKernel.writers` carries, and last the sensor's bias (N, N m), its resolution
+#: (N, N m; 0 for none) and the robot's cycle (s), set once
 _INPUT = (("q", 7), ("qd", 7), ("surface_mid", 2), ("hh", 1), ("h", 1), ("surface", 2), ("w", 12),
-          ("dr", 1), ("ns", 2), ("alpha", 1), ("first", 1), ("previous", 15), ("offset", 6),
-          ("out", 6), ("com_velocity", 3), ("bias", 6), ("resolution", 6))
+          ("dr", 1), ("ns", 2), ("alpha", 1), ("first", 1), ("tau", 7), ("rates_dt", 1),
+          ("previous", 15), ("offset", 6), ("out", 6), ("com_velocity", 3),
+          ("rates_last", SAMPLE_SIZE), ("rates_older", SAMPLE_SIZE),
+          ("bias", 6), ("resolution", 6), ("rates_period", 1))
 #: name -> where it starts in the kernel's input
 _INPUT_START = dict(zip((k for k, _ in _INPUT), accumulate((n for _, n in _INPUT), initial=0)))
 #: where the contact law's state follows in the output, for a law with states
@@ -183,6 +188,25 @@ def outputs(tissue: TissueParams, q, qd, p, v, pf, pm, vm, J, previous, h, senso
             *published, *s]
 
 
+#: the applied torques (N m) a kernel call hands in when the robot rates it computes are not taken
+NO_TORQUES = (0.0,) * 7
+
+
+def _rates(q, qd, tau, y, last, dt, period):
+    """The robot rates' part of the kernel's output from its outputs ``y`` (a list in
+    :data:`LAYOUT` order, tip velocity and flange angular velocity among them) and the rates' last
+    sample ``last`` (``SAMPLE_SIZE`` symbols) ``dt`` (s) earlier: the utilisations, the new sample
+    and the last one again (carried into the older sample's place)."""
+    ref = (last[0:7], last[7:14], last[14:17], last[17:20], last[20:27], last[27:30], last[30:33])
+    ref = tuple([r[i] for i in range(r.numel())] for r in ref)
+    v = y[LAYOUT["velocity"]]
+    w = y[LAYOUT["flange_omega"]]
+    qd_, tau_ = [qd[j] for j in range(7)], [tau[j] for j in range(7)]
+    util, qdd, a, alpha = rate_utilisations([q[j] for j in range(7)], qd_, tau_, v, w, ref, dt,
+                                            period, scalar_ops(dt))
+    return [*util, *qd_, *tau_, *v, *w, *qdd, *a, *alpha, *[last[i] for i in range(SAMPLE_SIZE)]]
+
+
 class PandaStepKernel:
     """``kernel(q, qd, hh, previous, h, *sensor_inputs)`` -> the output list of :data:`LAYOUT`
     for joint angles ``q`` (rad), rates ``qd`` (rad/s), ``hh`` (s), half the coming internal step,
@@ -216,6 +240,20 @@ class PandaStepKernel:
             self._law_input = slice(at, at + ns + 1)
             self._carry = _CARRY + ((LAW_STATE_START, LAW_STATE_START + ns, at),
                                     (_PENETRATION, _PENETRATION + 1, at + ns))
+        # after the outputs of LAYOUT and the law's state, the robot's rates against their last
+        # sample (plant.limits.rate_utilisations): the utilisations, the new sample, the last one
+        r = LAW_STATE_START + ns
+        #: name -> slice of the compiled kernel's output: the robot rates' part
+        self.rates_layout = {"utilisations": slice(r, r + N_UTILISATIONS),
+                             "sample": slice(r + N_UTILISATIONS, r + N_UTILISATIONS + SAMPLE_SIZE),
+                             "last": slice(r + N_UTILISATIONS + SAMPLE_SIZE,
+                                           r + N_UTILISATIONS + 2 * SAMPLE_SIZE)}
+        #: where the rates' last and older samples start in the compiled kernel's input
+        self.rates_input = (_INPUT_START["rates_last"], _INPUT_START["rates_older"])
+        self._carry += ((self.rates_layout["sample"].start, self.rates_layout["sample"].stop,
+                         _INPUT_START["rates_last"]),
+                        (self.rates_layout["last"].start, self.rates_layout["last"].stop,
+                         _INPUT_START["rates_older"]))
         if not self.compiled:
             return
         import casadi as ca
@@ -228,18 +266,19 @@ class PandaStepKernel:
 
         # the input in the order of _INPUT
         # (then, for a law with states, its state and d_prev)
-        def law(q, qd, surface_mid, hh, h, surface, w, dr, noise_std, alpha, first, previous, offset,
-                out, com_velocity, bias, resolution, *law_in):
+        def law(q, qd, surface_mid, hh, h, surface, w, dr, noise_std, alpha, first, tau, rates_dt,
+                previous, offset, out, com_velocity, rates_last, rates_older, bias, resolution,
+                rates_period, *law_in):
             p, v, pf, pm, vm, Jm = kin(q, qd, hh)
             J = [Jm[r, c] for r in range(3) for c in range(7)]
             start = ([law_in[0][i] for i in range(ns)], law_in[1]) if ns else ((), 0.0)
             pub = None if quantised is None else ([bias[i] for i in range(6)],
                                                   [resolution[i] for i in range(6)], quantised)
-            return ca.vertcat(*outputs(tissue, q, qd, p, v, pf, pm, vm, J, previous, h,
-                                       (offset, out, w, dr, noise_std, alpha, first), sensor_cfg,
-                                       (surface[0], surface[1]), (surface_mid[0], surface_mid[1]),
-                                       probe, [com_velocity[r] for r in range(3)], *start,
-                                       publish=pub))
+            y = outputs(tissue, q, qd, p, v, pf, pm, vm, J, previous, h,
+                        (offset, out, w, dr, noise_std, alpha, first), sensor_cfg,
+                        (surface[0], surface[1]), (surface_mid[0], surface_mid[1]),
+                        probe, [com_velocity[r] for r in range(3)], *start, publish=pub)
+            return ca.vertcat(*y, *_rates(q, qd, tau, y, rates_last, rates_dt, rates_period))
 
         # the tissue's numbers and its law by the scenario's name for it (the loaded functions
         # are code): a plug-in law lives outside _SOURCES, so its library is not indexed on disk
@@ -251,19 +290,29 @@ class PandaStepKernel:
                                  lambda: flat_function("plant_step", law, shapes), sources=_SOURCES,
                                  persist=tissue.law in LAWS)
         self._fill_call = self._ff.fill_call
-        self._n = self._ff.y.size
         if self.publishes:    # constant over the run: set once, after the carried inputs
             b = _INPUT_START["bias"]
             self._ff.x[b:b + 12] = [*map(float, publish[0]), *map(float, publish[1])]
 
+    @property
+    def input(self):
+        """The compiled kernel's input buffer (float64; what :meth:`writers` carries lives here)."""
+        return self._ff.x
+
+    def set_rates_period(self, period: float) -> None:
+        """The robot's cycle (s) the kernel's torque rates are taken over."""
+        if self.compiled:
+            self._ff.x[_INPUT_START["rates_period"]] = float(period)
+
     def __call__(self, q, qd, hh: float, previous, h: float, *sensor_inputs, surface=STILL,
                  surface_mid=STILL, com_velocity=(0.0, 0.0, 0.0)) -> list:
         """The outputs of one step from the contact law's current state (which it leaves as it
-        is: the block's :meth:`writers` carry the updated state on)."""
+        is: the block's :meth:`writers` carry the updated state on), without the robot rates."""
         if self.compiled:
             offset, out, *noise = sensor_inputs
-            return self._fill_call(0, self._n, q, qd, surface_mid, hh, h, surface, *noise, previous,
-                                   offset, out, com_velocity)
+            return self._fill_call(0, self.rates_layout["utilisations"].start, q, qd, surface_mid,
+                                   hh, h, surface, *noise, NO_TORQUES, 1.0, previous, offset, out,
+                                   com_velocity)
         p, v, pf, pm, vm, J = self._kin(q, qd, hh)
         return outputs(self.tissue, list(q), list(qd), p, v, pf, pm, vm, J, previous, h,
                        sensor_inputs, self._sensor, surface, surface_mid, self.probe, com_velocity,
@@ -289,18 +338,21 @@ class PandaStepKernel:
 
     def writers(self, runs):
         """``(full, carried)``: ``full(target, lo, hi, q, qd, surface_mid, hh, h, surface,
-        *noise, previous, offset, out, com_velocity)`` evaluates the kernel (``noise``: :meth:`plant.sensor.FTSensor.step_noise`; the
-        rest as for a call), writes its outputs ``y[a:b]`` into the list ``target`` at ``d`` for
-        every ``(d, a, b)`` of ``runs`` and returns ``y[lo:hi]``; ``carried(target, lo, hi, q, qd,
-        surface_mid, hh, h, surface, *noise)`` does the same where ``previous``, ``offset`` and ``out`` are those the
+        *noise, tau, rates_dt, previous, offset, out, com_velocity)`` evaluates the kernel
+        (``noise``: :meth:`plant.sensor.FTSensor.step_noise`; ``tau`` the torques applied over the
+        step (N m) and ``rates_dt`` the time (s) since the robot rates' last sample, for the
+        :attr:`rates_layout` part; the rest as for a call), writes its outputs ``y[a:b]`` into the
+        list ``target`` at ``d`` for every ``(d, a, b)`` of ``runs`` and returns ``y[lo:hi]``;
+        ``carried(target, lo, hi, q, qd, surface_mid, hh, h, surface, *noise, tau, rates_dt)``
+        does the same where ``previous``, ``offset``, ``out`` and the rates' samples are those the
         last evaluation produced, which the compiled kernel keeps in its input (one C call each;
-        ``carried`` is None on floats)."""
+        ``carried`` is None on floats, which compute no rates)."""
         if self.compiled:
             call = self._ff.into(self._carry, runs)
             return call, call
 
         def full(target, lo, hi, q, qd, surface_mid, hh, h, surface, w, dr, ns, alpha, first,
-                 previous, offset, out, com_velocity):
+                 tau, rates_dt, previous, offset, out, com_velocity):
             y = self(q, qd, hh, previous, h, offset, out, w, dr, ns, alpha, first, surface=surface,
                      surface_mid=surface_mid, com_velocity=com_velocity)
             for d, a, b in runs:

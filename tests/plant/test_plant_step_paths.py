@@ -76,6 +76,8 @@ def test_the_per_step_path_writes_what_the_general_path_writes_in_contact():
     fn = fast.vr["contact.force_normal"]
     assert sum(1 for r in a if r[fn] > 0.0) > 150              # pressed on the tissue
     assert taken == []            # the first step's rate is taken from the start: per-step too
+    assert fast.rates.in_kernel(301 * H)      # the robot rates came from the step kernel
+    assert fast.rates.get_state() == general.rates.get_state()
     assert fast.guard.get_state() == general.guard.get_state()
     assert fast.sensor.get_state() == general.sensor.get_state()
 
@@ -105,10 +107,16 @@ def test_the_per_step_path_after_a_restore_and_another_step_size():
     general.set_state(saved[1])
     again = _run(fast, 30, t0=50 * H), _run(general, 30, t0=50 * H)
     assert first[0] == first[1] == again[0] == again[1]        # restored: the same steps again
+    assert fast.rates.get_state() == general.rates.get_state()  # the kernel's history, as listed
     halves = _run(fast, 40, t0=80 * H, h=H / 2), _run(general, 40, t0=80 * H, h=H / 2)
     assert halves[0] == halves[1]
-    # general: the step after the restore and the first at the new step size
-    assert taken == [50 * H, 80 * H]
+    assert not fast.rates.in_kernel(100 * H + H / 2)   # half a cycle: the rates are Python's
+    # back at the robot's cycle: the step kernel takes the rates from the list's history again
+    whole = _run(fast, 30, t0=100 * H), _run(general, 30, t0=100 * H)
+    assert whole[0] == whole[1]
+    assert fast.rates.in_kernel(131 * H) and fast.rates.get_state() == general.rates.get_state()
+    # general: the step after the restore and the first at each new step size
+    assert taken == [50 * H, 80 * H, 100 * H]
 
 
 def test_the_per_step_path_raises_the_reflex_as_the_general_path():
