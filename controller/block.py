@@ -100,9 +100,6 @@ class PlannerStepResult(NamedTuple):
     port_power: float     # -xi_dot . F_e (W)
 
 
-#: where the measured force's z component lies in the inner sample's inputs (3-vectors before it)
-_INNER_FORCE_Z = 3 * INNER_INPUTS.index("sensor.force[*]") + 2
-
 #: ``scan.phase`` codes (docs/interfaces.md): free space, contact transition, sliding, withdrawal
 PHASE_FREE, PHASE_CONTACT, PHASE_SLIDING, PHASE_WITHDRAWAL = 0.0, 1.0, 2.0, 3.0
 
@@ -238,6 +235,7 @@ class ControllerBlock(Block):
         or a restore): :meth:`controller.compiled.CompiledInnerSample.sync`."""
         if self._inner_compiled is not None and self._st is not None:
             self._inner_compiled.sync(self._st)
+            self._inner_compiled.set_correction(self._tare.correction(self._st))
 
     def _measured_force(self) -> np.ndarray:
         """The F/T reading (N, W) with the weight of the load below the sensor taken off
@@ -434,6 +432,7 @@ class ControllerBlock(Block):
         compiled = self._inner_compiled
         if compiled is not None and compiled.views:
             compiled.x[compiled.held] = (*xl, *xdl, *xdd)   # the rest of the buffer is held
+            compiled.set_correction(self._tare.correction(st))
         else:
             self._sync_compiled()
 
@@ -450,14 +449,10 @@ class ControllerBlock(Block):
         if call is not None:                # compiled: one call on a flat buffer, no allocation
             v = self.values
             # the inputs and dt lead the buffer; the new BFNN weights (the state's W_* are views of
-            # x) and the torques the next sample's rate limit starts from are carried into x
-            inputs = self._get_inner_in(v)
-            c = self._tare.correction(st)
-            if c[0] or c[1] or c[2]:   # the load's weight and the tare off the measured force (W)
-                inputs = list(inputs)
-                for i in range(3):
-                    inputs[_INNER_FORCE_Z - 2 + i] += c[i]
-            call(v, 0, 0, inputs, tj - st.t_k)
+            # x) and the torques the next sample's rate limit starts from are carried into x; the
+            # load's weight and the tare come off the measured force inside the call (its held
+            # correction, set at each planner sample)
+            call(v, 0, 0, self._get_inner_in(v), tj - st.t_k)
             marg = v[self._vr_margin]
             if marg < st.margin_min:
                 st.margin_min = marg

@@ -61,12 +61,17 @@ class CompiledInnerSample:
 
     ``call(values, 0, 0, inputs, dt)`` runs one sample; ``x`` is the input buffer, ``held`` the
     slice of the planner's held state in it (``xi_a_k``, ``xa_dot``, ``xa_ddot``), ``views`` whether
-    the state's weights and torques are views of ``x`` (:meth:`sync` makes them so).
+    the state's weights and torques are views of ``x`` (:meth:`sync` makes them so). The reading's
+    correction (:meth:`set_correction`) is added to the measured force inside the call.
     """
 
     def __init__(self, key: tuple, inner: Callable, layout_in: FlatLayout, layout_out: FlatLayout,
                  output_runs: list[tuple[slice, int, int]], compile_c: bool):
-        self.fast = fast_function(("inner",) + key, lambda: flat_function("cosim_inner", inner, layout_in.shapes),
+        def corrected(xi, xi_dot, F_e, q, qd, dt, xi_a_k, xa_dot, xa_ddot, F_corr, *rest):
+            return inner(xi, xi_dot, F_e + F_corr, q, qd, dt, xi_a_k, xa_dot, xa_ddot, *rest)
+
+        self.fast = fast_function(("inner",) + key,
+                                  lambda: flat_function("cosim_inner", corrected, layout_in.shapes),
                                   compile_c, sources=_SOURCES)
         self.x = self.fast.x
         self.held = layout_in.span("xi_a_k", "xa_ddot")
@@ -78,6 +83,12 @@ class CompiledInnerSample:
         self.call = self.fast.into(
             [(weights_out.start, weights_out.stop, weights_in.start), (tau_out.start, tau_out.stop, tau_in.start)],
             [(dst.start, y0 + a, y0 + b) for dst, a, b in output_runs])
+
+    def set_correction(self, c) -> None:
+        """What the reading takes before the law (N, W: :meth:`controller.tare.Tare.correction`),
+        held until it is set again. A zero is set as -0.0, the one value whose sum leaves every
+        reading as it is, as the block leaves a reading it has no correction for."""
+        self.x[self._layout["F_corr"]] = [x if x != 0.0 else -0.0 for x in c]
 
     def sync(self, st) -> None:
         """Copy the planner-held state of ``st`` (a :class:`controller.state.ControllerState`) into

@@ -42,12 +42,13 @@ class FlatLayout:
 
 def inner_layouts(n_features: int) -> tuple[FlatLayout, FlatLayout]:
     """Input and output of the compiled inner sample (:func:`controller.torque_loop.inner_law`: its
-    arguments and results, in order)."""
+    arguments and results, in order, with ``F_corr``, the correction the reading ``F_e`` takes
+    before the law, N W, after the planner's held state)."""
     W = (n_features, 3)
     vin = FlatLayout([("xi", (3, 1)), ("xi_dot", (3, 1)), ("F_e", (3, 1)), ("q", (7, 1)), ("qd", (7, 1)),
                       ("dt", (1, 1)), ("xi_a_k", (3, 1)), ("xa_dot", (3, 1)), ("xa_ddot", (3, 1)),
-                      ("xi0", (3, 1)), ("R_d", (3, 3)), ("W_D", W), ("W_C", W), ("W_G", W),
-                      ("tau_prev", (7, 1))])
+                      ("F_corr", (3, 1)), ("xi0", (3, 1)), ("R_d", (3, 3)), ("W_D", W), ("W_C", W),
+                      ("W_G", W), ("tau_prev", (7, 1))])
     vout = FlatLayout([("e1", (3, 1)), ("margin", (1, 1)), ("F_c", (3, 1)), ("tau", (7, 1)),
                        ("clip", (1, 1)), ("W_D", W), ("W_C", W), ("W_G", W)])
     return vin, vout

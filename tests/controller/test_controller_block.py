@@ -162,21 +162,29 @@ def test_torque_mode_outputs_gravity_compensation_at_rest():
     assert b.get_by_name("blf.margin")[0] == pytest.approx(0.05)  # reference starts at the measured pose
 
 
-@pytest.mark.parametrize("mode", ["ideal", "torque"])
-def test_compiled_and_numpy_paths_agree(mode):
-    outs = []
-    for comp in (True, False):
-        b = start(make(**{"controller.mode": mode, "controller.rate": 1000.0, "controller.compiled": comp,
-                          "tank.enabled": True, "force.setpoints": "3"}), pos=(0.45, 0.05, 0.30))
-        rows = []
-        for k in range(150):
-            b.set_real(b.vrs("sensor.force[*]"), [0.2, 0.0, 0.03 * k])
-            b.set_real(b.vrs("probe.velocity[*]"), [0.01 * math.sin(k / 10), 0.0, -0.002 * k])
-            b.set_real(b.vrs("probe.position[*]"), [0.45, 0.05, 0.30 - 1e-5 * k * k])
-            b.do_step(k * 1e-3, 1e-3)
-            rows.append([b.values[i] for i, v in enumerate(b.variables) if v.causality == "output"])
-        outs.append(np.array(rows))
-    assert np.allclose(outs[0], outs[1], rtol=1e-9, atol=1e-9)
+#: the reading's corrections: the load's weight below the sensor and a tare over the first 30 ms
+CORRECTED = {"sensor.load_mass": 0.4, "sensor.tare_time": 0.03}
+
+
+def _output_rows(mode, compiled, **params):
+    b = start(make(**{"controller.mode": mode, "controller.rate": 1000.0, "controller.compiled": compiled,
+                      "tank.enabled": True, "force.setpoints": "3", **params}), pos=(0.45, 0.05, 0.30))
+    rows = []
+    for k in range(150):
+        b.set_real(b.vrs("sensor.force[*]"), [0.2, 0.0, 0.03 * k])
+        b.set_real(b.vrs("probe.velocity[*]"), [0.01 * math.sin(k / 10), 0.0, -0.002 * k])
+        b.set_real(b.vrs("probe.position[*]"), [0.45, 0.05, 0.30 - 1e-5 * k * k])
+        b.do_step(k * 1e-3, 1e-3)
+        rows.append([b.values[i] for i, v in enumerate(b.variables) if v.causality == "output"])
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("mode, corrections", [("ideal", {}), ("torque", {}), ("torque", CORRECTED)])
+def test_compiled_and_numpy_paths_agree(mode, corrections):
+    compiled = _output_rows(mode, True, **corrections)
+    assert np.allclose(compiled, _output_rows(mode, False, **corrections), rtol=1e-9, atol=1e-9)
+    if corrections:    # and the corrections acted on the compiled path: without them it differs
+        assert not np.allclose(compiled, _output_rows(mode, True), rtol=1e-6, atol=1e-6)
 
 
 def test_limit_cycle_reaches_contact_through_sub_threshold_force():
