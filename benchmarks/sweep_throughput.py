@@ -50,7 +50,10 @@ def throughput(scenario: str, grid: Sequence[str], *, workers: Sequence[int] = (
     Each pass records its runs' median simulation wall time (``wall_time_s``, the master's loop):
     ``sim_s`` of a count is that of its fastest pass, ``per_worker`` its runs/s per worker times
     ``sim_s`` of one worker (1.0: no cost beyond the simulations). ``load`` is the 1-minute load
-    average before and after.
+    average before and after. ``cores`` is the ratio the cores alone allowed (the worker counts'
+    ratio times one worker's ``sim_s`` over the other's: a host that slows each run when two
+    run lowers it) and ``pool_share`` the measured ratio over it (1.0: the sweep itself loses
+    nothing).
     """
     import statistics
     import tempfile
@@ -103,6 +106,12 @@ def throughput(scenario: str, grid: Sequence[str], *, workers: Sequence[int] = (
         res["sim_s"] = one["sim_s"]
         for w, v in res["workers"].items():
             v["per_worker"] = v["runs_per_s"] / w * one["sim_s"]
+        last = res["workers"][ws[-1]]
+        if "ratio" in res and last["sim_s"]:
+            # what the cores gave: w workers whose runs each simulate as fast as one worker's
+            # reach w; a host that slows the runs themselves lowers that, not the sweep
+            res["cores"] = ws[-1] / ws[0] * one["sim_s"] / last["sim_s"]
+            res["pool_share"] = res["ratio"] / res["cores"]
     res["out"] = str(base)
     return res
 
@@ -135,6 +144,11 @@ def print_throughput(r: dict, scenario: str, backend: str, echo=typer.echo) -> N
         goal = GOAL_TWO_WORKERS if backend == "pool" else GOAL_TWO_WORKERS_DASK
         echo(f"ratio 2 workers / 1 worker  {x:5.2f}   goal >= {goal}  "
              f"{'OK' if x >= goal else 'MISS'}")
+    if "cores" in r:
+        ws = list(r["workers"])
+        echo(f"  the runs' own simulation: {r['workers'][ws[-1]]['sim_s']:.3f} s with {ws[-1]} workers, "
+             f"{r['sim_s']:.3f} s with {ws[0]}: the cores allowed {r['cores']:.2f}, and the "
+             f"sweep reached {r['pool_share']:.2f} of that")
 
 
 def register(app: typer.Typer) -> None:
