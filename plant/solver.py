@@ -244,10 +244,11 @@ class ExplicitSolver:
             before()
         if h != self._h:
             self._use_step(h)
+        # the explicit fixed-step loop takes its step's time from the start time and the step
+        # index (Exudyn's UpdateCurrentTime), so the iteration's current time is not set
         it = self._it
         it.startTime = t
         it.endTime = t + h
-        it.currentTime = t
         if self._pre is not None:
             self._pre(self.mbs, t)
         if not self._solve(self.mbs, self.sim):
