@@ -50,6 +50,8 @@ No solution, sensor or solver-information files are written and nothing is print
 """
 from __future__ import annotations
 
+import math
+
 import exudyn as exu
 
 __all__ = ["IncrementalSolver", "ExplicitSolver", "INTEGRATORS", "make_solver", "simulation_settings",
@@ -236,6 +238,10 @@ class ExplicitSolver:
         self.solver.InitializeSolver(self.mbs, self.sim)
         self._it = self.solver.it
         self._solve = self.solver.SolveSteps
+        if self.substeps == 1:
+            # Exudyn's fixed-step loop ends after the step whose end reaches the end time
+            # (SolveSteps); an end time before every step makes each call one step, whatever t
+            self._it.endTime = -math.inf
 
     def advance(self, t: float, h: float, before=None):
         """Integrate [t, t + h] from the current state; ``before()`` (if given) runs first. Returns
@@ -245,10 +251,12 @@ class ExplicitSolver:
         if h != self._h:
             self._use_step(h)
         # the explicit fixed-step loop takes its step's time from the start time and the step
-        # index (Exudyn's UpdateCurrentTime), so the iteration's current time is not set
+        # index (Exudyn's UpdateCurrentTime), so the iteration's current time is not set; with
+        # several internal steps the end time says how many
         it = self._it
         it.startTime = t
-        it.endTime = t + h
+        if self.substeps > 1:
+            it.endTime = t + h
         if self._pre is not None:
             self._pre(self.mbs, t)
         if not self._solve(self.mbs, self.sim):
