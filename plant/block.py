@@ -228,21 +228,21 @@ class PandaPlant(PlantBlock):
         # the kernel's outputs from probe.position to robot.qd and the utilisations written
         # straight into values; what the next step starts from (the port energy's previous
         # outputs, the sensor's offsets and channels) carried in the kernel when compiled
+        kernel = self.model.step_kernel
         a = self._s_values.start
-        if self.model.step_kernel.publishes:   # the published sample where the filtered one was
+        if kernel.publishes:   # the published sample where the filtered one was
             values = [(a, KERNEL_VALUES.start, KERNEL_SENSOR_READING.start),
                       (self._s_sensor.start, KERNEL_SENSOR_PUBLISHED.start, KERNEL_SENSOR_PUBLISHED.stop),
                       (a + KERNEL_SENSOR_READING.stop, KERNEL_SENSOR_READING.stop, KERNEL_VALUES.stop)]
         else:
             values = [(a, KERNEL_VALUES.start, KERNEL_VALUES.stop)]
-        kernel = self.model.step_kernel
         rl = kernel.rates_layout["utilisations"]
         # the robot rates straight into values from the compiled kernel; a step that takes them in
         # Python (RobotRates.in_kernel says which) writes its own over them
         rates_run = [(self._s_rates.start, rl.start, rl.stop)] if kernel.compiled else []
         #: the sensor's bias, quantisation or delay is left to the sensor in Python
-        self._publish_here = self.sensor.publishes and not self.model.step_kernel.publishes
-        self._kernel_full, self._kernel_carried = self.model.step_kernel.writers(
+        self._publish_here = self.sensor.publishes and not kernel.publishes
+        self._kernel_full, self._kernel_carried = kernel.writers(
             [*values,
              (self._s_qu.start, KERNEL_QD_UTILISATION.start, KERNEL_QD_UTILISATION.stop),
              (self._s_energies.start, KERNEL_ENERGIES.start, KERNEL_ENERGIES.stop),

@@ -38,7 +38,7 @@ from robots.panda import CONTROL_PERIOD_S, LIMITS
 
 __all__ = ["MODES", "LimitGuard", "Reflex", "TAU_MAX", "QD_MAX", "torque_limits", "state_breached",
            "RobotRates", "ROBOT_PERIOD_S", "CARTESIAN_MAX", "rate_utilisations", "rates_law",
-           "N_UTILISATIONS", "SAMPLE_SIZE"]
+           "N_UTILISATIONS", "SAMPLE_FIELDS", "SAMPLE_SIZE", "split_sample"]
 
 MODES = ("reflex", "saturate")
 
@@ -266,7 +266,7 @@ class RobotRates:
         if self._in_x:
             if self._t_last <= t_end - self._cycle:
                 return True
-            self._hist, self._in_x = self._listed(), False
+            self.leave_kernel()
             return False
         if self._x is None:
             return False
@@ -298,8 +298,7 @@ class RobotRates:
     def _listed(self) -> list[tuple]:
         """The history the kernel holds, as :meth:`record` would have kept it."""
         def entry(t, f):
-            return (t, tuple(f[0:7]), tuple(f[7:14]), tuple(f[14:17]), tuple(f[17:20]),
-                    tuple(f[20:27]), tuple(f[27:30]), tuple(f[30:33]))
+            return (t, *map(tuple, split_sample(f)))
         last = entry(self._t_last, self._x[self._at[0]].tolist())
         if self._t_prev is None:
             return [last]
@@ -367,8 +366,20 @@ class RobotRates:
 #: how many utilisations :meth:`RobotRates.utilisations` returns
 _N_UTIL = 4 * 7 + len(CARTESIAN_MAX)
 N_UTILISATIONS = _N_UTIL
-#: the values of one history sample without its time: qd, tau, v, w, qdd, a, alpha
-SAMPLE_SIZE = 7 + 7 + 3 + 3 + 7 + 3 + 3
+#: the sizes of one history sample's fields without its time: qd, tau, v, w, qdd, a, alpha
+SAMPLE_FIELDS = (7, 7, 3, 3, 7, 3, 3)
+#: how many values one history sample holds without its time
+SAMPLE_SIZE = sum(SAMPLE_FIELDS)
+
+
+def split_sample(f) -> tuple:
+    """The fields of one flat history sample ``f`` (:data:`SAMPLE_FIELDS`, any sliceable: a list
+    or a CasADi column), each a slice of it."""
+    out, i = [], 0
+    for n in SAMPLE_FIELDS:
+        out.append(f[i:i + n])
+        i += n
+    return tuple(out)
 
 
 def rate_utilisations(q, qd, tau, v, w, ref, dt, period, o=PY):

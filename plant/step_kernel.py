@@ -43,8 +43,8 @@ from pathlib import Path
 
 from cosim.ops import PY, scalar_ops
 from plant.contact_laws import LAWS
-from plant.limits import (N_UTILISATIONS, QD_MAX, SAMPLE_SIZE, rate_utilisations, state_breached,
-                          torque_limits)
+from plant.limits import (N_UTILISATIONS, QD_MAX, SAMPLE_SIZE, rate_utilisations, split_sample,
+                          state_breached, torque_limits)
 from plant.breathing import STILL
 from plant.sensor import biased_quantised, update as sensor_update
 from plant.tissue import (TissueParams, contact, contact_energies, contact_powers, law_state,
@@ -197,8 +197,7 @@ def _rates(q, qd, tau, y, last, dt, period):
     :data:`LAYOUT` order, tip velocity and flange angular velocity among them) and the rates' last
     sample ``last`` (``SAMPLE_SIZE`` symbols) ``dt`` (s) earlier: the utilisations, the new sample
     and the last one again (carried into the older sample's place)."""
-    ref = (last[0:7], last[7:14], last[14:17], last[17:20], last[20:27], last[27:30], last[30:33])
-    ref = tuple([r[i] for i in range(r.numel())] for r in ref)
+    ref = tuple([r[i] for i in range(r.numel())] for r in split_sample(last))
     v = y[LAYOUT["velocity"]]
     w = y[LAYOUT["flange_omega"]]
     qd_, tau_ = [qd[j] for j in range(7)], [tau[j] for j in range(7)]
