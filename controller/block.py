@@ -91,7 +91,7 @@ class PlannerStepResult(NamedTuple):
 
     xa_dot: list          # xi_a_dot (m/s, W), 3 floats
     lambda_norm: float    # Frobenius norm of Lambda_P
-    corr: np.ndarray      # learned correction of Lambda_P (3 x 3)
+    corr: tuple           # learned correction of Lambda_P (3 x 3 row by row, 9 floats)
     P_ref: float          # W
     P_star: float         # W
     P_tot: float          # W
@@ -145,6 +145,7 @@ class ControllerBlock(Block):
     def initialize(self, t0: float) -> None:
         P = self._P = read_parameters(self.param)
         self._normal0 = tuple(float(x) for x in P["force.normal"])
+        self._approach_shift = tuple(float(x) for x in P["ds.approach_shift"])
         self._T = 1.0 / P["controller.rate"]
         self._t0 = float(t0)
         self._N = 1
@@ -273,8 +274,8 @@ class ControllerBlock(Block):
             tj = t0 + k * Tin
 
     # -- one planner sample (module docstring, steps 1-4) ------------------------------------
-    # 3-vectors as tuples/lists here (NumPy's per-operation cost on 3 elements dominates this
-    # sample); the held state stays NumPy, as the inner sample and the NumPy law use it
+    # 3-vectors as tuples/lists here and in the held state (NumPy's per-operation cost on 3
+    # elements dominates this sample); the NumPy laws take arrays of them
     def _planner_sample(self, tk: float) -> None:
         st, v = self._st, self.values
         F_e, tare = self._get_force(v), self._tare
@@ -290,16 +291,20 @@ class ControllerBlock(Block):
             self._first_sample()
         nF, n = self._detect_contact(F_e, tk)
         mag, F_d = self._desired_force(tk, n)
-        xl = st.xi_a.tolist()
+        xl = st.xi_a
         F_planner = F_e if st.contact else (0.0, 0.0, 0.0)  # free space: below-threshold force = offset/noise
         v_max = 0.0 if taring else speed_bound(
             st, self._P["ds.scan_speed" if st.contact else "ds.approach_speed"], self._P["ds.accel_max"], self._T)
         # until the first contact the field is moved by ds.approach_shift (its own approach target)
-        xf = st.xi_a - self._P["ds.approach_shift"] if st.t_contact is None else st.xi_a
+        if st.t_contact is None:
+            s = self._approach_shift
+            xf = (xl[0] - s[0], xl[1] - s[1], xl[2] - s[2])
+        else:
+            xf = xl
         if self._planner_compiled is not None:
             # the compiled field + planner_step (+ the port power) as one C call
             result = PlannerStepResult(*self._planner_compiled.step(
-                xf.tolist(), F_planner, F_d, st.corr, st.tank, xi_dot, F_e, v_max))
+                xf, F_planner, F_d, st.corr, st.tank, xi_dot, F_e, v_max))
         else:
             result = self._planner_step_numpy(xf, F_planner, F_d, xi_dot, F_e, v_max)
         xdl, mag, F_d, lifting = self._retract(F_e, nF, result.xa_dot, mag, F_d, tk)
@@ -311,7 +316,11 @@ class ControllerBlock(Block):
             xdl = acceleration_bounded(st, xdl, *bounds, n if st.contact else None)
         self._commit(tk, F_e, n, xl, xdl, mag, F_d, result)
         if self._follow_skin and st.contact and not lifting and turn_to_skin(st, self._P, self._T, F_e, xi_dot):
-            self._sync_compiled()
+            compiled = self._inner_compiled
+            if compiled is not None and compiled.views:
+                compiled.set_orientation(st.R_d)
+            else:
+                self._sync_compiled()
         sliding = in_sliding_segment(st, self._P, self._T, tk, lifting)
         self.values[self._vr_sliding] = 1.0 if sliding else 0.0
         self.values[self._vr_phase] = (PHASE_WITHDRAWAL if lifting else PHASE_SLIDING if sliding
@@ -324,11 +333,12 @@ class ControllerBlock(Block):
         """Step 1: the reference and the BFNN input centre start at the measured pose; torque mode
         holds the orientation ``R(q)``."""
         st, P = self._st, self._P
-        xi = np.array(self._get_pos(self.values), dtype=float)
-        st.xi_a = xi.copy()
-        st.xi0 = xi.copy()
+        xi = tuple(float(x) for x in self._get_pos(self.values))
+        st.xi_a = xi
+        st.xi0 = np.array(xi)
         if P["controller.mode"] == "torque":
-            st.R_d = panda.forward_kinematics(self._in("robot.q"), P["robot.tool_offset"])[1]
+            R = panda.forward_kinematics(self._in("robot.q"), P["robot.tool_offset"])[1]
+            st.R_d = tuple(tuple(row) for row in np.asarray(R, dtype=float).tolist())
 
     def _detect_contact(self, F_e, tk: float):
         """Step 2, contact: updates the contact flag (and the first contact time); returns ``|F_e|``
@@ -371,11 +381,11 @@ class ControllerBlock(Block):
         st = self._st
         f = np.asarray(self._P["_field"](xi_a), dtype=float).reshape(3)
         (xa_dot, Lam, corr, L_R, Xi, P_ref, P_star, P_tot, E_next, a) = self._planner_law(
-            f, np.array(F_planner, dtype=float), np.array(F_d), st.corr, st.tank, v_max)
+            f, np.array(F_planner, dtype=float), np.array(F_d), np.reshape(st.corr, (3, 3)), st.tank, v_max)
         xdl = np.asarray(xa_dot, dtype=float).reshape(3).tolist()
         lam_norm = float(np.linalg.norm(Lam))
         P_ref, P_star, P_tot, a = (float(np.asarray(x).reshape(())) for x in (P_ref, P_star, P_tot, a))
-        corr = np.asarray(corr, dtype=float).reshape(3, 3)
+        corr = tuple(np.asarray(corr, dtype=float).reshape(9).tolist())
         E_next = float(np.asarray(E_next).reshape(()))
         pp = float(laws.port_power(np.array(xi_dot), np.array(F_e)))
         return PlannerStepResult(xdl, lam_norm, corr, P_ref, P_star, P_tot, E_next, a, pp)
@@ -412,23 +422,22 @@ class ControllerBlock(Block):
         st.port_energy += T * result.port_power
         if st.kp > 0:
             xp = st.xa_dot
-            xdd = [(xdl[0] - xp[0]) / T, (xdl[1] - xp[1]) / T, (xdl[2] - xp[2]) / T]
+            xdd = ((xdl[0] - xp[0]) / T, (xdl[1] - xp[1]) / T, (xdl[2] - xp[2]) / T)
         else:
-            xdd = [0.0, 0.0, 0.0]
-        st.xa_ddot = np.array(xdd)
-        st.xa_dot, st.xi_a_k, st.t_k = np.array(xdl), st.xi_a.copy(), tk
+            xdd = (0.0, 0.0, 0.0)
+        st.xa_ddot, st.xa_dot, st.xi_a_k, st.t_k = xdd, tuple(xdl), xl, tk
         # outputs (held until the next sample), one pass over precomputed value references
         F0, F1, F2 = F_e
         meas = F0 * n[0] + F1 * n[1] + F2 * n[2]
         c = st.contact
-        vals = (xl + xdl + xl + xdl + F_d
-                + [mag, meas, meas - mag if c else 0.0, 1.0 if c else 0.0,
-                   result.lambda_norm, float(result.P_tot), st.po_energy, float(result.P_ref),
-                   float(result.P_star), result.port_power, st.port_energy, st.tank, float(result.a)])
+        vals = [*xl, *xdl, *xl, *xdl, *F_d,
+                mag, meas, meas - mag if c else 0.0, 1.0 if c else 0.0,
+                result.lambda_norm, float(result.P_tot), st.po_energy, float(result.P_ref),
+                float(result.P_star), result.port_power, st.port_energy, st.tank, float(result.a)]
         for dst, a, b in self._planner_out_runs:
             v[dst] = vals[a:b]
         # advance the reference
-        st.xi_a = np.array([xl[0] + T * xdl[0], xl[1] + T * xdl[1], xl[2] + T * xdl[2]])
+        st.xi_a = (xl[0] + T * xdl[0], xl[1] + T * xdl[1], xl[2] + T * xdl[2])
         compiled = self._inner_compiled
         if compiled is not None and compiled.views:
             compiled.x[compiled.held] = (*xl, *xdl, *xdd)   # the rest of the buffer is held
@@ -462,7 +471,8 @@ class ControllerBlock(Block):
         if P["controller.mode"] == "torque":
             e1, marg, F_c, tau, clip, W_D, W_C, W_G = self._inner_law(
                 xi, xi_dot, self._measured_force(), self._in("robot.q"), self._in("robot.qd"),
-                tj - st.t_k, st.xi_a_k, st.xa_dot, st.xa_ddot, st.xi0, st.R_d,
+                tj - st.t_k, np.array(st.xi_a_k), np.array(st.xa_dot), np.array(st.xa_ddot), st.xi0,
+                np.array(st.R_d),
                 st.W_D, st.W_C, st.W_G, st.tau_prev)
             st.W_D, st.W_C, st.W_G = W_D, W_C, W_G
             st.tau_prev = np.asarray(tau, dtype=float).reshape(7)
@@ -471,7 +481,7 @@ class ControllerBlock(Block):
             self._set("limits.clip", float(np.asarray(clip).reshape(())))
         else:
             gamma = P["blf.gamma"]
-            e1 = xi - (st.xi_a_k + (tj - st.t_k) * st.xa_dot)
+            e1 = xi - (np.array(st.xi_a_k) + (tj - st.t_k) * np.array(st.xa_dot))
             marg = blf.margin(e1, gamma)
         marg = float(marg)
         st.margin_min = min(st.margin_min, marg)

@@ -77,6 +77,9 @@ class CompiledInnerSample:
         self.held = layout_in.span("xi_a_k", "xa_ddot")
         self.views = False
         self._layout = layout_in
+        self._rotation = layout_in["R_d"]
+        self._correction_slice = layout_in["F_corr"]
+        self._correction = None     # the correction in the buffer (set_correction skips a repeat)
         weights_in, tau_in = layout_in.span("W_D", "W_G"), layout_in["tau_prev"]
         weights_out, tau_out = layout_out.span("W_D", "W_G"), layout_out["tau"]
         y0 = layout_out.span("e1", "clip").start
@@ -88,7 +91,14 @@ class CompiledInnerSample:
         """What the reading takes before the law (N, W: :meth:`controller.tare.Tare.correction`),
         held until it is set again. A zero is set as -0.0, the one value whose sum leaves every
         reading as it is, as the block leaves a reading it has no correction for."""
-        self.x[self._layout["F_corr"]] = [x if x != 0.0 else -0.0 for x in c]
+        c = tuple(c)
+        if c != self._correction:
+            self.x[self._correction_slice] = [x if x != 0.0 else -0.0 for x in c]
+            self._correction = c
+
+    def set_orientation(self, R) -> None:
+        """The held orientation ``R_d`` (3 rows of 3 floats, W) into the input buffer."""
+        self.x[self._rotation] = (*R[0], *R[1], *R[2])
 
     def sync(self, st) -> None:
         """Copy the planner-held state of ``st`` (a :class:`controller.state.ControllerState`) into
@@ -98,7 +108,7 @@ class CompiledInnerSample:
             return
         x, L = self.x, self._layout
         x[L["xi_a_k"]], x[L["xa_dot"]], x[L["xa_ddot"]], x[L["xi0"]] = st.xi_a_k, st.xa_dot, st.xa_ddot, st.xi0
-        x[L["R_d"]] = np.asarray(st.R_d, dtype=float).reshape(9)
+        self.set_orientation(st.R_d)
         if self.views:
             return
         self.views = True
@@ -147,10 +157,9 @@ class CompiledPlannerSample:
     def step(self, xi_a, F_e, F_d, corr, E: float, xi_dot, F_meas, v_max: float) -> tuple:
         """One planner evaluation: ``(xi_a_dot, |Lambda_P|, corr, P_ref, P_star, P_tot, E_next, a,
         port_power)`` (the fields of :class:`controller.block.PlannerStepResult`); the inputs in the
-        order of :data:`controller.layout.PLANNER_IN` (``corr`` 3 x 3, ``E`` J, ``v_max`` m/s)."""
+        order of :data:`controller.layout.PLANNER_IN` (``corr`` 3 x 3 row by row, 9 floats; ``E`` J,
+        ``v_max`` m/s)."""
         fast = self.fast
-        yl = fast.fill_call(0, fast.y.size, xi_a, F_e, F_d, corr.reshape(9), float(E), xi_dot, F_meas,
-                            float(v_max))
+        yl = fast.fill_call(0, fast.y.size, xi_a, F_e, F_d, corr, float(E), xi_dot, F_meas, float(v_max))
         lam_norm, P_ref, P_star, P_tot, E_next, a, pp = _planner_scalars(yl)
-        return (yl[_planner_xa_dot], lam_norm, np.array(yl[_planner_corr]).reshape(3, 3),
-                P_ref, P_star, P_tot, E_next, a, pp)
+        return (yl[_planner_xa_dot], lam_norm, tuple(yl[_planner_corr]), P_ref, P_star, P_tot, E_next, a, pp)

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 __all__ = ["FOLLOW_MIN_SPEED", "turn_to_skin"]
 
 #: m/s: below this tip speed the friction's direction is unknown, and the force is taken whole
@@ -44,8 +42,9 @@ def turn_to_skin(st, P, T: float, F_e, xi_dot) -> bool:
         mn = math.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2])
         n = [x / mn for x in m]
     st.normal_estimate = tuple(n)
-    # the rotation on floats: NumPy's per-call cost on 3-vectors is most of this sample's
-    r = np.asarray(st.R_d, dtype=float).tolist()
+    # the rotation on floats (R_d is 3 rows of 3 floats): NumPy's per-call cost on 3-vectors is
+    # most of this sample's
+    r = st.R_d
     axis, target = (r[0][2], r[1][2], r[2][2]), (-n[0], -n[1], -n[2])
     k = (axis[1] * target[2] - axis[2] * target[1], axis[2] * target[0] - axis[0] * target[2],
          axis[0] * target[1] - axis[1] * target[0])
@@ -61,5 +60,7 @@ def turn_to_skin(st, P, T: float, F_e, xi_dot) -> bool:
     M = ((1.0 + cs * (kx * kx - 1.0), cs * kx * ky - sn * kz, cs * kx * kz + sn * ky),
          (cs * kx * ky + sn * kz, 1.0 + cs * (ky * ky - 1.0), cs * ky * kz - sn * kx),
          (cs * kx * kz - sn * ky, cs * ky * kz + sn * kx, 1.0 + cs * (kz * kz - 1.0)))
-    st.R_d = np.array([[m[0] * r[0][j] + m[1] * r[1][j] + m[2] * r[2][j] for j in range(3)] for m in M])
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r
+    st.R_d = tuple((m0 * r00 + m1 * r10 + m2 * r20, m0 * r01 + m1 * r11 + m2 * r21, m0 * r02 + m1 * r12 + m2 * r22)
+                   for m0, m1, m2 in M)
     return True

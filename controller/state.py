@@ -19,18 +19,21 @@ class ControllerState:
     k: int = 0
     #: planner samples taken (the planner grid is ``t0 + kp T``)
     kp: int = 0
-    #: reference xi_a for the next planner sample; None until the first sample
-    xi_a: np.ndarray | None = None
-    #: reference at the last planner sample (the inner samples extrapolate from it)
-    xi_a_k: np.ndarray | None = None
+    # The planner's 3-vectors and matrices are tuples of floats: the planner sample computes on
+    # floats (NumPy's per-operation cost on 3 elements dominates it); the NumPy laws take arrays
+    # of them.
+    #: reference xi_a (m, W) for the next planner sample; None until the first sample
+    xi_a: tuple | None = None
+    #: reference (m, W) at the last planner sample (the inner samples extrapolate from it)
+    xi_a_k: tuple | None = None
     #: time of the last planner sample
     t_k: float = 0.0
-    #: planner velocity xi_a_dot of the last planner sample
-    xa_dot: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    #: finite difference of xi_a_dot over the last planner interval
-    xa_ddot: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    #: learned correction of Lambda_P
-    corr: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    #: planner velocity xi_a_dot (m/s, W) of the last planner sample
+    xa_dot: tuple = (0.0, 0.0, 0.0)
+    #: finite difference of xi_a_dot (m/s^2, W) over the last planner interval
+    xa_ddot: tuple = (0.0, 0.0, 0.0)
+    #: learned correction of Lambda_P, 3 x 3 row by row (9 floats)
+    corr: tuple = (0.0,) * 9
     #: BFNN weights (n_features x 3); views of the compiled inner sample's input buffer when compiled
     W_D: np.ndarray | None = None
     W_C: np.ndarray | None = None
@@ -48,8 +51,8 @@ class ControllerState:
     f_contact: float = 0.0
     #: BFNN input centre (the probe position at the first sample)
     xi0: np.ndarray | None = None
-    #: flange orientation to hold (torque mode; the one at the first sample)
-    R_d: np.ndarray | None = None
+    #: flange orientation to hold (torque mode; the one at the first sample): 3 rows of 3 floats
+    R_d: tuple | None = None
     #: smallest barrier margin seen
     margin_min: float = math.inf
     #: last measured outward normal F_e/|F_e| (the retract direction); None before one is measured
