@@ -13,8 +13,9 @@ The instrumented run wraps, at class level (an FMU's shell runs the same modules
   the rate law alone at a step shorter than the robot's cycle, the mid-step contact load alone
   on the general path);
 * **plant glue**: the plant block's ``do_step`` less all of the above (with the solver's
-  iteration-time sets, one for the explicit solver at one internal step and three for the
-  implicit one, each a pybind property set of about a microsecond);
+  iteration-time sets, each a pybind property set of about a microsecond: three for the implicit
+  solver, one or two for the explicit one where its clock is kept, none on the Panda's tree at one
+  internal step, which nothing reads the time of);
 * **controller kernels**: the controller's compiled calls (inner sample, planner sample);
 * **controller**: the controller block's ``do_step`` less its kernels (its Python);
 * **master and FMI**: the run's wall time less everything above (the master's loop, the port

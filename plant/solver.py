@@ -44,7 +44,9 @@ tree is stiff: the joint torques and the contact's load are held over the step (
 as an explicit load, :mod:`plant.robot`). So an explicit step at 1 ms is far more accurate than
 the implicit one (fourth order, no Newton tolerance; docs/design.md, The plant's integrator), and
 it needs neither a restart nor Newton. Its four stages read (q, q_t), the inputs and the parameters
-only, so a restored system steps bitwise identically without a copy of the state per step.
+only, so a restored system steps bitwise identically without a copy of the state per step. With
+one internal step and nothing in the system that reads Exudyn's time (:func:`reads_time`), a step
+is the same bits at any time, and Exudyn's clock is left where it is.
 
 No solution, sensor or solver-information files are written and nothing is printed.
 """
@@ -54,8 +56,8 @@ import math
 
 import exudyn as exu
 
-__all__ = ["IncrementalSolver", "ExplicitSolver", "INTEGRATORS", "make_solver", "simulation_settings",
-           "explicit_settings", "NEWTON_RELATIVE_TOLERANCE", "NEWTON_ABSOLUTE_TOLERANCE"]
+__all__ = ["IncrementalSolver", "ExplicitSolver", "INTEGRATORS", "make_solver", "reads_time",
+           "simulation_settings", "explicit_settings", "NEWTON_RELATIVE_TOLERANCE", "NEWTON_ABSOLUTE_TOLERANCE"]
 
 _INITIAL = exu.ConfigurationType.Initial
 
@@ -224,6 +226,11 @@ class ExplicitSolver:
         self.substeps = int(substeps)
         self._pre = pre_step if self.substeps == 1 else None
         mbs.SetPreStepUserFunction(pre_step if pre_step is not None and self.substeps > 1 else 0)
+        #: whether Exudyn's clock follows the steps: several internal steps end at its end time,
+        #: and a user function may read it; one step of a system that nothing in Exudyn reads the
+        #: time of is the same bits at any time, and its clock is not set (a pybind property set
+        #: per step)
+        self.clocked = self.substeps > 1 or reads_time(mbs)
         self.solver = exu.MainSolverExplicit()
         self._start(h)
         sd = mbs.systemData
@@ -253,10 +260,11 @@ class ExplicitSolver:
         # the explicit fixed-step loop takes its step's time from the start time and the step
         # index (Exudyn's UpdateCurrentTime), so the iteration's current time is not set; with
         # several internal steps the end time says how many
-        it = self._it
-        it.startTime = t
-        if self.substeps > 1:
-            it.endTime = t + h
+        if self.clocked:
+            it = self._it
+            it.startTime = t
+            if self.substeps > 1:
+                it.endTime = t + h
         if self._pre is not None:
             self._pre(self.mbs, t)
         if not self._solve(self.mbs, self.sim):
@@ -277,6 +285,24 @@ class ExplicitSolver:
 
     def set_state(self, state) -> None:
         self._set_sys([a.copy() for a in state])
+
+
+#: the system-wide user functions of an Exudyn ``MainSystem``, by their getters
+_SYSTEM_USER_FUNCTIONS = ("GetPreStepUserFunction", "GetPostStepUserFunction", "GetPostNewtonUserFunction",
+                          "GetPreNewtonResidualUserFunction", "GetSystemJacobianUserFunction")
+
+
+def reads_time(mbs) -> bool:
+    """Whether anything Exudyn evaluates in a step of ``mbs`` may read the system's time: a user
+    function of an object, a load or a sensor (any ``...UserFunction`` parameter that is set), or
+    a system-wide one. Without any, a step's result depends on the state and the parameters only."""
+    sd = mbs.systemData
+    items = ([mbs.GetObject(i) for i in range(sd.NumberOfObjects())]
+             + [mbs.GetLoad(i) for i in range(sd.NumberOfLoads())]
+             + [mbs.GetSensor(i) for i in range(sd.NumberOfSensors())])
+    if any(v != 0 for d in items for k, v in d.items() if k.endswith("UserFunction")):
+        return True
+    return any(getattr(mbs, name)() != 0 for name in _SYSTEM_USER_FUNCTIONS)
 
 
 #: ``plant.integrator`` -> the solver class
