@@ -350,8 +350,9 @@ class PandaPlant(PlantBlock):
         load = mid[1]
         rates = self.rates
         t_end = self._t_end
-        in_kernel = rates.in_kernel(t_end)   # the step kernel takes the robot rates this step
-        ref, period = rates.torque_reference(t_end), rates.period
+        # in_kernel: the step kernel takes the robot rates this step
+        in_kernel, ref, since = rates.step_reference(t_end)
+        period = rates.period
         y = law(tau, ref, period, load)
         if y[TORQUE_ACTED] or g.saturated:    # a clip or breach now, or a clip flag to clear
             try:
@@ -365,12 +366,11 @@ class PandaPlant(PlantBlock):
         i = self._i_lim
         v[i[0]] = 1.0 if g.saturated else 0.0
         v[i[1]] = g.time_saturated
-        st = self.solver.advance(t, h)
+        st = self.solver.advance(t, h, load_set=True)
         sensor = self.sensor
         at = self.breathing.at
         y = self._kernel_carried(v, KERNEL_READ_BACK.start, KERNEL_READ_BACK.stop, st[0], st[1],
-                                 at(t_end + hh), hh, h, at(t_end), *sensor.step_noise(h), applied,
-                                 t_end - rates.last_time())
+                                 at(t_end + hh), hh, h, at(t_end), *sensor.step_noise(h), applied, since)
         self._mid = (hh, y[READ_BACK_CONTACT_LOAD])
         self._omega = omega = y[READ_BACK_FLANGE_OMEGA]
         self._com_velocity = y[READ_BACK_COM_VELOCITY]

@@ -282,6 +282,15 @@ class RobotRates:
         self._t_last, self._tau_last, self._in_x = last[0], last[2], True
         return True
 
+    def step_reference(self, t_end: float) -> tuple:
+        """For the step ending at ``t_end``: ``(in_kernel, reference, since)``, that is
+        :meth:`in_kernel`, :meth:`torque_reference` and the time (s) from :meth:`last_time` to
+        ``t_end``, in one call."""
+        if self._in_x and self._t_last <= t_end - self._cycle:
+            return True, self._tau_last, t_end - self._t_last
+        in_kernel = self.in_kernel(t_end)
+        return in_kernel, self.torque_reference(t_end), t_end - self.last_time()
+
     def kernel_recorded(self, t_end: float, tau) -> None:
         """The attached kernel took the sample at ``t_end`` with the applied torques ``tau`` (N m)."""
         self._t_prev, self._t_last, self._tau_last = self._t_last, t_end, tau

@@ -163,10 +163,12 @@ class IncrementalSolver:
         self._hook = hook  # keep the Python function alive
         mbs.SetPreStepUserFunction(hook)
 
-    def advance(self, t: float, h: float, before=None):
+    def advance(self, t: float, h: float, before=None, load_set: bool = False):
         """Integrate [t, t + h]; ``before()`` (if given) runs after the restart, before the steps.
         Returns the system state at t + h (``GetSystemState``: ``[q, q_t, ...]``, NumPy arrays,
-        which the caller reads and does not write: the next step starts from them)."""
+        which the caller reads and does not write: the next step starts from them). ``load_set``
+        (the caller has set the first internal step's load) changes nothing here: Exudyn calls the
+        pre-step hook, which also withdraws the Jacobian's request."""
         # current -> initial configuration in one call (coordinates, velocities, empty ODE1/AE/data):
         # the state the last step returned, as only this solver steps or sets the system
         st = self._state
@@ -250,9 +252,11 @@ class ExplicitSolver:
             # (SolveSteps); an end time before every step makes each call one step, whatever t
             self._it.endTime = -math.inf
 
-    def advance(self, t: float, h: float, before=None):
+    def advance(self, t: float, h: float, before=None, load_set: bool = False):
         """Integrate [t, t + h] from the current state; ``before()`` (if given) runs first. Returns
-        the system state at t + h (``GetSystemState``, read and not written by the caller)."""
+        the system state at t + h (``GetSystemState``, read and not written by the caller).
+        ``load_set``: the caller has set the first internal step's load, so at one internal step
+        the model's pre-step hook, which would set it, is not called."""
         if before is not None:
             before()
         if h != self._h:
@@ -265,7 +269,7 @@ class ExplicitSolver:
             it.startTime = t
             if self.substeps > 1:
                 it.endTime = t + h
-        if self._pre is not None:
+        if self._pre is not None and not load_set:
             self._pre(self.mbs, t)
         if not self._solve(self.mbs, self.sim):
             raise RuntimeError(f"Exudyn step [{t}, {t + h}] failed: {self.solver.GetErrorString()}")
