@@ -5,7 +5,8 @@ Drives a torque-mode ControllerBlock with the inputs recorded from a liver-scan 
 then times, in one process and on CPU time (``time.process_time``, best of ``--repeat``):
 
 * ``planner``  one planner sample (100 Hz in liver-scan): contact/setpoint logic, DS field, planner_step
-* ``torque``   one inner sample (1 kHz): reference, e_1, BLF, BFNN, torque map, weight update
+* ``torque``   one inner sample (1 kHz) through ``step``: reference, e_1, BLF, BFNN, torque map,
+  weight update
 * ``step``     ``do_step`` of 1 ms averaged over the replay (inputs set through ``set_real``)
 
 for ``controller.compiled`` false (NumPy) and true (the C build, and the in-memory CasADi Function
@@ -72,16 +73,23 @@ def _best(fn, n: int, repeat: int) -> float:
 def measure(compiled: bool, n: int = 200, repeat: int = 5) -> dict:
     b, _, step = replay_block(compiled)
     st = b._st
-    tj, tk = b._t0 + st.k * b._Tin, b._t0 + st.kp * b._T
+    tk = b._t0 + st.kp * b._T
     snap = b.get_state()
-    torque = _best(lambda: b._control_sample(tj), n, repeat)
+    k0 = st.k + 1 if st.k % b._N == 0 else st.k     # an inner sample with no planner sample
+    tj = b._t0 + k0 * b._Tin
+
+    def inner():
+        st.k = k0
+        b.step(tj, b._Tin)
+
+    torque = _best(inner, n, repeat)
     b.set_state(snap)
     planner = _best(lambda: b._planner_sample(tk), max(n // 4, 10), repeat)
     b.set_state(snap)
     backend = "numpy"
     if compiled:
-        fast, fplan = getattr(b, "_fast", None), getattr(b, "_fast_plan", None)
-        backend = (fast.backend if fast is not None else "casadi-dm") + "/" + ("c" if fplan is not None else "numpy")
+        inner, planner_c = b._inner_compiled, b._planner_compiled
+        backend = (inner.fast.backend if inner is not None else "numpy") + "/" + ("c" if planner_c is not None else "numpy")
     return dict(backend=backend, planner_us=planner * 1e6, torque_us=torque * 1e6, step_us=step * 1e6)
 
 

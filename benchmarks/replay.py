@@ -115,10 +115,10 @@ def time_exudyn_steps(sc, name: str, cap: dict) -> float:
         advance = solver.advance
         acc = [0.0]
 
-        def timed(t, h, before=None, advance=advance, acc=acc):
+        def timed(t, h, before=None, advance=advance, acc=acc, **kw):
             t0 = _now()
             try:
-                return advance(t, h, before)
+                return advance(t, h, before, **kw)
             finally:
                 acc[0] += _now() - t0
 
@@ -143,10 +143,10 @@ def time_in_run_floor(sc) -> dict:
     originals = [(cls, cls.advance) for cls in set(plant_solver.INTEGRATORS.values())]
 
     def timer(advance):
-        def timed(self, t, h, before=None):
+        def timed(self, t, h, before=None, **kw):
             t0 = _now()
             try:
-                return advance(self, t, h, before)
+                return advance(self, t, h, before, **kw)
             finally:
                 acc[0] += _now() - t0
                 acc[1] += 1

@@ -265,11 +265,23 @@ class ControllerBlock(Block):
         t_end = t + 1e-9 * Tin
         k = st.k
         tj = t0 + k * Tin
+        call, v = self._inner_call, self.values
         while tj <= t_end:
             if k % self._N == 0:
                 self._planner_sample(t0 + st.kp * self._T)
                 st.kp += 1
-            self._control_sample(tj)
+            if call is not None:
+                # the compiled inner sample (step 5), one call on a flat buffer, no allocation: the
+                # inputs and dt lead the buffer; the new BFNN weights (the state's W_* are views
+                # of x) and the torques the next sample's rate limit starts from are carried into
+                # x; the load's weight and the tare come off the measured force inside the call
+                # (its held correction, set at each planner sample)
+                call(v, 0, 0, self._get_inner_in(v), tj - st.t_k)
+                marg = v[self._vr_margin]
+                if marg < st.margin_min:
+                    st.margin_min = marg
+            else:
+                self._control_sample(tj)
             k = st.k = k + 1
             tj = t0 + k * Tin
 
@@ -448,24 +460,13 @@ class ControllerBlock(Block):
     # -- one inner sample (module docstring, step 5) -----------------------------------------
     def _control_sample(self, tj: float) -> None:
         """Tracking error and (torque mode) BLF + torque map at the inner rate
-        (:func:`controller.torque_loop.inner_law`).
+        (:func:`controller.torque_loop.inner_law`) in NumPy (:meth:`step` calls the compiled
+        inner sample itself).
 
         The reference between planner samples is ``xi_a_k + (t - t_k) xi_a_dot_k`` (the same
         piecewise-linear path the planner integrates).
         """
         P, st = self._P, self._st
-        call = self._inner_call
-        if call is not None:                # compiled: one call on a flat buffer, no allocation
-            v = self.values
-            # the inputs and dt lead the buffer; the new BFNN weights (the state's W_* are views of
-            # x) and the torques the next sample's rate limit starts from are carried into x; the
-            # load's weight and the tare come off the measured force inside the call (its held
-            # correction, set at each planner sample)
-            call(v, 0, 0, self._get_inner_in(v), tj - st.t_k)
-            marg = v[self._vr_margin]
-            if marg < st.margin_min:
-                st.margin_min = marg
-            return
         xi = self._in("probe.position")
         xi_dot = self._in("probe.velocity")
         if P["controller.mode"] == "torque":

@@ -291,7 +291,7 @@ def test_profile_of_the_main_job_sees_the_python_inside_the_fmus():
     assert r["steps"] == 20 and r["failed"] is None
     assert any("cosim_fmi2_call.run_rows" in w for w in where)    # the master's loop in C
     assert any(w.startswith("plant/block.py") and w.endswith("(step)") for w in where)   # the step kernel's caller
-    assert any(w.startswith("controller/block.py") and "_control_sample" in w for w in where)
+    assert any(w.startswith("controller/block.py") and w.endswith("(step)") for w in where)   # the inner sample's caller
     blocks = profile_cosim("liver-scan", stop_time=0.02, top=400)
     where = [row["where"] for row in blocks["top"]]
     assert not any("cosim_fmi2_call.run_rows" in w for w in where)      # in-process: the Python loop
