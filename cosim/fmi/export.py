@@ -170,6 +170,8 @@ class BlockSlave(Fmi2Slave):
             vals[i] = v
 
     def do_step(self, current_time, step_size):
+        # the project's runtime (fmi2_pyslave.c, step_block) calls the block's do_step itself when
+        # neither branch below applies, and hands an Exception to _failed alike
         if self.start_inputs:
             self._first_inputs()
         if self.pending_error is not None:

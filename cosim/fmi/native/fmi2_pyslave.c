@@ -34,6 +34,8 @@ typedef struct {
     PyObject *log_queue;    /* slave.log_queue: pythonfmu appends LogMsg objects, never rebinds it */
     PyObject *do_step;      /* bound methods */
     PyObject *set_real;
+    PyObject *block_do_step;    /* block.do_step and the shell's _failed: the per-step call */
+    PyObject *failed;
     PyObject *ser_state;    /* state last serialised (a reference held, so its address stays unique) */
     PyObject *ser_bytes;
     PyObject *strings;      /* the last fmi2GetString's values: valid until the next call */
@@ -46,6 +48,7 @@ typedef struct {
 } Instance;
 
 static PyObject *s_values = NULL;   /* interned "values" */
+static PyObject *s_pending_error = NULL, *s_start_inputs = NULL;     /* the shell's, interned */
 
 /* -- logging ------------------------------------------------------------------------------ */
 static void emit(Instance *in, fmi2Status status, const char *category, const char *msg)
@@ -227,6 +230,7 @@ static void free_instance(Instance *in)
     Py_XDECREF(in->settable); Py_XDECREF(in->states);
     Py_XDECREF(in->slave); Py_XDECREF(in->block); Py_XDECREF(in->log_queue);
     Py_XDECREF(in->do_step); Py_XDECREF(in->set_real);
+    Py_XDECREF(in->block_do_step); Py_XDECREF(in->failed);
     Py_XDECREF(in->ser_state); Py_XDECREF(in->ser_bytes); Py_XDECREF(in->strings);
     free(in->name);
     free(in);
@@ -271,6 +275,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     PyObject *sys_path = NULL, *rp = NULL, *mod = NULL, *cls = NULL, *args = NULL, *kw = NULL;
     if (s_values == NULL)
         s_values = PyUnicode_InternFromString("values");
+    if (s_pending_error == NULL)
+        s_pending_error = PyUnicode_InternFromString("pending_error");
+    if (s_start_inputs == NULL)
+        s_start_inputs = PyUnicode_InternFromString("start_inputs");
     sys_path = PySys_GetObject("path");             /* borrowed */
     rp = PyUnicode_DecodeFSDefault(res);
     if (sys_path == NULL || rp == NULL)
@@ -300,7 +308,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     in->log_queue = PyObject_GetAttrString(in->slave, "log_queue");
     in->do_step = PyObject_GetAttrString(in->slave, "do_step");
     in->set_real = PyObject_GetAttrString(in->slave, "set_real");
-    ok = in->block && in->log_queue && in->do_step && in->set_real;
+    in->block_do_step = in->block ? PyObject_GetAttrString(in->block, "do_step") : NULL;
+    in->failed = PyObject_GetAttrString(in->slave, "_failed");
+    ok = in->block && in->log_queue && in->do_step && in->set_real && in->block_do_step && in->failed
+         && s_pending_error && s_start_inputs;
     if (ok) {
         in->settable = PyObject_GetAttrString(in->block, "settable_real");
         ok = in->settable != NULL && PyBytes_Check(in->settable) && set_add(&live, in) == 0;
@@ -618,6 +629,33 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 }
 
 /* -- stepping ----------------------------------------------------------------------------- */
+/* The shell's do_step (cosim/fmi/export.py) written out for the per-step call: with no error
+ * deferred to this step and no start inputs left to apply, the block's do_step is called here and
+ * an Exception goes to the shell's _failed (which logs it and returns False), as the shell does;
+ * otherwise the shell's do_step runs. */
+static PyObject *step_block(Instance *in, PyObject *t, PyObject *h)
+{
+    PyObject *pending = PyObject_GetAttr(in->slave, s_pending_error);
+    PyObject *starts = pending ? PyObject_GetAttr(in->slave, s_start_inputs) : NULL;
+    int direct = pending == Py_None && starts != NULL && PyObject_Not(starts) == 1;
+    Py_XDECREF(pending); Py_XDECREF(starts);
+    if (!direct) {
+        PyErr_Clear();
+        return PyObject_CallFunctionObjArgs(in->do_step, t, h, NULL);
+    }
+    PyObject *r = PyObject_CallFunctionObjArgs(in->block_do_step, t, h, NULL);
+    if (r != NULL || !PyErr_ExceptionMatches(PyExc_Exception))
+        return r;
+    PyObject *type, *value, *tb;
+    PyErr_Fetch(&type, &value, &tb);
+    PyErr_NormalizeException(&type, &value, &tb);
+    if (tb != NULL && value != NULL)
+        PyException_SetTraceback(value, tb);
+    r = value ? PyObject_CallFunctionObjArgs(in->failed, value, NULL) : NULL;
+    Py_XDECREF(type); Py_XDECREF(value); Py_XDECREF(tb);
+    return r;
+}
+
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
@@ -625,7 +663,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     ENTER(c);
     PyObject *t = PyFloat_FromDouble(currentCommunicationPoint);
     PyObject *h = PyFloat_FromDouble(communicationStepSize);
-    PyObject *r = (t && h) ? PyObject_CallFunctionObjArgs(in->do_step, t, h, NULL) : NULL;
+    PyObject *r = (t && h) ? step_block(in, t, h) : NULL;
     Py_XDECREF(t); Py_XDECREF(h);
     LEAVE(result_status(in, r, "fmi2DoStep"));
 }
