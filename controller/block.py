@@ -63,11 +63,12 @@ from __future__ import annotations
 import math
 import os
 from operator import itemgetter
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
 from cosim.block import Block, BlockError
+from cosim.results.columns import PHASE_CONTACT, PHASE_FREE, PHASE_SLIDING, PHASE_WITHDRAWAL
 
 from controller import bfnn, blf, laws, panda
 from controller.compiled import CompiledInnerSample, CompiledPlannerSample, check_inner_layout, law_key
@@ -75,33 +76,15 @@ from controller.layout import inner_layouts
 from controller.parameters import PARAM_INDEX, read_parameters
 from controller.ports import INNER_INPUTS, INNER_OUTPUTS, PLANNER_OUTPUTS, value_runs, variables
 from controller.skin import turn_to_skin
-from controller.state import ControllerState
+from controller.state import ControllerState, PlannerStepResult
 from controller.switching import (acceleration_bounded, in_contact_transition, in_sliding_segment,
                                   lift_off_due, lift_off_speed, speed_bound)
 from controller.tare import Tare
 from controller.torque_loop import inner_law
 from robots.panda import panda_model
 
-__all__ = ["ControllerBlock", "PlannerStepResult", "PHASE_FREE", "PHASE_CONTACT", "PHASE_SLIDING",
-           "PHASE_WITHDRAWAL"]
+__all__ = ["ControllerBlock"]
 
-
-class PlannerStepResult(NamedTuple):
-    """Results of one planner evaluation (:func:`controller.laws.planner_step` and the port power)."""
-
-    xa_dot: list          # xi_a_dot (m/s, W), 3 floats
-    lambda_norm: float    # Frobenius norm of Lambda_P
-    corr: tuple           # learned correction of Lambda_P (3 x 3 row by row, 9 floats)
-    P_ref: float          # W
-    P_star: float         # W
-    P_tot: float          # W
-    E_next: float         # tank energy after the sample (J)
-    a: float              # tank availability
-    port_power: float     # -xi_dot . F_e (W)
-
-
-#: ``scan.phase`` codes (docs/interfaces.md): free space, contact transition, sliding, withdrawal
-PHASE_FREE, PHASE_CONTACT, PHASE_SLIDING, PHASE_WITHDRAWAL = 0.0, 1.0, 2.0, 3.0
 
 
 class ControllerBlock(Block):
@@ -335,8 +318,8 @@ class ControllerBlock(Block):
                 self._sync_compiled()
         sliding = in_sliding_segment(st, self._P, self._T, tk, lifting)
         self.values[self._vr_sliding] = 1.0 if sliding else 0.0
-        self.values[self._vr_phase] = (PHASE_WITHDRAWAL if lifting else PHASE_SLIDING if sliding
-                                       else PHASE_CONTACT if self._st.contact else PHASE_FREE)
+        self.values[self._vr_phase] = float(PHASE_WITHDRAWAL if lifting else PHASE_SLIDING if sliding
+                                             else PHASE_CONTACT if self._st.contact else PHASE_FREE)
 
     def _values_retract(self) -> float:
         return self.values[self._vr_retract]

@@ -156,7 +156,7 @@ class CompiledPlannerSample:
 
     def step(self, xi_a, F_e, F_d, corr, E: float, xi_dot, F_meas, v_max: float) -> tuple:
         """One planner evaluation: ``(xi_a_dot, |Lambda_P|, corr, P_ref, P_star, P_tot, E_next, a,
-        port_power)`` (the fields of :class:`controller.block.PlannerStepResult`); the inputs in the
+        port_power)`` (the fields of :class:`controller.state.PlannerStepResult`); the inputs in the
         order of :data:`controller.layout.PLANNER_IN` (``corr`` 3 x 3 row by row, 9 floats; ``E`` J,
         ``v_max`` m/s)."""
         fast = self.fast

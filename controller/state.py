@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["ControllerState"]
+__all__ = ["ControllerState", "PlannerStepResult"]
 
 
 @dataclass
@@ -99,3 +99,17 @@ class ControllerState:
 
 def _copied(v: Any) -> Any:
     return v.copy() if isinstance(v, (np.ndarray, list)) else v
+
+
+class PlannerStepResult(NamedTuple):
+    """Results of one planner evaluation (:func:`controller.laws.planner_step` and the port power)."""
+
+    xa_dot: list          # xi_a_dot (m/s, W), 3 floats
+    lambda_norm: float    # Frobenius norm of Lambda_P
+    corr: tuple           # learned correction of Lambda_P (3 x 3 row by row, 9 floats)
+    P_ref: float          # W
+    P_star: float         # W
+    P_tot: float          # W
+    E_next: float         # tank energy after the sample (J)
+    a: float              # tank availability
+    port_power: float     # -xi_dot . F_e (W)

@@ -28,14 +28,12 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from cosim.results.columns import vector_columns
+from cosim.results.columns import (PHASE_CONTACT, PHASE_FREE, PHASE_SLIDING, PHASE_WITHDRAWAL,
+                                   vector_columns)
 from cosim.results.metrics.config import MetricsConfig
 
 __all__ = ["RunSignals", "first_contact_time", "contact_force_magnitude", "PHASE_FREE",
            "PHASE_CONTACT", "PHASE_SLIDING", "PHASE_WITHDRAWAL"]
-
-#: the codes of the phase column (docs/interfaces.md, ``scan.phase``)
-PHASE_FREE, PHASE_CONTACT, PHASE_SLIDING, PHASE_WITHDRAWAL = 0, 1, 2, 3
 
 
 def contact_force_magnitude(cols: Mapping[str, np.ndarray], cfg: MetricsConfig) -> np.ndarray | None:
