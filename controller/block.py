@@ -68,7 +68,7 @@ from typing import Any
 import numpy as np
 
 from cosim.block import Block, BlockError
-from cosim.results.columns import PHASE_CONTACT, PHASE_FREE, PHASE_SLIDING, PHASE_WITHDRAWAL
+from cosim.phases import PHASE_CONTACT, PHASE_FREE, PHASE_SLIDING, PHASE_WITHDRAWAL
 
 from controller import bfnn, blf, laws, panda
 from controller.compiled import CompiledInnerSample, CompiledPlannerSample, check_inner_layout, law_key

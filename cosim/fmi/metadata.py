@@ -22,9 +22,10 @@ DIST = "cosim-tissue"
 #: the third-party packages the FMUs import when they run (the shell, the blocks, their laws)
 FMU_PACKAGES = ("numpy", "scipy", "casadi", "exudyn", "pythonfmu")
 #: the parts of the ``cosim`` package an FMU runs (the block contract, the law backends, the C
-#: code cache); the CLI, sweeps, reports, scenarios and the master stay out of its resources
+#: code cache, the phase codes); the CLI, sweeps, reports, scenarios and the master stay out of
+#: its resources
 COSIM_RESOURCES = ("__init__.py", "block.py", "ops.py", "codegen.py", "compile_cache.py", "errors.py",
-                   "atomic.py")
+                   "atomic.py", "phases.py")
 
 
 def requirements() -> list[str]:

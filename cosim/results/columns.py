@@ -11,12 +11,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["as_columns", "vector_columns", "vector", "flatten", "finite_or_none", "is_number", "PHASE_FREE",
-           "PHASE_CONTACT", "PHASE_SLIDING", "PHASE_WITHDRAWAL"]
-
-#: the codes of the phase column (docs/interfaces.md, ``scan.phase``): free space, contact
-#: transition, sliding, withdrawal
-PHASE_FREE, PHASE_CONTACT, PHASE_SLIDING, PHASE_WITHDRAWAL = 0, 1, 2, 3
+__all__ = ["as_columns", "vector_columns", "vector", "flatten", "finite_or_none", "is_number"]
 
 
 def as_columns(results: Any) -> dict[str, np.ndarray]:

@@ -28,8 +28,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from cosim.results.columns import (PHASE_CONTACT, PHASE_FREE, PHASE_SLIDING, PHASE_WITHDRAWAL,
-                                   vector_columns)
+from cosim.phases import PHASE_CONTACT, PHASE_FREE, PHASE_SLIDING, PHASE_WITHDRAWAL
+from cosim.results.columns import vector_columns
 from cosim.results.metrics.config import MetricsConfig
 
 __all__ = ["RunSignals", "first_contact_time", "contact_force_magnitude", "PHASE_FREE",
