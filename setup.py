@@ -1,6 +1,7 @@
 """Builds the FMI runtime's C pieces at install (``cosim/fmi/README.md``); the rest of the
 metadata is in pyproject.toml. A build that fails leaves the install working: ``cosim`` then
 compiles the pieces on first use (``cosim.fmi.runtime``)."""
+import filecmp
 import sys
 from pathlib import Path
 
@@ -19,7 +20,9 @@ LINK = {"fmi2_pyslave": runtime.libpython_flags(), "cosim_fmi2_call": [], "cosim
 
 class StampedBuild(build_ext):
     """build_ext that writes, beside each built piece (in the build folder and, for an editable
-    install, in the source tree), the digest of what it was built from."""
+    install, in the source tree), the digest of what it was built from. A piece in the source tree
+    that this build did not write (a non-editable install from a tree an editable one built) keeps
+    its own stamp: the digest is the build's, not that file's."""
 
     def run(self):
         super().run()
@@ -29,7 +32,7 @@ class StampedBuild(build_ext):
             package, _, _ = self.get_ext_fullname(ext.name).rpartition(".")
             stamp = runtime.source_digest(PIECES[ext.name.rsplit(".", 1)[-1]]) + "\n"
             for so in {built, Path(build_py.get_package_dir(package)) / built.name}:
-                if so.is_file():
+                if so.is_file() and (so == built or filecmp.cmp(so, built, shallow=False)):
                     so.with_name(so.name + ".sha1").write_text(stamp)
 
 

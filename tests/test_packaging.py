@@ -2,8 +2,10 @@
 writing FMUs into the working folder's fmus/ (never into site-packages), and
 `cosim run liver-scan --use fmu` finding them; the sdist carries the licence too."""
 import os
+import shutil
 import subprocess
 import sys
+import sysconfig
 import tomllib
 from pathlib import Path
 
@@ -36,10 +38,22 @@ def _licence_in(metadata: str):
 @pytest.mark.slow
 @pytest.mark.fmu
 def test_installed_package_builds_into_the_working_folder(tmp_path):
-    site = tmp_path / "site"
+    site, src = tmp_path / "site", tmp_path / "src"
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT,
+                           capture_output=True, text=True, check=True).stdout.split()
+    for rel in files:
+        if (ROOT / rel).is_file():
+            (src / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / rel, src / rel)
+    # a piece left in the tree by an earlier editable build of other sources
+    stale = src / "cosim" / "fmi" / f"cosim_law_call{sysconfig.get_config_var('EXT_SUFFIX')}"
+    stale.write_bytes(b"built from other sources")
     p = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site),
-                        str(ROOT)], capture_output=True, text=True, timeout=300)
+                        str(src)], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
+    # the install stamps what it built, not a piece it found in the tree
+    assert not stale.with_name(stale.name + ".sha1").exists()
+    assert list(site.glob("cosim/fmi/cosim_law_call*.so.sha1"))
     work = tmp_path / "work"
     work.mkdir()
     env = dict(os.environ, PYTHONPATH=str(site))   # the installed copy, not the checkout
