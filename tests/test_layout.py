@@ -185,7 +185,7 @@ def test_a_circle_is_found(tmp_path):
 #: the framework's own layers, bottom up (docs/architecture.md): a part of ``cosim`` imports only
 #: parts of the layers below its own
 COSIM_LAYERS = (
-    {"errors", "paths", "ops", "block", "prediction", "atomic", "process"},
+    {"errors", "paths", "ops", "block", "phases", "prediction", "atomic", "process"},
     {"typed", "compile_cache"},
     {"fmi"},
     {"codegen", "components"},
