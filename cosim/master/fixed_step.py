@@ -95,7 +95,7 @@ class FixedStep(Algorithm):
         k = m.steps
         stop = min(n, k + count)
         native = runner(m) if isinstance(self, GaussSeidel) and self.plain(m) else None
-        if native is not None:       # every component an FMU on the C call path: the loop in C
+        if native is not None:       # every component on the C loop's path (native_loop): the loop in C
             while m.steps < stop:
                 k1 = m.steps
                 nxt = min(stop, (k1 // pstep + 1) * pstep) if prog is not None else stop

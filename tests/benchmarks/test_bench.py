@@ -294,5 +294,6 @@ def test_profile_of_the_main_job_sees_the_python_inside_the_fmus():
     assert any(w.startswith("controller/block.py") and w.endswith("(step)") for w in where)   # the inner sample's caller
     blocks = profile_cosim("liver-scan", stop_time=0.02, top=400)
     where = [row["where"] for row in blocks["top"]]
-    assert not any("cosim_fmi2_call.run_rows" in w for w in where)      # in-process: the Python loop
-    assert any("cosim_fmi2_call.put_inputs" in w for w in where)        # with its ports written in C
+    assert any("cosim_fmi2_call.run_rows" in w for w in where)          # in-process: the C loop too
+    assert any(w.startswith("plant/block.py") and w.endswith("(step)") for w in where)   # calling the blocks
+    assert not any("fixed_step.py" in w and "_gauss_seidel_bound" in w for w in where)   # not the Python loop

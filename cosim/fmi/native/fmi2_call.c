@@ -302,13 +302,93 @@ out:
     return result;
 }
 
+/* -- one in-process block's exchange in the fixed-step loop -----------------------------------
+ * A block row (setReal's address 0) holds the cosim.block.Block object (borrowed: the loop's owner
+ * keeps its component), its input indices into ``values`` with a buffer for the inputs and its
+ * output indices. What cosim.master.fixed_step's exchange does for a BlockComponent: the inputs
+ * from y as floats into block.values (put_inputs' write), block.do_step(t, h), the outputs read
+ * back into y. Returns 0 stepped, 1 the inputs refused as put_inputs refuses them (a NaN among
+ * them, an index beyond values), -1 with the Python exception set. */
+static PyObject *s_values = NULL, *s_do_step = NULL;
+
+static int block_row(PyObject *blk, const long long *sl, long long n_in, double *in_buf,
+                     const long long *in_idx, const long long *out_idx, long long n_out,
+                     const double *y_in, double *y_out, double t, double hp, int *stepped)
+{
+    *stepped = 0;
+    PyObject *values = PyObject_GetAttr(blk, s_values);
+    if (values == NULL)
+        return -1;
+    if (!PyList_CheckExact(values)) {
+        Py_DECREF(values);
+        return 1;
+    }
+    Py_ssize_t size = PyList_GET_SIZE(values);
+    double sum = 0.0;
+    for (long long j = 0; j < n_in; j++) {
+        in_buf[j] = y_in[sl[j]];
+        sum += in_buf[j];
+        if (in_idx[j] < 0 || in_idx[j] >= size) {
+            Py_DECREF(values);
+            return 1;
+        }
+    }
+    if (!(sum == sum)) {
+        Py_DECREF(values);
+        return 1;
+    }
+    for (long long j = 0; j < n_in; j++) {
+        PyObject *f = PyFloat_FromDouble(in_buf[j]);
+        if (f == NULL) {
+            Py_DECREF(values);
+            return -1;
+        }
+        PyList_SetItem(values, (Py_ssize_t)in_idx[j], f);    /* steals f, releases the old value */
+    }
+    Py_DECREF(values);
+    PyObject *step = PyObject_GetAttr(blk, s_do_step);
+    PyObject *tf = step ? PyFloat_FromDouble(t) : NULL;
+    PyObject *hf = tf ? PyFloat_FromDouble(hp) : NULL;
+    PyObject *r = hf ? PyObject_CallFunctionObjArgs(step, tf, hf, NULL) : NULL;
+    Py_XDECREF(step); Py_XDECREF(tf); Py_XDECREF(hf);
+    if (r == NULL)
+        return -1;
+    Py_DECREF(r);
+    *stepped = 1;
+    values = PyObject_GetAttr(blk, s_values);       /* a step may rebind it */
+    if (values == NULL)
+        return -1;
+    if (!PyList_Check(values)) {
+        Py_DECREF(values);
+        PyErr_SetString(PyExc_TypeError, "block values: a list expected");
+        return -1;
+    }
+    size = PyList_GET_SIZE(values);
+    for (long long j = 0; j < n_out; j++) {
+        if (out_idx[j] < 0 || out_idx[j] >= size) {
+            Py_DECREF(values);
+            PyErr_SetString(PyExc_IndexError, "list index out of range");
+            return -1;
+        }
+        double x = PyFloat_AsDouble(PyList_GET_ITEM(values, (Py_ssize_t)out_idx[j]));
+        if (x == -1.0 && PyErr_Occurred()) {
+            Py_DECREF(values);
+            return -1;
+        }
+        y_out[j] = x;
+    }
+    Py_DECREF(values);
+    return 0;
+}
+
 /* -- the fixed-step loop over FMU rows ---------------------------------------------------------
  * run_rows(owner, spec, t0, h, k_stop, n_total, every) -> code: the plain Gauss-Seidel exchange of
  * cosim.master.fixed_step (constant extrapolation, every due component an FMU on this call path)
  * for base steps k .. k_stop - 1, with the master's checks after each exchange and its recorder row.
  * ``spec`` is a tuple of addresses (int) of the caller's arrays (cosim/master/native_loop.py
  * builds them and ``owner`` keeps them alive):
- *   0 rows_ptr  (R x 8 uint64: setReal, getReal, doStep, component, in vr, in values, out vr, out values)
+ *   0 rows_ptr  (R x 8 uint64: setReal, getReal, doStep, component, in vr, in values, out vr, out values;
+ *                a block row: 0, 0, 0, the block, in indices, in values, out indices, 0)
  *   1 rows_int  (R x 6 int64: n_in, first input slot in in_slots, n_out, a (y offset), m, no_set_prior)
  *   2 in_slots  (int64: the inputs' positions in y)
  *   3 due_off   (L + 1 int64), 4 due_rows (int64): rows due at k with k % L == i are
@@ -321,7 +401,9 @@ out:
  * Codes: 0 reached k_stop; 1 an FMI call failed (state: row, call 0 set / 1 step / 2 get, status;
  * state k: the step); 2 the exchange of step k is done and the master must check it (a non-finite
  * sum of y or a safety limit crossed; not counted, not recorded); 3 the recorder's chunk is full
- * (after step k - 1's row). A pending signal (Ctrl-C) raises with state k the steps done. */
+ * (after step k - 1's row). A block row's refused inputs are code 1 with call 0 and status -1. A
+ * pending signal (Ctrl-C) raises with state k the steps done; an exception from a block raises
+ * with state k, its row, the call (1 its do_step, 2 the outputs' read) and status -1. */
 static PyObject *run_rows(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
@@ -354,6 +436,10 @@ static PyObject *run_rows(PyObject *self, PyObject *const *args, Py_ssize_t narg
         PyErr_SetString(PyExc_ValueError, "run_rows: period and record interval must be >= 1");
         return NULL;
     }
+    if (s_values == NULL && (s_values = PyUnicode_InternFromString("values")) == NULL)
+        return NULL;
+    if (s_do_step == NULL && (s_do_step = PyUnicode_InternFromString("do_step")) == NULL)
+        return NULL;
     for (long long k = st[0]; k < k_stop; k++) {
         if (PyErr_CheckSignals() != 0)
             return NULL;
@@ -366,6 +452,22 @@ static PyObject *run_rows(PyObject *self, PyObject *const *args, Py_ssize_t narg
             fmi2Component c = (fmi2Component)(uintptr_t)p[3];
             double hp = (double)q[4] * h;
             fmi2Status s;
+            if (p[0] == 0) {        /* an in-process block */
+                int stepped;
+                int b = block_row((PyObject *)(uintptr_t)p[3], in_slots + q[1], q[0],
+                                  (double *)(uintptr_t)p[5], (const long long *)(uintptr_t)p[4],
+                                  (const long long *)(uintptr_t)p[6], q[2], y, y + q[3], t, hp, &stepped);
+                if (b != 0) {
+                    st[0] = k; st[3] = r; st[4] = b > 0 ? 0 : stepped ? 2 : 1; st[5] = -1;
+                    if (stepped)
+                        counts[r]++;
+                    return b < 0 ? NULL : PyLong_FromLong(1);
+                }
+                counts[r]++;
+                t_prev[r] = t_last[r];
+                t_last[r] = t + hp;
+                continue;
+            }
             if (q[0] > 0) {
                 fmi2Real *buf = (fmi2Real *)(uintptr_t)p[5];
                 const long long *sl = in_slots + q[1];
@@ -435,7 +537,7 @@ static PyMethodDef methods[] = {
     {"put_row", (PyCFunction)(void (*)(void))put_row, METH_FASTCALL, "the recorder's row from a sequence"},
     {"put_inputs", (PyCFunction)(void (*)(void))put_inputs, METH_FASTCALL,
      "an in-process block's Real inputs from a sequence"},
-    {"run_rows", (PyCFunction)(void (*)(void))run_rows, METH_FASTCALL, "the plain fixed-step loop over FMU rows"},
+    {"run_rows", (PyCFunction)(void (*)(void))run_rows, METH_FASTCALL, "the plain fixed-step loop over FMU and block rows"},
     {NULL, NULL, 0, NULL},
 };
 
