@@ -16,6 +16,7 @@ import typer
 
 from cosim.errors import InputError
 
+from benchmarks.host import LOOP_ADDITIONS
 from benchmarks.goals import (GOAL_DIRECT_RATIO, GOAL_FLOOR_RATIO, GOAL_LIBCOSIM_RATIO, GOAL_MAIN_JOB_RTF,
                               GOAL_MONOLITHIC_RATIO, GOAL_OUTSIDE_SOLVE_RATIO, GOAL_REALTIME_FACTOR)
 
@@ -35,6 +36,11 @@ def _print_bench(r: dict, echo) -> None:
     cs = r["cosim"]
     echo(f"bench: {r['scenario']}, {h * 1e3:g} ms communication step, {cs['sim_s']:g} s simulated "
          f"({cs['steps']} steps), {r['master']}, best of {r['repeat']} (variants interleaved, one process)")
+    loop = r.get("host_loop_s")
+    if loop:
+        echo(f"  host: a pure-Python loop of {LOOP_ADDITIONS:,} additions took {loop[0]:.2f} s before the "
+             f"timings and {loop[1]:.2f} s after (longer on a busier host; docs/design.md, How "
+             f"performance is measured)")
     if r.get("error"):
         echo(f"  note: the scenario fails part-way ({r['error']}); every variant is timed up to "
              f"t = {r['truncated_to_s']:g} s")

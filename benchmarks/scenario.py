@@ -29,6 +29,7 @@ from typing import Any, Callable, Sequence
 from cosim.errors import InputError
 
 from benchmarks.breakdown import compiled_reference, time_breakdown
+from benchmarks.host import python_loop_s
 from benchmarks.libcosim import time_libcosim
 from benchmarks.monolithic import time_monolithic
 from benchmarks.overhead import time_cosim_split, time_direct_loop
@@ -115,6 +116,7 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
     finally:
         probe.terminate()
 
+    loop_before = python_loop_s()
     say("capture run (inputs for the plant-alone replay)")
     cap = capture_inputs(sc_block)
     truncated = None
@@ -249,4 +251,5 @@ def bench_scenario(scenario: str = "liver-scan", *, stop_time: float | None = No
                                         for n in names}
     res["master_overhead_us_per_step"] = (cs["wall_s"] - alone_sum) / max(cs["steps"], 1) * 1e6
     res["master_overhead_us_per_component_step"] = (cs["wall_s"] - alone_sum) / max(comp_steps, 1) * 1e6
+    res["host_loop_s"] = [loop_before, python_loop_s()]
     return res

@@ -41,6 +41,11 @@ def test_bench_two_mass_prints_ratios(tmp_path):
     for k in ("ratio_cosim_monolithic", "ratio_cosim_plant_alone", "realtime_factor",
               "master_overhead_us_per_step"):
         assert isinstance(r[k], float)
+    # the host's speed before and after the timings, as printed
+    before, after = r["host_loop_s"]
+    assert 0.0 < before < 60.0 and 0.0 < after < 60.0
+    assert (f"host: a pure-Python loop of 10,000,000 additions took {before:.2f} s before the timings "
+            f"and {after:.2f} s after") in out
 
 
 def test_bench_replays_the_captured_inputs():
@@ -172,6 +177,7 @@ def test_bench_prints_each_goal_beside_its_ratio():
     lines = []
     _print_bench(r, lines.append)
     out = "\n".join(lines)
+    assert "host:" not in out                       # not measured, not printed
     assert "ratio co-sim(all FMUs) / Exudyn step   2.000   goal <= 1.8   MISS" in out
     assert "realtime factor (all FMUs)         20.00   goal >= 25    MISS  (the main job)" in out
     assert "ratio co-sim / hand-written loop   1.111   goal <= 1.25  OK" in out
