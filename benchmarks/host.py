@@ -10,11 +10,12 @@ __all__ = ["LOOP_ADDITIONS", "python_loop_s"]
 #: additions in the loop
 LOOP_ADDITIONS = 10 ** 7
 
+# run as a script's top level runs it (global names), the form the design record's figures use
+_LOOP = compile("s = 0\nfor i in range(n):\n    s += i\n", "<host loop>", "exec")
+
 
 def python_loop_s(n: int = LOOP_ADDITIONS) -> float:
-    """Wall seconds of ``n`` integer additions in a Python ``for`` loop."""
+    """Wall seconds of ``n`` integer additions in a top-level Python ``for`` loop."""
     t0 = time.perf_counter()
-    s = 0
-    for i in range(n):
-        s += i
+    exec(_LOOP, {"n": n})
     return time.perf_counter() - t0
