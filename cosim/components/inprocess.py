@@ -134,8 +134,11 @@ class BlockComponent(Component):
         try:
             self.block.do_step(t, h)
         except Exception as exc:  # noqa: BLE001
-            raise StepFailed(self.name, f"do_step(t={t:.9g}, h={h:.9g})",
-                             f"{type(exc).__name__}: {exc}") from exc
+            raise self.step_failed(t, h, exc) from exc
+
+    def step_failed(self, t, h, exc: Exception) -> StepFailed:
+        """The failed step ``[t, t + h]`` (s) whose block's ``do_step`` raised ``exc``."""
+        return StepFailed(self.name, f"do_step(t={t:.9g}, h={h:.9g})", f"{type(exc).__name__}: {exc}")
 
     def get_state(self):
         return self.block.get_state()

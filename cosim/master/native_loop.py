@@ -72,8 +72,7 @@ def _on_c_path(p) -> bool:
         return False
     if isinstance(c, CCallPath):
         return True
-    return (type(c) is BlockComponent and (p.in_port is None or p.in_port.real_inputs)
-            and (p.read_port is None or all(isinstance(i, int) for i in p.read_port)))
+    return type(c) is BlockComponent and (p.in_port is None or p.in_port.real_inputs)
 
 
 class _Loop:
@@ -223,8 +222,8 @@ class _Loop:
         if not (st[5] == -1 and st[4] == 1 and r in self.blocks):
             raise exc
         p = self.slots[r]
-        t, h = m.t0 + int(st[0]) * m.h, p.m * m.h
-        failed = StepFailed(p.comp.name, f"do_step(t={t:.9g}, h={h:.9g})", f"{type(exc).__name__}: {exc}")
+        t = m.t0 + int(st[0]) * m.h
+        failed = p.comp.step_failed(t, p.m * m.h, exc)
         m._nonfinite(t, m.h, failed)
         raise failed from exc
 

@@ -308,7 +308,8 @@ out:
  * output indices. What cosim.master.fixed_step's exchange does for a BlockComponent: the inputs
  * from y as floats into block.values (put_inputs' write), block.do_step(t, h), the outputs read
  * back into y. Returns 0 stepped, 1 the inputs refused as put_inputs refuses them (a NaN among
- * them, an index beyond values), -1 with the Python exception set. */
+ * them, an index beyond values), -1 with the Python exception set (values not a list: the
+ * Block contract's list). */
 static PyObject *s_values = NULL, *s_do_step = NULL;
 
 static int block_row(PyObject *blk, const long long *sl, long long n_in, double *in_buf,
@@ -319,9 +320,10 @@ static int block_row(PyObject *blk, const long long *sl, long long n_in, double 
     PyObject *values = PyObject_GetAttr(blk, s_values);
     if (values == NULL)
         return -1;
-    if (!PyList_CheckExact(values)) {
+    if (!PyList_Check(values)) {
         Py_DECREF(values);
-        return 1;
+        PyErr_SetString(PyExc_TypeError, "block values: a list expected");
+        return -1;
     }
     Py_ssize_t size = PyList_GET_SIZE(values);
     double sum = 0.0;
