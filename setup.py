@@ -22,18 +22,27 @@ class StampedBuild(build_ext):
     """build_ext that writes, beside each built piece (in the build folder and, for an editable
     install, in the source tree), the digest of what it was built from. A piece in the source tree
     that this build did not write (a non-editable install from a tree an editable one built) keeps
-    its own stamp: the digest is the build's, not that file's."""
+    its own stamp: the digest is the build's, not that file's. So does a piece whose build failed
+    (the pieces are optional): the file an earlier build left is not this build's."""
 
     def run(self):
+        self._built = set()
         super().run()
         build_py = self.get_finalized_command("build_py")
         for ext in self.extensions:
+            if ext.name not in self._built:
+                continue
             built = Path(self.get_ext_fullpath(ext.name))
             package, _, _ = self.get_ext_fullname(ext.name).rpartition(".")
             stamp = runtime.source_digest(PIECES[ext.name.rsplit(".", 1)[-1]]) + "\n"
             for so in {built, Path(build_py.get_package_dir(package)) / built.name}:
                 if so.is_file() and (so == built or filecmp.cmp(so, built, shallow=False)):
                     so.with_name(so.name + ".sha1").write_text(stamp)
+
+    def build_extension(self, ext):
+        # an optional piece that fails raises here, and build_ext reports it and goes on
+        super().build_extension(ext)
+        self._built.add(ext.name)
 
 
 setup(

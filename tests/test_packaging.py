@@ -35,16 +35,52 @@ def _licence_in(metadata: str):
     assert "License-File: LICENSE" in lines
 
 
-@pytest.mark.slow
-@pytest.mark.fmu
-def test_installed_package_builds_into_the_working_folder(tmp_path):
-    site, src = tmp_path / "site", tmp_path / "src"
+def _tree_copy(dest: Path) -> Path:
+    """The checkout's tracked and untracked files (not the ignored ones) copied to ``dest``."""
     files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT,
                            capture_output=True, text=True, check=True).stdout.split()
     for rel in files:
         if (ROOT / rel).is_file():
-            (src / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(ROOT / rel, src / rel)
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / rel, dest / rel)
+    return dest
+
+
+@pytest.mark.slow
+def test_a_piece_whose_build_fails_keeps_the_stamp_of_what_it_was_built_from(tmp_path):
+    src, site = _tree_copy(tmp_path / "src"), tmp_path / "site"
+    suffix = sysconfig.get_config_var("EXT_SUFFIX")
+
+    def install():
+        # pip builds in the tree's build/ folder, which the second install finds filled by the first
+        r = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--upgrade",
+                            "--target", str(site), str(src)], capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr[-2000:]    # the pieces are optional: a failure warns
+
+    def stamp():
+        so = site / "cosim" / "fmi" / f"cosim_law_call{suffix}"
+        return so.with_name(so.name + ".sha1").read_text().strip()
+
+    def digest():
+        r = subprocess.run([sys.executable, "-c", "from cosim.fmi.runtime import source_digest;"
+                            "print(source_digest('law_call.c'))"], cwd=tmp_path, capture_output=True,
+                           text=True, timeout=120, check=True, env=dict(os.environ, PYTHONPATH=str(site)))
+        return r.stdout.strip()
+
+    install()
+    assert stamp() == digest()
+    c = src / "cosim" / "fmi" / "native" / "law_call.c"
+    c.write_text(c.read_text() + "\nthis is not C;\n")
+    install()
+    # the installed .so is the first build's, left in build/: its stamp says so, so the runtime
+    # compiles the piece anew on first use (and reports why it cannot) instead of loading it
+    assert stamp() != digest()
+
+
+@pytest.mark.slow
+@pytest.mark.fmu
+def test_installed_package_builds_into_the_working_folder(tmp_path):
+    site, src = tmp_path / "site", _tree_copy(tmp_path / "src")
     # a piece left in the tree by an earlier editable build of other sources
     stale = src / "cosim" / "fmi" / f"cosim_law_call{sysconfig.get_config_var('EXT_SUFFIX')}"
     stale.write_bytes(b"built from other sources")
