@@ -31,6 +31,7 @@ def _general(b):
 
     def step(t, h):
         calls.append(t)
+        b._t_end = t + h          # as step sets it: the breathing surface is read at the step's end
         b.model.substep = h / b.substeps
         b._step_general(t, h, b._get_tau(b.values))
 
