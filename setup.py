@@ -13,9 +13,10 @@ sys.path.insert(0, str(HERE))
 from cosim.fmi import runtime  # noqa: E402  (stdlib-only at import)
 
 PIECES = {"fmi2_pyslave": "fmi2_pyslave.c", "cosim_fmi2_call": "fmi2_call.c",
-          "cosim_law_call": "law_call.c"}
+          "cosim_law_call": "law_call.c", "cosim_plant_step": "plant_step.c"}
 # the FMU runtime loads the shared libpython itself (non-Python hosts), as its first-use build does
-LINK = {"fmi2_pyslave": runtime.libpython_flags(), "cosim_fmi2_call": [], "cosim_law_call": []}
+LINK = {"fmi2_pyslave": runtime.libpython_flags(), "cosim_fmi2_call": [], "cosim_law_call": [],
+        "cosim_plant_step": []}
 
 
 class StampedBuild(build_ext):
@@ -48,6 +49,8 @@ class StampedBuild(build_ext):
 setup(
     ext_modules=[Extension(f"cosim.fmi.{stem}", sources=[f"cosim/fmi/native/{src}"],
                            include_dirs=["cosim/fmi/native/third_party"], optional=True,
+                           # a header's change rebuilds the pieces (build_ext compares times)
+                           depends=sorted(str(h) for h in Path("cosim/fmi/native").glob("*.h")),
                            extra_compile_args=[f for f in LINK[stem] if f.startswith("-D")],
                            extra_link_args=[f for f in LINK[stem] if not f.startswith("-D")])
                  for stem, src in PIECES.items()] if sys.platform.startswith("linux") else [],

@@ -11,7 +11,8 @@ The instrumented run wraps, at class level (an FMU's shell runs the same modules
 * **Exudyn API**: ``GetSystemState``/``SetSystemState`` and the joint-load ``SetObjectParameter``;
 * **plant kernels**: the plant's compiled calls (step kernel with the robot's rates, torque law;
   the rate law alone at a step shorter than the robot's cycle, the mid-step contact load alone
-  on the general path);
+  on the general path); inside the plant's C step (:mod:`plant.native_step`) the step times its
+  two laws itself, with the clock C reads;
 * **plant glue**: the plant block's ``do_step`` less all of the above (with the solver's
   iteration-time sets, each a pybind property set of about a microsecond: three for the implicit
   solver, one or two for the explicit one where its clock is kept, none on the Panda's tree at one
@@ -72,12 +73,25 @@ class _Acc:
     def __init__(self):
         self.s: dict[str, float] = {}
         self.n: dict[str, int] = {}
+        #: the plant's C steps (plant.native_step), whose compiled laws they time themselves
+        self.native_steps: list = []
 
     def clear(self) -> None:
         """Every key back to zero (the initialisation's calls are not the steps')."""
+        from plant.native_step import time_laws
+
         for d in (self.s, self.n):
             for k in d:
                 d[k] = 0
+        for step in self.native_steps:
+            time_laws(step)
+
+    def native_laws(self) -> tuple[float, int]:
+        """Seconds and calls of the compiled laws inside the plant's C steps since :meth:`clear`."""
+        from plant.native_step import law_time
+
+        times = [law_time(step) for step in self.native_steps]
+        return sum(t for t, _ in times), sum(n for _, n in times)
 
     def wrap(self, key: str, fn):
         s, n = self.s, self.n
@@ -160,6 +174,8 @@ def _instrumented(acc: _Acc):
             self.rates._law = acc.wrap("kernels", self.rates._law)
         k = self.model.step_kernel
         k.contact_load = acc.wrap("kernels", k.contact_load)
+        if self._native_step is not None:
+            acc.native_steps.append(self._native_step)
 
     patch(Panda, "initialize", pinit)
     claws0 = ControllerBlock._build_laws
@@ -203,11 +219,12 @@ def time_breakdown(sc, repeat: int = 3) -> dict:
             system, m = build_master(sc)
             try:
                 wall, n = timed_advance(m, acc.clear)
+                native_s, native_n = acc.native_laws()
             finally:
                 system.terminate()
         if best is None or wall < best[0]:
-            best = (wall, n, dict(acc.s), dict(acc.n))
-    wall, steps, s, calls = best
+            best = (wall, n, dict(acc.s), dict(acc.n), native_s, native_n)
+    wall, steps, s, calls, native_s, native_n = best
 
     # each key's seconds hold the timers of the calls timed inside it (c each), not its own
     def own(key):
@@ -217,7 +234,9 @@ def time_breakdown(sc, repeat: int = 3) -> dict:
         return sum(calls.get(k, 0) for k in keys)
 
     solve = own("solve") - own("hook") - c * n("hook")
-    restart, api, kernels = own("restart"), own("api"), own("kernels")
+    restart, api = own("restart"), own("api")
+    # the C step's laws, timed in C (no Python timer in them to take off)
+    kernels = own("kernels") + native_s
     plant = (own("plant") - own("solve") - restart - api - kernels + own("hook")
              - c * n("solve", "restart", "api", "kernels"))
     ckernels = own("controller_kernels")
@@ -237,7 +256,8 @@ def time_breakdown(sc, repeat: int = 3) -> dict:
             "us_per_step": us,
             "ratio_to_solve": {k: v / us["exudyn_solve"] for k, v in us.items()},
             "ratio_outside_solve": outside / us["exudyn_solve"],
-            "calls_per_step": {k: v / steps for k, v in calls.items()}}
+            "calls_per_step": {**{k: v / steps for k, v in calls.items()},
+                               "native_kernels": native_n / steps}}
 
 
 def compiled_reference(steps: int = 20000) -> dict:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import gc
 import time
+from contextlib import contextmanager
 
 from benchmarks.variants import build_master, time_cosim
 
@@ -105,58 +106,88 @@ def time_alone(sc, name: str, cap: dict) -> dict:
     return out
 
 
-def time_exudyn_steps(sc, name: str, cap: dict) -> float:
-    """Wall time (s) spent in the plant's Exudyn step (the solver's ``advance``: ``SolveSteps``
-    and, implicit, the restart) during a replay of the captured inputs on a fresh system: the physics floor of
-    the same trajectory, without the plant's Python around it."""
-    system, c, in_port = start_alone(sc, name, cap)
-    try:
-        solver = c.block.solver
-        advance = solver.advance
-        acc = [0.0]
-
-        def timed(t, h, before=None, advance=advance, acc=acc, **kw):
-            t0 = _now()
-            try:
-                return advance(t, h, before, **kw)
-            finally:
-                acc[0] += _now() - t0
-
-        solver.advance = timed
-        for t, h, vals in cap["log"][name]:
-            if in_port is not None and vals is not None:
-                c.write(in_port, vals)
-            c.do_step(t, h)
-    finally:
-        system.terminate()
-    return acc[0]
-
-
-def time_in_run_floor(sc) -> dict:
-    """An instrumented co-sim run: wall time inside the plant's Exudyn step (every solver's
-    ``advance``, FMUs included: their shells run the same module in this
-    process). The same physics as the isolated floor, paid in the main job's own run: it differs
-    from the floor by what the rest of the step does to the caches."""
+@contextmanager
+def _exudyn_steps_timed(acc: list):
+    """Every plant solver's Exudyn step timed into ``acc`` (seconds, steps): its ``advance``
+    (``SolveSteps``, the state read and, implicit, the restart), and where the plant's C step
+    (:mod:`plant.native_step`) calls the explicit solver's ``SolveSteps`` and state read itself,
+    those two calls. Patched at class level, so FMU shells in this process are timed too."""
     from plant import solver as plant_solver
 
-    acc = [0.0, 0]
-    originals = [(cls, cls.advance) for cls in set(plant_solver.INTEGRATORS.values())]
+    inside = [False]
+    patched = []
 
-    def timer(advance):
+    def timed_advance(advance):
         def timed(self, t, h, before=None, **kw):
+            inside[0] = True
             t0 = _now()
             try:
                 return advance(self, t, h, before, **kw)
             finally:
                 acc[0] += _now() - t0
                 acc[1] += 1
+                inside[0] = False
         return timed
 
-    for cls, advance in originals:
-        cls.advance = timer(advance)
+    def timed_call(fn, counts):
+        def timed(*a):
+            if inside[0]:
+                return fn(*a)
+            t0 = _now()
+            try:
+                return fn(*a)
+            finally:
+                acc[0] += _now() - t0
+                acc[1] += counts
+        return timed
+
+    for cls in set(plant_solver.INTEGRATORS.values()):
+        patched.append((cls, "advance", cls.advance))
+        cls.advance = timed_advance(cls.advance)
+    Explicit = plant_solver.ExplicitSolver
+    start0, init0 = Explicit._start, Explicit.__init__
+
+    def start(self, h):
+        start0(self, h)
+        self._solve = timed_call(self._solve, 1)
+
+    def init(self, *a, **k):
+        init0(self, *a, **k)
+        self._get_sys = timed_call(self._get_sys, 0)
+
+    patched += [(Explicit, "_start", start0), (Explicit, "__init__", init0)]
+    Explicit._start, Explicit.__init__ = start, init
     try:
-        r = time_cosim(sc)
+        yield
     finally:
-        for cls, advance in originals:
-            cls.advance = advance
+        for cls, name, old in reversed(patched):
+            setattr(cls, name, old)
+
+
+def time_exudyn_steps(sc, name: str, cap: dict) -> float:
+    """Wall time (s) spent in the plant's Exudyn step (:func:`_exudyn_steps_timed`) during a
+    replay of the captured inputs on a fresh system: the physics floor of the same trajectory,
+    without the plant's Python around it."""
+    acc = [0.0, 0]
+    with _exudyn_steps_timed(acc):
+        system, c, in_port = start_alone(sc, name, cap)
+        try:
+            acc[:] = [0.0, 0]
+            for t, h, vals in cap["log"][name]:
+                if in_port is not None and vals is not None:
+                    c.write(in_port, vals)
+                c.do_step(t, h)
+        finally:
+            system.terminate()
+    return acc[0]
+
+
+def time_in_run_floor(sc) -> dict:
+    """An instrumented co-sim run: wall time inside the plant's Exudyn step
+    (:func:`_exudyn_steps_timed`, FMUs included: their shells run the same module in this
+    process). The same physics as the isolated floor, paid in the main job's own run: it differs
+    from the floor by what the rest of the step does to the caches."""
+    acc = [0.0, 0]
+    with _exudyn_steps_timed(acc):
+        r = time_cosim(sc)
     return {"wall_s": acc[0], "steps": acc[1], "cosim_wall_s": r["wall_s"]}

@@ -123,6 +123,7 @@ class FastFunction:
         self.y = np.zeros(n_out)
         self.backend = "vm"
         self.library = None
+        self.native_buffers = None
         so = (library or (_build_shared(self.function) if f is not None or build else None)) if compile_c else None
         if so is not None:
             try:
@@ -171,13 +172,16 @@ class FastFunction:
         a, r, iw, w = (ctypes.addressof(self._arg), ctypes.addressof(self._res),
                        ctypes.addressof(self._iw), ctypes.addressof(self._w))
         self._call = lambda: fn(a, r, iw, w, 0)
+        #: the compiled law and its buffers as addresses, ``(law, arg, res, iw, w, x, nx, y, ny)``,
+        #: for C that calls the law itself (this object owns the buffers)
+        self.native_buffers = (ctypes.cast(fn, ctypes.c_void_p).value, a, r, iw, w, self.x.ctypes.data,
+                               self.x.size, self.y.ctypes.data, self.y.size)
         native = _law_call_module()
         if native is not None:   # the same law and buffers, called from C instead of ctypes
             # the bound calls hold self, the buffers' owner: a kept ``fill_call`` keeps them alive
-            law = ctypes.cast(fn, ctypes.c_void_p).value
+            law = self.native_buffers[0]
             self._call = functools.partial(native.call, self, law, a, r, iw, w)
-            buffers = (self, law, a, r, iw, w, self.x.ctypes.data, self.x.size, self.y.ctypes.data,
-                       self.y.size)
+            buffers = (self, *self.native_buffers)
             self.fill_call = functools.partial(native.fill_call, *buffers)
             self._native_carry = functools.partial(native.fill_call_carry, *buffers)
             self._native_into = (functools.partial(native.fill_call_into, *buffers)

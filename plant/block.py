@@ -43,6 +43,7 @@ from plant.kernel_layout import (KERNEL_ENERGIES, KERNEL_JOINT_ANGLES, KERNEL_PR
                                  READ_BACK_SENSOR_OFFSET, TORQUE_ACTED,
                                  TORQUE_APPLIED, TORQUE_JOINT_TOTAL, TORQUE_UTILISATION)
 from plant.limits import MODES, LimitGuard, Reflex, RobotRates, rates_law
+from plant.native_step import native_step
 from plant.plant_base import PlantBlock, tissue_parameters
 from plant.ports import panda_variables, probe_variables, span
 from plant.solver import INTEGRATORS, IncrementalSolver, make_solver
@@ -204,6 +205,7 @@ class PandaPlant(PlantBlock):
                 self._s_pos.start + KERNEL_JOINT_ANGLES.start):
             raise BlockError("the outputs from probe.position to robot.qd are not the step kernel's first block")
         self._end_state = None   # (q, qd, v_tip) of the last outputs if beyond a limit, else None
+        self._native_step = None
 
     def initialize(self, t0):
         from plant.robot import PandaModel, gravity_torques
@@ -242,12 +244,12 @@ class PandaPlant(PlantBlock):
         rates_run = [(self._s_rates.start, rl.start, rl.stop)] if kernel.compiled else []
         #: the sensor's bias, quantisation or delay is left to the sensor in Python
         self._publish_here = self.sensor.publishes and not kernel.publishes
-        self._kernel_full, self._kernel_carried = kernel.writers(
-            [*values,
-             (self._s_qu.start, KERNEL_QD_UTILISATION.start, KERNEL_QD_UTILISATION.stop),
-             (self._s_energies.start, KERNEL_ENERGIES.start, KERNEL_ENERGIES.stop),
-             (self._s_axis.start, KERNEL_PROBE_AXIS.start, KERNEL_PROBE_AXIS.stop),
-             *rates_run])
+        runs = [*values,
+                (self._s_qu.start, KERNEL_QD_UTILISATION.start, KERNEL_QD_UTILISATION.stop),
+                (self._s_energies.start, KERNEL_ENERGIES.start, KERNEL_ENERGIES.stop),
+                (self._s_axis.start, KERNEL_PROBE_AXIS.start, KERNEL_PROBE_AXIS.stop),
+                *rates_run]
+        self._kernel_full, self._kernel_carried = kernel.writers(runs)
         self._carried = False
         self.model.substep = 1e-3 / self.substeps
         self.apply_inputs()
@@ -270,6 +272,8 @@ class PandaPlant(PlantBlock):
                                                     *[(0.0,) * 3] * 2))
         self.model.hold_contact_torque(self._mid[1])  # before the solver's initial accelerations
         self.solver = make_solver(integrator, self.model.mbs, self.substeps, pre_step=self.model.pre_step)
+        #: the per-step path below in one C call where it can take the step (plant.native_step)
+        self._native_step = native_step(self, runs)
 
     def apply_inputs(self, t: float = 0.0, h: float = 0.0, load=None, tau=None) -> None:
         """Hand the current joint torques (``tau``: those of values, if already read) to the
@@ -330,6 +334,9 @@ class PandaPlant(PlantBlock):
         self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel]) if y[READ_BACK_BREACH] else None
 
     def step(self, t, h):
+        native = self._native_step
+        if native is not None and native(self, t, h):
+            return
         v = self.values
         self._t_end = t + h
         tau = self._get_tau(v)
@@ -383,10 +390,15 @@ class PandaPlant(PlantBlock):
             v[self._s_rates] = rates.record(t_end, v[self._s_q], v[self._s_qd], applied, v[self._s_vel],
                                             omega)
         if y[READ_BACK_BREACH]:     # the step kernel found a limit breached
-            self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel])
-            self._check_state(t + h, h)
+            self._breached(t, h)
         else:
             self._end_state = None
+
+    def _breached(self, t, h):
+        """The state at the end of the step ``[t, t + h]`` is beyond a limit: the guard's verdict."""
+        v = self.values
+        self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel])
+        self._check_state(t + h, h)
 
     def _step_general(self, t, h, tau):
         """A step through :meth:`apply_inputs` and :meth:`_outputs`: the first step, the first

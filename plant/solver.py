@@ -272,8 +272,12 @@ class ExplicitSolver:
         if self._pre is not None and not load_set:
             self._pre(self.mbs, t)
         if not self._solve(self.mbs, self.sim):
-            raise RuntimeError(f"Exudyn step [{t}, {t + h}] failed: {self.solver.GetErrorString()}")
+            self.step_failed(t, h)
         return self._get_sys()
+
+    def step_failed(self, t: float, h: float):
+        """Raise the error of a step ``[t, t + h]`` that Exudyn did not complete."""
+        raise RuntimeError(f"Exudyn step [{t}, {t + h}] failed: {self.solver.GetErrorString()}")
 
     def _use_step(self, h: float) -> None:
         """Another communication step ``h``: InitializeSolver resets the system to its initial

@@ -380,6 +380,13 @@ def torque_law(saturate: bool):
     load: ``law(tau, prev, h, load)`` -> ``[*applied, *utilisation, acted, *(applied + load)]``
     (22 floats; ``load`` the contact load, N m, the sum what the joints get), or None without a C
     compiler (the guard then evaluates the law on floats)."""
+    ff = torque_law_function(saturate)
+    return None if ff is None else functools.partial(ff.fill_call, 0, 22)
+
+
+def torque_law_function(saturate: bool):
+    """The compiled law of :func:`torque_law` (a :class:`cosim.codegen.FastFunction` with its own
+    buffers, input ``[*tau, *prev, h, *load]``), or None without a C compiler."""
     import casadi as ca
 
     from cosim.codegen import fast_function, flat_function
@@ -392,6 +399,4 @@ def torque_law(saturate: bool):
                        lambda: flat_function("plant_torque_limits", law,
                                              [(7, 1), (7, 1), (1, 1), (7, 1)]),
                        sources=_SOURCES)
-    if ff.backend != "c":
-        return None
-    return functools.partial(ff.fill_call, 0, 22)
+    return ff if ff.backend == "c" else None

@@ -11,6 +11,8 @@
   fmi2DoStep / fmi2GetReal from C instead of ctypes, for any FMU.
 * :func:`law_call_module`: ``cosim_law_call`` (``law_call.c``), a compiled law's input filled and
   the law evaluated in one call instead of NumPy slices and ctypes (:mod:`cosim.codegen`).
+* :func:`plant_step_module`: ``cosim_plant_step`` (``plant_step.c``), the Panda plant's per-step
+  path in one call (:mod:`plant.native_step`).
 
 The compiled pieces are built against this interpreter's headers and the FMI 2.0 headers in
 ``native/third_party``: at install as extensions (``setup.py``, kept beside this module with a
@@ -70,7 +72,7 @@ def _headers_digest() -> str:
     import hashlib
 
     h = hashlib.sha1()
-    for f in sorted(FMI2_INCLUDE.glob("*.h")):
+    for f in sorted(FMI2_INCLUDE.glob("*.h")) + sorted(NATIVE.glob("*.h")):
         h.update(f.name.encode() + b"\0" + f.read_bytes())
     return h.hexdigest()
 
@@ -169,6 +171,18 @@ def law_call_module():
     if _law_module is None:
         _law_module = _load_extension("law_call.c", "cosim_law_call") or False
     return _law_module or None
+
+
+_plant_step_module = None
+
+
+def plant_step_module():
+    """The ``cosim_plant_step`` extension module (``plant_step.c``: the Panda plant's per-step path
+    in one call, :mod:`plant.native_step`), or None: the plant steps in Python (cached)."""
+    global _plant_step_module
+    if _plant_step_module is None:
+        _plant_step_module = _load_extension("plant_step.c", "cosim_plant_step") or False
+    return _plant_step_module or None
 
 
 def _load_extension(source: str, stem: str):

@@ -249,8 +249,13 @@ def test_breakdown_of_the_main_job_adds_up():
     r = time_breakdown(load_variant("liver-scan", None, 0.03, None, use_overrides(sc0, "fmu", "fmu")), 1)
     n = r["calls_per_step"]
     assert r["steps"] == 30 and n["solve"] == n["plant"] == n["controller"] == 1.0
-    # the plant's step kernel (the robot rates in it) and its torque law, every step
-    assert n.get("restart", 0) == 0 and n["kernels"] == 2.0 and n["api"] >= 2.0
+    # the plant's step kernel (the robot rates in it) and its torque law, every step: after the
+    # first, from the plant's C step, which times them itself
+    assert n.get("restart", 0) == 0 and n["api"] >= 2.0
+    assert n["kernels"] + n["native_kernels"] == pytest.approx(2.0)
+    from cosim.fmi.runtime import plant_step_module
+
+    assert n["native_kernels"] == pytest.approx(2.0 * 29 / 30 if plant_step_module() else 0.0)
     assert n["controller_kernels"] >= 1.0     # the inner sample's call every step, the planner's too
     us = r["us_per_step"]
     assert set(us) == set(SHARES) and us["exudyn_solve"] > 0 and us["plant_kernels"] > 0

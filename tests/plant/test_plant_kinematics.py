@@ -113,17 +113,28 @@ def test_internal_substeps_refresh_the_contact_load_in_the_pre_step(monkeypatch,
     """plant.substeps = 2: the second internal step's contact load comes from the pre-step (state
     read from Exudyn); the trajectory stays within the discretisation error of one substep."""
     implicit = integrator == "trapezoidal"
-    calls = []   # contact loads set: with the torques at a step's start, alone in the pre-step
-    orig, orig_load = PandaModel._set_contact_torque, PandaModel.apply_load
+    # contact loads set alone (the pre-step's, and once at initialisation), and joint loads handed
+    # to Exudyn (the torques with the contact load, at a step's start or after the pre-step's)
+    alone, loads = [], []
+    orig, init = PandaModel._set_contact_torque, PandaModel.__init__
     monkeypatch.setattr(PandaModel, "_set_contact_torque",
-                        lambda self, tau_c: (calls.append(1), orig(self, tau_c))[1])
-    monkeypatch.setattr(PandaModel, "apply_load",
-                        lambda self, *a: (calls.append(1), orig_load(self, *a))[1])
+                        lambda self, tau_c: (alone.append(1), orig(self, tau_c))[1])
+
+    def counted(self, *a, **k):
+        init(self, *a, **k)
+        set_load = self.set_joint_load
+        self.set_joint_load = lambda tau: (loads.append(1), set_load(tau))[1]
+
+    monkeypatch.setattr(PandaModel, "__init__", counted)
     _, c1, d1 = _liver_scan(STOP, False, integrator=integrator)
-    assert len(calls) == STEPS + 1                 # once per step (and once at initialisation)
-    calls.clear()
+    assert len(alone) == 1                         # none in a step
+    assert len(loads) == STEPS + 1                 # once per step (and once at initialisation)
+    alone.clear()
+    loads.clear()
     _, c2, d2 = _liver_scan(STOP, False, substeps=2, integrator=integrator)
-    assert len(calls) == 2 * STEPS + 1             # and once more per step, in the pre-step
+    assert len(alone) == STEPS + 1                 # once more per step, in the pre-step
+    # and handed on where it changed (in contact; free space's is zero throughout)
+    assert STEPS + 1 < len(loads) <= 2 * STEPS + 1
     if implicit:                                   # two Newton solves per step, still no Jacobian
         assert c2[1] == 0 and c2[0] > c1[0]
     f1, f2 = d1["plant.contact.force_normal"], d2["plant.contact.force_normal"]

@@ -14,7 +14,7 @@
 
 #include <string.h>
 
-typedef int (*casadi_law)(const double **arg, double **res, long long *iw, double *w, int mem);
+#include "law_eval.h"
 
 static int addresses(PyObject *const *args, Py_ssize_t n, void **out)
 {
@@ -44,63 +44,6 @@ static PyObject *call(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     if (!addresses(args + 1, 5, a))
         return NULL;
     return PyLong_FromLong((long)evaluate(a));
-}
-
-/* Copy one input (a float, a C-contiguous float64 buffer such as a NumPy array, or a sequence of
- * floats) to x[*k], advancing *k; 0 with an exception set on a bad input or overflow of nx. */
-static int put(PyObject *o, double *x, Py_ssize_t nx, Py_ssize_t *k)
-{
-    if (PyFloat_CheckExact(o)) {
-        if (*k >= nx)
-            goto overflow;
-        x[(*k)++] = PyFloat_AS_DOUBLE(o);
-        return 1;
-    }
-    if (PyObject_CheckBuffer(o)) {
-        Py_buffer view;
-        if (PyObject_GetBuffer(o, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) != 0)
-            return 0;
-        int ok = view.itemsize == 8 && (view.format == NULL || strcmp(view.format, "d") == 0);
-        Py_ssize_t n = view.len / 8;
-        int fits = *k + n <= nx;
-        if (ok && fits) {
-            memcpy(x + *k, view.buf, (size_t)view.len);
-            *k += n;
-        }
-        PyBuffer_Release(&view);
-        if (!ok) {
-            PyErr_SetString(PyExc_TypeError, "law input: a buffer of float64 expected");
-            return 0;
-        }
-        if (!fits)
-            goto overflow;
-        return 1;
-    }
-    if (PyList_Check(o) || PyTuple_Check(o)) {
-        Py_ssize_t n = PySequence_Fast_GET_SIZE(o);
-        PyObject **items = PySequence_Fast_ITEMS(o);
-        if (*k + n > nx)
-            goto overflow;
-        for (Py_ssize_t i = 0; i < n; i++) {
-            double v = PyFloat_AsDouble(items[i]);
-            if (v == -1.0 && PyErr_Occurred())
-                return 0;
-            x[(*k)++] = v;
-        }
-        return 1;
-    }
-    {
-        double v = PyFloat_AsDouble(o);   /* an int or a NumPy scalar */
-        if (v == -1.0 && PyErr_Occurred())
-            return 0;
-        if (*k >= nx)
-            goto overflow;
-        x[(*k)++] = v;
-        return 1;
-    }
-overflow:
-    PyErr_SetString(PyExc_ValueError, "law input: more values than the law's input holds");
-    return 0;
 }
 
 /* The i-th item of ranges (a tuple of int triples) into v; 0 with an exception naming ``what``
@@ -200,7 +143,7 @@ static PyObject *fill_eval(PyObject *const *args, Py_ssize_t nargs, int with_car
     double *x = (double *)a[5];
     Py_ssize_t k = 0;
     for (Py_ssize_t i = head; i < nargs; i++)
-        if (!put(args[i], x, nx, &k))
+        if (!law_put(args[i], x, nx, &k))
             return NULL;
     if (evaluate(a) != 0) {
         PyErr_SetString(PyExc_RuntimeError, "compiled law: evaluation failed");
