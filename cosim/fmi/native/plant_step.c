@@ -346,6 +346,23 @@ static PyObject *tuple_of(const double *v, Py_ssize_t n)
     return t;
 }
 
+/* list[i] = v. The float there is set in place where the list alone holds it: no other reference
+ * exists to see it change, and a step writes some ninety outputs; elsewhere (a float shared with
+ * a tuple, a snapshot of the list, a constant) a new float replaces it. */
+static int put_float(PyObject *list, Py_ssize_t i, double v)
+{
+    PyObject *o = PyList_GET_ITEM(list, i);
+    if (PyFloat_CheckExact(o) && Py_REFCNT(o) == 1) {
+        ((PyFloatObject *)o)->ob_fval = v;
+        return 0;
+    }
+    PyObject *f = PyFloat_FromDouble(v);
+    if (f == NULL)
+        return -1;
+    PyList_SetItem(list, i, f);
+    return 0;
+}
+
 /* values[at:at + n] = the items of the tuple or list s (the same objects, as a slice assignment) */
 static void put_items(PyObject *values, Py_ssize_t at, PyObject *s, Py_ssize_t n)
 {
@@ -532,7 +549,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         FALLBACK;
 
     /* the step: from here on every write is the Python step's, in its order */
-    PyObject *applied, *total, *util, *r, *st;
+    PyObject *applied, *total, *r, *st;
     if (set_float(model, A_substep, h / 1.0) < 0 || set_float(blk, A_t_end, t_end) < 0)
         goto error;
     NEW(applied = hold(&held, tuple_of(ty, 7)));
@@ -545,10 +562,11 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     if (set(model, A_fresh, Py_True) < 0)
         goto error;
     put_items(values, p->i_applied, applied, 7);
-    NEW(util = hold(&held, list_of(ty + 7, 7)));
-    put_items(values, p->i_util, util, 7);
-    NEW(o = PyFloat_FromDouble(0.0));         /* not saturated: the Python would have taken it */
-    PyList_SetItem(values, p->i_saturated, o);
+    for (int j = 0; j < 7; j++)
+        if (put_float(values, p->i_util + j, ty[7 + j]) < 0)
+            goto error;
+    if (put_float(values, p->i_saturated, 0.0) < 0)   /* not saturated: else the Python's step */
+        goto error;
     Py_INCREF(time_saturated);
     PyList_SetItem(values, p->i_time_saturated, time_saturated);
 
@@ -621,10 +639,9 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         memmove(kx + p->carry[i][2], ky + p->carry[i][0],
                 (size_t)(p->carry[i][1] - p->carry[i][0]) * sizeof(double));
     for (Py_ssize_t i = 0; i < p->n_runs; i++)
-        for (Py_ssize_t j = p->runs[i][1]; j < p->runs[i][2]; j++) {
-            NEW(o = PyFloat_FromDouble(ky[j]));
-            PyList_SetItem(values, p->runs[i][0] + j - p->runs[i][1], o);
-        }
+        for (Py_ssize_t j = p->runs[i][1]; j < p->runs[i][2]; j++)
+            if (put_float(values, p->runs[i][0] + j - p->runs[i][1], ky[j]) < 0)
+                goto error;
     if (p->timed) {
         p->law_s += now_s() - t0;
         p->law_n++;
