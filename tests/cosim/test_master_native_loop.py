@@ -37,11 +37,13 @@ ROOT = Path(__file__).resolve().parents[2]
 @pytest.fixture(scope="module")
 def fmus(fmu_dir):
     return {"Faulty": build_fmu("Faulty", "tests.support.blocks:Faulty", {}, fmu_dir),
-            "Integrator": build_fmu("Integrator", "benchmarks.trivial:Integrator", {}, fmu_dir)}
+            "Integrator": build_fmu("Integrator", "benchmarks.trivial:Integrator", {}, fmu_dir),
+            "Keeper": build_fmu("Keeper", "tests.support.blocks:Keeper", {}, fmu_dir)}
 
 
 SOURCES = ["fmu", "block", "mixed"]
-BLOCKS = {"Faulty": "tests.support.blocks:Faulty", "Integrator": "benchmarks.trivial:Integrator"}
+BLOCKS = {"Faulty": "tests.support.blocks:Faulty", "Integrator": "benchmarks.trivial:Integrator",
+          "Keeper": "tests.support.blocks:Keeper"}
 
 
 def source(fmus, name, src, first):
@@ -114,6 +116,25 @@ def test_ok_run_is_the_python_loop_bit_for_bit(tmp_path, fmus, monkeypatch, src)
     assert r.status == "ok" and r.steps == 50 and r.recorder.rows == 51
     x = r.recorder.array()
     assert x[-1, 0] == pytest.approx(0.5) and np.ptp(x[:, 2]) > 0.01   # b.y moved
+
+
+@pytest.mark.parametrize("src", ["fmu", "block"])
+def test_inputs_written_leave_the_floats_a_block_keeps_unchanged(tmp_path, fmus, monkeypatch, src):
+    """The loop writes a block's inputs into its values (the FMU's fmi2SetReal or the block's list)
+    in place where the list alone holds a float; a float the block also holds is replaced."""
+    d = {"system": {"components": {
+        "k": {**source(fmus, "Keeper", src, True)},
+        "b": {**source(fmus, "Integrator", src, False), "parameters": {"x0": 1.0, "k": -0.5}}},
+        "connections": [{"from": "b.y", "to": "k.u"}, {"from": "k.y", "to": "b.u"}],
+        "order": ["b", "k"]},
+        "experiment": {"stop_time": 0.3, "step_size": 0.01, "master": "gauss-seidel"},
+        "record": ["k.y", "k.changed"]}
+    p = tmp_path / "keeper.yaml"
+    p.write_text(yaml.safe_dump(d))
+    r = same(run(p, True, monkeypatch), run(p, False, monkeypatch))
+    x = r.recorder.array()
+    assert r.status == "ok" and len(set(x[1:, 1])) == 30     # a new input every step
+    assert not x[:, 2].any()                                  # and no kept one changed
 
 
 @pytest.mark.parametrize("src", SOURCES)

@@ -63,6 +63,30 @@ class VectorIntegrator(Block):
             v[6 + i] += h * v[3 + i]
 
 
+class Keeper(Block):
+    """y = u, keeping each input's float object: ``changed`` counts the kept floats whose value is
+    no longer the one they had when kept (a writer of the inputs that changed a float in place
+    that the block still holds)."""
+
+    model_name = "Keeper"
+    description = "passes u through and keeps every input float it was given"
+
+    def __init__(self):
+        super().__init__([
+            Variable("u", "input", start=0.0, description="input"),
+            Variable("y", "output", description="the last input", depends_on=()),
+            Variable("changed", "output", description="kept inputs whose value changed", depends_on=()),
+        ])
+        self.kept = []
+
+    def step(self, t, h):
+        v = self.values
+        u = v[0]
+        self.kept.append((u, float.hex(u)))
+        v[1] = float(u)
+        v[2] = float(sum(1 for x, text in self.kept if float.hex(x) != text))
+
+
 class Faulty(Block):
     """An integrator y' = u that misbehaves from ``fail_at`` on (fault-handling tests).
 

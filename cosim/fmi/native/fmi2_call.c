@@ -18,6 +18,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "list_float.h"
 
 /* -- logger: hands the FMU's message, with the instance's componentEnvironment, to one Python
  * dispatcher. The message is never used as a format: an FMU (pythonfmu's binary among them) may
@@ -339,14 +340,11 @@ static int block_row(PyObject *blk, const long long *sl, long long n_in, double 
         Py_DECREF(values);
         return 1;
     }
-    for (long long j = 0; j < n_in; j++) {
-        PyObject *f = PyFloat_FromDouble(in_buf[j]);
-        if (f == NULL) {
+    for (long long j = 0; j < n_in; j++)
+        if (list_put_float(values, (Py_ssize_t)in_idx[j], in_buf[j]) < 0) {
             Py_DECREF(values);
             return -1;
         }
-        PyList_SetItem(values, (Py_ssize_t)in_idx[j], f);    /* steals f, releases the old value */
-    }
     Py_DECREF(values);
     PyObject *step = PyObject_GetAttr(blk, s_do_step);
     PyObject *tf = step ? PyFloat_FromDouble(t) : NULL;

@@ -27,6 +27,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "list_float.h"
 
 typedef struct {
     PyObject *slave;        /* the shell instance */
@@ -475,13 +476,11 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     for (size_t i = 0; i < nvr && !slow; i++)
         slow = ((Py_ssize_t)vr[i] >= n) || isnan(value[i]);
     if (!slow) {
-        for (size_t i = 0; i < nvr; i++) {
-            PyObject *f = PyFloat_FromDouble(value[i]);
-            if (f == NULL || PyList_SetItem(values, vr[i], f) != 0) {   /* steals f */
+        for (size_t i = 0; i < nvr; i++)
+            if (list_put_float(values, (Py_ssize_t)vr[i], value[i]) < 0) {
                 Py_DECREF(values);
                 LEAVE(py_error(in, "fmi2SetReal"));
             }
-        }
         Py_DECREF(values);
         LEAVE(fmi2OK);
     }

@@ -23,6 +23,7 @@
 #include <time.h>
 
 #include "law_eval.h"
+#include "list_float.h"
 
 /* the attributes the step reads and writes, interned at import */
 enum {
@@ -346,23 +347,6 @@ static PyObject *tuple_of(const double *v, Py_ssize_t n)
     return t;
 }
 
-/* list[i] = v. The float there is set in place where the list alone holds it: no other reference
- * exists to see it change, and a step writes some ninety outputs; elsewhere (a float shared with
- * a tuple, a snapshot of the list, a constant) a new float replaces it. */
-static int put_float(PyObject *list, Py_ssize_t i, double v)
-{
-    PyObject *o = PyList_GET_ITEM(list, i);
-    if (PyFloat_CheckExact(o) && Py_REFCNT(o) == 1) {
-        ((PyFloatObject *)o)->ob_fval = v;
-        return 0;
-    }
-    PyObject *f = PyFloat_FromDouble(v);
-    if (f == NULL)
-        return -1;
-    PyList_SetItem(list, i, f);
-    return 0;
-}
-
 /* values[at:at + n] = the items of the tuple or list s (the same objects, as a slice assignment) */
 static void put_items(PyObject *values, Py_ssize_t at, PyObject *s, Py_ssize_t n)
 {
@@ -563,9 +547,9 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         goto error;
     put_items(values, p->i_applied, applied, 7);
     for (int j = 0; j < 7; j++)
-        if (put_float(values, p->i_util + j, ty[7 + j]) < 0)
+        if (list_put_float(values, p->i_util + j, ty[7 + j]) < 0)
             goto error;
-    if (put_float(values, p->i_saturated, 0.0) < 0)   /* not saturated: else the Python's step */
+    if (list_put_float(values, p->i_saturated, 0.0) < 0)   /* not saturated: else the Python's step */
         goto error;
     Py_INCREF(time_saturated);
     PyList_SetItem(values, p->i_time_saturated, time_saturated);
@@ -640,7 +624,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                 (size_t)(p->carry[i][1] - p->carry[i][0]) * sizeof(double));
     for (Py_ssize_t i = 0; i < p->n_runs; i++)
         for (Py_ssize_t j = p->runs[i][1]; j < p->runs[i][2]; j++)
-            if (put_float(values, p->runs[i][0] + j - p->runs[i][1], ky[j]) < 0)
+            if (list_put_float(values, p->runs[i][0] + j - p->runs[i][1], ky[j]) < 0)
                 goto error;
     if (p->timed) {
         p->law_s += now_s() - t0;
