@@ -191,7 +191,7 @@ def _instrumented(acc: _Acc):
     patch(ControllerBlock, "_build_laws", claws)
     from cosim.block import Block
 
-    patch(Panda, "do_step", acc.wrap("plant", Block.do_step))
+    patch(Panda, "do_step", acc.wrap("plant", Panda.do_step))
     patch(ControllerBlock, "do_step", acc.wrap("controller", Block.do_step))
     try:
         yield

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import operator
 
-from cosim.block import BlockError
+from cosim.block import Block, BlockError
 
 from plant.kernel_layout import (KERNEL_ENERGIES, KERNEL_JOINT_ANGLES, KERNEL_PROBE_AXIS,
                                  KERNEL_QD_UTILISATION, KERNEL_READ_BACK, KERNEL_SENSOR_PUBLISHED,
@@ -333,10 +333,16 @@ class PandaPlant(PlantBlock):
             v[self._s_sensor] = sensor.publish(sensor.out)
         self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel]) if y[READ_BACK_BREACH] else None
 
-    def step(self, t, h):
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        # the per-step path in C where it takes the step (a positive step, the solver's own);
+        # else the block's checks and step
         native = self._native_step
-        if native is not None and native(self, t, h):
-            return
+        if native is not None and native(self, current_time, step_size):
+            self.time = current_time + step_size
+            return True
+        return Block.do_step(self, current_time, step_size)
+
+    def step(self, t, h):
         v = self.values
         self._t_end = t + h
         tau = self._get_tau(v)
