@@ -131,6 +131,24 @@ def test_an_into_call_writes_outputs_into_a_list(monkeypatch, native):
     assert ff.x[5] == want[3]
 
 
+def test_an_into_call_leaves_a_float_held_elsewhere_unchanged(fast):
+    """into sets a float in place where the list alone holds it, and replaces one that is also
+    held elsewhere: a snapshot of the list keeps its values."""
+    if runtime.law_call_module() is None:
+        pytest.skip(f"native law caller not built: {runtime.last_reason}")
+    call = fast.into([], [(0, 0, 4)])
+    x1, x2 = [0.3, -2.0, 0.7, 1.5, 3.0, 0.25], [0.1, -1.0, 0.2, 1.0, 2.0, 0.5]
+    target = [float(i) + 0.5 for i in range(4)]
+    snapshot = list(target)
+    call(target, 0, 0, x1)
+    assert target == _law()(x1).full().ravel().tolist()
+    assert snapshot == [0.5, 1.5, 2.5, 3.5]                  # its floats were replaced, not set
+    ids = [id(x) for x in target]
+    call(target, 0, 0, x2)                                   # the list alone holds them now
+    assert target == _law()(x2).full().ravel().tolist()
+    assert [id(x) for x in target] == ids                    # set in place
+
+
 def test_an_into_range_outside_the_list_or_output_is_refused(fast):
     if runtime.law_call_module() is None:
         pytest.skip(f"native law caller not built: {runtime.last_reason}")

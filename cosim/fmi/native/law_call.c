@@ -15,6 +15,7 @@
 #include <string.h>
 
 #include "law_eval.h"
+#include "list_float.h"
 
 static int addresses(PyObject *const *args, Py_ssize_t n, void **out)
 {
@@ -100,12 +101,9 @@ static int scatter(PyObject *runs, PyObject *target, const double *y, Py_ssize_t
             PyErr_SetString(PyExc_ValueError, "into: a range outside the output or the list");
             return 0;
         }
-        for (Py_ssize_t j = a; j < b; j++) {
-            PyObject *f = PyFloat_FromDouble(y[j]);
-            if (f == NULL)
+        for (Py_ssize_t j = a; j < b; j++)
+            if (list_put_float(target, d + j - a, y[j]) < 0)
                 return 0;
-            PyList_SetItem(target, d + j - a, f);   /* steals f, releases the old item */
-        }
     }
     return 1;
 }
