@@ -13,10 +13,11 @@ sys.path.insert(0, str(HERE))
 from cosim.fmi import runtime  # noqa: E402  (stdlib-only at import)
 
 PIECES = {"fmi2_pyslave": "fmi2_pyslave.c", "cosim_fmi2_call": "fmi2_call.c",
-          "cosim_law_call": "law_call.c", "cosim_plant_step": "plant_step.c"}
+          "cosim_law_call": "law_call.c", "cosim_plant_step": "plant_step.c",
+          "cosim_controller_step": "controller_step.c"}
 # the FMU runtime loads the shared libpython itself (non-Python hosts), as its first-use build does
 LINK = {"fmi2_pyslave": runtime.libpython_flags(), "cosim_fmi2_call": [], "cosim_law_call": [],
-        "cosim_plant_step": []}
+        "cosim_plant_step": [], "cosim_controller_step": []}
 
 
 class StampedBuild(build_ext):

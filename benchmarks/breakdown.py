@@ -17,7 +17,8 @@ The instrumented run wraps, at class level (an FMU's shell runs the same modules
   iteration-time sets, each a pybind property set of about a microsecond: three for the implicit
   solver, one or two for the explicit one where its clock is kept, none on the Panda's tree at one
   internal step, which nothing reads the time of);
-* **controller kernels**: the controller's compiled calls (inner sample, planner sample);
+* **controller kernels**: the controller's compiled calls (inner sample, planner sample; the
+  controller's C step, :mod:`controller.native_step`, times its inner samples itself);
 * **controller**: the controller block's ``do_step`` less its kernels (its Python);
 * **master and FMI**: the run's wall time less everything above (the master's loop, the port
   reads and writes, the FMU shells and the FMI calls).
@@ -73,25 +74,26 @@ class _Acc:
     def __init__(self):
         self.s: dict[str, float] = {}
         self.n: dict[str, int] = {}
-        #: the plant's C steps (plant.native_step), whose compiled laws they time themselves
+        #: the blocks' C steps (plant.native_step, controller.native_step), whose compiled laws
+        #: they time themselves: (share, step, its module's time_laws, its module's law_time)
         self.native_steps: list = []
 
     def clear(self) -> None:
         """Every key back to zero (the initialisation's calls are not the steps')."""
-        from plant.native_step import time_laws
-
         for d in (self.s, self.n):
             for k in d:
                 d[k] = 0
-        for step in self.native_steps:
+        for _, step, time_laws, _ in self.native_steps:
             time_laws(step)
 
-    def native_laws(self) -> tuple[float, int]:
-        """Seconds and calls of the compiled laws inside the plant's C steps since :meth:`clear`."""
-        from plant.native_step import law_time
-
-        times = [law_time(step) for step in self.native_steps]
-        return sum(t for t, _ in times), sum(n for _, n in times)
+    def native_laws(self) -> dict[str, tuple[float, int]]:
+        """Share -> seconds and calls of the compiled laws inside the C steps since :meth:`clear`."""
+        out: dict[str, tuple[float, int]] = {}
+        for share, step, _, law_time in self.native_steps:
+            s, n = law_time(step)
+            s0, n0 = out.get(share, (0.0, 0))
+            out[share] = (s0 + s, n0 + n)
+        return out
 
     def wrap(self, key: str, fn):
         s, n = self.s, self.n
@@ -175,7 +177,9 @@ def _instrumented(acc: _Acc):
         k = self.model.step_kernel
         k.contact_load = acc.wrap("kernels", k.contact_load)
         if self._native_step is not None:
-            acc.native_steps.append(self._native_step)
+            from plant import native_step as nat
+
+            acc.native_steps.append(("kernels", self._native_step, nat.time_laws, nat.law_time))
 
     patch(Panda, "initialize", pinit)
     claws0 = ControllerBlock._build_laws
@@ -188,11 +192,20 @@ def _instrumented(acc: _Acc):
             fast = self._planner_compiled.fast
             fast.fill_call = acc.wrap("controller_kernels", fast.fill_call)
 
-    patch(ControllerBlock, "_build_laws", claws)
-    from cosim.block import Block
+    cinit0 = ControllerBlock.initialize
 
+    def cinit(self, t0):
+        cinit0(self, t0)
+        if self._native_step is not None:
+            from controller import native_step as nat
+
+            acc.native_steps.append(("controller_kernels", self._native_step, nat.time_laws,
+                                     nat.law_time))
+
+    patch(ControllerBlock, "_build_laws", claws)
+    patch(ControllerBlock, "initialize", cinit)
     patch(Panda, "do_step", acc.wrap("plant", Panda.do_step))
-    patch(ControllerBlock, "do_step", acc.wrap("controller", Block.do_step))
+    patch(ControllerBlock, "do_step", acc.wrap("controller", ControllerBlock.do_step))
     try:
         yield
     finally:
@@ -219,12 +232,14 @@ def time_breakdown(sc, repeat: int = 3) -> dict:
             system, m = build_master(sc)
             try:
                 wall, n = timed_advance(m, acc.clear)
-                native_s, native_n = acc.native_laws()
+                native = acc.native_laws()
             finally:
                 system.terminate()
         if best is None or wall < best[0]:
-            best = (wall, n, dict(acc.s), dict(acc.n), native_s, native_n)
-    wall, steps, s, calls, native_s, native_n = best
+            best = (wall, n, dict(acc.s), dict(acc.n), native)
+    wall, steps, s, calls, native = best
+    native_s, native_n = native.get("kernels", (0.0, 0))
+    cnative_s, cnative_n = native.get("controller_kernels", (0.0, 0))
 
     # each key's seconds hold the timers of the calls timed inside it (c each), not its own
     def own(key):
@@ -239,7 +254,7 @@ def time_breakdown(sc, repeat: int = 3) -> dict:
     kernels = own("kernels") + native_s
     plant = (own("plant") - own("solve") - restart - api - kernels + own("hook")
              - c * n("solve", "restart", "api", "kernels"))
-    ckernels = own("controller_kernels")
+    ckernels = own("controller_kernels") + cnative_s
     controller = own("controller") - ckernels - c * n("controller_kernels")
     master = wall - own("plant") - own("controller") - c * n("plant", "controller")
     timers = c * sum(calls.values())
@@ -257,7 +272,8 @@ def time_breakdown(sc, repeat: int = 3) -> dict:
             "ratio_to_solve": {k: v / us["exudyn_solve"] for k, v in us.items()},
             "ratio_outside_solve": outside / us["exudyn_solve"],
             "calls_per_step": {**{k: v / steps for k, v in calls.items()},
-                               "native_kernels": native_n / steps}}
+                               "native_kernels": native_n / steps,
+                               "native_controller_kernels": cnative_n / steps}}
 
 
 def compiled_reference(steps: int = 20000) -> dict:

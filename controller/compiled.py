@@ -83,9 +83,12 @@ class CompiledInnerSample:
         weights_in, tau_in = layout_in.span("W_D", "W_G"), layout_in["tau_prev"]
         weights_out, tau_out = layout_out.span("W_D", "W_G"), layout_out["tau"]
         y0 = layout_out.span("e1", "clip").start
-        self.call = self.fast.into(
-            [(weights_out.start, weights_out.stop, weights_in.start), (tau_out.start, tau_out.stop, tau_in.start)],
-            [(dst.start, y0 + a, y0 + b) for dst, a, b in output_runs])
+        #: ``(y_from, y_to, x_at)``: the weights and torques carried into the next sample's input
+        self.carry = ((weights_out.start, weights_out.stop, weights_in.start),
+                      (tau_out.start, tau_out.stop, tau_in.start))
+        #: ``(to, y_from, y_to)``: the outputs written into the block's values
+        self.runs = tuple((dst.start, y0 + a, y0 + b) for dst, a, b in output_runs)
+        self.call = self.fast.into(self.carry, self.runs)
 
     def set_correction(self, c) -> None:
         """What the reading takes before the law (N, W: :meth:`controller.tare.Tare.correction`),

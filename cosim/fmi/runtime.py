@@ -13,6 +13,8 @@
   the law evaluated in one call instead of NumPy slices and ctypes (:mod:`cosim.codegen`).
 * :func:`plant_step_module`: ``cosim_plant_step`` (``plant_step.c``), the Panda plant's per-step
   path in one call (:mod:`plant.native_step`).
+* :func:`controller_step_module`: ``cosim_controller_step`` (``controller_step.c``), the
+  controller's inner samples of a step in one call (:mod:`controller.native_step`).
 
 The compiled pieces are built against this interpreter's headers and the FMI 2.0 headers in
 ``native/third_party``: at install as extensions (``setup.py``, kept beside this module with a
@@ -183,6 +185,19 @@ def plant_step_module():
     if _plant_step_module is None:
         _plant_step_module = _load_extension("plant_step.c", "cosim_plant_step") or False
     return _plant_step_module or None
+
+
+_controller_step_module = None
+
+
+def controller_step_module():
+    """The ``cosim_controller_step`` extension module (``controller_step.c``: the controller's
+    inner samples of a step in one call, :mod:`controller.native_step`), or None: the controller
+    steps in Python (cached)."""
+    global _controller_step_module
+    if _controller_step_module is None:
+        _controller_step_module = _load_extension("controller_step.c", "cosim_controller_step") or False
+    return _controller_step_module or None
 
 
 def _load_extension(source: str, stem: str):

@@ -256,7 +256,13 @@ def test_breakdown_of_the_main_job_adds_up():
     from cosim.fmi.runtime import plant_step_module
 
     assert n["native_kernels"] == pytest.approx(2.0 * 29 / 30 if plant_step_module() else 0.0)
-    assert n["controller_kernels"] >= 1.0     # the inner sample's call every step, the planner's too
+    # the inner sample's call every step, the planner's every tenth: between planner samples from
+    # the controller's C step, which times them itself
+    from cosim.fmi.runtime import controller_step_module
+
+    c_inner = 27 / 30 if controller_step_module() else 0.0
+    assert n["native_controller_kernels"] == pytest.approx(c_inner)
+    assert n["controller_kernels"] + n["native_controller_kernels"] == pytest.approx(1.1)
     us = r["us_per_step"]
     assert set(us) == set(SHARES) and us["exudyn_solve"] > 0 and us["plant_kernels"] > 0
     assert us["restart"] == 0.0 and us["controller_kernels"] > 0 and us["controller"] > 0

@@ -11,7 +11,7 @@ typedef int (*casadi_law)(const double **arg, double **res, long long *iw, doubl
 
 /* Copy one input (a float, a C-contiguous float64 buffer such as a NumPy array, or a sequence of
  * floats) to x[*k], advancing *k; 0 with an exception set on a bad input or overflow of nx. */
-static int law_put(PyObject *o, double *x, Py_ssize_t nx, Py_ssize_t *k)
+static inline int law_put(PyObject *o, double *x, Py_ssize_t nx, Py_ssize_t *k)
 {
     if (PyFloat_CheckExact(o)) {
         if (*k >= nx)

@@ -11,7 +11,7 @@
 #include <Python.h>
 
 /* list[i] = v for a list and an index within it; 0, or -1 with an exception set */
-static int list_put_float(PyObject *list, Py_ssize_t i, double v)
+static inline int list_put_float(PyObject *list, Py_ssize_t i, double v)
 {
     PyObject *o = PyList_GET_ITEM(list, i);
     if (o != NULL && PyFloat_CheckExact(o) && Py_REFCNT(o) == 1) {
