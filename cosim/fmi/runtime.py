@@ -163,41 +163,35 @@ def call_module():
     return _module
 
 
-_law_module = None
+#: stem -> the extension module loaded, or False where it cannot be built
+_extensions: dict[str, object] = {}
+
+
+def _extension(source: str, stem: str):
+    """The extension module ``stem`` compiled from ``source``, or None (cached either way)."""
+    mod = _extensions.get(stem)
+    if mod is None:
+        mod = _extensions[stem] = _load_extension(source, stem) or False
+    return mod or None
 
 
 def law_call_module():
     """The ``cosim_law_call`` extension module (``law_call.c``: a compiled law evaluated without
     ctypes), or None: :class:`cosim.codegen.FastFunction` then calls through ctypes (cached)."""
-    global _law_module
-    if _law_module is None:
-        _law_module = _load_extension("law_call.c", "cosim_law_call") or False
-    return _law_module or None
-
-
-_plant_step_module = None
+    return _extension("law_call.c", "cosim_law_call")
 
 
 def plant_step_module():
     """The ``cosim_plant_step`` extension module (``plant_step.c``: the Panda plant's per-step path
     in one call, :mod:`plant.native_step`), or None: the plant steps in Python (cached)."""
-    global _plant_step_module
-    if _plant_step_module is None:
-        _plant_step_module = _load_extension("plant_step.c", "cosim_plant_step") or False
-    return _plant_step_module or None
-
-
-_controller_step_module = None
+    return _extension("plant_step.c", "cosim_plant_step")
 
 
 def controller_step_module():
     """The ``cosim_controller_step`` extension module (``controller_step.c``: the controller's
     inner samples of a step in one call, :mod:`controller.native_step`), or None: the controller
     steps in Python (cached)."""
-    global _controller_step_module
-    if _controller_step_module is None:
-        _controller_step_module = _load_extension("controller_step.c", "cosim_controller_step") or False
-    return _controller_step_module or None
+    return _extension("controller_step.c", "cosim_controller_step")
 
 
 def _load_extension(source: str, stem: str):

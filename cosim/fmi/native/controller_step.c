@@ -17,11 +17,10 @@
 #include <Python.h>
 
 #include <math.h>
-#include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
-#include "law_eval.h"
+#define BLOCK_STEP_PLAN "cosim_controller_step.plan"
+#include "block_step.h"
 #include "list_float.h"
 
 enum { A_values, A_st, A_Tin, A_t0, A_N, A_k, A_t_k, A_margin_min, N_ATTR };
@@ -29,33 +28,18 @@ static const char *ATTR_NAMES[N_ATTR] = {"values", "_st", "_Tin", "_t0", "_N", "
 static PyObject *ATTR[N_ATTR];
 
 typedef struct {
-    casadi_law fn;
-    const double **arg;
-    double **res;
-    long long *iw;
-    double *w, *x, *y;
-    Py_ssize_t nx, ny;
+    StepCount count;                   /* first: block_step.h reads it */
+    Law law;
     Py_ssize_t (*carry)[3], n_carry;   /* y[a:b] -> x[c:] */
     Py_ssize_t (*runs)[3], n_runs;     /* y[a:b] -> values[d:] */
     Py_ssize_t *inputs, n_inputs;      /* the values read into x[0:n_inputs], then dt */
     Py_ssize_t i_margin, n_values;
     PyObject *owner;                   /* the law's buffers' owner, kept alive */
-    long long taken;                   /* inner samples done here */
-    int timed;
-    double law_s;
-    long long law_n;
 } Plan;
-
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 static void plan_free(PyObject *capsule)
 {
-    Plan *p = PyCapsule_GetPointer(capsule, "cosim_controller_step.plan");
+    Plan *p = PyCapsule_GetPointer(capsule, BLOCK_STEP_PLAN);
     if (p == NULL)
         return;
     Py_XDECREF(p->owner);
@@ -63,35 +47,6 @@ static void plan_free(PyObject *capsule)
     free(p->runs);
     free(p->inputs);
     free(p);
-}
-
-/* a tuple of ints (``width`` 1) or of int triples (``width`` 3) into a new array */
-static int ints(PyObject *t, int width, Py_ssize_t **out, Py_ssize_t *n)
-{
-    if (!PyTuple_Check(t)) {
-        PyErr_SetString(PyExc_TypeError, "a tuple expected");
-        return 0;
-    }
-    *n = PyTuple_GET_SIZE(t);
-    *out = calloc((size_t)(*n ? *n : 1) * (size_t)width, sizeof **out);
-    if (*out == NULL) {
-        PyErr_NoMemory();
-        return 0;
-    }
-    for (Py_ssize_t i = 0; i < *n; i++) {
-        PyObject *e = PyTuple_GET_ITEM(t, i);
-        if (width == 1) {
-            (*out)[i] = PyLong_AsSsize_t(e);
-            continue;
-        }
-        if (!PyTuple_Check(e) || PyTuple_GET_SIZE(e) != width) {
-            PyErr_SetString(PyExc_TypeError, "a tuple of int triples expected");
-            return 0;
-        }
-        for (int k = 0; k < width; k++)
-            (*out)[i * width + k] = PyLong_AsSsize_t(PyTuple_GET_ITEM(e, k));
-    }
-    return !PyErr_Occurred();
 }
 
 /* plan(owner, law, carry, runs, inputs, margin, n_values) -> capsule
@@ -105,56 +60,30 @@ static PyObject *plan(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         PyErr_SetString(PyExc_TypeError, "plan(owner, law, carry, runs, inputs, margin, n_values)");
         return NULL;
     }
-    Plan *p = calloc(1, sizeof *p);
+    PyObject *capsule;
+    Plan *p = plan_new(sizeof(Plan), plan_free, &capsule);
     if (p == NULL)
-        return PyErr_NoMemory();
-    PyObject *capsule = PyCapsule_New(p, "cosim_controller_step.plan", plan_free);
-    if (capsule == NULL) {
-        free(p);
         return NULL;
-    }
     Py_INCREF(args[0]);
     p->owner = args[0];
-    PyObject *law = args[1];
-    if (!PyTuple_Check(law) || PyTuple_GET_SIZE(law) != 9) {
-        PyErr_SetString(PyExc_TypeError, "law: (law, arg, res, iw, w, x, nx, y, ny) expected");
-        goto fail;
-    }
-    p->fn = (casadi_law)PyLong_AsVoidPtr(PyTuple_GET_ITEM(law, 0));
-    p->arg = (const double **)PyLong_AsVoidPtr(PyTuple_GET_ITEM(law, 1));
-    p->res = (double **)PyLong_AsVoidPtr(PyTuple_GET_ITEM(law, 2));
-    p->iw = (long long *)PyLong_AsVoidPtr(PyTuple_GET_ITEM(law, 3));
-    p->w = (double *)PyLong_AsVoidPtr(PyTuple_GET_ITEM(law, 4));
-    p->x = (double *)PyLong_AsVoidPtr(PyTuple_GET_ITEM(law, 5));
-    p->nx = PyLong_AsSsize_t(PyTuple_GET_ITEM(law, 6));
-    p->y = (double *)PyLong_AsVoidPtr(PyTuple_GET_ITEM(law, 7));
-    p->ny = PyLong_AsSsize_t(PyTuple_GET_ITEM(law, 8));
-    if (PyErr_Occurred())
-        goto fail;
     Py_ssize_t *carry, *runs;
-    if (!ints(args[2], 3, &carry, &p->n_carry))
+    if (!law_from(args[1], &p->law) || !int_rows(args[2], 3, &carry, &p->n_carry))
         goto fail;
     p->carry = (Py_ssize_t(*)[3])carry;
-    if (!ints(args[3], 3, &runs, &p->n_runs))
+    if (!int_rows(args[3], 3, &runs, &p->n_runs))
         goto fail;
     p->runs = (Py_ssize_t(*)[3])runs;
-    if (!ints(args[4], 1, &p->inputs, &p->n_inputs))
+    if (!int_rows(args[4], 1, &p->inputs, &p->n_inputs))
         goto fail;
     p->i_margin = PyLong_AsSsize_t(args[5]);
     p->n_values = PyLong_AsSsize_t(args[6]);
     if (PyErr_Occurred())
         goto fail;
-    int ok = p->n_inputs + 1 <= p->nx && p->i_margin >= 0 && p->i_margin < p->n_values;
+    int ok = p->n_inputs + 1 <= p->law.nx && p->i_margin >= 0 && p->i_margin < p->n_values
+             && law_ranges_fit(&p->law, (const Py_ssize_t(*)[3])p->carry, p->n_carry,
+                               (const Py_ssize_t(*)[3])p->runs, p->n_runs, p->n_values);
     for (Py_ssize_t i = 0; ok && i < p->n_inputs; i++)
         ok = p->inputs[i] >= 0 && p->inputs[i] < p->n_values;
-    for (Py_ssize_t i = 0; ok && i < p->n_carry; i++) {
-        Py_ssize_t a = p->carry[i][0], b = p->carry[i][1], c = p->carry[i][2];
-        ok = a >= 0 && a <= b && b <= p->ny && c >= 0 && c + (b - a) <= p->nx;
-    }
-    for (Py_ssize_t i = 0; ok && i < p->n_runs; i++) {
-        Py_ssize_t d = p->runs[i][0], a = p->runs[i][1], b = p->runs[i][2];
-        ok = a >= 0 && a <= b && b <= p->ny && d >= 0 && d + (b - a) <= p->n_values;
-    }
     if (!ok) {
         PyErr_SetString(PyExc_ValueError, "plan: a range outside the law's buffers or the values");
         goto fail;
@@ -163,18 +92,6 @@ static PyObject *plan(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 fail:
     Py_DECREF(capsule);
     return NULL;
-}
-
-/* a float in dict d: 1 and *v, 0 if it is missing or not a float, -1 on an exception */
-static int get_float(PyObject *d, int a, double *v)
-{
-    PyObject *f = PyDict_GetItemWithError(d, ATTR[a]);
-    if (f == NULL)
-        return PyErr_Occurred() ? -1 : 0;
-    if (!PyFloat_Check(f))
-        return 0;
-    *v = PyFloat_AS_DOUBLE(f);
-    return 1;
 }
 
 /* an int in dict d: 1 and *v, 0 if it is missing or not an int, -1 on an exception */
@@ -200,7 +117,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         PyErr_SetString(PyExc_TypeError, "step(plan, block, t, h)");
         return NULL;
     }
-    Plan *p = PyCapsule_GetPointer(args[0], "cosim_controller_step.plan");
+    Plan *p = PyCapsule_GetPointer(args[0], BLOCK_STEP_PLAN);
     if (p == NULL)
         return NULL;
     double t = PyFloat_AsDouble(args[2]);
@@ -225,12 +142,12 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         goto out;
     if ((sd = PyObject_GenericGetDict(st, NULL)) == NULL)
         goto error;
-    CHECK(get_float(bd, A_Tin, &Tin));
-    CHECK(get_float(bd, A_t0, &t0));
+    CHECK(dict_float(bd, ATTR[A_Tin], &Tin));
+    CHECK(dict_float(bd, ATTR[A_t0], &t0));
     CHECK(get_int(bd, A_N, &N));
     CHECK(get_int(sd, A_k, &k));
-    CHECK(get_float(sd, A_t_k, &t_k));
-    CHECK(get_float(sd, A_margin_min, &margin_min));
+    CHECK(dict_float(sd, ATTR[A_t_k], &t_k));
+    CHECK(dict_float(sd, ATTR[A_margin_min], &margin_min));
     if (N < 1)
         goto out;
     double t_end = t + 1e-9 * Tin;
@@ -244,28 +161,24 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 
     /* the inner samples, as the Python takes them */
     for (long long s = 0; s < n; s++, k++) {
-        double tj = t0 + (double)k * Tin, t1 = p->timed ? now_s() : 0.0;
+        double tj = t0 + (double)k * Tin, t1 = clock_start(&p->count);
+        double *x = p->law.x, *y = p->law.y;
         for (Py_ssize_t i = 0; i < p->n_inputs; i++) {
             PyObject *o = PyList_GET_ITEM(values, p->inputs[i]);
-            if ((p->x[i] = PyFloat_AsDouble(o)) == -1.0 && PyErr_Occurred())
+            if ((x[i] = PyFloat_AsDouble(o)) == -1.0 && PyErr_Occurred())
                 goto error;
         }
-        p->x[p->n_inputs] = tj - t_k;
-        if (p->fn(p->arg, p->res, p->iw, p->w, 0) != 0) {
+        x[p->n_inputs] = tj - t_k;
+        if (law_eval(&p->law) != 0) {
             PyErr_SetString(PyExc_RuntimeError, "compiled inner sample: evaluation failed");
             goto error;
         }
-        for (Py_ssize_t i = 0; i < p->n_carry; i++)
-            memmove(p->x + p->carry[i][2], p->y + p->carry[i][0],
-                    (size_t)(p->carry[i][1] - p->carry[i][0]) * sizeof(double));
+        law_carry(&p->law, (const Py_ssize_t(*)[3])p->carry, p->n_carry);
         for (Py_ssize_t i = 0; i < p->n_runs; i++)
             for (Py_ssize_t j = p->runs[i][1]; j < p->runs[i][2]; j++)
-                if (list_put_float(values, p->runs[i][0] + j - p->runs[i][1], p->y[j]) < 0)
+                if (list_put_float(values, p->runs[i][0] + j - p->runs[i][1], y[j]) < 0)
                     goto error;
-        if (p->timed) {
-            p->law_s += now_s() - t1;
-            p->law_n++;
-        }
+        clock_stop(&p->count, t1);
         PyObject *marg = PyList_GET_ITEM(values, p->i_margin);
         double m = PyFloat_AsDouble(marg);
         if (m == -1.0 && PyErr_Occurred())
@@ -282,7 +195,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         Py_DECREF(kn);
         if (r < 0)
             goto error;
-        p->taken++;
+        p->count.taken++;
     }
     done = 1;
 out:
@@ -295,52 +208,11 @@ error:
     return NULL;
 }
 
-static Plan *plan_of(PyObject *capsule)
-{
-    return PyCapsule_GetPointer(capsule, "cosim_controller_step.plan");
-}
-
-/* taken(plan) -> the inner samples done here */
-static PyObject *taken(PyObject *self, PyObject *capsule)
-{
-    (void)self;
-    Plan *p = plan_of(capsule);
-    return p == NULL ? NULL : PyLong_FromLongLong(p->taken);
-}
-
-/* timing(plan, on): time the compiled law from now on (or not), from zero */
-static PyObject *timing(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
-{
-    (void)self;
-    if (nargs != 2) {
-        PyErr_SetString(PyExc_TypeError, "timing(plan, on)");
-        return NULL;
-    }
-    Plan *p = plan_of(args[0]);
-    int on = PyObject_IsTrue(args[1]);
-    if (p == NULL || on < 0)
-        return NULL;
-    p->timed = on;
-    p->law_s = 0.0;
-    p->law_n = 0;
-    Py_RETURN_NONE;
-}
-
-/* law_time(plan) -> (seconds, calls) in the compiled law since timing(plan, True) */
-static PyObject *law_time(PyObject *self, PyObject *capsule)
-{
-    (void)self;
-    Plan *p = plan_of(capsule);
-    return p == NULL ? NULL : Py_BuildValue("(dL)", p->law_s, p->law_n);
-}
-
 static PyMethodDef methods[] = {
     {"plan", (PyCFunction)(void (*)(void))plan, METH_FASTCALL, "a controller's compiled inner sample and layout"},
     {"step", (PyCFunction)(void (*)(void))step, METH_FASTCALL,
      "one step's inner samples, or False where the Python must take the step"},
-    {"taken", (PyCFunction)taken, METH_O, "the inner samples a plan has done"},
-    {"timing", (PyCFunction)(void (*)(void))timing, METH_FASTCALL, "time a plan's compiled law"},
-    {"law_time", (PyCFunction)law_time, METH_O, "seconds and calls in a plan's compiled law"},
+    BLOCK_STEP_METHODS,
     {NULL, NULL, 0, NULL},
 };
 
@@ -350,25 +222,8 @@ static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "cosim_controller_ste
 
 PyMODINIT_FUNC PyInit_cosim_controller_step(void)
 {
-    for (int i = 0; i < N_ATTR; i++)
-        if ((ATTR[i] = PyUnicode_InternFromString(ATTR_NAMES[i])) == NULL)
-            return NULL;
     PyObject *m = PyModule_Create(&module);
-    if (m == NULL)
-        return NULL;
-    PyObject *names = PyTuple_New(N_ATTR);
-    if (names == NULL) {
-        Py_DECREF(m);
-        return NULL;
-    }
-    for (int i = 0; i < N_ATTR; i++) {
-        Py_INCREF(ATTR[i]);
-        PyTuple_SET_ITEM(names, i, ATTR[i]);
-    }
-    if (PyModule_AddObject(m, "INSTANCE_ATTRIBUTES", names) < 0) {
-        Py_DECREF(names);
-        Py_DECREF(m);
-        return NULL;
-    }
+    if (m != NULL && !intern_names(m, ATTR_NAMES, ATTR, N_ATTR, N_ATTR))
+        Py_CLEAR(m);
     return m;
 }

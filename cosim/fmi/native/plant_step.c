@@ -18,11 +18,10 @@
 #include <Python.h>
 
 #include <math.h>
-#include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
-#include "law_eval.h"
+#define BLOCK_STEP_PLAN "cosim_plant_step.plan"
+#include "block_step.h"
 #include "list_float.h"
 
 /* the attributes the step reads and writes, interned at import */
@@ -53,15 +52,7 @@ static PyObject *ATTR[N_ATTR];
 #define TORQUE_OUTPUTS 22
 
 typedef struct {
-    casadi_law fn;
-    const double **arg;
-    double **res;
-    long long *iw;
-    double *w, *x, *y;
-    Py_ssize_t nx, ny;
-} Law;
-
-typedef struct {
+    StepCount count;                   /* first: block_step.h reads it */
     Law torque, kernel;
     Py_ssize_t (*carry)[3], n_carry;   /* kernel y[a:b] -> x[c:] */
     Py_ssize_t (*runs)[3], n_runs;     /* kernel y[a:b] -> values[d:] */
@@ -70,74 +61,17 @@ typedef struct {
     /* inside the read-back part */
     Py_ssize_t rb_load, rb_breach, rb_offset, rb_omega, rb_com, rb_filtered;
     PyObject *owners;                  /* the laws' buffers' owners, kept alive */
-    long long taken;                   /* steps done here */
-    int timed;                         /* time the compiled laws (a benchmark's breakdown) */
-    double law_s;                      /* seconds in them while timed */
-    long long law_n;                   /* their calls while timed */
 } Plan;
-
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 static void plan_free(PyObject *capsule)
 {
-    Plan *p = PyCapsule_GetPointer(capsule, "cosim_plant_step.plan");
+    Plan *p = PyCapsule_GetPointer(capsule, BLOCK_STEP_PLAN);
     if (p == NULL)
         return;
     Py_XDECREF(p->owners);
     free(p->carry);
     free(p->runs);
     free(p);
-}
-
-static int law_from(PyObject *t, Law *law)
-{
-    /* (law, arg, res, iw, w, x, nx, y, ny) as ints */
-    if (!PyTuple_Check(t) || PyTuple_GET_SIZE(t) != 9) {
-        PyErr_SetString(PyExc_TypeError, "a law: (law, arg, res, iw, w, x, nx, y, ny) expected");
-        return 0;
-    }
-    void *a[5];
-    for (int i = 0; i < 5; i++)
-        a[i] = PyLong_AsVoidPtr(PyTuple_GET_ITEM(t, i));
-    law->fn = (casadi_law)a[0];
-    law->arg = (const double **)a[1];
-    law->res = (double **)a[2];
-    law->iw = (long long *)a[3];
-    law->w = (double *)a[4];
-    law->x = (double *)PyLong_AsVoidPtr(PyTuple_GET_ITEM(t, 5));
-    law->nx = PyLong_AsSsize_t(PyTuple_GET_ITEM(t, 6));
-    law->y = (double *)PyLong_AsVoidPtr(PyTuple_GET_ITEM(t, 7));
-    law->ny = PyLong_AsSsize_t(PyTuple_GET_ITEM(t, 8));
-    return !PyErr_Occurred();
-}
-
-static int triples(PyObject *t, Py_ssize_t (**out)[3], Py_ssize_t *n)
-{
-    if (!PyTuple_Check(t)) {
-        PyErr_SetString(PyExc_TypeError, "a tuple of int triples expected");
-        return 0;
-    }
-    *n = PyTuple_GET_SIZE(t);
-    *out = calloc((size_t)(*n ? *n : 1), sizeof **out);
-    if (*out == NULL) {
-        PyErr_NoMemory();
-        return 0;
-    }
-    for (Py_ssize_t i = 0; i < *n; i++) {
-        PyObject *e = PyTuple_GET_ITEM(t, i);
-        if (!PyTuple_Check(e) || PyTuple_GET_SIZE(e) != 3) {
-            PyErr_SetString(PyExc_TypeError, "a tuple of int triples expected");
-            return 0;
-        }
-        for (int k = 0; k < 3; k++)
-            (*out)[i][k] = PyLong_AsSsize_t(PyTuple_GET_ITEM(e, k));
-    }
-    return !PyErr_Occurred();
 }
 
 /* plan(owners, torque_law, kernel, carry, runs, lo, indices, read_back) -> capsule
@@ -152,19 +86,20 @@ static PyObject *plan(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         PyErr_SetString(PyExc_TypeError, "plan(owners, torque_law, kernel, carry, runs, lo, indices, read_back)");
         return NULL;
     }
-    Plan *p = calloc(1, sizeof *p);
+    PyObject *capsule;
+    Plan *p = plan_new(sizeof(Plan), plan_free, &capsule);
     if (p == NULL)
-        return PyErr_NoMemory();
-    PyObject *capsule = PyCapsule_New(p, "cosim_plant_step.plan", plan_free);
-    if (capsule == NULL) {
-        free(p);
         return NULL;
-    }
     Py_INCREF(args[0]);
     p->owners = args[0];
+    Py_ssize_t *carry, *runs;
     if (!law_from(args[1], &p->torque) || !law_from(args[2], &p->kernel)
-        || !triples(args[3], &p->carry, &p->n_carry) || !triples(args[4], &p->runs, &p->n_runs))
+        || !int_rows(args[3], 3, &carry, &p->n_carry))
         goto fail;
+    p->carry = (Py_ssize_t(*)[3])carry;
+    if (!int_rows(args[4], 3, &runs, &p->n_runs))
+        goto fail;
+    p->runs = (Py_ssize_t(*)[3])runs;
     p->lo = PyLong_AsSsize_t(args[5]);
     PyObject *ix = args[6], *rb = args[7];
     if (!PyTuple_Check(ix) || PyTuple_GET_SIZE(ix) != 6 || !PyTuple_Check(rb) || PyTuple_GET_SIZE(rb) != 6) {
@@ -193,14 +128,8 @@ static PyObject *plan(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     ok = ok && p->i_saturated < p->n_values && p->i_time_saturated < p->n_values
          && p->i_tau >= 0 && p->i_applied >= 0 && p->i_util >= 0 && p->i_saturated >= 0
          && p->i_time_saturated >= 0;
-    for (Py_ssize_t i = 0; ok && i < p->n_carry; i++) {
-        Py_ssize_t a = p->carry[i][0], b = p->carry[i][1], c = p->carry[i][2];
-        ok = a >= 0 && a <= b && b <= p->kernel.ny && c >= 0 && c + (b - a) <= p->kernel.nx;
-    }
-    for (Py_ssize_t i = 0; ok && i < p->n_runs; i++) {
-        Py_ssize_t d = p->runs[i][0], a = p->runs[i][1], b = p->runs[i][2];
-        ok = a >= 0 && a <= b && b <= p->kernel.ny && d >= 0 && d + (b - a) <= p->n_values;
-    }
+    ok = ok && law_ranges_fit(&p->kernel, (const Py_ssize_t(*)[3])p->carry, p->n_carry,
+                              (const Py_ssize_t(*)[3])p->runs, p->n_runs, p->n_values);
     if (!ok) {
         PyErr_SetString(PyExc_ValueError, "plan: a range outside the laws' buffers or the values");
         goto fail;
@@ -257,18 +186,6 @@ static PyObject *get(Held *held, PyObject *d, int a)
         return NULL;
     Py_INCREF(v);
     return hold(held, v);
-}
-
-/* a float attribute: 1 and *v, 0 if it is missing or not a float, -1 on an exception */
-static int get_float(PyObject *d, int a, double *v)
-{
-    PyObject *f = PyDict_GetItemWithError(d, ATTR[a]);
-    if (f == NULL)
-        return PyErr_Occurred() ? -1 : 0;
-    if (!PyFloat_Check(f))
-        return 0;
-    *v = PyFloat_AS_DOUBLE(f);
-    return 1;
 }
 
 /* a truth attribute: 1 or 0, 0 if it is missing, -1 on an exception */
@@ -387,11 +304,6 @@ static int surface_at(PyObject *breathing, PyObject *breath, double t, double *s
     return 1;
 }
 
-static int evaluate(const Law *law)
-{
-    return law->fn(law->arg, law->res, law->iw, law->w, 0);
-}
-
 /* -- the step -------------------------------------------------------------------------------- */
 
 #define FALLBACK do { done = 0; goto out; } while (0)
@@ -409,7 +321,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         PyErr_SetString(PyExc_TypeError, "step(plan, block, t, h)");
         return NULL;
     }
-    Plan *p = PyCapsule_GetPointer(args[0], "cosim_plant_step.plan");
+    Plan *p = PyCapsule_GetPointer(args[0], BLOCK_STEP_PLAN);
     if (p == NULL)
         return NULL;
     double t = PyFloat_AsDouble(args[2]), h = PyFloat_AsDouble(args[3]);
@@ -457,18 +369,18 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     OWN(o = get(&held, blk, A_rates));
     OWN(rates = dict_of(&held, o));
     CHECK(get_true(rates, A_in_x));
-    CHECK(get_float(rates, A_t_last, &t_last));
-    CHECK(get_float(rates, A_cycle, &cycle));
+    CHECK(dict_float(rates, ATTR[A_t_last], &t_last));
+    CHECK(dict_float(rates, ATTR[A_cycle], &cycle));
     if (!(t_last <= t_end - cycle))
         FALLBACK;
-    CHECK(get_float(rates, A_period, &period));
+    CHECK(dict_float(rates, ATTR[A_period], &period));
     OWN(t_last_obj = get(&held, rates, A_t_last));
     OWN(tau_last = get(&held, rates, A_tau_last));
     if (!floats_of(tau_last, ref, 7))
         FALLBACK;
     OWN(solver_obj = get(&held, blk, A_solver));
     OWN(solver = dict_of(&held, solver_obj));
-    CHECK(get_float(solver, A_h, &x));
+    CHECK(dict_float(solver, ATTR[A_h], &x));
     if (x != h)
         FALLBACK;
     OWN(solve = get(&held, solver, A_solve));
@@ -482,7 +394,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     CHECK(surface_at(breathing, o, t_end, sb));
     OWN(o = get(&held, blk, A_sensor));
     OWN(sensor = dict_of(&held, o));
-    CHECK(get_float(sensor, A_h, &x));
+    CHECK(dict_float(sensor, ATTR[A_h], &x));
     if (x != h)
         FALLBACK;
     int active = get_true(sensor, A_active);
@@ -498,9 +410,9 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
             FALLBACK;
     }
     double drift, sqrt_h, alpha, ns[2];
-    CHECK(get_float(sensor, A_drift_rate, &drift));
-    CHECK(get_float(sensor, A_sqrt_h, &sqrt_h));
-    CHECK(get_float(sensor, A_alpha, &alpha));
+    CHECK(dict_float(sensor, ATTR[A_drift_rate], &drift));
+    CHECK(dict_float(sensor, ATTR[A_sqrt_h], &sqrt_h));
+    CHECK(dict_float(sensor, ATTR[A_alpha], &alpha));
     OWN(noise_std = get(&held, sensor, A_noise_std));
     if (!floats_of(noise_std, ns, 2))
         FALLBACK;
@@ -516,19 +428,16 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 
     /* the torque law; a clip or a breach is the Python's (the guard's accounting) */
     double *tx = p->torque.x, *ty = p->torque.y;
-    double t0 = p->timed ? now_s() : 0.0;
+    double t0 = clock_start(&p->count);
     memcpy(tx, tau, sizeof tau);
     memcpy(tx + 7, ref, sizeof ref);
     tx[14] = period;
     memcpy(tx + 15, load, sizeof load);
-    if (evaluate(&p->torque) != 0) {
+    if (law_eval(&p->torque) != 0) {
         PyErr_SetString(PyExc_RuntimeError, "compiled torque law: evaluation failed");
         goto error;
     }
-    if (p->timed) {
-        p->law_s += now_s() - t0;
-        p->law_n++;
-    }
+    clock_stop(&p->count, t0);
     if (ty[14] != 0.0)
         FALLBACK;
 
@@ -579,7 +488,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 
     /* the step kernel */
     double *kx = p->kernel.x, *ky = p->kernel.y;
-    t0 = p->timed ? now_s() : 0.0;
+    t0 = clock_start(&p->count);
     for (int i = 0; i < 2; i++) {      /* q, then qd: 7 each */
         Py_ssize_t n = 0;
         if (!law_put(PyList_GET_ITEM(st, i), kx + 7 * i, 7, &n))
@@ -615,21 +524,16 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     kx[36] = started ? 0.0 : 1.0;
     memcpy(kx + 37, ty, 7 * sizeof(double));
     kx[44] = t_end - t_last;
-    if (evaluate(&p->kernel) != 0) {
+    if (law_eval(&p->kernel) != 0) {
         PyErr_SetString(PyExc_RuntimeError, "compiled step kernel: evaluation failed");
         goto error;
     }
-    for (Py_ssize_t i = 0; i < p->n_carry; i++)
-        memmove(kx + p->carry[i][2], ky + p->carry[i][0],
-                (size_t)(p->carry[i][1] - p->carry[i][0]) * sizeof(double));
+    law_carry(&p->kernel, (const Py_ssize_t(*)[3])p->carry, p->n_carry);
     for (Py_ssize_t i = 0; i < p->n_runs; i++)
         for (Py_ssize_t j = p->runs[i][1]; j < p->runs[i][2]; j++)
             if (list_put_float(values, p->runs[i][0] + j - p->runs[i][1], ky[j]) < 0)
                 goto error;
-    if (p->timed) {
-        p->law_s += now_s() - t0;
-        p->law_n++;
-    }
+    clock_stop(&p->count, t0);
 
     /* what the step hands the next */
     const double *rb = ky + p->lo;
@@ -644,7 +548,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         || set(rates, A_t_prev, t_last_obj) < 0 || set_float(rates, A_t_last, t_end) < 0
         || set(rates, A_tau_last, applied) < 0)
         goto error;
-    p->taken++;
+    p->count.taken++;
     done = 1;
     if (rb[p->rb_breach] != 0.0) {        /* the step kernel found a limit breached */
         NEW(o = hold(&held, PyObject_GetAttr(args[1], ATTR[A_breached])));
@@ -661,47 +565,11 @@ error:
     return NULL;
 }
 
-/* taken(plan) -> the number of steps done here */
-static PyObject *taken(PyObject *self, PyObject *capsule)
-{
-    (void)self;
-    Plan *p = PyCapsule_GetPointer(capsule, "cosim_plant_step.plan");
-    return p == NULL ? NULL : PyLong_FromLongLong(p->taken);
-}
-
-/* timing(plan, on): time the compiled laws from now on (or not), from zero */
-static PyObject *timing(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
-{
-    (void)self;
-    if (nargs != 2) {
-        PyErr_SetString(PyExc_TypeError, "timing(plan, on)");
-        return NULL;
-    }
-    Plan *p = PyCapsule_GetPointer(args[0], "cosim_plant_step.plan");
-    int on = PyObject_IsTrue(args[1]);
-    if (p == NULL || on < 0)
-        return NULL;
-    p->timed = on;
-    p->law_s = 0.0;
-    p->law_n = 0;
-    Py_RETURN_NONE;
-}
-
-/* law_time(plan) -> (seconds, calls) in the compiled laws since timing(plan, True) */
-static PyObject *law_time(PyObject *self, PyObject *capsule)
-{
-    (void)self;
-    Plan *p = PyCapsule_GetPointer(capsule, "cosim_plant_step.plan");
-    return p == NULL ? NULL : Py_BuildValue("(dL)", p->law_s, p->law_n);
-}
-
 static PyMethodDef methods[] = {
     {"plan", (PyCFunction)(void (*)(void))plan, METH_FASTCALL, "a Panda plant's compiled laws and layout"},
     {"step", (PyCFunction)(void (*)(void))step, METH_FASTCALL,
      "one step of the Panda plant's per-step path, or False where the Python must take it"},
-    {"taken", (PyCFunction)taken, METH_O, "the steps a plan has done"},
-    {"timing", (PyCFunction)(void (*)(void))timing, METH_FASTCALL, "time a plan's compiled laws"},
-    {"law_time", (PyCFunction)law_time, METH_O, "seconds and calls in a plan's compiled laws"},
+    BLOCK_STEP_METHODS,
     {NULL, NULL, 0, NULL},
 };
 
@@ -711,26 +579,9 @@ static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "cosim_plant_step",
 
 PyMODINIT_FUNC PyInit_cosim_plant_step(void)
 {
-    for (int i = 0; i < N_ATTR; i++)
-        if ((ATTR[i] = PyUnicode_InternFromString(ATTR_NAMES[i])) == NULL)
-            return NULL;
+    /* A_breached and A_step_failed, the last two, are methods: looked up on the object */
     PyObject *m = PyModule_Create(&module);
-    if (m == NULL)
-        return NULL;
-    /* the names read and written in the instance dicts (A_breached and A_step_failed are methods) */
-    PyObject *names = PyTuple_New(A_breached);
-    if (names == NULL) {
-        Py_DECREF(m);
-        return NULL;
-    }
-    for (int i = 0; i < A_breached; i++) {
-        Py_INCREF(ATTR[i]);
-        PyTuple_SET_ITEM(names, i, ATTR[i]);
-    }
-    if (PyModule_AddObject(m, "INSTANCE_ATTRIBUTES", names) < 0) {
-        Py_DECREF(names);
-        Py_DECREF(m);
-        return NULL;
-    }
+    if (m != NULL && !intern_names(m, ATTR_NAMES, ATTR, N_ATTR, A_breached))
+        Py_CLEAR(m);
     return m;
 }
