@@ -68,14 +68,20 @@ def _timer_cost(n: int = 20000) -> float:
     return max((_now() - t0 - bare) / n, 0.0)
 
 
+def _plan(step):
+    """A C step's extension module and plan: the step is ``partial(module.step, plan)``, and each
+    step module has ``timing(plan, on)`` and ``law_time(plan)`` (cosim/fmi/native/block_step.h)."""
+    return step.func.__self__, step.args[0]
+
+
 class _Acc:
     """Accumulated seconds and calls per key."""
 
     def __init__(self):
         self.s: dict[str, float] = {}
         self.n: dict[str, int] = {}
-        #: the blocks' C steps (plant.native_step, controller.native_step), whose compiled laws
-        #: they time themselves: (share, step, its module's time_laws, its module's law_time)
+        #: (share, step): the blocks' C steps (``Block.native_step``), which time their compiled
+        #: laws themselves
         self.native_steps: list = []
 
     def clear(self) -> None:
@@ -83,14 +89,16 @@ class _Acc:
         for d in (self.s, self.n):
             for k in d:
                 d[k] = 0
-        for _, step, time_laws, _ in self.native_steps:
-            time_laws(step)
+        for _, step in self.native_steps:
+            mod, plan = _plan(step)
+            mod.timing(plan, True)
 
     def native_laws(self) -> dict[str, tuple[float, int]]:
         """Share -> seconds and calls of the compiled laws inside the C steps since :meth:`clear`."""
         out: dict[str, tuple[float, int]] = {}
-        for share, step, _, law_time in self.native_steps:
-            s, n = law_time(step)
+        for share, step in self.native_steps:
+            mod, plan = _plan(step)
+            s, n = mod.law_time(plan)
             s0, n0 = out.get(share, (0.0, 0))
             out[share] = (s0 + s, n0 + n)
         return out
@@ -176,10 +184,8 @@ def _instrumented(acc: _Acc):
             self.rates._law = acc.wrap("kernels", self.rates._law)
         k = self.model.step_kernel
         k.contact_load = acc.wrap("kernels", k.contact_load)
-        if self._native_step is not None:
-            from plant import native_step as nat
-
-            acc.native_steps.append(("kernels", self._native_step, nat.time_laws, nat.law_time))
+        if self.native_step is not None:
+            acc.native_steps.append(("kernels", self.native_step))
 
     patch(Panda, "initialize", pinit)
     claws0 = ControllerBlock._build_laws
@@ -196,16 +202,15 @@ def _instrumented(acc: _Acc):
 
     def cinit(self, t0):
         cinit0(self, t0)
-        if self._native_step is not None:
-            from controller import native_step as nat
-
-            acc.native_steps.append(("controller_kernels", self._native_step, nat.time_laws,
-                                     nat.law_time))
+        if self.native_step is not None:
+            acc.native_steps.append(("controller_kernels", self.native_step))
 
     patch(ControllerBlock, "_build_laws", claws)
     patch(ControllerBlock, "initialize", cinit)
-    patch(Panda, "do_step", acc.wrap("plant", Panda.do_step))
-    patch(ControllerBlock, "do_step", acc.wrap("controller", ControllerBlock.do_step))
+    from cosim.block import Block
+
+    patch(Panda, "do_step", acc.wrap("plant", Block.do_step))
+    patch(ControllerBlock, "do_step", acc.wrap("controller", Block.do_step))
     try:
         yield
     finally:

@@ -100,7 +100,6 @@ class ControllerBlock(Block):
     def __init__(self, **params: Any):
         super().__init__(variables())
         self._st: ControllerState | None = None
-        self._native_step = None
         if params:
             self.configure(**params)
 
@@ -162,7 +161,7 @@ class ControllerBlock(Block):
         self._get_vel = itemgetter(*self.vrs("probe.velocity[*]"))
         self._vr_margin = self.vr["blf.margin"]
         #: the inner samples between planner samples in one C call, where they can be
-        self._native_step = native_step(self, self.vrs(*INNER_INPUTS))
+        self.native_step = native_step(self, self.vrs(*INNER_INPUTS))
         self._vr_sliding = self.vr["scan.sliding"]
         self._vr_phase = self.vr["scan.phase"]
         #: value references of the vectors the NumPy path reads and writes by name
@@ -246,15 +245,6 @@ class ControllerBlock(Block):
     def _set(self, name, x):
         """Write the scalar variable ``name``."""
         self.values[self.vr[name]] = float(x)
-
-    def do_step(self, current_time: float, step_size: float) -> bool:
-        # a step between planner samples in C where it takes it (controller.native_step); else
-        # the block's checks and step
-        native = self._native_step
-        if native is not None and step_size > 0.0 and native(self, current_time, step_size):
-            self.time = current_time + step_size
-            return True
-        return Block.do_step(self, current_time, step_size)
 
     def step(self, t: float, h: float) -> None:
         Tin, st, t0 = self._Tin, self._st, self._t0

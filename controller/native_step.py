@@ -16,7 +16,7 @@ import functools
 
 from controller.state import ControllerState
 
-__all__ = ["native_step", "samples_taken", "time_laws", "law_time"]
+__all__ = ["native_step", "samples_taken"]
 
 
 def _module():
@@ -54,13 +54,3 @@ def native_step(block, inputs):
 def samples_taken(step) -> int:
     """How many inner samples the C call of :func:`native_step` has taken."""
     return _module().taken(step.args[0])
-
-
-def time_laws(step, on: bool = True) -> None:
-    """Time the compiled inner sample the C call evaluates (a benchmark's breakdown), from zero."""
-    _module().timing(step.args[0], on)
-
-
-def law_time(step) -> tuple[float, int]:
-    """``(seconds, calls)`` in the compiled inner sample since :func:`time_laws`."""
-    return _module().law_time(step.args[0])

@@ -18,6 +18,8 @@ Lifecycle, mirroring FMI 2.0 CS::
 
 Subclasses implement ``initialize(t0)``, ``step(t, h)`` and, when they hold state outside
 ``values`` (an Exudyn system, learned weights), ``get_internal_state``/``set_internal_state``.
+A subclass whose plain steps run in one C call sets ``native_step`` (``(block, t, h) -> bool``:
+True where it took the step, False, having changed nothing, where ``step`` is to take it).
 """
 from __future__ import annotations
 
@@ -124,6 +126,8 @@ class Block:
     #: model name used for the FMU (modelIdentifier); letters, digits and underscores.
     model_name: ClassVar[str] = "Block"
     description: ClassVar[str] = ""
+    #: the plain steps in one C call, set by a subclass after initialisation (module docstring)
+    native_step = None
 
     def __init__(self, variables: Iterable[Variable]):
         self.variables: tuple[Variable, ...] = tuple(variables)
@@ -256,7 +260,9 @@ class Block:
             raise BlockError(f"{self.model_name}: do_step before initialization")
         if not step_size > 0.0:
             raise BlockError(f"{self.model_name}: step size must be positive, got {step_size!r}")
-        self.step(current_time, step_size)
+        native = self.native_step
+        if native is None or not native(self, current_time, step_size):
+            self.step(current_time, step_size)
         self.time = current_time + step_size
         return True
 

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import operator
 
-from cosim.block import Block, BlockError
+from cosim.block import BlockError
 
 from plant.kernel_layout import (KERNEL_ENERGIES, KERNEL_JOINT_ANGLES, KERNEL_PROBE_AXIS,
                                  KERNEL_QD_UTILISATION, KERNEL_READ_BACK, KERNEL_SENSOR_PUBLISHED,
@@ -205,7 +205,6 @@ class PandaPlant(PlantBlock):
                 self._s_pos.start + KERNEL_JOINT_ANGLES.start):
             raise BlockError("the outputs from probe.position to robot.qd are not the step kernel's first block")
         self._end_state = None   # (q, qd, v_tip) of the last outputs if beyond a limit, else None
-        self._native_step = None
 
     def initialize(self, t0):
         from plant.robot import PandaModel, gravity_torques
@@ -273,7 +272,7 @@ class PandaPlant(PlantBlock):
         self.model.hold_contact_torque(self._mid[1])  # before the solver's initial accelerations
         self.solver = make_solver(integrator, self.model.mbs, self.substeps, pre_step=self.model.pre_step)
         #: the per-step path below in one C call where it can take the step (plant.native_step)
-        self._native_step = native_step(self, runs)
+        self.native_step = native_step(self, runs)
 
     def apply_inputs(self, t: float = 0.0, h: float = 0.0, load=None, tau=None) -> None:
         """Hand the current joint torques (``tau``: those of values, if already read) to the
@@ -332,15 +331,6 @@ class PandaPlant(PlantBlock):
         if self._publish_here:     # the kernel wrote the filter's output: bias, quantise, delay it
             v[self._s_sensor] = sensor.publish(sensor.out)
         self._end_state = (v[self._s_q], v[self._s_qd], v[self._s_vel]) if y[READ_BACK_BREACH] else None
-
-    def do_step(self, current_time: float, step_size: float) -> bool:
-        # the per-step path in C where it takes the step (a positive step, the solver's own);
-        # else the block's checks and step
-        native = self._native_step
-        if native is not None and native(self, current_time, step_size):
-            self.time = current_time + step_size
-            return True
-        return Block.do_step(self, current_time, step_size)
 
     def step(self, t, h):
         v = self.values

@@ -21,7 +21,7 @@ from plant.kernel_layout import (KERNEL_READ_BACK, READ_BACK_BREACH, READ_BACK_C
 from plant.solver import ExplicitSolver
 from plant.step_kernel import _INPUT, torque_law_function
 
-__all__ = ["native_step", "steps_taken", "time_laws", "law_time", "C_STEP_INPUTS"]
+__all__ = ["native_step", "steps_taken", "C_STEP_INPUTS"]
 
 #: the step kernel's inputs the C step writes, in order, from the input's start (plant_step.c's
 #: KERNEL_STEP_INPUTS); the rest of the input is what the kernel carries
@@ -78,14 +78,3 @@ def native_step(block, runs):
 def steps_taken(step) -> int:
     """How many steps the C call of :func:`native_step` has done."""
     return _module().taken(step.args[0])
-
-
-def time_laws(step, on: bool = True) -> None:
-    """Time the compiled laws the C call of :func:`native_step` evaluates (a benchmark's
-    breakdown), from zero; :func:`law_time` reads the sum."""
-    _module().timing(step.args[0], on)
-
-
-def law_time(step) -> tuple[float, int]:
-    """``(seconds, calls)`` in the compiled laws of the C call since :func:`time_laws`."""
-    return _module().law_time(step.args[0])

@@ -21,10 +21,10 @@ def _block(rec, params, with_c: bool, t0: float):
     b.setup_experiment(t0)
     b.enter_initialization_mode()
     b.exit_initialization_mode()
-    if b._native_step is None:
+    if b.native_step is None:
         pytest.skip("no compiled controller step (no C compiler)")
     if not with_c:
-        b._native_step = None
+        b.native_step = None
     return b
 
 
@@ -65,7 +65,7 @@ def test_the_c_takes_the_steps_between_planner_samples_bit_for_bit():
     _same(_run(c, rec, 1e-3), _run(py, rec, 1e-3))
     assert _state(c) == _state(py)
     n = len(rec) - 1
-    assert native.samples_taken(c._native_step) == n - len(range(0, n, c._N))   # all but the planner's
+    assert native.samples_taken(c.native_step) == n - len(range(0, n, c._N))   # all but the planner's
     assert c.values[c.vr["force.contact"]] == 1.0                               # into contact
 
 
@@ -76,7 +76,7 @@ def test_the_c_takes_several_inner_samples_a_step_or_none(h):
     assert _state(c) == _state(py)
     # every step without a planner sample in it: 4 of 5 at two samples a step, 9 of 10 at half
     share = 0.8 if h > 1e-3 else 0.9
-    assert native.samples_taken(c._native_step) == pytest.approx(share * c._st.k, abs=2)
+    assert native.samples_taken(c.native_step) == pytest.approx(share * c._st.k, abs=2)
 
 
 def test_the_c_after_a_restore():
@@ -86,11 +86,11 @@ def test_the_c_after_a_restore():
     first = _run(c, rec, 1e-3, rows=100, start=150), _run(py, rec, 1e-3, rows=100, start=150)
     c.set_state(saved[0])
     py.set_state(saved[1])
-    taken = native.samples_taken(c._native_step)
+    taken = native.samples_taken(c.native_step)
     again = _run(c, rec, 1e-3, rows=100, start=150), _run(py, rec, 1e-3, rows=100, start=150)
     for x in (first[1], again[0], again[1]):
         _same(first[0], x)
-    assert native.samples_taken(c._native_step) - taken == 90   # the restored state's steps, in C
+    assert native.samples_taken(c.native_step) - taken == 90   # the restored state's steps, in C
     assert _state(c) == _state(py)
 
 
@@ -118,7 +118,7 @@ def test_no_c_step_where_a_state_attribute_is_a_descriptor(monkeypatch):
     b.setup_experiment(float(rec[0, 0]))
     b.enter_initialization_mode()
     b.exit_initialization_mode()
-    assert b._inner_compiled is not None and b._native_step is None    # its steps are the Python's
+    assert b._inner_compiled is not None and b.native_step is None    # its steps are the Python's
     _run(b, rec, 1e-3)
     assert b._st.margin_min < float("inf")
 

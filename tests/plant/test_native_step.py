@@ -22,9 +22,9 @@ def _three(**params):
     """(C, Python per-step, general) plants with the same parameters."""
     p = {**CONTACT, **BREATHING, **params}
     c, py, general = (make(PandaPlant, {"robot.tau[*]": list(G)}, **p) for _ in range(3))
-    if c._native_step is None:
+    if c.native_step is None:
         pytest.skip("no compiled plant step (no C compiler)")
-    py._native_step = None
+    py.native_step = None
     _general(general)
     return c, py, general
 
@@ -38,7 +38,7 @@ def _state(b):
 
 
 def _taken(b):
-    return native.steps_taken(b._native_step)
+    return native.steps_taken(b.native_step)
 
 
 def test_the_c_step_takes_the_plain_steps_bit_for_bit_with_the_python_step():
@@ -83,7 +83,7 @@ def test_the_c_step_raises_the_python_steps_reflex_for_a_breached_state():
         with pytest.raises(BlockError) as err:
             _run(b, 400, ramp)
         messages.append(str(err.value))
-        taken.append(b._native_step and _taken(b))
+        taken.append(b.native_step and _taken(b))
     assert messages[0] == messages[1] and "beyond" in messages[0], messages
     # joint 7 is beyond its speed within a few steps, all but the first of them the C's
     assert taken[0] >= 5, taken
@@ -123,22 +123,21 @@ class _ClassHeldGuardState(PandaPlant):
 
 
 def test_no_c_step_where_an_attribute_is_not_the_instances_or_without_the_module(monkeypatch):
-    if make(PandaPlant, {"robot.tau[*]": list(G)}, **CONTACT)._native_step is None:
+    if make(PandaPlant, {"robot.tau[*]": list(G)}, **CONTACT).native_step is None:
         pytest.skip("no compiled plant step (no C compiler)")
     b = make(_ClassHeldGuardState, {"robot.tau[*]": list(G)}, **CONTACT)
-    assert b._native_step is None
+    assert b.native_step is None
     monkeypatch.setattr(native, "_module", lambda: None)
     b = make(PandaPlant, {"robot.tau[*]": list(G)}, **CONTACT)
-    assert b._native_step is None
+    assert b.native_step is None
     _run(b, 3)       # the Python steps
 
 
 def test_a_plan_with_a_range_outside_its_buffers_is_refused():
     b = make(PandaPlant, {"robot.tau[*]": list(G)}, **CONTACT)
-    if b._native_step is None:
+    if b.native_step is None:
         pytest.skip("no compiled plant step (no C compiler)")
-    mod, args = native._module(), b._native_step.args[0]
-    assert mod.taken(args) >= 0
+    mod = native._module()
     ff = b.model.step_kernel._ff
     torque = native.torque_law_function(False)
     ny = ff.y.size

@@ -28,7 +28,7 @@ def _torques(k):
 def _general(b):
     """Every step through the general path; returns the list its calls are counted in."""
     calls = []
-    b._native_step = None     # the C step (plant.native_step) would take the plain steps
+    b.native_step = None     # the C step (plant.native_step) would take the plain steps
 
     def step(t, h):
         calls.append(t)

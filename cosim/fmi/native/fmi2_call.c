@@ -313,19 +313,26 @@ out:
  * Block contract's list). */
 static PyObject *s_values = NULL, *s_do_step = NULL;
 
+/* blk.values (a new reference), or NULL with an exception set: missing, or not a list */
+static PyObject *block_values(PyObject *blk)
+{
+    PyObject *values = PyObject_GetAttr(blk, s_values);
+    if (values != NULL && !PyList_Check(values)) {
+        Py_DECREF(values);
+        PyErr_SetString(PyExc_TypeError, "block values: a list expected");
+        return NULL;
+    }
+    return values;
+}
+
 static int block_row(PyObject *blk, const long long *sl, long long n_in, double *in_buf,
                      const long long *in_idx, const long long *out_idx, long long n_out,
                      const double *y_in, double *y_out, double t, double hp, int *stepped)
 {
     *stepped = 0;
-    PyObject *values = PyObject_GetAttr(blk, s_values);
+    PyObject *values = block_values(blk);
     if (values == NULL)
         return -1;
-    if (!PyList_Check(values)) {
-        Py_DECREF(values);
-        PyErr_SetString(PyExc_TypeError, "block values: a list expected");
-        return -1;
-    }
     Py_ssize_t size = PyList_GET_SIZE(values);
     double sum = 0.0;
     for (long long j = 0; j < n_in; j++) {
@@ -355,14 +362,9 @@ static int block_row(PyObject *blk, const long long *sl, long long n_in, double 
         return -1;
     Py_DECREF(r);
     *stepped = 1;
-    values = PyObject_GetAttr(blk, s_values);       /* a step may rebind it */
+    values = block_values(blk);       /* a step may rebind it */
     if (values == NULL)
         return -1;
-    if (!PyList_Check(values)) {
-        Py_DECREF(values);
-        PyErr_SetString(PyExc_TypeError, "block values: a list expected");
-        return -1;
-    }
     size = PyList_GET_SIZE(values);
     for (long long j = 0; j < n_out; j++) {
         if (out_idx[j] < 0 || out_idx[j] >= size) {

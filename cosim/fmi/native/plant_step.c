@@ -443,7 +443,8 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 
     /* the step: from here on every write is the Python step's, in its order */
     PyObject *applied, *total, *r, *st;
-    if (set_float(model, A_substep, h / 1.0) < 0 || set_float(blk, A_t_end, t_end) < 0)
+    /* the model's internal step, h / substeps: h at one internal step (the plan's condition) */
+    if (set_float(model, A_substep, h) < 0 || set_float(blk, A_t_end, t_end) < 0)
         goto error;
     NEW(applied = hold(&held, tuple_of(ty, 7)));
     if (set(guard, A_prev, applied) < 0 || set(model, A_tau, applied) < 0
