@@ -266,6 +266,11 @@ class Block:
         self.time = current_time + step_size
         return True
 
+    #: do_step under a second name: where a class's ``do_step`` is this one, the master's C loop
+    #: and the FMU runtime run its body in C (cosim/fmi/native/block_do_step.h, which makes the
+    #: same reads, calls and write); a class that overrides ``do_step`` has its own called
+    plain_do_step = do_step
+
     def terminate(self) -> None:
         pass
 

@@ -18,6 +18,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "block_do_step.h"
 #include "list_float.h"
 
 /* -- logger: hands the FMU's message, with the instance's componentEnvironment, to one Python
@@ -311,7 +312,7 @@ out:
  * back into y. Returns 0 stepped, 1 the inputs refused as put_inputs refuses them (a NaN among
  * them, an index beyond values), -1 with the Python exception set (values not a list: the
  * Block contract's list). */
-static PyObject *s_values = NULL, *s_do_step = NULL;
+static PyObject *s_values = NULL;
 
 /* blk.values (a new reference), or NULL with an exception set: missing, or not a list */
 static PyObject *block_values(PyObject *blk)
@@ -353,11 +354,10 @@ static int block_row(PyObject *blk, const long long *sl, long long n_in, double 
             return -1;
         }
     Py_DECREF(values);
-    PyObject *step = PyObject_GetAttr(blk, s_do_step);
-    PyObject *tf = step ? PyFloat_FromDouble(t) : NULL;
+    PyObject *tf = PyFloat_FromDouble(t);
     PyObject *hf = tf ? PyFloat_FromDouble(hp) : NULL;
-    PyObject *r = hf ? PyObject_CallFunctionObjArgs(step, tf, hf, NULL) : NULL;
-    Py_XDECREF(step); Py_XDECREF(tf); Py_XDECREF(hf);
+    PyObject *r = hf ? call_do_step(blk, tf, hf) : NULL;
+    Py_XDECREF(tf); Py_XDECREF(hf);
     if (r == NULL)
         return -1;
     Py_DECREF(r);
@@ -440,7 +440,7 @@ static PyObject *run_rows(PyObject *self, PyObject *const *args, Py_ssize_t narg
     }
     if (s_values == NULL && (s_values = PyUnicode_InternFromString("values")) == NULL)
         return NULL;
-    if (s_do_step == NULL && (s_do_step = PyUnicode_InternFromString("do_step")) == NULL)
+    if (block_do_step_names() < 0)
         return NULL;
     for (long long k = st[0]; k < k_stop; k++) {
         if (PyErr_CheckSignals() != 0)
@@ -531,7 +531,22 @@ static PyObject *run_rows(PyObject *self, PyObject *const *args, Py_ssize_t narg
     return PyLong_FromLong(0);
 }
 
+/* do_step(block, t, h): what run_rows calls for a block row's step (block_do_step.h) */
+static PyObject *block_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 3 || !PyFloat_Check(args[1]) || !PyFloat_Check(args[2])) {
+        PyErr_SetString(PyExc_TypeError, "block_step(block, t: float, h: float)");
+        return NULL;
+    }
+    if (block_do_step_names() < 0)
+        return NULL;
+    return call_do_step(args[0], args[1], args[2]);
+}
+
 static PyMethodDef methods[] = {
+    {"block_step", (PyCFunction)(void (*)(void))block_step, METH_FASTCALL,
+     "a block's do_step as run_rows calls it"},
     {"set_real", (PyCFunction)(void (*)(void))set_real, METH_FASTCALL, "fmi2SetReal from a sequence"},
     {"get_real", (PyCFunction)(void (*)(void))get_real, METH_FASTCALL, "fmi2GetReal into a list"},
     {"do_step", (PyCFunction)(void (*)(void))do_step, METH_FASTCALL, "fmi2DoStep, GIL released"},

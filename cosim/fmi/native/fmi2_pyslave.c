@@ -27,6 +27,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "block_do_step.h"
 #include "list_float.h"
 
 typedef struct {
@@ -37,6 +38,7 @@ typedef struct {
     PyObject *set_real;
     PyObject *block_do_step;    /* block.do_step and the shell's _failed: the per-step call */
     PyObject *failed;
+    int plain_step;         /* the block keeps Block's do_step: run in C (block_do_step.h) */
     PyObject *ser_state;    /* state last serialised (a reference held, so its address stays unique) */
     PyObject *ser_bytes;
     PyObject *strings;      /* the last fmi2GetString's values: valid until the next call */
@@ -313,6 +315,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     in->failed = PyObject_GetAttrString(in->slave, "_failed");
     ok = in->block && in->log_queue && in->do_step && in->set_real && in->block_do_step && in->failed
          && s_pending_error && s_start_inputs;
+    if (ok)
+        ok = block_do_step_names() == 0 && (in->plain_step = block_keeps_do_step(in->block)) >= 0;
     if (ok) {
         in->settable = PyObject_GetAttrString(in->block, "settable_real");
         ok = in->settable != NULL && PyBytes_Check(in->settable) && set_add(&live, in) == 0;
@@ -642,7 +646,8 @@ static PyObject *step_block(Instance *in, PyObject *t, PyObject *h)
         PyErr_Clear();
         return PyObject_CallFunctionObjArgs(in->do_step, t, h, NULL);
     }
-    PyObject *r = PyObject_CallFunctionObjArgs(in->block_do_step, t, h, NULL);
+    PyObject *r = in->plain_step ? block_do_step(in->block, t, h)
+                                 : PyObject_CallFunctionObjArgs(in->block_do_step, t, h, NULL);
     if (r != NULL || !PyErr_ExceptionMatches(PyExc_Exception))
         return r;
     PyObject *type, *value, *tb;
