@@ -208,9 +208,14 @@ def _instrumented(acc: _Acc):
     patch(ControllerBlock, "_build_laws", claws)
     patch(ControllerBlock, "initialize", cinit)
     from cosim.block import Block
+    from cosim.fmi.runtime import call_module
 
-    patch(Panda, "do_step", acc.wrap("plant", Block.do_step))
-    patch(ControllerBlock, "do_step", acc.wrap("controller", Block.do_step))
+    # the do_step the run calls: Block's body in C where the master's loop and the FMU runtime
+    # run it (cosim/fmi/native/block_do_step.h), which a class-level wrapper would turn off
+    mod = call_module()
+    body = getattr(mod, "block_do_step", None) or Block.do_step
+    patch(Panda, "do_step", acc.wrap("plant", body))
+    patch(ControllerBlock, "do_step", acc.wrap("controller", body))
     try:
         yield
     finally:

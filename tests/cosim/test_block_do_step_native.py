@@ -64,10 +64,11 @@ def _python(blk, t, h):
     return blk.do_step(t, h)
 
 
+@pytest.mark.parametrize("entry", ["block_step", "block_do_step"])
 @pytest.mark.parametrize("native", [None, True, False, 0, 1.0, ValueError("in the C step")])
 @pytest.mark.parametrize("t,h", [(0.0, 1e-3), (0.25, 0.5), (1.0, 0.0), (1.0, -1e-3), (2.0, math.nan)])
-def test_the_c_body_makes_the_python_methods_calls_and_raises_its_errors(native, t, h):
-    c = _outcome(mod.block_step, _ready(Counting(native)), t, h)
+def test_the_c_body_makes_the_python_methods_calls_and_raises_its_errors(entry, native, t, h):
+    c = _outcome(getattr(mod, entry), _ready(Counting(native)), t, h)
     py = _outcome(_python, _ready(Counting(native)), t, h)
     assert c == py
     if h > 0 and native is not None:

@@ -531,22 +531,34 @@ static PyObject *run_rows(PyObject *self, PyObject *const *args, Py_ssize_t narg
     return PyLong_FromLong(0);
 }
 
-/* do_step(block, t, h): what run_rows calls for a block row's step (block_do_step.h) */
+static int block_step_args(PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 3 || !PyFloat_Check(args[1]) || !PyFloat_Check(args[2])) {
+        PyErr_SetString(PyExc_TypeError, "(block, t: float, h: float) expected");
+        return -1;
+    }
+    return block_do_step_names();
+}
+
+/* block_step(block, t, h): what run_rows calls for a block row's step (block_do_step.h) */
 static PyObject *block_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
-    if (nargs != 3 || !PyFloat_Check(args[1]) || !PyFloat_Check(args[2])) {
-        PyErr_SetString(PyExc_TypeError, "block_step(block, t: float, h: float)");
-        return NULL;
-    }
-    if (block_do_step_names() < 0)
-        return NULL;
-    return call_do_step(args[0], args[1], args[2]);
+    return block_step_args(args, nargs) < 0 ? NULL : call_do_step(args[0], args[1], args[2]);
+}
+
+/* block_do_step(block, t, h): Block.do_step's body in C, whatever the block's class */
+static PyObject *block_do_step_py(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    return block_step_args(args, nargs) < 0 ? NULL : block_do_step(args[0], args[1], args[2]);
 }
 
 static PyMethodDef methods[] = {
     {"block_step", (PyCFunction)(void (*)(void))block_step, METH_FASTCALL,
      "a block's do_step as run_rows calls it"},
+    {"block_do_step", (PyCFunction)(void (*)(void))block_do_step_py, METH_FASTCALL,
+     "Block.do_step's body in C"},
     {"set_real", (PyCFunction)(void (*)(void))set_real, METH_FASTCALL, "fmi2SetReal from a sequence"},
     {"get_real", (PyCFunction)(void (*)(void))get_real, METH_FASTCALL, "fmi2GetReal into a list"},
     {"do_step", (PyCFunction)(void (*)(void))do_step, METH_FASTCALL, "fmi2DoStep, GIL released"},
