@@ -295,6 +295,9 @@ class CCallPath(FMUComponent):
         self._get_fn, self._set_fn, self._step_fn = (
             cast(fn, c_void_p).value for fn in (self._getReal, self._setReal, self._doStep))
         self._c_get_real, self._c_set_real, self._c_do_step = fast.get_real, fast.set_real, fast.do_step
+        #: the FMU is the project's runtime (fmi2_pyslave.c), which runs its block in this process's
+        #: Python and takes the GIL in each call: its doStep is called holding the GIL
+        self.in_python = hasattr(self.slave.dll, "cosim_runs_in_callers_python")
 
     def _set_logger(self, cb) -> None:
         """The call module's logger, routed to this instance by its componentEnvironment."""
@@ -316,5 +319,5 @@ class CCallPath(FMUComponent):
             raise StepFailed(self.name, "setReal", self._reason())
 
     def do_step(self, t, h):
-        if self._c_do_step(self._step_fn, self._c, t, h, self.no_set_prior) > 1:
+        if self._c_do_step(self._step_fn, self._c, t, h, self.no_set_prior, self.in_python) > 1:
             raise StepFailed(self.name, f"doStep(t={t:.9g}, h={h:.9g})", self._reason())

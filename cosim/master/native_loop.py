@@ -107,7 +107,7 @@ class _Loop:
                                     ip.vr_addr if ip else 0, ip.val_addr if ip else 0,
                                     rp.vr_addr if rp else 0, rp.val_addr if rp else 0)
                 self.rows_int[r] = (ip.n if ip else 0, len(ins), rp.n if rp else 0, p.a, p.m,
-                                    1 if c.no_set_prior else 0)
+                                    (1 if c.no_set_prior else 0) | (2 if c.in_python else 0))
             ins += p.in_slots
         self.in_slots = np.array(ins or [0], dtype=np.int64)
         pos = {id(p): r for r, p in enumerate(slots)}

@@ -187,6 +187,8 @@ def test_c_calls_of_the_master_match_ctypes_bitwise(probe_fmus, monkeypatch):
         for fast in (True, False):
             c = _component(path, fast, monkeypatch)
             assert isinstance(c, components.CCallPath) is fast     # the call path is the class
+            if fast:    # the project's runtime is stepped holding the GIL, any other binary not
+                assert c.in_python is (runtime == "cosim")
             c.setup(0.0, 1.0)
             c.enter_initialization()
             c.exit_initialization()

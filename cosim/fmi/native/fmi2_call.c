@@ -156,13 +156,15 @@ static PyObject *get_real(PyObject *self, PyObject *const *args, Py_ssize_t narg
     return out;
 }
 
-/* do_step(fn, component, t, h, no_set_prior) -> status */
+/* do_step(fn, component, t, h, no_set_prior[, in_python]) -> status; the GIL is released around
+ * the call unless in_python: an FMU of the project's runtime (cosim_runs_in_callers_python) takes
+ * it in each call itself */
 static PyObject *do_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
     void *a[2];
-    if (nargs != 5) {
-        PyErr_SetString(PyExc_TypeError, "do_step(fn, component, t, h, no_set_prior)");
+    if (nargs != 5 && nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "do_step(fn, component, t, h, no_set_prior[, in_python])");
         return NULL;
     }
     if (!addresses(args, 2, a))
@@ -171,10 +173,17 @@ static PyObject *do_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     int no_prior = PyObject_IsTrue(args[4]);
     if (PyErr_Occurred())
         return NULL;
+    int held = nargs > 5 ? PyObject_IsTrue(args[5]) : 0;
+    if (PyErr_Occurred())
+        return NULL;
     fmi2Status st;
-    Py_BEGIN_ALLOW_THREADS
-    st = ((fmi2DoStepTYPE *)a[0])((fmi2Component)a[1], t, h, no_prior ? fmi2True : fmi2False);
-    Py_END_ALLOW_THREADS
+    if (held) {
+        st = ((fmi2DoStepTYPE *)a[0])((fmi2Component)a[1], t, h, no_prior ? fmi2True : fmi2False);
+    } else {
+        Py_BEGIN_ALLOW_THREADS
+        st = ((fmi2DoStepTYPE *)a[0])((fmi2Component)a[1], t, h, no_prior ? fmi2True : fmi2False);
+        Py_END_ALLOW_THREADS
+    }
     return PyLong_FromLong((long)st);
 }
 
@@ -391,7 +400,9 @@ static int block_row(PyObject *blk, const long long *sl, long long n_in, double 
  * builds them and ``owner`` keeps them alive):
  *   0 rows_ptr  (R x 8 uint64: setReal, getReal, doStep, component, in vr, in values, out vr, out values;
  *                a block row: 0, 0, 0, the block, in indices, in values, out indices, 0)
- *   1 rows_int  (R x 6 int64: n_in, first input slot in in_slots, n_out, a (y offset), m, no_set_prior)
+ *   1 rows_int  (R x 6 int64: n_in, first input slot in in_slots, n_out, a (y offset), m, flags:
+ *                ROW_NO_SET_PRIOR, and ROW_IN_PYTHON for an FMU of the project's runtime, stepped
+ *                with the GIL held as do_step's in_python)
  *   2 in_slots  (int64: the inputs' positions in y)
  *   3 due_off   (L + 1 int64), 4 due_rows (int64): rows due at k with k % L == i are
  *                due_rows[due_off[i] .. due_off[i + 1]]
@@ -406,6 +417,8 @@ static int block_row(PyObject *blk, const long long *sl, long long n_in, double 
  * (after step k - 1's row). A block row's refused inputs are code 1 with call 0 and status -1. A
  * pending signal (Ctrl-C) raises with state k the steps done; an exception from a block raises
  * with state k, its row, the call (1 its do_step, 2 the outputs' read) and status -1. */
+enum { ROW_NO_SET_PRIOR = 1, ROW_IN_PYTHON = 2 };
+
 static PyObject *run_rows(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
@@ -482,9 +495,14 @@ static PyObject *run_rows(PyObject *self, PyObject *const *args, Py_ssize_t narg
                     return PyLong_FromLong(1);
                 }
             }
-            Py_BEGIN_ALLOW_THREADS
-            s = ((fmi2DoStepTYPE *)(uintptr_t)p[2])(c, t, hp, q[5] ? fmi2True : fmi2False);
-            Py_END_ALLOW_THREADS
+            fmi2Boolean no_prior = q[5] & ROW_NO_SET_PRIOR ? fmi2True : fmi2False;
+            if (q[5] & ROW_IN_PYTHON) {
+                s = ((fmi2DoStepTYPE *)(uintptr_t)p[2])(c, t, hp, no_prior);
+            } else {
+                Py_BEGIN_ALLOW_THREADS
+                s = ((fmi2DoStepTYPE *)(uintptr_t)p[2])(c, t, hp, no_prior);
+                Py_END_ALLOW_THREADS
+            }
             if (s > fmi2Warning) {
                 st[0] = k; st[3] = r; st[4] = 1; st[5] = s;
                 return PyLong_FromLong(1);

@@ -347,6 +347,12 @@ void fmi2FreeInstance(fmi2Component c)
 }
 
 /* -- generic ------------------------------------------------------------------------------ */
+/* Not an FMI function: names this binary as the project's runtime, whose calls run the block in
+ * the Python of the process that loads it. A caller in that Python holds the GIL through them
+ * (cosim/fmi/native/fmi2_call.c): each call takes the GIL itself, so releasing it first only
+ * hands it over and back. */
+int cosim_runs_in_callers_python(void) { return 1; }
+
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
