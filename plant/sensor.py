@@ -46,11 +46,14 @@ __all__ = ["FTSensor", "biased_quantised", "MODELS", "SensorModel", "SensorSetti
 
 
 #: communication steps of random numbers drawn per refill (12 normals a step): drawing them in
-#: blocks gives the same stream as 12 at a time (the Generator keeps no cache between calls)
-_BLOCK_STEPS = 64
+#: blocks gives the same stream as 12 at a time (the Generator keeps no cache between calls); a
+#: restore draws its block again
+_BLOCK_STEPS = 512
 
 
 _NO_NORMALS = [0.0] * 12
+#: the random block before the first refill
+_NO_BLOCK = np.empty(0)
 
 
 def update(true6, offset, out, w, dr, ns, alpha, first, active: bool, filtered: bool, o=PY):
@@ -257,8 +260,9 @@ class FTSensor:
         self._alpha = 1.0
         self._sqrt_h = 0.0
         self.active = s.noise_std > 0.0 or s.torque_noise_std > 0.0 or s.drift_rate > 0.0
-        # random numbers drawn ahead: _buf[_k:] is the rest of the block drawn from state _buf_state
-        self._buf = []
+        # random numbers drawn ahead: _buf[_k:] is the rest of the block drawn from state
+        # _buf_state, a float64 array (the plant's C step reads its step's 12 in place)
+        self._buf = _NO_BLOCK
         self._k = 0
         self._buf_state = self.rng.bit_generator.state
         self._bias = (*s.force_bias, *s.torque_bias)
@@ -276,7 +280,7 @@ class FTSensor:
 
     def _refill(self) -> None:
         self._buf_state = self.rng.bit_generator.state
-        self._buf = self.rng.standard_normal(12 * _BLOCK_STEPS).tolist()
+        self._buf = self.rng.standard_normal(12 * _BLOCK_STEPS)
         self._k = 0
 
     def step_inputs(self, h: float) -> tuple:
@@ -298,7 +302,7 @@ class FTSensor:
                 self._refill()
                 k = 0
             self._k = k + 12
-            w = self._buf[k:k + 12]
+            w = self._buf[k:k + 12].tolist()
         else:
             w = _NO_NORMALS
         return (w, self.drift_rate * self._sqrt_h, self.noise_std, self._alpha,
@@ -354,7 +358,7 @@ class FTSensor:
         if n:  # redraw the same block, continue at the same place
             self._refill()
         else:
-            self._buf, self._buf_state = [], buf_state
+            self._buf, self._buf_state = _NO_BLOCK, buf_state
         self._k = k
         self.offset = list(offset)
         self.out = list(out)

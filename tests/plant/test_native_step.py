@@ -9,6 +9,7 @@ import pytest
 
 from cosim.block import BlockError
 from plant import native_step as native
+from plant import sensor
 from plant.block import PandaPlant
 from plant.checks import make
 from tests.plant.test_plant_step_paths import CONTACT, G, H, _general, _run, _torques
@@ -16,6 +17,12 @@ from tests.plant.test_plant_step_paths import CONTACT, G, H, _general, _run, _to
 # short breaths, so that several start within a few hundred steps
 BREATHING = {"tissue.breathing_amplitude": 0.004, "tissue.breathing_rate": 4.0,
              "tissue.breathing_rate_jitter": 0.1}
+
+
+@pytest.fixture(autouse=True)
+def _short_random_blocks(monkeypatch):
+    """Blocks of the sensor's random numbers 64 steps long, so that new ones start within a run."""
+    monkeypatch.setattr(sensor, "_BLOCK_STEPS", 64)
 
 
 def _three(**params):

@@ -244,3 +244,28 @@ def test_the_report_names_every_sensor_value_and_where_it_comes_from(tmp_path):
     assert table[key + "sensor.force_resolution"][0] == "0"
     assert "custom" in table[key + "sensor.force_resolution"][2]
     assert table[key + "sensor.torque_noise_std"][0] == "0.05"      # custom: the force's number
+
+
+@pytest.mark.parametrize("block_steps", [1, 7, 64])
+def test_the_random_stream_is_the_same_whatever_its_block_and_across_a_restore(monkeypatch, block_steps):
+    """The sensor draws its normals in blocks of ``_BLOCK_STEPS`` steps; its readings are those of
+    the default block bit for bit, and a restore mid-block continues the same stream."""
+    import plant.sensor as sensor_module
+
+    def readings(n_blocks=None):
+        if n_blocks is not None:
+            monkeypatch.setattr(sensor_module, "_BLOCK_STEPS", n_blocks)
+        s = FTSensor(0.05, 0.02, 4.0, 3)
+        true6 = [1.0, -2.0, 3.0, 0.1, 0.2, -0.3]
+        out = [s.measure(true6, 1e-3) for _ in range(90)]
+        saved = s.get_state()
+        ahead = [s.measure(true6, 1e-3) for _ in range(40)]
+        s.set_state(saved)
+        again = [s.measure(true6, 1e-3) for _ in range(40)]
+        return out + ahead, again == ahead
+
+    reference, _ = readings()
+    got, restored = readings(block_steps)
+    assert got == reference
+    assert restored
+    assert len({r[2] for r in got}) > 100          # a noisy reading: the test sees the stream

@@ -232,6 +232,23 @@ static int floats_of(PyObject *s, double *out, Py_ssize_t n)
     return 1;
 }
 
+/* the 12 standard normals of the sensor's step at k of its block (a float64 vector): 1 and w, or 0
+ * where the block is not such a vector or does not hold them (a new block is the Python's) */
+static int normals_at(PyObject *block, Py_ssize_t k, double *w)
+{
+    Py_buffer v;
+    if (PyList_Check(block) || PyObject_GetBuffer(block, &v, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
+        PyErr_Clear();
+        return 0;
+    }
+    int ok = v.ndim == 1 && v.itemsize == sizeof(double) && v.format != NULL
+             && strcmp(v.format, "d") == 0 && k >= 0 && (k + 12) * (Py_ssize_t)sizeof(double) <= v.len;
+    if (ok)
+        memcpy(w, (const char *)v.buf + k * sizeof(double), 12 * sizeof(double));
+    PyBuffer_Release(&v);
+    return ok;
+}
+
 static PyObject *list_of(const double *v, Py_ssize_t n)
 {
     PyObject *l = PyList_New(n);
@@ -331,6 +348,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     int done = 0;
     PyObject *blk, *values, *guard, *model, *mid, *rates, *solver, *breathing, *sensor, *o;
     PyObject *tau_last, *noise_std, *buf = NULL, *set_joint_load, *solve, *mbs, *sim, *get_sys;
+    double normals[12];
     PyObject *time_saturated, *t_last_obj, *solver_obj;
     double tau[7], load[7], ref[7], sm[2], sb[2], x;
     Py_ssize_t k = 0;
@@ -406,7 +424,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         if (k == -1 && PyErr_Occurred())
             goto error;
         OWN(buf = get(&held, sensor, A_buf));
-        if (!PyList_CheckExact(buf) || k < 0 || k + 12 > PyList_GET_SIZE(buf))
+        if (!normals_at(buf, k, normals))
             FALLBACK;
     }
     double drift, sqrt_h, alpha, ns[2];
@@ -506,13 +524,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     kx[18] = sb[0];
     kx[19] = sb[1];
     if (active) {
-        for (int i = 0; i < 12; i++) {
-            o = PyList_GET_ITEM(buf, k + i);
-            if (PyFloat_Check(o))
-                kx[20 + i] = PyFloat_AS_DOUBLE(o);
-            else if ((kx[20 + i] = PyFloat_AsDouble(o)) == -1.0 && PyErr_Occurred())
-                goto error;
-        }
+        memcpy(kx + 20, normals, sizeof normals);
         if (set_new(sensor, A_k, PyLong_FromSsize_t(k + 12)) < 0)
             goto error;
     } else {
