@@ -53,7 +53,7 @@ _BLOCK_STEPS = 512
 
 _NO_NORMALS = [0.0] * 12
 #: the random block before the first refill
-_NO_BLOCK = np.empty(0)
+_NO_BLOCK = memoryview(np.empty(0))
 
 
 def update(true6, offset, out, w, dr, ns, alpha, first, active: bool, filtered: bool, o=PY):
@@ -261,7 +261,8 @@ class FTSensor:
         self._sqrt_h = 0.0
         self.active = s.noise_std > 0.0 or s.torque_noise_std > 0.0 or s.drift_rate > 0.0
         # random numbers drawn ahead: _buf[_k:] is the rest of the block drawn from state
-        # _buf_state, a float64 array (the plant's C step reads its step's 12 in place)
+        # _buf_state, a view of a float64 array (the plant's C step reads its step's 12 in place;
+        # a memoryview hands C its buffer without NumPy's per-call format string)
         self._buf = _NO_BLOCK
         self._k = 0
         self._buf_state = self.rng.bit_generator.state
@@ -280,7 +281,7 @@ class FTSensor:
 
     def _refill(self) -> None:
         self._buf_state = self.rng.bit_generator.state
-        self._buf = self.rng.standard_normal(12 * _BLOCK_STEPS)
+        self._buf = memoryview(self.rng.standard_normal(12 * _BLOCK_STEPS))
         self._k = 0
 
     def step_inputs(self, h: float) -> tuple:
