@@ -61,6 +61,31 @@ def test_the_c_step_takes_the_plain_steps_bit_for_bit_with_the_python_step():
     assert len({r[c.vr["sensor.force[3]"]] for r in rows[0]}) > 350   # a noisy reading
 
 
+def test_a_list_the_c_step_hands_on_is_rewritten_in_place_only_where_nothing_else_holds_it():
+    c, py, _ = _three()
+    _run(c, 10)
+    _run(py, 10)
+    kept = (c._omega, c._com_velocity, c.sensor.offset, c.sensor.out)   # held here too
+    before = [list(x) for x in kept]
+    ids = [id(x) for x in kept]
+    c.set_real(c.vrs("robot.tau[*]"), list(_torques(10)))
+    taken = _taken(c)
+    c.do_step(10 * H, H)
+    assert _taken(c) == taken + 1
+    assert [list(x) for x in kept] == before                  # what is held elsewhere stays
+    now = (c._omega, c._com_velocity, c.sensor.offset, c.sensor.out)
+    assert all(id(x) != i for x, i in zip(now, ids))          # the step handed on new lists
+    assert [list(x) for x in now] != before
+    py.set_real(py.vrs("robot.tau[*]"), list(_torques(10)))
+    py.do_step(10 * H, H)
+    del kept, now
+    ids = [id(x) for x in (c._omega, c._com_velocity, c.sensor.offset, c.sensor.out)]
+    rows = [_run(b, 30, t0=11 * H) for b in (c, py)]
+    assert rows[0] == rows[1] and _state(c) == _state(py)
+    # held by the block alone, the same lists carry every step's values
+    assert ids == [id(x) for x in (c._omega, c._com_velocity, c.sensor.offset, c.sensor.out)]
+
+
 def test_the_c_step_leaves_clips_to_the_python_and_counts_a_breached_state_as_it():
     def jumps(k):      # beyond the torque limit and its rate on joint 6, then joint 7 driven hard
         tau = _torques(k)

@@ -61,6 +61,7 @@ typedef struct {
     /* inside the read-back part */
     Py_ssize_t rb_load, rb_breach, rb_offset, rb_omega, rb_com, rb_filtered;
     PyObject *owners;                  /* the laws' buffers' owners, kept alive */
+    PyObject *load;                    /* the joint-load list handed to Exudyn (joint_load) */
 } Plan;
 
 static void plan_free(PyObject *capsule)
@@ -69,6 +70,7 @@ static void plan_free(PyObject *capsule)
     if (p == NULL)
         return;
     Py_XDECREF(p->owners);
+    Py_XDECREF(p->load);
     free(p->carry);
     free(p->runs);
     free(p);
@@ -263,6 +265,43 @@ static PyObject *list_of(const double *v, Py_ssize_t n)
         PyList_SET_ITEM(l, i, f);
     }
     return l;
+}
+
+/* the list of the 7 joint loads v (N m) for SetObjectParameter, a new reference: the plan's own
+ * list rewritten in place where nothing else holds it (Exudyn reads it in the call and keeps
+ * none), else a new one, which the plan keeps from then on */
+static PyObject *joint_load(Plan *p, const double *v)
+{
+    if (p->load != NULL && Py_REFCNT(p->load) == 1) {
+        for (Py_ssize_t i = 0; i < 7; i++)
+            if (list_put_float(p->load, i, v[i]) < 0)
+                return NULL;
+    } else {
+        PyObject *l = list_of(v, 7);
+        if (l == NULL)
+            return NULL;
+        Py_XSETREF(p->load, l);
+    }
+    Py_INCREF(p->load);
+    return p->load;
+}
+
+/* d[name] = a list of the n floats v. The list there is rewritten in place where the dict alone
+ * holds it (and each float where the list alone holds it, list_float.h): nothing else can see the
+ * change. A list held elsewhere too (a Python step's local, the model's contact load) is
+ * replaced. */
+static int set_list(PyObject *d, int a, const double *v, Py_ssize_t n)
+{
+    PyObject *o = PyDict_GetItemWithError(d, ATTR[a]);
+    if (o != NULL && PyList_CheckExact(o) && Py_REFCNT(o) == 1 && PyList_GET_SIZE(o) == n) {
+        for (Py_ssize_t i = 0; i < n; i++)
+            if (list_put_float(o, i, v[i]) < 0)
+                return -1;
+        return 0;
+    }
+    if (o == NULL && PyErr_Occurred())
+        return -1;
+    return set_new(d, a, list_of(v, n));
 }
 
 static PyObject *tuple_of(const double *v, Py_ssize_t n)
@@ -469,7 +508,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         || (contact && set(model, A_tau_c, PyTuple_GET_ITEM(mid, 1)) < 0)
         || set(model, A_dirty, Py_False) < 0)
         goto error;
-    NEW(total = hold(&held, list_of(ty + 15, 7)));
+    NEW(total = hold(&held, joint_load(p, ty + 15)));
     NEW(hold(&held, PyObject_CallOneArg(set_joint_load, total)));
     if (set(model, A_fresh, Py_True) < 0)
         goto error;
@@ -553,10 +592,10 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     PyObject *new_mid;
     NEW(o = list_of(rb + p->rb_load, 7));
     NEW(new_mid = Py_BuildValue("(dN)", hh, o));
-    if (set_new(blk, A_mid, new_mid) < 0 || set_new(blk, A_omega, list_of(rb + p->rb_omega, 3)) < 0
-        || set_new(blk, A_com_velocity, list_of(rb + p->rb_com, 3)) < 0
-        || set_new(sensor, A_offset, list_of(rb + p->rb_offset, 6)) < 0
-        || set_new(sensor, A_out, list_of(rb + p->rb_filtered, 6)) < 0
+    if (set_new(blk, A_mid, new_mid) < 0 || set_list(blk, A_omega, rb + p->rb_omega, 3) < 0
+        || set_list(blk, A_com_velocity, rb + p->rb_com, 3) < 0
+        || set_list(sensor, A_offset, rb + p->rb_offset, 6) < 0
+        || set_list(sensor, A_out, rb + p->rb_filtered, 6) < 0
         || set(sensor, A_started, Py_True) < 0
         || set(rates, A_t_prev, t_last_obj) < 0 || set_float(rates, A_t_last, t_end) < 0
         || set(rates, A_tau_last, applied) < 0)
