@@ -1,11 +1,11 @@
-"""The controller's inner samples between planner samples in one C call
-(``cosim/fmi/native/controller_step.c``).
+"""The controller's step in one C call (``cosim/fmi/native/controller_step.c``).
 
 :meth:`controller.block.ControllerBlock.step` on its compiled inner sample is, for each inner
-sample within a step, a fixed sequence: the port inputs and the time since the planner sample into
-the law, the law (its weights and torques carried into its next input, its outputs into the
+sample within a step, a fixed sequence: the planner sample where one is due (the block's
+``_planner_sample``, which the C calls), the port inputs and the time since the planner sample
+into the law, the law (its weights and torques carried into its next input, its outputs into the
 block's values), the barrier margin's minimum and the sample count. The C call runs the same
-sequence on the same objects; a step with a planner sample due in it changes nothing and returns
+sequence on the same objects; a step whose inputs are not floats changes nothing and returns
 False, and the Python step runs. A plan exists for a controller in torque mode with its inner
 sample compiled; without the compiled module (no C compiler, an FMU's own copy of the packages)
 there is none, and every step is the Python's.

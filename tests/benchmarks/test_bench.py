@@ -256,11 +256,11 @@ def test_breakdown_of_the_main_job_adds_up():
     from cosim.fmi.runtime import plant_step_module
 
     assert n["native_kernels"] == pytest.approx(2.0 * 29 / 30 if plant_step_module() else 0.0)
-    # the inner sample's call every step, the planner's every tenth: between planner samples from
-    # the controller's C step, which times them itself
+    # the inner sample's call every step, from the controller's C step, which times it itself; the
+    # planner's every tenth, from the block's Python planner sample, which the C step calls
     from cosim.fmi.runtime import controller_step_module
 
-    c_inner = 27 / 30 if controller_step_module() else 0.0
+    c_inner = 1.0 if controller_step_module() else 0.0
     assert n["native_controller_kernels"] == pytest.approx(c_inner)
     assert n["controller_kernels"] + n["native_controller_kernels"] == pytest.approx(1.1)
     us = r["us_per_step"]
@@ -302,13 +302,13 @@ def test_compiled_reference_is_the_same_panda_or_a_note():
 def test_profile_of_the_main_job_sees_the_python_inside_the_fmus():
     """--profile --fmu: every component as its FMU, and the profile reaches the blocks' code
     behind the master's C loop and the FMUs' C calls (the plant's outputs from its step kernel,
-    the controller's inner sample)."""
+    the controller's planner sample, which its C step calls)."""
     r = profile_cosim("liver-scan", stop_time=0.02, top=400, use="fmu")
     where = [row["where"] for row in r["top"]]
     assert r["steps"] == 20 and r["failed"] is None
     assert any("cosim_fmi2_call.run_rows" in w for w in where)    # the master's loop in C
     assert any(w.startswith("plant/block.py") and w.endswith("(step)") for w in where)   # the step kernel's caller
-    assert any(w.startswith("controller/block.py") and w.endswith("(step)") for w in where)   # the inner sample's caller
+    assert any(w.startswith("controller/block.py") and w.endswith("(_planner_sample)") for w in where)
     blocks = profile_cosim("liver-scan", stop_time=0.02, top=400)
     where = [row["where"] for row in blocks["top"]]
     assert any("cosim_fmi2_call.run_rows" in w for w in where)          # in-process: the C loop too

@@ -1,8 +1,8 @@
-"""The controller's inner samples in C (``controller.native_step``,
-``cosim/fmi/native/controller_step.c``) against its Python step on the recorded liver-scan inputs
-(free space to first contact): the C takes the steps between planner samples, leaves those with a
-planner sample to the Python, and every value and the held state are the Python's bit for bit, at
-the inner rate's step, at two inner samples a step, at half of one, and across a restore."""
+"""The controller's step in C (``controller.native_step``, ``cosim/fmi/native/controller_step.c``)
+against its Python step on the recorded liver-scan inputs (free space to first contact): the C
+takes every step, calls the block's own planner sample where one is due, and every value and the
+held state are the Python's bit for bit, at the inner rate's step, at two inner samples a step, at
+half of one, across a restore and when a planner sample raises."""
 import pickle
 
 import pytest
@@ -60,13 +60,49 @@ def _state(b):
     return pickle.dumps(b.get_internal_state())
 
 
-def test_the_c_takes_the_steps_between_planner_samples_bit_for_bit():
+def _logged(b, log):
+    """The block's planner sample, logging the time of each call, bound on the instance."""
+    sample = b._planner_sample
+
+    def planner_sample(tk):
+        log.append(tk)
+        return sample(tk)
+
+    b._planner_sample = planner_sample
+
+
+def test_the_c_takes_every_step_bit_for_bit_and_calls_the_blocks_planner_sample():
     rec, c, py = _pair()
+    calls = {"c": [], "py": []}
+    _logged(c, calls["c"])
+    _logged(py, calls["py"])
     _same(_run(c, rec, 1e-3), _run(py, rec, 1e-3))
     assert _state(c) == _state(py)
     n = len(rec) - 1
-    assert native.samples_taken(c.native_step) == n - len(range(0, n, c._N))   # all but the planner's
-    assert c.values[c.vr["force.contact"]] == 1.0                               # into contact
+    assert native.samples_taken(c.native_step) == n                  # every inner sample in C
+    assert calls["c"] == calls["py"] and len(calls["c"]) == len(range(0, n, c._N)) == c._st.kp
+    assert c.values[c.vr["force.contact"]] == 1.0                      # into contact
+
+
+def test_a_planner_sample_that_raises_leaves_the_c_where_it_leaves_the_python():
+    rec, c, py = _pair(200)
+    for b in (c, py):
+        sample = b._planner_sample
+
+        def failing(tk, sample=sample, b=b):
+            if b._st.kp == 7:
+                raise ValueError("planner sample failed")
+            return sample(tk)
+
+        b._planner_sample = failing
+    errors = []
+    for b in (c, py):
+        with pytest.raises(ValueError, match="planner sample failed"):
+            _run(b, rec, 1e-3)
+        errors.append((b.time, b._st.k, b._st.kp))
+    assert errors[0] == errors[1] and errors[0][2] == 7
+    _same([c.values], [py.values])
+    assert _state(c) == _state(py)
 
 
 @pytest.mark.parametrize("h", [2e-3, 0.5e-3])
@@ -74,9 +110,7 @@ def test_the_c_takes_several_inner_samples_a_step_or_none(h):
     rec, c, py = _pair()
     _same(_run(c, rec, h), _run(py, rec, h))
     assert _state(c) == _state(py)
-    # every step without a planner sample in it: 4 of 5 at two samples a step, 9 of 10 at half
-    share = 0.8 if h > 1e-3 else 0.9
-    assert native.samples_taken(c.native_step) == pytest.approx(share * c._st.k, abs=2)
+    assert native.samples_taken(c.native_step) == c._st.k > 0    # every sample, in C
 
 
 def test_the_c_after_a_restore():
@@ -90,7 +124,7 @@ def test_the_c_after_a_restore():
     again = _run(c, rec, 1e-3, rows=100, start=150), _run(py, rec, 1e-3, rows=100, start=150)
     for x in (first[1], again[0], again[1]):
         _same(first[0], x)
-    assert native.samples_taken(c.native_step) - taken == 90   # the restored state's steps, in C
+    assert native.samples_taken(c.native_step) - taken == 100   # the restored state's steps, in C
     assert _state(c) == _state(py)
 
 

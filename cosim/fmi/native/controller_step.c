@@ -1,17 +1,18 @@
 /* cosim_controller_step: the controller's inner samples of one step (controller.block.
  * ControllerBlock.step on its compiled inner sample) in one C call.
  *
- * Between planner samples a step is a fixed sequence per inner sample on the grid t0 + k T_in
- * within it: the port inputs and the time since the planner sample into the compiled law's input,
- * the law, its carried state back into its input, its outputs into the block's values, the
- * barrier margin's minimum, the sample count. Here the same sequence runs on the same objects,
- * read and written as the Python reads and writes them (in their instance dicts: the plan's
- * builder checks that no class of theirs defines one of these names as a descriptor), so that both
- * paths leave the controller in the same state bit for bit (tests/controller/test_native_step.py).
+ * A step is a fixed sequence per inner sample on the grid t0 + k T_in within it: at every N-th a
+ * planner sample first, then the port inputs and the time since the planner sample into the
+ * compiled law's input, the law, its carried state back into its input, its outputs into the
+ * block's values, the barrier margin's minimum, the sample count. Here the same sequence runs on
+ * the same objects, read and written as the Python reads and writes them (in their instance
+ * dicts: the plan's builder checks that no class of theirs defines one of these names as a
+ * descriptor), so that both paths leave the controller in the same state bit for bit
+ * (tests/controller/test_native_step.py). The planner sample is the block's own Python method,
+ * called from here: its switching logic has that one definition.
  *
- * step(plan, block, t, h) returns False, having changed nothing, where a planner sample is due
- * within the step or an input is not a float; the Python step then runs as it would without this
- * module.
+ * step(plan, block, t, h) returns False, having changed nothing, where an input is not a float;
+ * the Python step then runs as it would without this module.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -23,8 +24,9 @@
 #include "block_step.h"
 #include "list_float.h"
 
-enum { A_values, A_st, A_Tin, A_t0, A_N, A_k, A_t_k, A_margin_min, N_ATTR };
-static const char *ATTR_NAMES[N_ATTR] = {"values", "_st", "_Tin", "_t0", "_N", "k", "t_k", "margin_min"};
+enum { A_values, A_st, A_Tin, A_t0, A_N, A_T, A_k, A_kp, A_t_k, A_margin_min, A_planner_sample, N_ATTR };
+static const char *ATTR_NAMES[N_ATTR] = {"values", "_st", "_Tin", "_t0", "_N", "_T", "k", "kp", "t_k",
+                                         "margin_min", "_planner_sample"};
 static PyObject *ATTR[N_ATTR];
 
 typedef struct {
@@ -106,6 +108,16 @@ static int get_int(PyObject *d, int a, long long *v)
     return (*v == -1 && PyErr_Occurred()) ? -1 : 1;
 }
 
+static int set_int(PyObject *d, int a, long long v)
+{
+    PyObject *o = PyLong_FromLongLong(v);
+    if (o == NULL)
+        return -1;
+    int r = PyDict_SetItem(d, ATTR[a], o);
+    Py_DECREF(o);
+    return r;
+}
+
 #define CHECK(c) do { int c_ = (c); if (c_ < 0) goto error; if (!c_) goto out; } while (0)
 
 /* step(plan, block, t, h) -> True (the step's inner samples are done) or False (nothing changed:
@@ -123,10 +135,10 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     double t = PyFloat_AsDouble(args[2]);
     if (t == -1.0 && PyErr_Occurred())
         return NULL;
-    int done = 0;
-    PyObject *bd = NULL, *sd = NULL, *st, *values;
-    double Tin, t0, t_k, margin_min;
-    long long N, k;
+    int done = 0, held = 0;
+    PyObject *bd = NULL, *sd = NULL, *st = NULL, *values = NULL;
+    double Tin, t0, T, t_k, margin_min;
+    long long N, k, kp;
 
     /* what the step reads, before anything is written */
     if ((bd = PyObject_GenericGetDict(args[1], NULL)) == NULL)
@@ -138,6 +150,9 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
             goto error;
         goto out;
     }
+    Py_INCREF(values);      /* held across the planner sample's Python */
+    Py_INCREF(st);
+    held = 1;
     if (!PyList_CheckExact(values) || PyList_GET_SIZE(values) != p->n_values)
         goto out;
     if ((sd = PyObject_GenericGetDict(st, NULL)) == NULL)
@@ -146,21 +161,42 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     CHECK(dict_float(bd, ATTR[A_t0], &t0));
     CHECK(get_int(bd, A_N, &N));
     CHECK(get_int(sd, A_k, &k));
+    CHECK(get_int(sd, A_kp, &kp));
+    CHECK(dict_float(bd, ATTR[A_T], &T));
     CHECK(dict_float(sd, ATTR[A_t_k], &t_k));
     CHECK(dict_float(sd, ATTR[A_margin_min], &margin_min));
     if (N < 1)
         goto out;
     double t_end = t + 1e-9 * Tin;
-    long long n = 0;
-    for (long long kk = k; t0 + (double)kk * Tin <= t_end; kk++, n++)
-        if (kk % N == 0)          /* a planner sample: the Python's step */
-            goto out;
     for (Py_ssize_t i = 0; i < p->n_inputs; i++)
         if (!PyFloat_CheckExact(PyList_GET_ITEM(values, p->inputs[i])))
             goto out;
 
-    /* the inner samples, as the Python takes them */
-    for (long long s = 0; s < n; s++, k++) {
+    /* the samples, as the Python takes them */
+    for (; t0 + (double)k * Tin <= t_end; k++) {
+        if (k % N == 0) {        /* a planner sample: the block's Python (its one definition) */
+            PyObject *tk = PyFloat_FromDouble(t0 + (double)kp * T);
+            if (tk == NULL)
+                goto error;
+            PyObject *r = PyObject_CallMethodOneArg(args[1], ATTR[A_planner_sample], tk);
+            Py_DECREF(tk);
+            if (r == NULL)
+                goto error;
+            Py_DECREF(r);
+            /* st.kp += 1, and what the sample wrote that the inner samples read */
+            int got = get_int(sd, A_kp, &kp);
+            if (got <= 0) {
+                if (got == 0)
+                    PyErr_SetString(PyExc_TypeError, "controller state: kp is not an int");
+                goto error;
+            }
+            if (set_int(sd, A_kp, ++kp) < 0 || dict_float(sd, ATTR[A_t_k], &t_k) <= 0
+                || dict_float(sd, ATTR[A_margin_min], &margin_min) <= 0) {
+                if (!PyErr_Occurred())
+                    PyErr_SetString(PyExc_TypeError, "controller state: t_k or margin_min is not a float");
+                goto error;
+            }
+        }
         double tj = t0 + (double)k * Tin, t1 = clock_start(&p->count);
         double *x = p->law.x, *y = p->law.y;
         for (Py_ssize_t i = 0; i < p->n_inputs; i++) {
@@ -188,12 +224,7 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
             if (PyDict_SetItem(sd, ATTR[A_margin_min], marg) < 0)
                 goto error;
         }
-        PyObject *kn = PyLong_FromLongLong(k + 1);
-        if (kn == NULL)
-            goto error;
-        int r = PyDict_SetItem(sd, ATTR[A_k], kn);
-        Py_DECREF(kn);
-        if (r < 0)
+        if (set_int(sd, A_k, k + 1) < 0)
             goto error;
         p->count.taken++;
     }
@@ -201,17 +232,25 @@ static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 out:
     Py_XDECREF(bd);
     Py_XDECREF(sd);
+    if (held) {
+        Py_DECREF(values);
+        Py_DECREF(st);
+    }
     return PyBool_FromLong(done);
 error:
     Py_XDECREF(bd);
     Py_XDECREF(sd);
+    if (held) {
+        Py_DECREF(values);
+        Py_DECREF(st);
+    }
     return NULL;
 }
 
 static PyMethodDef methods[] = {
     {"plan", (PyCFunction)(void (*)(void))plan, METH_FASTCALL, "a controller's compiled inner sample and layout"},
     {"step", (PyCFunction)(void (*)(void))step, METH_FASTCALL,
-     "one step's inner samples, or False where the Python must take the step"},
+     "one step's samples, or False where the Python must take the step"},
     BLOCK_STEP_METHODS,
     {NULL, NULL, 0, NULL},
 };
@@ -222,8 +261,9 @@ static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "cosim_controller_ste
 
 PyMODINIT_FUNC PyInit_cosim_controller_step(void)
 {
+    /* A_planner_sample, the last, is a method: looked up on the block */
     PyObject *m = PyModule_Create(&module);
-    if (m != NULL && !intern_names(m, ATTR_NAMES, ATTR, N_ATTR, N_ATTR))
+    if (m != NULL && !intern_names(m, ATTR_NAMES, ATTR, N_ATTR, A_planner_sample))
         Py_CLEAR(m);
     return m;
 }
