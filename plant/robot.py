@@ -64,6 +64,11 @@ DEFAULT_TIP_START = (0.45, 0.05, 0.30)
 #: -2.2, 0, 1.9, 0.78)) rounded to 1e-4 rad (tip within 0.05 mm, probe axis within 0.01 deg)
 DEFAULT_Q_START = Q_START
 
+#: the graphics of each link of the Panda: the plant is never drawn, and a link with graphics of
+#: its own (one line of zero length) keeps Exudyn from building the joint and link meshes it
+#: draws by default, most of the system's build time
+_UNDRAWN = {"type": "Line", "data": [0.0] * 6, "color": [0.0] * 4}
+
 _POSITION = exu.OutputVariableType.Position
 _VELOCITY = exu.OutputVariableType.Velocity
 
@@ -81,6 +86,8 @@ def make_robot(probe_length: float = DEFAULT_PROBE_LENGTH, probe=DEFAULT_PROBE):
                                                   merged["inertia"][6].tolist())
     robot = LinkDict2Robot(d)
     robot.tool = rob.RobotTool(HT=exu.HT(translation=[0.0, 0.0, float(probe_length)]))
+    for link in robot.links:
+        link.visualization = rob.VRobotLink(showMBSjoint=False, showCOM=False, graphicsData=[dict(_UNDRAWN)])
     return robot
 
 

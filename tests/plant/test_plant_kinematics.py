@@ -141,3 +141,21 @@ def test_internal_substeps_refresh_the_contact_load_in_the_pre_step(monkeypatch,
     assert max(f2) > 2.0
     assert np.max(np.abs(f1 - f2)) < 0.3          # N; 0.12 N measured
     assert np.max(np.abs(d1["plant.probe.position[3]"] - d2["plant.probe.position[3]"])) < 2e-4
+
+
+def test_the_panda_is_built_without_the_meshes_exudyn_draws_by_default(monkeypatch):
+    """The plant is never drawn: the kinematic tree gets no joint or link meshes (Exudyn's default
+    robot graphics, triangle lists, most of the system's build time)."""
+    built = []
+    real = eii.VObjectKinematicTree
+
+    def recording(*a, **k):
+        built.append(k.get("graphicsDataList", []))
+        return real(*a, **k)
+
+    monkeypatch.setattr(eii, "VObjectKinematicTree", recording)
+    PandaModel(TissueParams(environment="none"), DEFAULT_Q_START)
+    (links,) = built
+    assert len(links) == 7
+    kinds = {g["type"] for link in links for g in link}
+    assert kinds == {"Line"}      # nothing but each link's empty line: no TriangleList
