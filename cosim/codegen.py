@@ -8,6 +8,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import sys
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -275,13 +276,23 @@ def _sources_digest(sources: tuple[str, ...]) -> str:
         src = Path(src)
         for f in sorted(src.glob("*.py")) if src.is_dir() else [src]:
             h.update(f.name.encode() + f.read_bytes())
+    h.update(f"{ca.__version__} {np.__version__} {_exudyn_version()} {_CFLAGS}".encode())
+    return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=None)
+def _exudyn_version() -> str:
+    """Exudyn's version: its own ``__version__`` where it is imported (as it is for the plant's
+    laws), else the installed metadata's, which has the same string and costs an import of
+    importlib.metadata, longer than the rest of a plant's initialisation."""
+    v = getattr(sys.modules.get("exudyn"), "__version__", None)
+    if isinstance(v, str):
+        return v
     try:
         from importlib.metadata import version
-        exu_v = version("exudyn")
+        return version("exudyn")
     except Exception:   # noqa: BLE001
-        exu_v = "?"
-    h.update(f"{ca.__version__} {np.__version__} {exu_v} {_CFLAGS}".encode())
-    return h.hexdigest()
+        return "?"
 
 
 def _index_path(key: Any, sources: tuple[str, ...]) -> str:

@@ -92,3 +92,25 @@ def test_verify_cached_says_no_to_a_changed_file(tmp_path):
     assert not compile_cache.verify_cached(lib, tmp_path / "other")
     lib.write_bytes(lib.read_bytes() + b"\0")
     assert not compile_cache.verify_cached(lib)
+
+
+def test_the_sources_digest_names_exudyn_by_the_version_the_metadata_gives():
+    """The compiled laws' on-disk index is keyed by the library versions: Exudyn's is read from its
+    module where it is imported and from the installed metadata where it is not, and both give the
+    same string, so a process finds the laws another process compiled either way."""
+    from importlib.metadata import version
+
+    from cosim import codegen
+
+    pytest.importorskip("exudyn")
+    codegen._exudyn_version.cache_clear()
+    try:
+        assert codegen._exudyn_version() == version("exudyn")
+        exu = sys.modules.pop("exudyn")
+        try:
+            codegen._exudyn_version.cache_clear()
+            assert codegen._exudyn_version() == version("exudyn")   # from the metadata
+        finally:
+            sys.modules["exudyn"] = exu
+    finally:
+        codegen._exudyn_version.cache_clear()
