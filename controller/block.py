@@ -160,7 +160,7 @@ class ControllerBlock(Block):
         self._get_pos = itemgetter(*self.vrs("probe.position[*]"))
         self._get_vel = itemgetter(*self.vrs("probe.velocity[*]"))
         self._vr_margin = self.vr["blf.margin"]
-        #: the inner samples between planner samples in one C call, where they can be
+        #: the step in one C call (its inner samples, the planner sample called), where it can be
         self.native_step = native_step(self, self.vrs(*INNER_INPUTS))
         self._vr_sliding = self.vr["scan.sliding"]
         self._vr_phase = self.vr["scan.phase"]
