@@ -1,5 +1,5 @@
-/* cosim_controller_step: the controller's inner samples of one step (controller.block.
- * ControllerBlock.step on its compiled inner sample) in one C call.
+/* cosim_controller_step: the controller's step (controller.block.ControllerBlock.step on its
+ * compiled inner sample) in one C call.
  *
  * A step is a fixed sequence per inner sample on the grid t0 + k T_in within it: at every N-th a
  * planner sample first, then the port inputs and the time since the planner sample into the
@@ -120,7 +120,7 @@ static int set_int(PyObject *d, int a, long long v)
 
 #define CHECK(c) do { int c_ = (c); if (c_ < 0) goto error; if (!c_) goto out; } while (0)
 
-/* step(plan, block, t, h) -> True (the step's inner samples are done) or False (nothing changed:
+/* step(plan, block, t, h) -> True (the step's samples are done) or False (nothing changed:
  * the Python does the step) */
 static PyObject *step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
