@@ -438,7 +438,7 @@ class ControllerBlock(Block):
         st.xi_a = (xl[0] + T * xdl[0], xl[1] + T * xdl[1], xl[2] + T * xdl[2])
         compiled = self._inner_compiled
         if compiled is not None and compiled.views:
-            compiled.x[compiled.held] = (*xl, *xdl, *xdd)   # the rest of the buffer is held
+            compiled.set_held(xl, xdl, xdd)   # the rest of the buffer is held
             compiled.set_correction(self._tare.correction(st))
         else:
             self._sync_compiled()

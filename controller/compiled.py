@@ -8,6 +8,7 @@ parameters. The buffers' layouts are those of :mod:`controller.layout`.
 """
 from __future__ import annotations
 
+import struct
 from operator import itemgetter
 from pathlib import Path
 from typing import Any, Callable
@@ -80,6 +81,11 @@ class CompiledInnerSample:
         self._rotation = layout_in["R_d"]
         self._correction_slice = layout_in["F_corr"]
         self._correction = None     # the correction in the buffer (set_correction skips a repeat)
+        # the planner's writes into the buffer, each one struct pack into its bytes: NumPy's
+        # assignment of a tuple to a slice costs more than the values' own arithmetic
+        self._bytes = memoryview(self.x).cast("B")
+        self._put_held, self._put_rotation, self._put_correction = (
+            _packer(sl) for sl in (self.held, self._rotation, self._correction_slice))
         weights_in, tau_in = layout_in.span("W_D", "W_G"), layout_in["tau_prev"]
         weights_out, tau_out = layout_out.span("W_D", "W_G"), layout_out["tau"]
         y0 = layout_out.span("e1", "clip").start
@@ -96,12 +102,20 @@ class CompiledInnerSample:
         reading as it is, as the block leaves a reading it has no correction for."""
         c = tuple(c)
         if c != self._correction:
-            self.x[self._correction_slice] = [x if x != 0.0 else -0.0 for x in c]
+            put, at = self._put_correction
+            put(self._bytes, at, *(x if x != 0.0 else -0.0 for x in c))
             self._correction = c
 
     def set_orientation(self, R) -> None:
         """The held orientation ``R_d`` (3 rows of 3 floats, W) into the input buffer."""
-        self.x[self._rotation] = (*R[0], *R[1], *R[2])
+        put, at = self._put_rotation
+        put(self._bytes, at, *R[0], *R[1], *R[2])
+
+    def set_held(self, xi_a_k, xa_dot, xa_ddot) -> None:
+        """The planner's held state into the input buffer: the reference at the last planner
+        sample (m, W), its velocity (m/s) and its finite-difference acceleration (m/s^2)."""
+        put, at = self._put_held
+        put(self._bytes, at, *xi_a_k, *xa_dot, *xa_ddot)
 
     def sync(self, st) -> None:
         """Copy the planner-held state of ``st`` (a :class:`controller.state.ControllerState`) into
@@ -121,6 +135,13 @@ class CompiledInnerSample:
                 view = x[L[k]].reshape(L.shape(k) if k != "tau_prev" else (7,))
                 view[...] = W
                 setattr(st, k, view)
+
+
+def _packer(sl: slice):
+    """``(pack_into, byte offset)`` writing float64s over the buffer's slice ``sl`` (step 1)."""
+    if sl.step not in (None, 1) or sl.start is None or sl.stop is None:
+        raise ValueError(f"controller: a buffer slice {sl} is not a contiguous run")
+    return struct.Struct(f"={sl.stop - sl.start}d").pack_into, 8 * sl.start
 
 
 class CompiledPlannerSample:
