@@ -297,7 +297,8 @@ class CCallPath(FMUComponent):
         self._c_get_real, self._c_set_real, self._c_do_step = fast.get_real, fast.set_real, fast.do_step
         #: the FMU is the project's runtime (fmi2_pyslave.c), which runs its block in this process's
         #: Python and takes the GIL in each call: its doStep is called holding the GIL
-        self.in_python = hasattr(self.slave.dll, "cosim_runs_in_callers_python")
+        lib = getattr(self.slave, "dll", None)
+        self.in_python = getattr(lib, "cosim_runs_in_callers_python", None) is not None
 
     def _set_logger(self, cb) -> None:
         """The call module's logger, routed to this instance by its componentEnvironment."""
