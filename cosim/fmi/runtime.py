@@ -14,7 +14,7 @@
 * :func:`plant_step_module`: ``cosim_plant_step`` (``plant_step.c``), the Panda plant's per-step
   path in one call (:mod:`plant.native_step`).
 * :func:`controller_step_module`: ``cosim_controller_step`` (``controller_step.c``), the
-  controller's inner samples of a step in one call (:mod:`controller.native_step`).
+  controller's step in one call (:mod:`controller.native_step`).
 
 The compiled pieces are built against this interpreter's headers and the FMI 2.0 headers in
 ``native/third_party``: at install as extensions (``setup.py``, kept beside this module with a
@@ -189,8 +189,8 @@ def plant_step_module():
 
 def controller_step_module():
     """The ``cosim_controller_step`` extension module (``controller_step.c``: the controller's
-    inner samples of a step in one call, :mod:`controller.native_step`), or None: the controller
-    steps in Python (cached)."""
+    step in one call, :mod:`controller.native_step`), or None: the controller steps in Python
+    (cached)."""
     return _extension("controller_step.c", "cosim_controller_step")
 
 
